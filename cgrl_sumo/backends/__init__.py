@@ -1,0 +1,1 @@
+"""Simulator backends: each supplies raw vehicle states and ego flags, nothing more."""

@@ -1,0 +1,361 @@
+"""Typed configuration, one frozen dataclass per concern.
+
+Every field carries its unit and one-line meaning. Values are validated at construction:
+a bad value raises :class:`~cgrl_sumo.errors.ConfigError` naming the field at once.
+Nested configs are rebuilt field by field (:func:`build`), never merged shallowly, so a
+partial override keeps every default it does not name (highway-env issue #723 lost nested
+defaults through a shallow dict merge).
+
+Scenario concerns (read from the scenario XML): :class:`EnvConfig`, :class:`EgoConfig`,
+:class:`TrafficConfig`, :class:`RewardConfig`, :class:`GraphConfig`.
+Learning concerns (from the CLI): :class:`ModelConfig`, :class:`LearnerConfig`,
+:class:`CausalConfig`, :class:`RunConfig`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any
+
+from cgrl_sumo.errors import ConfigError
+
+
+def _require(ok: bool, name: str, message: str) -> None:
+    if not ok:
+        raise ConfigError(name, message)
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        _require(math.isfinite(value) and value > 0, name, f"must be > 0, got {value!r}")
+
+
+def _non_negative(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        _require(math.isfinite(value) and value >= 0, name, f"must be >= 0, got {value!r}")
+
+
+# --------------------------------------------------------------------------- scenario
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Time base of an episode and the observation's normalisation."""
+
+    step_length: float = 0.1  # [s] simulator step
+    decision_interval: float = 1.0  # [s] time between two agent decisions (policy at 1 Hz)
+    duration: float = 13.0  # [s] episode length before truncation
+    warmup: float = 3.0  # [s] traffic simulated before the ego enters (as highway-env)
+    x_range: tuple[float, float] = (-100.0, 100.0)  # [m] x mapped linearly to [-1, 1]
+    y_range: tuple[float, float] = (-100.0, 100.0)  # [m] y mapped linearly to [-1, 1]
+    v_range: tuple[float, float] = (-20.0, 20.0)  # [m/s] vx, vy mapped linearly to [-1, 1]
+
+    def __post_init__(self) -> None:
+        _positive(self, "step_length", "decision_interval", "duration")
+        _non_negative(self, "warmup")
+        ratio = self.decision_interval / self.step_length
+        _require(
+            abs(ratio - round(ratio)) < 1e-6,
+            "decision_interval",
+            f"must be a whole number of step_length ({self.step_length} s), got {self.decision_interval}",
+        )
+        for name in ("x_range", "y_range", "v_range"):
+            low, high = getattr(self, name)
+            _require(high > low, name, f"needs low < high, got {low} {high}")
+
+    @property
+    def substeps(self) -> int:
+        """Simulator steps per decision."""
+        return int(round(self.decision_interval / self.step_length))
+
+    @property
+    def max_decisions(self) -> int:
+        """Decisions before truncation."""
+        return int(math.ceil(self.duration / self.decision_interval - 1e-9))
+
+
+@dataclass(frozen=True)
+class EgoConfig:
+    """The autonomous ego vehicle: fixed route, speed set by the agent through the ladder."""
+
+    origin: str = "s_in"  # edge id the ego departs on
+    destination: str = "w_out"  # edge id the ego must reach
+    depart_pos: float = 5.0  # [m] position along the origin edge at which the ego enters
+    depart_speed: float = 9.0  # [m/s] initial speed (highway-env starts the ego at 9-10 m/s)
+    arrival_pos: float = 25.0  # [m] distance along the destination edge that counts as arrival
+    target_speeds: tuple[float, ...] = (0.0, 4.5, 9.0)  # [m/s] the action ladder
+    speed_time_constant: float = 0.6  # [s] first-order speed tracking (highway-env TAU_ACC)
+    max_accel: float = 6.0  # [m/s^2] acceleration limit of the speed controller
+    max_decel: float = 9.0  # [m/s^2] braking limit of the speed controller
+    length: float = 5.0  # [m]
+    width: float = 2.0  # [m]
+    clearance: float = 20.0  # [m] HVs closer than this to the ego's entry are moved away
+
+    def __post_init__(self) -> None:
+        _non_negative(self, "depart_pos", "depart_speed", "arrival_pos", "clearance")
+        _positive(self, "speed_time_constant", "max_accel", "max_decel", "length", "width")
+        _require(len(self.target_speeds) >= 2, "target_speeds", "needs at least two speeds")
+        _require(
+            list(self.target_speeds) == sorted(set(self.target_speeds)),
+            "target_speeds",
+            "must be strictly increasing",
+        )
+        _require(self.origin != self.destination, "destination", "must differ from origin")
+
+
+@dataclass(frozen=True)
+class TrafficConfig:
+    """Human-driven vehicles (HVs): count and IDM parameters (paper Table I)."""
+
+    hv_count: int = 15  # vehicles kept in the scene whenever space allows
+    accel: float = 6.0  # [m/s^2] IDM maximum acceleration a_max
+    decel: float = 5.0  # [m/s^2] IDM comfortable deceleration b
+    tau: float = 1.5  # [s] IDM desired time gap T
+    min_gap: float = 5.0  # [m] IDM minimum jam distance s0
+    delta: float = 4.0  # IDM acceleration exponent
+    desired_speed: float = 8.0  # [m/s] IDM v0 (highway-env spawns HVs at 8 m/s)
+    speed_dev: float = 0.0  # relative spread of the desired speed across HVs
+    length: float = 5.0  # [m]
+    width: float = 2.0  # [m]
+
+    def __post_init__(self) -> None:
+        _require(self.hv_count >= 0, "hv_count", f"must be >= 0, got {self.hv_count}")
+        _positive(self, "accel", "decel", "tau", "delta", "desired_speed", "length", "width")
+        _non_negative(self, "min_gap", "speed_dev")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Paper eq. 4-8: R = w_or r_or (w_c r_c + w_hs r_hs + w_tc r_tc)."""
+
+    collision_reward: float = -2.0  # r_c on collision (eq. 5)
+    speed_range: tuple[float, float] = (7.0, 9.0)  # [m/s] [x0, x1] of eq. 6
+    speed_reward_range: tuple[float, float] = (0.0, 1.0)  # [y0, y1] of eq. 6
+    arrived_reward: float = 1.0  # r_tc on arrival (eq. 8)
+    w_collision: float = 1.0  # w_c
+    w_high_speed: float = 1.0  # w_hs
+    w_task: float = 1.0  # w_tc
+    w_on_road: float = 1.0  # w_or
+
+    def __post_init__(self) -> None:
+        x0, x1 = self.speed_range
+        _require(x1 > x0, "speed_range", f"needs x0 < x1, got {x0} {x1}")
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """Observation graph: node count and the edge thresholds (paper IV-A)."""
+
+    rows: int = 15  # N: ego + nearest N-1 vehicles
+    dx: float = 10.0  # [m] edge iff |x_i - x_j| < dx ...
+    dy: float = 30.0  # [m] ... and |y_i - y_j| < dy
+
+    def __post_init__(self) -> None:
+        _require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
+        _positive(self, "dx", "dy")
+
+
+# --------------------------------------------------------------------------- learning
+
+
+ENCODERS = ("gcn", "gat", "gcn-gat")
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The Q-network: encoder and head (paper IV-B, V-B2)."""
+
+    encoder: str = "gcn-gat"  # one of ENCODERS
+    dueling: bool = True  # Q = V + A - mean A (paper eq. 14)
+    causal: bool = False  # CGRL: encoder runs on the causal adjacency A_c (paper IV-D)
+    hidden: int = 64  # width of node embeddings
+    heads: int = 4  # GATv2 heads, concatenated (hidden must divide by heads)
+    fc_hidden: int = 128  # width of the two fully connected layers
+    gcnii_alpha: float = 0.1  # GCNII initial-residual fraction alpha
+    gcnii_lambda: float = 0.5  # GCNII identity-mapping strength: beta_l = log(lambda/l + 1)
+
+    def __post_init__(self) -> None:
+        _require(self.encoder in ENCODERS, "encoder", f"must be one of {ENCODERS}, got {self.encoder!r}")
+        _require(self.hidden >= 1 and self.fc_hidden >= 1, "hidden", "must be >= 1")
+        _require(self.heads >= 1 and self.hidden % self.heads == 0, "heads", "must divide hidden")
+        _require(0.0 <= self.gcnii_alpha <= 1.0, "gcnii_alpha", "must be in [0, 1]")
+        _positive(self, "gcnii_lambda")
+        _require(not self.causal or self.encoder == "gcn-gat", "causal", "CGRL uses the gcn-gat encoder")
+
+
+@dataclass(frozen=True)
+class CausalConfig:
+    """CGRL's causal module weights (SPEC section 7). Used only when ModelConfig.causal."""
+
+    latent: int = 16  # L: VGAE latent width, split into z_causal | z_spurious
+    causal_fraction: float = 0.5  # share of the latent that is z_causal
+    vgae_hidden: int = 32  # width of the VGAE's first GCN layer
+    beta: float = 0.1  # weight of the whole causal objective beside the TD loss
+    lambda_vgae: float = 1.0  # lambda_1: weight of the VGAE's negative ELBO
+    lambda_sparsity: float = 0.1  # lambda_2: weight of ||A_c||_1 / ||A||_1
+    alpha: float = 1.01  # order of the matrix-based Renyi entropy
+
+    def __post_init__(self) -> None:
+        _require(self.latent >= 2, "latent", "must be >= 2")
+        _require(0.0 < self.causal_fraction < 1.0, "causal_fraction", "must be in (0, 1)")
+        n_causal = int(round(self.latent * self.causal_fraction))
+        _require(0 < n_causal < self.latent, "causal_fraction", "leaves an empty z_causal or z_spurious")
+        _require(self.vgae_hidden >= 1, "vgae_hidden", "must be >= 1")
+        _non_negative(self, "beta", "lambda_vgae", "lambda_sparsity")
+        _require(self.alpha > 0 and self.alpha != 1.0, "alpha", "must be > 0 and != 1")
+
+    @property
+    def causal_dim(self) -> int:
+        return int(round(self.latent * self.causal_fraction))
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """D3QN and its variants (paper IV-C, Table II)."""
+
+    double: bool = True  # Double-DQN target: Q_target(s', argmax_a Q_online(s', a))
+    gamma: float = 0.95  # discount
+    buffer_size: int = 100_000  # replay memory
+    batch_size: int = 64  # mini-batch
+    lr: float = 1e-4  # Adam learning rate
+    epsilon: float = 0.1  # exploration rate (final value when a schedule is used)
+    epsilon_start: float = 0.1  # initial exploration rate; == epsilon means constant (Table II)
+    epsilon_decay_steps: int = 1  # [env steps] linear decay from epsilon_start to epsilon
+    target_update: int = 5000  # [gradient updates] hard target sync period
+    learning_starts: int = 200  # [env steps] before the first update
+    train_frequency: int = 1  # [env steps] between two updates
+    max_grad_norm: float = 10.0  # gradient clipping (0 disables)
+
+    def __post_init__(self) -> None:
+        _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
+        for name in ("epsilon", "epsilon_start"):
+            _require(0.0 <= getattr(self, name) <= 1.0, name, "must be in [0, 1]")
+        for name in ("buffer_size", "batch_size", "target_update", "train_frequency", "epsilon_decay_steps"):
+            _require(getattr(self, name) >= 1, name, "must be >= 1")
+        _require(self.learning_starts >= 0, "learning_starts", "must be >= 0")
+        _positive(self, "lr")
+        _non_negative(self, "max_grad_norm")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """One training run: what to train on and where to write it."""
+
+    backend: str = "sumo"  # simulator backend
+    scenario: str = "left"  # bundled task name or path to a scenario XML
+    model: str = "cgrl"  # model preset name (cgrl_sumo.models.MODEL_PRESETS)
+    episodes: int = 1000  # training episodes (paper: 1000)
+    seed: int = 0  # master seed; env seeds and torch seeds derive from it
+    checkpoint_every: int = 100  # [episodes] between checkpoints
+    torch_threads: int = 1  # small graphs run 40-70x slower on 2 threads here (README)
+    out: str = "runs"  # parent folder of run folders
+
+    def __post_init__(self) -> None:
+        _require(self.episodes >= 1, "episodes", "must be >= 1")
+        _require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
+        _require(self.torch_threads >= 1, "torch_threads", "must be >= 1")
+        _require(self.seed >= 0, "seed", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything a run needs, nested; saved as config.json in the run folder."""
+
+    run: RunConfig = field(default_factory=RunConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    learner: LearnerConfig = field(default_factory=LearnerConfig)
+    causal: CausalConfig = field(default_factory=CausalConfig)
+
+
+# --------------------------------------------------------------------------- building
+
+
+def _convert(value: Any, annotation: Any, name: str) -> Any:
+    """Converts a plain value (XML attribute string, JSON value) to a field's type."""
+    origin = typing.get_origin(annotation)
+    try:
+        if dataclasses.is_dataclass(annotation):
+            if isinstance(value, annotation):
+                return value
+            _require(isinstance(value, dict), name, "must be a mapping")
+            return build(annotation, value, prefix=f"{name}.")
+        if origin is tuple:
+            items = value.split() if isinstance(value, str) else list(value)
+            args = typing.get_args(annotation)
+            item_type = args[0]
+            if len(args) == 2 and args[1] is Ellipsis:
+                return tuple(item_type(v) for v in items)
+            _require(len(items) == len(args), name, f"needs {len(args)} values, got {len(items)}")
+            return tuple(t(v) for t, v in zip(args, items))
+        if annotation is bool:
+            if isinstance(value, str):
+                _require(value.lower() in ("true", "false", "1", "0"), name, f"must be true or false, got {value!r}")
+                return value.lower() in ("true", "1")
+            return bool(value)
+        if annotation is int:
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError(value)
+            return int(value)
+        if annotation is float:
+            return float(value)
+        return annotation(value)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError):
+        raise ConfigError(name, f"cannot read {value!r} as {getattr(annotation, '__name__', annotation)}") from None
+
+
+def build(cls: type, values: dict[str, Any], prefix: str = "") -> Any:
+    """Builds a config dataclass from plain values, recursively, validating every field.
+
+    Unknown keys raise ConfigError naming them; missing keys keep their defaults.
+    """
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in values.items():
+        _require(key in names, f"{prefix}{key}", f"unknown field (known: {', '.join(sorted(names))})")
+        kwargs[key] = _convert(value, hints[key], f"{prefix}{key}")
+    try:
+        return cls(**kwargs)
+    except ConfigError as error:
+        raise ConfigError(f"{prefix}{error.field}", error.message) from None
+
+
+def override(config: Any, values: dict[str, Any]) -> Any:
+    """A copy of ``config`` with dotted keys (``"learner.lr"``) replaced, validated."""
+    nested: dict[str, Any] = {}
+    for key, value in values.items():
+        head, _, rest = key.partition(".")
+        if rest:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            nested[head] = value
+    plain = {}
+    for key, value in nested.items():
+        current = getattr(config, key, None)
+        if isinstance(value, dict) and dataclasses.is_dataclass(current):
+            plain[key] = override(current, value)
+        else:
+            plain[key] = value
+    merged = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
+    merged.update(plain)
+    return build(type(config), {k: v for k, v in merged.items()})
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """Plain nested dict (tuples as lists) for JSON."""
+    return json_ready(dataclasses.asdict(config))
+
+
+def json_ready(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    return value

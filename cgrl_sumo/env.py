@@ -1,0 +1,123 @@
+"""The intersection MDP (SPEC section 5), one implementation for every backend.
+
+A backend supplies raw vehicle states and the ego's flags; this module turns them into the
+Dict observation (:mod:`cgrl_sumo.graph`), the paper's reward (:mod:`cgrl_sumo.reward`),
+termination (collision or arrival) and truncation (episode duration). ``step`` always
+returns the gymnasium 5-tuple.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from cgrl_sumo.control import SpeedLadder
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.graph import FEATURES, build_graph
+from cgrl_sumo.reward import reward_terms, total_reward
+from cgrl_sumo.scenario import Scenario, load_scenario
+
+BACKENDS = ("sumo", "highway")
+ENV_ID = "cgrl_sumo/Intersection-v0"
+
+
+def make_backend(name: str, scenario: Scenario, gui: bool = False):
+    if name == "sumo":
+        from cgrl_sumo.backends.sumo import SumoBackend
+
+        return SumoBackend(scenario, gui=gui)
+    if name == "highway":
+        from cgrl_sumo.backends.highway import HighwayBackend
+
+        return HighwayBackend(scenario)
+    raise InputError(f"backend: unknown backend {name!r} (known: {', '.join(BACKENDS)})")
+
+
+class IntersectionEnv(gym.Env):
+    """Cross the unsignalized intersection among human-driven vehicles.
+
+    Observation: ``Dict(features=Box(-1, 1, (N, 7)), adjacency=Box(0, 1, (N, N)))``.
+    Actions: ``Discrete(3)``: 0 constant, 1 accelerate, 2 decelerate (paper eq. 3).
+    ``info``: ``reward_terms`` (collision, high_speed, on_road, task), ``speed``,
+    ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario: Scenario, backend: str = "sumo", gui: bool = False, seed: int | None = None):
+        self.scenario = scenario
+        self.backend_name = backend
+        self.backend = make_backend(backend, scenario, gui=gui)
+        N = scenario.graph.rows
+        self.observation_space = spaces.Dict(
+            {
+                "features": spaces.Box(-1.0, 1.0, (N, len(FEATURES)), dtype=np.float32),
+                "adjacency": spaces.Box(0.0, 1.0, (N, N), dtype=np.float32),
+            }
+        )
+        self.action_space = spaces.Discrete(3)
+        self._initial_seed = seed
+        self._ladder = SpeedLadder(scenario.ego)
+        self._decisions = 0
+        self._speed = scenario.ego.depart_speed
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is None and self._initial_seed is not None:
+            seed, self._initial_seed = self._initial_seed, None
+        super().reset(seed=seed)
+        self.backend.reset(int(self.np_random.integers(2**31 - 1)))
+        self._ladder = SpeedLadder(self.scenario.ego)
+        self._decisions = 0
+        vehicles = self.backend.vehicles()
+        self._speed = float(vehicles.speed[0])
+        return self._observe(vehicles), {"speed": self._speed, "time": 0.0}
+
+    def step(self, action):
+        target = self._ladder.apply(int(action), self._speed)
+        flags = self.backend.advance(target)
+        self._decisions += 1
+        self._speed = flags.speed
+        terms = reward_terms(flags.speed, flags.crashed, flags.arrived, flags.on_road, self.scenario.reward)
+        reward = total_reward(terms, self.scenario.reward)
+        terminated = flags.crashed or flags.arrived
+        truncated = not terminated and self._decisions >= self.scenario.env.max_decisions
+        info: dict[str, Any] = {
+            "reward_terms": terms,
+            "speed": flags.speed,
+            "crashed": flags.crashed,
+            "arrived": flags.arrived,
+            "on_road": flags.on_road,
+            "time": self._decisions * self.scenario.env.decision_interval,
+            "crossing_time": flags.crossing_time,
+            "target_speed": target,
+        }
+        return self._observe(self.backend.vehicles()), reward, terminated, truncated, info
+
+    def _observe(self, vehicles) -> dict[str, np.ndarray]:
+        graph = build_graph(vehicles, self.scenario.graph, self.scenario.env)
+        return {"features": graph.features, "adjacency": graph.adjacency}
+
+    def close(self):
+        self.backend.close()
+
+
+def make_env(
+    backend: str = "sumo",
+    scenario: str | Scenario = "left",
+    seed: int | None = None,
+    gui: bool = False,
+    **overrides: Any,
+) -> IntersectionEnv:
+    """The intersection env on a backend and scenario (bundled task name or XML path).
+
+    ``overrides`` replace scenario fields by name (``hv_count=0``, ``duration=20``) or by
+    ``section__field`` (``traffic__hv_count=0``); ``seed`` seeds the first reset.
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    if overrides:
+        scenario = scenario.with_overrides(**overrides)
+    return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed)

@@ -1,0 +1,240 @@
+"""Scenario XML: loading, validation and the typed :class:`Scenario` it returns.
+
+A scenario file names everything an episode needs (SPEC section 3)::
+
+    <scenario task="left">
+        <net file="../networks/intersection.net.xml"/>   <!-- relative to this file -->
+        <env step_length="0.1" decision_interval="1" duration="13" warmup="3"/>
+        <ego origin="s_in" destination="w_out" depart_pos="5" depart_speed="9" arrival_pos="25"/>
+        <traffic hv_count="15" accel="6" decel="5" tau="1.5" min_gap="5" delta="4"/>
+        <reward collision_reward="-2" speed_range="7 9"/>
+        <graph rows="15" dx="10" dy="30"/>
+    </scenario>
+
+Every attribute is a field of the config dataclass of the same element name
+(:mod:`cgrl_sumo.config`); tuples are written space-separated. Any error raises
+:class:`~cgrl_sumo.errors.InputError` with one line: ``file: <element> field: problem``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from cgrl_sumo.config import (
+    EgoConfig,
+    EnvConfig,
+    GraphConfig,
+    RewardConfig,
+    TrafficConfig,
+    build,
+    override,
+)
+from cgrl_sumo.errors import ConfigError, InputError
+
+TASKS = ("left", "straight", "right")
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+SCENARIO_DIR = PROJECT_ROOT / "scenarios"
+NETWORK_DIR = PROJECT_ROOT / "networks"
+
+SECTIONS: dict[str, type] = {
+    "env": EnvConfig,
+    "ego": EgoConfig,
+    "traffic": TrafficConfig,
+    "reward": RewardConfig,
+    "graph": GraphConfig,
+}
+
+
+@dataclass(frozen=True)
+class NetInfo:
+    """What the env needs to know of a net, read once with sumolib."""
+
+    edge_lengths: dict[str, float]  # [m] non-internal edges
+    entries: tuple[str, ...]  # edges that start at a dead end (where HVs enter)
+    routes: tuple[tuple[str, str], ...]  # (entry, exit) pairs an HV may drive; no U-turns
+    lane_width: float  # [m] of the first lane of the first entry
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: where the net is, and the config of every concern."""
+
+    path: Path
+    task: str
+    net_file: Path
+    env: EnvConfig
+    ego: EgoConfig
+    traffic: TrafficConfig
+    reward: RewardConfig
+    graph: GraphConfig
+
+    @property
+    def net(self) -> NetInfo:
+        return read_net(self.net_file)
+
+    def with_overrides(self, **values: Any) -> "Scenario":
+        """A copy with fields replaced: ``hv_count=0`` or ``traffic__hv_count=0``.
+
+        A bare name must belong to exactly one section; the result is validated again.
+        """
+        per_section: dict[str, dict[str, Any]] = {}
+        for key, value in values.items():
+            section, _, name = key.rpartition("__")
+            if not section:
+                owners = [s for s, cls in SECTIONS.items() if name in {f.name for f in dataclasses.fields(cls)}]
+                if len(owners) != 1:
+                    raise ConfigError(key, "unknown field" if not owners else f"ambiguous, use one of {owners}")
+                section = owners[0]
+            if section not in SECTIONS:
+                raise ConfigError(key, f"unknown section {section!r}")
+            per_section.setdefault(section, {})[name] = value
+        replaced = {s: override(getattr(self, s), v) for s, v in per_section.items()}
+        scenario = dataclasses.replace(self, **replaced)
+        _check_against_net(scenario, str(self.path))
+        return scenario
+
+
+def resolve_path(name_or_path: str | Path) -> Path:
+    """A bundled task name (``left``) or a path to the user's own scenario XML."""
+    text = str(name_or_path)
+    if text in TASKS:
+        return SCENARIO_DIR / f"{text}.xml"
+    path = Path(text).expanduser()
+    if not path.is_file():
+        raise InputError(f"{text}: scenario: no such file and not a bundled task ({', '.join(TASKS)})")
+    return path.resolve()
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Reads and validates a scenario; raises InputError with one line on any problem."""
+    path = resolve_path(name_or_path)
+    where = str(path)
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as error:
+        raise InputError(f"{where}: malformed XML: {error}") from None
+    if root.tag != "scenario":
+        raise InputError(f"{where}: <{root.tag}>: root element must be <scenario>")
+    unknown = set(root.attrib) - {"task"}
+    if unknown:
+        raise InputError(f"{where}: <scenario> {sorted(unknown)[0]}: unknown attribute (known: task)")
+    task = root.attrib.get("task", path.stem)
+
+    net_file = None
+    sections: dict[str, Any] = {}
+    for element in root:
+        if not isinstance(element.tag, str):  # comments
+            continue
+        if element.tag == "net":
+            file_attr = element.attrib.get("file")
+            extra = set(element.attrib) - {"file"}
+            if extra:
+                raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file)")
+            if not file_attr:
+                raise InputError(f"{where}: <net> file: missing")
+            net_file = (path.parent / file_attr).resolve()
+            if not net_file.is_file():
+                raise InputError(f"{where}: <net> file: {file_attr} not found (looked at {net_file})")
+            continue
+        if element.tag not in SECTIONS:
+            raise InputError(
+                f"{where}: <{element.tag}>: unknown element (known: net, {', '.join(SECTIONS)})"
+            )
+        if element.tag in sections:
+            raise InputError(f"{where}: <{element.tag}>: given twice")
+        try:
+            sections[element.tag] = build(SECTIONS[element.tag], dict(element.attrib))
+        except ConfigError as error:
+            raise InputError(f"{where}: <{element.tag}> {error.field}: {error.message}") from None
+    if net_file is None:
+        raise InputError(f"{where}: <net>: missing (a scenario must name its net file)")
+    if "ego" not in sections:
+        raise InputError(f"{where}: <ego>: missing (a scenario must name the ego's origin and destination)")
+    scenario = Scenario(
+        path=path,
+        task=task,
+        net_file=net_file,
+        env=sections.get("env", EnvConfig()),
+        ego=sections["ego"],
+        traffic=sections.get("traffic", TrafficConfig()),
+        reward=sections.get("reward", RewardConfig()),
+        graph=sections.get("graph", GraphConfig()),
+    )
+    _check_against_net(scenario, where)
+    return scenario
+
+
+def _check_against_net(scenario: Scenario, where: str) -> None:
+    net = read_net(scenario.net_file)
+    ego = scenario.ego
+    for name in ("origin", "destination"):
+        edge = getattr(ego, name)
+        if edge not in net.edge_lengths:
+            raise InputError(f"{where}: <ego> {name}: edge {edge!r} is not in {scenario.net_file.name}")
+    if (ego.origin, ego.destination) not in _connections(scenario.net_file):
+        raise InputError(
+            f"{where}: <ego> destination: {ego.destination!r} is not reachable from {ego.origin!r} through one junction"
+        )
+    if ego.depart_pos >= net.edge_lengths[ego.origin]:
+        raise InputError(f"{where}: <ego> depart_pos: {ego.depart_pos} m is beyond the origin edge ({net.edge_lengths[ego.origin]:.1f} m)")
+    if ego.arrival_pos >= net.edge_lengths[ego.destination] - 1.0:
+        raise InputError(
+            f"{where}: <ego> arrival_pos: must be at least 1 m short of the destination edge's end ({net.edge_lengths[ego.destination]:.1f} m)"
+        )
+    traffic = scenario.traffic
+    slot = traffic.length + traffic.min_gap
+    capacity = sum(_slots(length, traffic.length, slot) for length in net.edge_lengths.values())
+    if traffic.hv_count > capacity:
+        raise InputError(
+            f"{where}: <traffic> hv_count: {traffic.hv_count} HVs do not fit in {scenario.net_file.name} "
+            f"(room for {capacity} at {slot:.1f} m per vehicle)"
+        )
+
+
+def _slots(edge_length: float, length: float, slot: float) -> int:
+    """HVs an edge holds at rest: the same count as the SUMO backend's ``edge_slots``."""
+    return int((edge_length - length) // slot) + 1 if edge_length >= length else 0
+
+
+@lru_cache(maxsize=16)
+def read_net(net_file: Path) -> NetInfo:
+    """Reads the parts of a SUMO net the env uses (cached per file)."""
+    import sumolib  # sumolib reads XML only; it is not the simulator
+
+    try:
+        net = sumolib.net.readNet(str(net_file), withInternal=False)
+    except Exception as error:  # sumolib raises bare SAX errors
+        raise InputError(f"{net_file}: net: cannot read SUMO net ({error})") from None
+    edges = net.getEdges(withInternal=False)
+    if not edges:
+        raise InputError(f"{net_file}: net: has no edges")
+    lengths = {e.getID(): e.getLength() for e in edges}
+    entries = tuple(sorted(e.getID() for e in edges if not e.getIncoming()))  # nothing drives into them
+    routes = []
+    for entry in entries:
+        edge = net.getEdge(entry)
+        for out in sorted(edge.getOutgoing(), key=lambda e: e.getID()):
+            if out.getToNode() is edge.getFromNode():  # U-turn
+                continue
+            routes.append((entry, out.getID()))
+    if not entries or not routes:
+        raise InputError(f"{net_file}: net: no entry edge with a route through a junction")
+    return NetInfo(
+        edge_lengths=lengths,
+        entries=entries,
+        routes=tuple(routes),
+        lane_width=net.getEdge(entries[0]).getLane(0).getWidth(),
+    )
+
+
+@lru_cache(maxsize=16)
+def _connections(net_file: Path) -> frozenset[tuple[str, str]]:
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_file), withInternal=False)
+    return frozenset((e.getID(), o.getID()) for e in net.getEdges(withInternal=False) for o in e.getOutgoing())
