@@ -8,6 +8,7 @@ returns the gymnasium 5-tuple.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -60,6 +61,7 @@ class IntersectionEnv(gym.Env):
         )
         self.action_space = spaces.Discrete(3)
         self._initial_seed = seed
+        self.backend_seed: int | None = None
         self._ladder = SpeedLadder(scenario.ego)
         self._decisions = 0
         self._speed = scenario.ego.depart_speed
@@ -68,7 +70,8 @@ class IntersectionEnv(gym.Env):
         if seed is None and self._initial_seed is not None:
             seed, self._initial_seed = self._initial_seed, None
         super().reset(seed=seed)
-        self.backend.reset(int(self.np_random.integers(2**31 - 1)))
+        self.backend_seed = int(self.np_random.integers(2**31 - 1))  # SUMO's --seed
+        self.backend.reset(self.backend_seed)
         self._ladder = SpeedLadder(self.scenario.ego)
         self._decisions = 0
         vehicles = self.backend.vehicles()
@@ -91,7 +94,8 @@ class IntersectionEnv(gym.Env):
             "arrived": flags.arrived,
             "on_road": flags.on_road,
             "time": self._decisions * self.scenario.env.decision_interval,
-            "crossing_time": flags.crossing_time,
+            # None until the ego reaches its destination edge (NaN would break equality checks).
+            "crossing_time": None if math.isnan(flags.crossing_time) else flags.crossing_time,
             "target_speed": target,
         }
         return self._observe(self.backend.vehicles()), reward, terminated, truncated, info

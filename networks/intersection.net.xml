@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-13T05:08:14.312500+00:00 by Eclipse SUMO netconvert 1.28.0
+<!-- generated on 2026-12-13T05:15:29.100911+00:00 by Eclipse SUMO netconvert 1.28.0
 <netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
 
     <input>
@@ -10,7 +10,7 @@
     </input>
 
     <output>
-        <output-file value="intersection.net.xml"/>
+        <output-file value="/work/main/networks/intersection.net.xml"/>
     </output>
 
     <processing>

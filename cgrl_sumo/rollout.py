@@ -1,0 +1,119 @@
+"""Running episodes with a policy and summarising them (simulate, compare, evaluate).
+
+Seeds: training episode i of a run with seed s uses env seed ``s * 1_000_000 + i``;
+evaluation episode i with evaluation seed e uses ``EVAL_SEED_BASE + e * 1_000_000 + i``.
+The two ranges are disjoint for seeds below 500 (RunConfig enforces it).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from typing import Callable
+
+import numpy as np
+
+from cgrl_sumo.control import ACCELERATE, CONSTANT, DECELERATE
+from cgrl_sumo.errors import InputError
+
+EVAL_SEED_BASE = 500_000_000
+SEED_STRIDE = 1_000_000
+SCRIPTED_POLICIES = ("constant", "accelerate", "decelerate", "random")
+
+Policy = Callable[[dict, np.random.Generator], int]
+
+
+def train_episode_seed(run_seed: int, episode: int) -> int:
+    return run_seed * SEED_STRIDE + episode
+
+
+def eval_episode_seed(eval_seed: int, episode: int) -> int:
+    return EVAL_SEED_BASE + eval_seed * SEED_STRIDE + episode
+
+
+def scripted_policy(name: str) -> Policy:
+    """A fixed-action or uniformly random policy by name."""
+    fixed = {"constant": CONSTANT, "accelerate": ACCELERATE, "decelerate": DECELERATE}
+    if name in fixed:
+        action = fixed[name]
+        return lambda obs, rng: action
+    if name == "random":
+        return lambda obs, rng: int(rng.integers(3))
+    raise InputError(f"policy: unknown policy {name!r} (known: {', '.join(SCRIPTED_POLICIES)})")
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    seed: int
+    episode_return: float
+    length: int  # decisions
+    crashed: bool
+    arrived: bool
+    mean_speed: float  # [m/s] mean of the ego's speed over the episode's decisions
+    crossing_time: float  # [s] ego entry to its destination edge; nan if it never got there
+    wall_time: float  # [s]
+
+
+def run_episode(env, policy: Policy, seed: int, rng: np.random.Generator) -> EpisodeResult:
+    start = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    total, speeds, done = 0.0, [], False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(policy(obs, rng))
+        total += reward
+        speeds.append(info["speed"])
+        done = terminated or truncated
+    return EpisodeResult(
+        seed=seed,
+        episode_return=total,
+        length=len(speeds),
+        crashed=bool(info["crashed"]),
+        arrived=bool(info["arrived"]),
+        mean_speed=float(np.mean(speeds)),
+        crossing_time=math.nan if info["crossing_time"] is None else float(info["crossing_time"]),
+        wall_time=time.perf_counter() - start,
+    )
+
+
+def run_episodes(env, policy: Policy, seeds: list[int], progress: Callable[[EpisodeResult], None] | None = None) -> list[EpisodeResult]:
+    rng = np.random.default_rng(seeds[0] if seeds else 0)
+    results = []
+    for seed in seeds:
+        results.append(run_episode(env, policy, seed, rng))
+        if progress:
+            progress(results[-1])
+    return results
+
+
+def _ci95(values: np.ndarray) -> float:
+    """Half-width of the normal-approximation 95% confidence interval of the mean."""
+    return float(1.96 * values.std(ddof=1) / math.sqrt(len(values))) if len(values) > 1 else float("nan")
+
+
+def summarize(results: list[EpisodeResult]) -> dict[str, float]:
+    """The metrics of simulate/evaluate: rates as fractions, plus 95% CI half-widths."""
+    crashed = np.array([r.crashed for r in results], dtype=float)
+    returns = np.array([r.episode_return for r in results])
+    speeds = np.array([r.mean_speed for r in results])
+    crossing = np.array([r.crossing_time for r in results])
+    steps = sum(r.length for r in results)
+    wall = sum(r.wall_time for r in results)
+    crossed = crossing[~np.isnan(crossing)]
+    return {
+        "episodes": len(results),
+        "collision_rate": float(crashed.mean()),
+        "collision_rate_ci95": _ci95(crashed),
+        "arrival_rate": float(np.mean([r.arrived for r in results])),
+        "avg_reward": float(returns.mean()),
+        "avg_reward_ci95": _ci95(returns),
+        "avg_speed": float(speeds.mean()),
+        "avg_speed_ci95": _ci95(speeds),
+        "avg_length": float(np.mean([r.length for r in results])),
+        "crossing_time": float(crossed.mean()) if crossed.size else float("nan"),
+        "steps_per_s": steps / wall if wall > 0 else float("nan"),
+    }
+
+
+def episode_rows(results: list[EpisodeResult]) -> list[dict]:
+    return [asdict(r) for r in results]

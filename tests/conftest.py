@@ -1,0 +1,19 @@
+import subprocess
+import sys
+
+import pytest
+
+
+def run_cli(*args: str, check: bool = False, timeout: float = 600) -> subprocess.CompletedProcess:
+    """Runs ``cgrl-sumo`` for real in a subprocess (one libsumo per process)."""
+    done = subprocess.run(
+        [sys.executable, "-m", "cgrl_sumo.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
+    if check and done.returncode != 0:
+        raise AssertionError(f"cgrl-sumo {' '.join(args)} failed:\n{done.stdout}\n{done.stderr}")
+    return done
+
+
+@pytest.fixture
+def cli():
+    return run_cli

@@ -1,0 +1,169 @@
+"""The SUMO env for real: gymnasium's checker, determinism, scripted behaviour."""
+
+import math
+import textwrap
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cgrl_sumo
+from cgrl_sumo.network import build_net
+from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize
+
+
+@pytest.fixture
+def make():
+    envs = []
+
+    def _make(**kwargs):
+        env = cgrl_sumo.make_env(**kwargs)
+        envs.append(env)
+        return env
+
+    yield _make
+    for env in envs:
+        env.close()
+
+
+def test_check_env_passes(make):
+    env = make(scenario="left", seed=0)
+    check_env(env, skip_render_check=True)
+
+
+def test_registered_with_gymnasium():
+    env = gymnasium.make(cgrl_sumo.ENV_ID, scenario="right")
+    try:
+        obs, info = env.reset(seed=3)
+        assert obs["features"].shape == (15, 7) and env.action_space.n == 3
+        obs, reward, terminated, truncated, info = env.step(0)
+        assert set(info["reward_terms"]) == {"collision", "high_speed", "on_road", "task"}
+        for key in ("crashed", "arrived", "on_road", "speed"):
+            assert key in info
+    finally:
+        env.close()
+
+
+def _trajectory(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    out = [obs["features"].copy(), obs["adjacency"].copy()]
+    rewards = []
+    for a in actions:
+        obs, r, term, trunc, _ = env.step(a)
+        out += [obs["features"].copy(), obs["adjacency"].copy()]
+        rewards.append(r)
+        if term or trunc:
+            break
+    return out, rewards
+
+
+def test_same_seed_same_trajectory(make):
+    env = make(scenario="left")
+    actions = np.random.default_rng(0).integers(0, 3, 13)
+    first, r1 = _trajectory(env, 11, actions)
+    second, r2 = _trajectory(env, 11, actions)
+    other, _ = _trajectory(env, 12, actions)
+    assert r1 == r2 and len(first) == len(second)
+    assert all(np.array_equal(a, b) for a, b in zip(first, second))
+    assert not np.array_equal(first[0], other[0])
+
+
+def test_fifteen_hvs_and_observation_contents(make):
+    env = make(scenario="straight")
+    present = []
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        present.append(obs["features"][:, 0].sum())
+        ego = obs["features"][0]
+        assert ego[0] == 1
+        assert ego[5] == pytest.approx(0, abs=1e-3) and ego[6] == pytest.approx(1, abs=1e-3)  # driving north
+        assert ego[2] < 0 and ego[4] > 0  # south arm, moving north
+    # 15 HVs are kept in the scene whenever the short arms have room: most rows are filled.
+    assert np.mean(present) >= 9
+
+
+def test_accelerate_on_left_collides_sometimes(make):
+    env = make(scenario="left")
+    summary = summarize(run_episodes(env, scripted_policy("accelerate"), list(range(30))))
+    assert 0 < summary["collision_rate"] < 1
+    assert summary["arrival_rate"] > 0
+
+
+def test_empty_intersection_accelerate_always_arrives(make):
+    for task in ("left", "straight", "right"):
+        env = make(scenario=task, hv_count=0)
+        results = run_episodes(env, scripted_policy("accelerate"), list(range(5)))
+        env.close()
+        assert all(r.arrived and not r.crashed for r in results)
+        assert all(r.length < 13 for r in results)
+
+
+def test_decelerate_stops_the_ego_without_crash(make):
+    env = make(scenario="left", hv_count=0)
+    obs, _ = env.reset(seed=0)
+    for _ in range(13):
+        obs, reward, terminated, truncated, info = env.step(2)
+        if terminated or truncated:
+            break
+    assert truncated and not info["crashed"] and info["speed"] < 0.5 and reward == 0
+
+
+def test_hvs_on_minor_arms_yield(make):
+    """HVs approaching on the minor arms slow for the main road; main-road HVs do not."""
+    env = make(scenario="left")
+    backend = env.backend
+    minor, main = [], []
+    for seed in range(6):
+        env.reset(seed=seed)
+        for _ in range(13):
+            _, _, terminated, truncated, _ = env.step(2)  # the ego stays out of the way
+            v = backend.vehicles()
+            speed = v.speed[1:]
+            x, y = v.x[1:], v.y[1:]
+            toward = (x * v.vx[1:] + y * v.vy[1:]) < 0  # moving towards the centre
+            near = (np.hypot(x, y) > 8) & (np.hypot(x, y) < 20) & toward
+            minor += list(speed[near & (np.abs(x) < 4)])
+            main += list(speed[near & (np.abs(y) < 4)])
+            if terminated or truncated:
+                break
+    assert len(minor) > 20 and len(main) > 20
+    assert np.mean(minor) < 0.75 * np.mean(main)
+
+
+def test_second_libsumo_env_in_one_process_raises(make):
+    make(scenario="left")
+    with pytest.raises(RuntimeError, match="one simulation per process"):
+        cgrl_sumo.make_env(scenario="left")
+
+
+def test_users_own_scenario_and_net(tmp_path, make):
+    """Another netconvert intersection (45 m arms, own edge names) works without code changes."""
+    (tmp_path / "t.nod.xml").write_text(textwrap.dedent("""\
+        <nodes>
+            <node id="J" x="0" y="0" type="priority"/>
+            <node id="A" x="0" y="-55" type="dead_end"/> <node id="B" x="0" y="55" type="dead_end"/>
+            <node id="P" x="55" y="0" type="dead_end"/>  <node id="Q" x="-55" y="0" type="dead_end"/>
+        </nodes>"""))
+    edges = "".join(
+        f'<edge id="{a}{b}" from="{a}" to="{b}" numLanes="1" speed="12" priority="{p}"/>'
+        for a, b, p in [("A", "J", 1), ("J", "A", 1), ("B", "J", 1), ("J", "B", 1),
+                        ("P", "J", 3), ("J", "P", 3), ("Q", "J", 3), ("J", "Q", 3)]
+    )
+    (tmp_path / "t.edg.xml").write_text(f"<edges>{edges}</edges>")
+    net = build_net(tmp_path / "t")
+    scenario = tmp_path / "mine.xml"
+    scenario.write_text(textwrap.dedent(f"""\
+        <scenario task="mine">
+            <net file="{net.name}"/>
+            <env duration="15"/>
+            <ego origin="AJ" destination="JP" depart_pos="10" depart_speed="4.5" arrival_pos="30"/>
+            <traffic hv_count="8"/>
+        </scenario>"""))
+    env = make(scenario=str(scenario), seed=1)
+    summary = summarize(run_episodes(env, scripted_policy("accelerate"), [1, 2, 3]))
+    assert summary["episodes"] == 3 and summary["avg_length"] >= 1
+    env.close()
+    env = make(scenario=str(scenario), hv_count=0)
+    result = run_episodes(env, scripted_policy("accelerate"), [0])[0]
+    assert result.arrived and not result.crashed and result.mean_speed > 4.5

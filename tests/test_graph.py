@@ -1,0 +1,65 @@
+"""The graph builder on hand-made vehicle states (SPEC section 5)."""
+
+import numpy as np
+import pytest
+
+from cgrl_sumo.config import EnvConfig, GraphConfig
+from cgrl_sumo.graph import build_graph
+from cgrl_sumo.vehicles import Vehicles
+
+ENV, GRAPH = EnvConfig(), GraphConfig()
+
+
+def vehicles(rows):
+    """rows of (x, y, speed, heading)."""
+    return Vehicles.from_rows([f"v{i}" for i in range(len(rows))], rows)
+
+
+def test_row0_is_ego_then_nearest_by_distance():
+    g = build_graph(vehicles([(0, 0, 5, 0), (50, 0, 0, 0), (3, 4, 0, 0), (0, -20, 0, 0)]), GRAPH, ENV)
+    assert list(g.rows) == [0, 2, 3, 1]
+    assert g.features[1, 1] == pytest.approx(3 / 100) and g.features[1, 2] == pytest.approx(4 / 100)
+
+
+def test_absent_rows_are_zero_and_count_capped():
+    g = build_graph(vehicles([(0, 0, 1, 0), (1, 1, 1, 0)]), GRAPH, ENV)
+    assert g.features.shape == (15, 7) and g.adjacency.shape == (15, 15)
+    assert g.features[:2, 0].tolist() == [1, 1]
+    assert not g.features[2:].any() and not g.adjacency[2:].any() and not g.adjacency[:, 2:].any()
+    many = build_graph(vehicles([(i, 0, 0, 0) for i in range(30)]), GRAPH, ENV)
+    assert many.features[:, 0].sum() == 15 and list(many.rows) == list(range(15))
+
+
+def test_thresholds_are_strict_at_10m_and_30m():
+    g = build_graph(
+        vehicles([(0, 0, 0, 0), (10.0, 0, 0, 0), (9.999, 0, 0, 0), (0, 30.0, 0, 0), (0, 29.999, 0, 0)]), GRAPH, ENV
+    )
+    index = {v: r for r, v in enumerate(g.rows)}
+    edge = lambda a, b: g.adjacency[index[a], index[b]]
+    assert edge(0, 1) == 0 and edge(0, 2) == 1
+    assert edge(0, 3) == 0 and edge(0, 4) == 1
+    assert edge(1, 2) == 1 and edge(3, 4) == 1  # 0.001 m apart
+    assert edge(2, 4) == 1  # |dx| 9.999, |dy| 29.999
+    assert edge(1, 4) == 0  # |dx| 10
+
+
+def test_adjacency_symmetric_zero_diagonal_binary():
+    rng = np.random.default_rng(0)
+    rows = [(x, y, s, h) for x, y, s, h in rng.uniform([-40, -40, 0, -3], [40, 40, 10, 3], (15, 4))]
+    a = build_graph(vehicles(rows), GRAPH, ENV).adjacency
+    assert np.array_equal(a, a.T) and not np.diag(a).any() and set(np.unique(a)) <= {0.0, 1.0}
+
+
+def test_thresholds_configurable():
+    near = vehicles([(0, 0, 0, 0), (15, 0, 0, 0)])
+    assert build_graph(near, GRAPH, ENV).adjacency[0, 1] == 0
+    assert build_graph(near, GraphConfig(dx=20), ENV).adjacency[0, 1] == 1
+
+
+def test_normalisation_and_heading():
+    g = build_graph(vehicles([(-100, 100, 10, np.pi / 2), (250, 0, 40, np.pi)]), GRAPH, ENV)
+    ego, far = g.features[0], g.features[1]
+    assert ego[1] == -1 and ego[2] == 1
+    assert ego[3] == pytest.approx(0, abs=1e-6) and ego[4] == pytest.approx(0.5)  # north at 10 m/s
+    assert ego[5] == pytest.approx(0, abs=1e-6) and ego[6] == pytest.approx(1)
+    assert far[1] == 1 and far[3] == -1  # clipped
