@@ -57,3 +57,65 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
         "sim_steps_per_decision": substeps,
         "env_over_raw": env_time / raw_time,
     }
+
+
+def _synthetic_transitions(learner, count: int, rows: int, seed: int = 0) -> None:
+    """Fills the replay buffer with graphs shaped like the intersection's observations
+    (8-15 present vehicles, about 30 directed edges each)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        features = np.zeros((rows, 7), dtype=np.float32)
+        n = int(rng.integers(8, rows + 1))
+        features[:n] = rng.uniform(-1, 1, (n, 7))
+        features[:n, 0] = 1.0
+        upper = np.triu(rng.random((rows, rows)) < 0.15, 1)
+        adjacency = (upper | upper.T).astype(np.float32)
+        adjacency[n:], adjacency[:, n:] = 0, 0
+        obs = {"features": features, "adjacency": adjacency}
+        learner.buffer.add(obs, int(rng.integers(3)), float(rng.normal()), obs, bool(rng.random() < 0.1))
+
+
+def _time_updates(learner, batch_size: int, repeats: int) -> float:
+    """Mean ms of sample + update (forward, backward, Adam step, target sync check)."""
+    for _ in range(5):  # warm-up
+        learner.update(learner.buffer.sample(batch_size, learner.rng))
+    start = time.perf_counter()
+    for _ in range(repeats):
+        learner.update(learner.buffer.sample(batch_size, learner.rng))
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
+def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats: int = 50, pyg: bool = True, threads: int | None = None) -> dict:
+    """ms per learner update for each model, on the trainer's thread count, beside the
+    same architecture built from PyTorch Geometric's sparse layers (dev dependency)."""
+    import torch
+
+    from cgrl_sumo.config import RunConfig
+    from cgrl_sumo.learner import DQNLearner
+    from cgrl_sumo.models import MODELS
+    from cgrl_sumo.train import make_train_config
+
+    threads = threads or RunConfig().torch_threads
+    torch.set_num_threads(threads)
+    models = models or list(MODELS)
+    update_ms, pyg_update_ms = {}, {}
+    for name in models:
+        config = make_train_config(name, {}, {"learner.batch_size": batch_size})
+        learner = DQNLearner(config.model, config.learner, config.causal, rows=15, seed=0)
+        _synthetic_transitions(learner, 1000, 15)
+        update_ms[name] = _time_updates(learner, batch_size, repeats)
+        if pyg and not config.model.causal:
+            from cgrl_sumo.pyg_baseline import PyGQNetwork
+
+            learner.q_online = PyGQNetwork(config.model)
+            learner.q_target = PyGQNetwork(config.model)
+            learner.q_target.load_state_dict(learner.q_online.state_dict())
+            learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr)
+            pyg_update_ms[name] = _time_updates(learner, batch_size, max(10, repeats // 3))
+    return {
+        "batch_size": batch_size,
+        "torch_threads": threads,
+        "update_ms": update_ms,
+        "pyg_update_ms": pyg_update_ms,
+        "speedup_over_pyg": {k: pyg_update_ms[k] / update_ms[k] for k in pyg_update_ms},
+    }

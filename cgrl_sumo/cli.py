@@ -116,6 +116,62 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def _settings(pairs: list[str]) -> dict:
+    settings = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or "." not in key:
+            raise InputError(f"--set {pair}: expected SECTION.FIELD=VALUE (sections: run, model, learner, causal)")
+        settings[key.strip()] = value.strip()
+    return settings
+
+
+def cmd_train(args) -> int:
+    from cgrl_sumo.train import Trainer, make_train_config
+
+    if args.resume:
+        trainer = Trainer.resume(args.resume, episodes=args.episodes, progress=not args.no_progress)
+    else:
+        from cgrl_sumo.config import ConfigError
+
+        episodes = 1000 if args.episodes is None else args.episodes
+        run = {"backend": args.backend, "scenario": args.scenario, "episodes": episodes, "seed": args.seed,
+               "out": args.out, "checkpoint_every": args.checkpoint_every}
+        try:
+            config = make_train_config(args.model, run, _settings(args.set))
+        except ConfigError as error:
+            raise InputError(f"config {error.field}: {error.message}") from None
+        trainer = Trainer.create(config, _overrides(args), progress=not args.no_progress)
+    run_dir = trainer.run()
+    print(f"run folder: {run_dir} ({trainer.episode}/{trainer.config.run.episodes} episodes)")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from cgrl_sumo.evaluate import evaluate
+
+    report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress)
+    if args.json:
+        _print_json(report)
+    else:
+        print(f"{report['model']} on {report['scenario']} ({report['backend']}), {report['episodes']} episodes:")
+        print(f"  C.R. {report['collision_rate']:.2f} % +- {report['collision_rate_ci95']:.2f}")
+        print(f"  A.R. {report['avg_reward']:.3f} +- {report['avg_reward_ci95']:.3f}")
+        print(f"  A.V. {report['avg_speed']:.3f} +- {report['avg_speed_ci95']:.3f} m/s")
+        print(f"  saved to {report['saved_to']}")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from pathlib import Path
+
+    from cgrl_sumo.plot import plot_runs
+
+    out = Path(args.out) if args.out else Path(args.run_dirs[0]) / "curves.png"
+    print(f"wrote {plot_runs([Path(d) for d in args.run_dirs], out, window=args.window)}")
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
 
 
@@ -152,17 +208,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 
-    _add_learning_commands(sub)
+    p = sub.add_parser("train", help="train a model (default: cgrl) on a scenario; resumable")
+    _scenario_args(p)
+    p.add_argument("--model", default="cgrl", help="gcn-dqn, gcn-double-dqn, gcn-dueling-dqn, gcn-d3qn, gat-d3qn, gcn-gat-d3qn, cgrl (default)")
+    p.add_argument("--episodes", type=int, default=None, help="training episodes (default 1000, as the paper; with --resume: extend to this many)")
+    p.add_argument("--seed", type=int, default=0, help="master seed, 0-499 (evaluation seeds are disjoint)")
+    p.add_argument("--out", default="runs", help="parent folder of run folders (default: runs)")
+    p.add_argument("--checkpoint-every", type=int, default=100, help="episodes between checkpoints")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="any config field, e.g. learner.lr=3e-4, model.hidden=32, causal.beta=0.5 (repeatable)")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run where it stopped (--episodes may extend it)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("evaluate", help="greedy policy of a run on held-out seeds: C.R., A.R., A.V. with 95% CIs")
+    p.add_argument("run_dir")
+    p.add_argument("--episodes", type=int, default=2000, help="test episodes (paper: 2000)")
+    p.add_argument("--seed", type=int, default=0, help="evaluation seed (disjoint from training seeds)")
+    p.add_argument("--backend", default=None, help="evaluate on another backend than the one trained on")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("plot", help="training curves (reward and loss, smoothed) of runs as a PNG")
+    p.add_argument("run_dirs", nargs="+")
+    p.add_argument("--out", default=None, help="PNG path (default: <first run>/curves.png)")
+    p.add_argument("--window", type=int, default=50, help="smoothing window in episodes")
+    p.set_defaults(func=cmd_plot)
     return parser
-
-
-def _add_learning_commands(sub) -> None:
-    """train / evaluate / plot / compare / inspect (added by the learner modules)."""
-    try:
-        from cgrl_sumo import commands
-    except ImportError:
-        return
-    commands.add_commands(sub, _scenario_args, _print_json, _metrics_table)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -327,7 +327,7 @@ def build(cls: type, values: dict[str, Any], prefix: str = "") -> Any:
         raise ConfigError(f"{prefix}{error.field}", error.message) from None
 
 
-def override(config: Any, values: dict[str, Any]) -> Any:
+def override(config: Any, values: dict[str, Any], prefix: str = "") -> Any:
     """A copy of ``config`` with dotted keys (``"learner.lr"``) replaced, validated."""
     nested: dict[str, Any] = {}
     for key, value in values.items():
@@ -340,12 +340,12 @@ def override(config: Any, values: dict[str, Any]) -> Any:
     for key, value in nested.items():
         current = getattr(config, key, None)
         if isinstance(value, dict) and dataclasses.is_dataclass(current):
-            plain[key] = override(current, value)
+            plain[key] = override(current, value, prefix=f"{prefix}{key}.")
         else:
             plain[key] = value
     merged = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)}
     merged.update(plain)
-    return build(type(config), {k: v for k, v in merged.items()})
+    return build(type(config), merged, prefix=prefix)
 
 
 def to_dict(config: Any) -> dict[str, Any]:

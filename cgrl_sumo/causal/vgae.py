@@ -1,0 +1,89 @@
+"""CGRL's causal VGAE (paper IV-D, eq. 19-21, 27): a variational graph auto-encoder whose
+latent splits into causal and spurious parts, and the causal adjacency it decodes."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from cgrl_sumo.config import CausalConfig
+from cgrl_sumo.nn.layers import DenseGCNConv, normalized_adjacency
+from cgrl_sumo.nn.qnetwork import CausalOutputs
+
+
+class CausalVGAE(nn.Module):
+    r"""Variational graph auto-encoder of `Kipf & Welling (2016)
+    <https://arxiv.org/abs/1611.07308>`_ with a split latent.
+
+    .. math::
+        H = \mathrm{ReLU}(\tilde{A} F W_0), \quad
+        \mu = \tilde{A} H W_\mu, \quad \log\sigma^2 = \tilde{A} H W_\sigma, \quad
+        Z = \mu + \sigma \odot \epsilon = [Z_c \,|\, Z_s], \quad
+        A_c = \sigma(Z_c Z_c^\top) \odot A
+
+    Two choices differ from the paper's text, both following the VGAE reference: Ã adds
+    self-loops (eq. 20 writes D^-1/2 A D^-1/2, which would zero isolated vehicles), and
+    mu and log sigma^2 have their own weights W_mu, W_sigma (eq. 21 writes one shared W_1,
+    which would tie the variance to the mean).
+
+    Args:
+        in_features: node feature width (7).
+        config: latent width L, the causal share, hidden width.
+
+    Shapes:
+        features (B, N, F), adjacency (B, N, N) binary, mask (B, N) -> :class:`CausalOutputs`
+        with z_causal (B, N, Lc), z_spurious (B, N, L - Lc), causal_adjacency (B, N, N)
+    """
+
+    def __init__(self, in_features: int, config: CausalConfig):
+        super().__init__()
+        self.config = config
+        self.gcn = DenseGCNConv(in_features, config.vgae_hidden)
+        self.gcn_mu = DenseGCNConv(config.vgae_hidden, config.latent)
+        self.gcn_logvar = DenseGCNConv(config.vgae_hidden, config.latent)
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        for layer in (self.gcn, self.gcn_mu, self.gcn_logvar):
+            layer.reset_parameters()
+
+    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor, sample: bool = True) -> CausalOutputs:
+        norm = normalized_adjacency(adjacency)  # (B, N, N)
+        hidden = torch.relu(self.gcn(features, norm, mask))  # (B, N, Hv)
+        mu = self.gcn_mu(hidden, norm, mask)  # (B, N, L)
+        logvar = self.gcn_logvar(hidden, norm, mask).clamp(-10.0, 10.0)
+        z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu
+        z = z * mask.unsqueeze(-1).to(z.dtype)
+        Lc = self.config.causal_dim
+        z_causal, z_spurious = z[..., :Lc], z[..., Lc:]
+        causal_adjacency = torch.sigmoid(z_causal @ z_causal.transpose(1, 2)) * adjacency  # eq. 27, observed edges only
+        return CausalOutputs(z_causal, z_spurious, mu, logvar, causal_adjacency, adjacency, mask)
+
+    def __repr__(self) -> str:
+        c = self.config
+        return f"{self.__class__.__name__}(hidden={c.vgae_hidden}, latent={c.latent}, causal={c.causal_dim})"
+
+
+def vgae_loss(out: CausalOutputs) -> Tensor:
+    """Negative ELBO (paper eq. 21, negated): weighted BCE reconstruction of A from
+    sigma(z_i . z_j) over pairs of present vehicles, plus KL(q(Z) || N(0, I)) per node.
+
+    As in the VGAE reference, positives are up-weighted by #negatives / #positives so the
+    sparse A is not reconstructed as all zeros.
+    """
+    z = torch.cat([out.z_causal, out.z_spurious], dim=-1)  # (B, N, L)
+    B, N, _ = z.shape
+    present = out.mask.unsqueeze(-1) & out.mask.unsqueeze(-2)  # (B, N, N)
+    pairs = present & ~torch.eye(N, dtype=torch.bool, device=z.device)
+    logits = (z @ z.transpose(1, 2))[pairs]
+    target = out.adjacency[pairs]
+    positives = target.sum()
+    negatives = target.numel() - positives
+    pos_weight = (negatives / positives.clamp(min=1.0)).clamp(min=1.0).detach()
+    reconstruction = (
+        F.binary_cross_entropy_with_logits(logits, target, pos_weight=pos_weight) if logits.numel() else z.sum() * 0.0
+    )
+    kl_nodes = 0.5 * (out.mu.pow(2) + out.logvar.exp() - 1.0 - out.logvar).sum(-1)  # (B, N)
+    kl = (kl_nodes * out.mask).sum() / out.mask.sum().clamp(min=1)
+    return reconstruction + kl

@@ -1,0 +1,1 @@
+"""Neural network parts: dense graph layers and the Q-network."""

@@ -1,0 +1,124 @@
+"""The graph Q-network: encoder (GCN, GAT or GCN-GAT), masked mean pooling, two FC layers,
+plain or dueling head (paper IV-B, V-B2). CGRL is the GCN-GAT network whose encoder runs
+on the causal adjacency of :class:`~cgrl_sumo.causal.vgae.CausalVGAE`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+from torch import Tensor, nn
+
+from cgrl_sumo.config import CausalConfig, ModelConfig
+from cgrl_sumo.nn.layers import (
+    DenseGATv2Conv,
+    DenseGCN2Conv,
+    DenseGCNConv,
+    attention_pairs,
+    masked_mean,
+    normalized_adjacency,
+)
+
+
+class GraphEncoder(nn.Module):
+    """Node embeddings of one graph batch, by encoder kind.
+
+    - ``gcn``: GCN -> ReLU+LayerNorm -> GCN.
+    - ``gat``: GATv2 -> ReLU+LayerNorm -> GATv2 (heads concatenated).
+    - ``gcn-gat`` (paper): GCNII -> ReLU+LayerNorm -> GCNII -> GATv2 -> ReLU+LayerNorm -> GATv2.
+
+    All start from a linear projection of the 7 input features to ``hidden`` (GCNII needs
+    x0 at the width of x).
+
+    Shapes: features (B, N, 7), adjacency (B, N, N), mask (B, N) -> (B, N, hidden)
+    """
+
+    def __init__(self, config: ModelConfig, in_features: int = 7):
+        super().__init__()
+        self.kind = config.encoder
+        H, heads = config.hidden, config.heads
+        self.project = nn.Linear(in_features, H)
+        self.norm_a = nn.LayerNorm(H)
+        if self.kind == "gcn":
+            self.conv_a, self.conv_b = DenseGCNConv(H, H), DenseGCNConv(H, H)
+        if self.kind == "gcn-gat":
+            self.conv_a = DenseGCN2Conv(H, config.gcnii_alpha, config.gcnii_lambda, layer=1)
+            self.conv_b = DenseGCN2Conv(H, config.gcnii_alpha, config.gcnii_lambda, layer=2)
+        if self.kind in ("gat", "gcn-gat"):
+            self.gat_a = DenseGATv2Conv(H, H // heads, heads)
+            self.gat_b = DenseGATv2Conv(H, H // heads, heads)
+        if self.kind == "gcn-gat":
+            self.norm_b = nn.LayerNorm(H)
+
+    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor) -> Tensor:
+        m = mask.unsqueeze(-1).to(features.dtype)  # (B, N, 1)
+        x = self.project(features) * m  # (B, N, H)
+        if self.kind == "gcn":
+            norm = normalized_adjacency(adjacency)
+            x = self.norm_a(torch.relu(self.conv_a(x, norm, mask))) * m
+            return self.conv_b(x, norm, mask)
+        pairs = attention_pairs(adjacency)  # shared by both GATv2 layers
+        if self.kind == "gat":
+            x = self.norm_a(torch.relu(self.gat_a(x, adjacency, mask, pairs))) * m
+            return self.gat_b(x, adjacency, mask, pairs)
+        norm = normalized_adjacency(adjacency)
+        x0 = x
+        x = self.norm_a(torch.relu(self.conv_a(x, x0, norm, mask))) * m
+        x = self.conv_b(x, x0, norm, mask)
+        x = self.norm_b(torch.relu(self.gat_a(x, adjacency, mask, pairs))) * m
+        return self.gat_b(x, adjacency, mask, pairs)
+
+
+class CausalOutputs(NamedTuple):
+    """What the CGRL objective needs from one forward pass (None for other models)."""
+
+    z_causal: Tensor  # (B, N, Lc)
+    z_spurious: Tensor  # (B, N, Ls)
+    mu: Tensor  # (B, N, L)
+    logvar: Tensor  # (B, N, L)
+    causal_adjacency: Tensor  # (B, N, N) A_c
+    adjacency: Tensor  # (B, N, N) the observed A
+    mask: Tensor  # (B, N)
+
+
+class QNetwork(nn.Module):
+    """Q(s, .) for the three actions from the graph observation.
+
+    ``forward`` returns Q of shape (B, n_actions), plus the :class:`CausalOutputs` when
+    ``with_causal=True`` on a CGRL network. In training mode CGRL samples the VGAE latent
+    (reparameterisation); in eval mode it uses the mean.
+
+    Shapes: features (B, N, 7), adjacency (B, N, N) -> (B, n_actions)
+    """
+
+    def __init__(self, config: ModelConfig, causal: CausalConfig | None = None, in_features: int = 7, n_actions: int = 3):
+        super().__init__()
+        self.config = config
+        self.vgae = None
+        if config.causal:
+            from cgrl_sumo.causal.vgae import CausalVGAE
+
+            self.vgae = CausalVGAE(in_features, causal or CausalConfig())
+        self.encoder = GraphEncoder(config, in_features)
+        F_ = config.fc_hidden
+        self.fc = nn.Sequential(nn.Linear(config.hidden, F_), nn.ReLU(), nn.Linear(F_, F_), nn.ReLU())
+        if config.dueling:
+            self.value, self.advantage = nn.Linear(F_, 1), nn.Linear(F_, n_actions)
+        else:
+            self.head = nn.Linear(F_, n_actions)
+
+    def forward(self, features: Tensor, adjacency: Tensor, with_causal: bool = False):
+        mask = features[..., 0] > 0.5  # (B, N) presence column
+        causal = None
+        if self.vgae is not None:
+            causal = self.vgae(features, adjacency, mask, sample=self.training)
+            adjacency = causal.causal_adjacency
+        nodes = self.encoder(features, adjacency, mask)  # (B, N, H)
+        latent = self.fc(masked_mean(nodes, mask))  # (B, F)
+        if self.config.dueling:
+            advantage = self.advantage(latent)  # (B, A)
+            q = self.value(latent) + advantage - advantage.mean(1, keepdim=True)  # paper eq. 14
+        else:
+            q = self.head(latent)
+        return (q, causal) if with_causal else q

@@ -1,0 +1,133 @@
+"""The DQN learner: targets, dueling head, target sync, checkpoints, and that it can fit."""
+
+import numpy as np
+import pytest
+import torch
+
+from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
+from cgrl_sumo.learner import DQNLearner, ReplayBatch
+from cgrl_sumo.models import MODEL_PRESETS, MODELS
+from cgrl_sumo.nn.qnetwork import QNetwork
+from cgrl_sumo.train import make_train_config
+
+N = 15
+
+
+def graph(n, rng):
+    features = np.zeros((N, 7), dtype=np.float32)
+    features[:n] = rng.uniform(-1, 1, (n, 7))
+    features[:n, 0] = 1
+    upper = np.triu(rng.random((N, N)) < 0.3, 1)
+    adjacency = (upper | upper.T).astype(np.float32)
+    adjacency[n:], adjacency[:, n:] = 0, 0
+    return {"features": features, "adjacency": adjacency}
+
+
+class FixedQ(torch.nn.Module):
+    """A 'network' returning a fixed table per graph, to test the target maths exactly."""
+
+    def __init__(self, table):
+        super().__init__()
+        self.table = table
+        self.dummy = torch.nn.Parameter(torch.zeros(()))
+
+    def forward(self, features, adjacency, with_causal=False):
+        q = self.table[features[:, 0, 1].long()] + self.dummy
+        return (q, None) if with_causal else q
+
+
+def test_double_vs_plain_dqn_target():
+    # next state 0: online prefers action 2, target values [1, 5, 3]
+    online = torch.tensor([[0.0, 1.0, 9.0]])
+    target = torch.tensor([[1.0, 5.0, 3.0]])
+    features = torch.zeros(1, N, 7)
+    batch = ReplayBatch(features, torch.zeros(1, N, N), torch.tensor([0]), torch.tensor([1.0]), features,
+                        torch.zeros(1, N, N), torch.tensor([0.0]))
+    for double, expected in [(True, 1 + 0.95 * 3), (False, 1 + 0.95 * 5)]:
+        learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(double=double), CausalConfig(), N)
+        learner.q_online, learner.q_target = FixedQ(online), FixedQ(target)
+        learner.optimizer = torch.optim.SGD(learner.q_online.parameters(), lr=0.0)
+        stats = learner.update(batch)
+        assert stats.td_loss == pytest.approx((expected - 0.0) ** 2)
+    # terminated transitions do not bootstrap; truncation is not stored as termination
+    learner.update(batch._replace(terminated=torch.tensor([1.0])))
+    assert learner.update(batch._replace(terminated=torch.tensor([1.0]))).td_loss == pytest.approx(1.0)
+
+
+def test_dueling_aggregation():
+    net = QNetwork(ModelConfig(encoder="gcn", dueling=True))
+    rng = np.random.default_rng(0)
+    g = graph(5, rng)
+    f, a = torch.from_numpy(g["features"])[None], torch.from_numpy(g["adjacency"])[None]
+    q = net(f, a)
+    with torch.no_grad():
+        mask = f[..., 0] > 0.5
+        from cgrl_sumo.nn.layers import masked_mean
+
+        latent = net.fc(masked_mean(net.encoder(f, a, mask), mask))
+        v, adv = net.value(latent), net.advantage(latent)
+    assert torch.allclose(q, v + adv - adv.mean(1, keepdim=True), atol=1e-6)
+    assert torch.allclose(q.mean(1, keepdim=True), v, atol=1e-6)  # mean advantage is zero
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_padding_rows_change_nothing(name):
+    """Garbage in the features of absent vehicles (presence 0) leaves Q unchanged."""
+    config = make_train_config(name, {})
+    net = QNetwork(config.model, config.causal).eval()
+    rng = np.random.default_rng(1)
+    g = graph(6, rng)
+    f, a = torch.from_numpy(g["features"])[None], torch.from_numpy(g["adjacency"])[None]
+    noisy = f.clone()
+    noisy[0, 6:, 1:] = torch.randn(N - 6, 6)
+    assert torch.allclose(net(f, a), net(noisy, a), atol=1e-6)
+
+
+def test_target_sync_schedule():
+    learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(target_update=3, lr=1e-2), CausalConfig(), N)
+    rng = np.random.default_rng(0)
+    for _ in range(80):
+        learner.buffer.add(graph(4, rng), 1, 1.0, graph(4, rng), False)
+    same = lambda: all(torch.equal(p, q) for p, q in zip(learner.q_online.parameters(), learner.q_target.parameters()))
+    history = []
+    for _ in range(7):
+        learner.update(learner.buffer.sample(16, rng))
+        history.append(same())
+    assert history == [False, False, True, False, False, True, False]
+
+
+def test_epsilon_schedule():
+    learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(epsilon_start=1.0, epsilon=0.1, epsilon_decay_steps=100), CausalConfig(), N)
+    assert learner.epsilon() == 1.0
+    learner.env_steps = 50
+    assert learner.epsilon() == pytest.approx(0.55)
+    learner.env_steps = 1000
+    assert learner.epsilon() == pytest.approx(0.1)
+    assert DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(), CausalConfig(), N).epsilon() == 0.1  # Table II
+
+
+@pytest.mark.parametrize("name", ["gcn-dqn", "gcn-gat-d3qn", "cgrl"])
+def test_fits_a_fixed_batch(name):
+    """On a fixed small replay batch the TD loss falls at least 10x (target held fixed)."""
+    config = make_train_config(name, {}, {"learner.lr": 3e-3, "learner.target_update": 10**6})
+    learner = DQNLearner(config.model, config.learner, config.causal, N, seed=0)
+    rng = np.random.default_rng(0)
+    for k in range(32):
+        learner.buffer.add(graph(3 + k % 10, rng), k % 3, float(rng.normal()), graph(5, rng), bool(k % 4 == 0))
+    batch = learner.buffer.batch(np.arange(32))
+    first = learner.update(batch).td_loss
+    for _ in range(300):
+        last = learner.update(batch).td_loss
+    assert last < first / 10, (first, last)
+
+
+def test_presets_are_independent_flags():
+    assert {n: (p["model"]["encoder"], p["model"]["dueling"], p["learner"]["double"]) for n, p in MODEL_PRESETS.items()} == {
+        "gcn-dqn": ("gcn", False, False), "gcn-double-dqn": ("gcn", False, True),
+        "gcn-dueling-dqn": ("gcn", True, False), "gcn-d3qn": ("gcn", True, True),
+        "gat-d3qn": ("gat", True, True), "gcn-gat-d3qn": ("gcn-gat", True, True), "cgrl": ("gcn-gat", True, True),
+    }
+    assert make_train_config("cgrl", {}).model.causal and not make_train_config("gcn-gat-d3qn", {}).model.causal
+    defaults = LearnerConfig()  # Table II
+    assert (defaults.gamma, defaults.buffer_size, defaults.batch_size, defaults.lr, defaults.epsilon, defaults.target_update) == (
+        0.95, 100_000, 64, 1e-4, 0.1, 5000)

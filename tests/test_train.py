@@ -1,0 +1,95 @@
+"""Training runs: folder contents, exact resume, and bad input (exit 2, nothing lost)."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cgrl_sumo.models import MODELS
+from cgrl_sumo.train import Trainer, make_train_config
+
+
+def make(tmp_path, episodes, model="gcn-d3qn", **run):
+    config = make_train_config(model, {"episodes": episodes, "out": str(tmp_path), "checkpoint_every": 2, "scenario": "right"} | run,
+                               {"learner.learning_starts": 8, "learner.batch_size": 8, "learner.target_update": 5})
+    return config
+
+
+def test_resume_matches_an_uninterrupted_run(tmp_path):
+    straight = Trainer.create(make(tmp_path / "a", 4), progress=False)
+    straight.run()
+    first = Trainer.create(make(tmp_path / "b", 2), progress=False)
+    first.run()
+    resumed = Trainer.resume(first.run_dir, episodes=4, progress=False)
+    assert resumed.episode == 2
+    resumed.run()
+    a, b = straight.learner, resumed.learner
+    assert (a.env_steps, a.updates, a.buffer.size) == (b.env_steps, b.updates, b.buffer.size)
+    assert a.rng.random() == b.rng.random()  # the next epsilon-greedy draw
+    for p, q in zip(a.q_online.parameters(), b.q_online.parameters()):
+        assert torch.allclose(p, q, atol=1e-6)
+    rows = lambda t: list(csv.DictReader(open(t.run_dir / "episodes.csv")))
+    ra, rb = rows(straight), rows(resumed)
+    assert [r["episode"] for r in rb] == ["0", "1", "2", "3"]
+    assert [r["return"] for r in ra] == [r["return"] for r in rb]
+
+
+def test_run_folder_is_self_describing(tmp_path):
+    trainer = Trainer.create(make(tmp_path, 2, model="cgrl", seed=3), progress=False)
+    trainer.run()
+    assert trainer.run_dir.name == "sumo__right__cgrl__s3"
+    saved = json.loads((trainer.run_dir / "config.json").read_text())
+    assert saved["train"]["run"]["seed"] == 3 and saved["train"]["model"]["causal"] is True
+    assert saved["scenario"]["traffic"]["hv_count"] == 15 and "torch" in saved["versions"]
+    header = next(csv.reader(open(trainer.run_dir / "episodes.csv")))
+    for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "epsilon", "steps", "wall_time", "mi", "cmi", "sparsity", "vgae"):
+        assert column in header
+    state = torch.load(trainer.run_dir / "checkpoint.pt", weights_only=False)
+    assert state["episode"] == 2 and state["learner"]["buffer"]["size"] == trainer.learner.env_steps
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_cli_train_and_evaluate_every_model(tmp_path, cli, model):
+    out = tmp_path / "runs"
+    cli("train", "--model", model, "--episodes", "3", "--scenario", "right", "--out", str(out), "--no-progress",
+        "--set", "learner.learning_starts=5", "--set", "learner.batch_size=8", check=True)
+    run_dir = out / f"sumo__right__{model}__s0"
+    assert (run_dir / "checkpoint.pt").is_file()
+    report = json.loads(cli("evaluate", str(run_dir), "--episodes", "3", "--json", "--no-progress", check=True).stdout)
+    assert set(report) >= {"collision_rate", "avg_reward", "avg_speed", "episodes", "model", "scenario", "backend"}
+    assert report["model"] == model and report["episodes"] == 3 and 0 <= report["collision_rate"] <= 100
+    assert (run_dir / "evaluation" / "sumo__seed0__n3.json").is_file()
+
+
+def test_cli_plot(tmp_path, cli):
+    out = tmp_path / "runs"
+    cli("train", "--model", "gcn-dqn", "--episodes", "3", "--out", str(out), "--no-progress", "--set", "learner.learning_starts=1",
+        "--set", "learner.batch_size=2", check=True)
+    run_dir = out / "sumo__left__gcn-dqn__s0"
+    cli("plot", str(run_dir), check=True)
+    png = (run_dir / "curves.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+
+
+def test_bad_input_exits_2_and_loses_nothing(tmp_path, cli):
+    out = tmp_path / "runs"
+    done = cli("train", "--model", "gcn-dqm", "--out", str(out))
+    assert done.returncode == 2 and "gcn-dqm" in done.stderr and "Traceback" not in done.stderr and not out.exists()
+    done = cli("train", "--set", "learner.gamma=2", "--out", str(out))
+    assert done.returncode == 2 and "learner.gamma" in done.stderr and "Traceback" not in done.stderr
+    cli("train", "--model", "gcn-dqn", "--episodes", "2", "--out", str(out), "--no-progress", check=True)
+    run_dir = out / "sumo__left__gcn-dqn__s0"
+    before = {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file()}
+    done = cli("train", "--model", "gcn-dqn", "--episodes", "2", "--out", str(out))
+    assert done.returncode == 2 and "exists" in done.stderr
+    assert {p.name: p.read_bytes() for p in run_dir.iterdir() if p.is_file()} == before
+    (run_dir / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    for args in (("evaluate", str(run_dir), "--episodes", "1"), ("train", "--resume", str(run_dir))):
+        done = cli(*args)
+        assert done.returncode == 2 and "checkpoint.pt" in done.stderr and "Traceback" not in done.stderr
+        assert done.stderr.strip().count("\n") == 0
+    assert (run_dir / "checkpoint.pt").read_bytes() == b"not a checkpoint"
+    done = cli("evaluate", str(tmp_path / "nowhere"))
+    assert done.returncode == 2 and "config.json" in done.stderr
