@@ -172,6 +172,13 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_inspect(args) -> int:
+    from cgrl_sumo.diagnostics import inspect_state
+
+    print(f"wrote {inspect_state(args.run_dir, args.episode_seed, args.step, args.out)}")
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
 
 
@@ -235,6 +242,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="PNG path (default: <first run>/curves.png)")
     p.add_argument("--window", type=int, default=50, help="smoothing window in episodes")
     p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("inspect", help="PNG of one state's observed adjacency beside CGRL's causal adjacency")
+    p.add_argument("run_dir")
+    p.add_argument("--episode-seed", type=int, default=0, help="env seed of the episode to play")
+    p.add_argument("--step", type=int, default=2, help="decisions to play (greedy) before drawing")
+    p.add_argument("--out", default=None, help="PNG path (default: RUN_DIR/inspect_seed<S>_step<K>.png)")
+    p.set_defaults(func=cmd_inspect)
     return parser
 
 

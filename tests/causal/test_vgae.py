@@ -1,0 +1,91 @@
+"""The causal VGAE, the causal adjacency, and the CGRL objective on degenerate batches."""
+
+import numpy as np
+import torch
+
+from cgrl_sumo.causal.objective import causal_objective
+from cgrl_sumo.causal.vgae import CausalVGAE, vgae_loss
+from cgrl_sumo.config import CausalConfig
+from cgrl_sumo.learner import DQNLearner
+from cgrl_sumo.train import make_train_config
+
+N = 15
+
+
+def graphs(B, seed=0, counts=None):
+    rng = np.random.default_rng(seed)
+    features = np.zeros((B, N, 7), dtype=np.float32)
+    adjacency = np.zeros((B, N, N), dtype=np.float32)
+    for b in range(B):
+        n = counts[b] if counts else int(rng.integers(2, N + 1))
+        features[b, :n] = rng.uniform(-1, 1, (n, 7))
+        features[b, :n, 0] = 1
+        upper = np.triu(rng.random((n, n)) < 0.3, 1)
+        adjacency[b, :n, :n] = upper | upper.T
+    return torch.from_numpy(features), torch.from_numpy(adjacency)
+
+
+def test_causal_adjacency_is_a_filter_of_observed_edges():
+    torch.manual_seed(0)
+    vgae = CausalVGAE(7, CausalConfig())
+    f, a = graphs(16)
+    mask = f[..., 0] > 0.5
+    out = vgae(f, a, mask)
+    ac = out.causal_adjacency
+    assert ((ac >= 0) & (ac <= 1)).all()
+    assert (ac[a == 0] == 0).all()
+    assert (ac[~mask] == 0).all() and (ac.transpose(1, 2)[~mask] == 0).all()
+    assert (ac[a > 0] > 0).all()
+    assert out.z_causal.shape[-1] == 8 and out.z_spurious.shape[-1] == 8
+    assert not out.z_causal[~mask].any()
+
+
+def test_reconstruction_loss_falls_on_fixed_graphs():
+    torch.manual_seed(0)
+    vgae = CausalVGAE(7, CausalConfig())
+    f, a = graphs(32, seed=1)
+    mask = f[..., 0] > 0.5
+    optimizer = torch.optim.Adam(vgae.parameters(), lr=1e-2)
+    losses = []
+    for _ in range(200):
+        loss = vgae_loss(vgae(f, a, mask, sample=False))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    assert losses[-1] < 0.7 * losses[0]
+
+
+def _cgrl_gradients_finite(features, adjacency, actions):
+    config = make_train_config("cgrl", {})
+    learner = DQNLearner(config.model, config.learner, config.causal, N, seed=0)
+    q, causal = learner.q_online(features, adjacency, with_causal=True)
+    objective, terms = causal_objective(causal, actions, config.causal)
+    loss = q.sum() + objective
+    loss.backward()
+    grads = [p.grad for p in learner.q_online.parameters() if p.grad is not None]
+    assert np.isfinite(list(terms.values())).all() and torch.isfinite(loss)
+    assert grads and all(torch.isfinite(g_).all() for g_ in grads)
+
+
+def test_gradients_finite_on_degenerate_batches():
+    f, a = graphs(8, counts=[1] * 8)  # one vehicle, no edge
+    _cgrl_gradients_finite(f, a, torch.zeros(8, dtype=torch.long))
+    f, a = graphs(1)
+    _cgrl_gradients_finite(f.repeat(8, 1, 1), a.repeat(8, 1, 1), torch.ones(8, dtype=torch.long))  # identical graphs
+    f, a = graphs(2)
+    _cgrl_gradients_finite(f, a, torch.tensor([2, 2]))  # B = 2, one action
+    f, a = graphs(1)
+    _cgrl_gradients_finite(f, a, torch.tensor([0]))  # B = 1
+
+
+def test_cli_inspect_writes_png_and_rejects_non_causal_runs(tmp_path, cli):
+    out = tmp_path / "runs"
+    for model in ("cgrl", "gcn-dqn"):
+        cli("train", "--model", model, "--episodes", "2", "--out", str(out), "--no-progress", "--set", "learner.learning_starts=1",
+            "--set", "learner.batch_size=2", check=True)
+    cli("inspect", str(out / "sumo__left__cgrl__s0"), "--episode-seed", "4", "--step", "1", check=True)
+    png = out / "sumo__left__cgrl__s0" / "inspect_seed4_step1.png"
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    done = cli("inspect", str(out / "sumo__left__gcn-dqn__s0"))
+    assert done.returncode == 2 and "cgrl" in done.stderr and "Traceback" not in done.stderr
