@@ -10,6 +10,7 @@ import argparse
 import json
 import math
 import sys
+import warnings
 
 from cgrl_sumo.errors import InputError
 
@@ -86,6 +87,37 @@ def cmd_simulate(args) -> int:
     else:
         print(f"{args.policy} policy on {args.scenario} ({args.backend})")
         print(_metrics_table(summary))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    import pandas as pd
+
+    from cgrl_sumo.env import make_env
+    from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize, train_episode_seed
+
+    policy = scripted_policy(args.policy)
+    seeds = [train_episode_seed(args.seed, i) for i in range(args.episodes)]
+    keys = ("collision_rate", "arrival_rate", "avg_reward", "avg_speed", "avg_length", "episodes", "crossing_time", "steps_per_s")
+    results = {}
+    for backend in ("sumo", "highway"):
+        env = make_env(backend=backend, scenario=args.scenario, **_overrides(args))
+        try:
+            summary = summarize(run_episodes(env, policy, seeds))
+        finally:
+            env.close()
+        results[backend] = {k: summary[k] for k in keys}
+    ratio = results["sumo"]["steps_per_s"] / results["highway"]["steps_per_s"]
+    if args.json:
+        _print_json(results | {"speed_ratio": ratio})
+        return 0
+    table = pd.DataFrame(results).rename(index={
+        "collision_rate": "collision rate", "arrival_rate": "arrival rate", "avg_reward": "mean return",
+        "avg_speed": "mean ego speed [m/s]", "avg_length": "mean length [decisions]", "crossing_time": "crossing time [s]",
+        "steps_per_s": "env steps/s"})
+    print(f"{args.policy} policy on {args.scenario}, {args.episodes} episodes, same seeds on both backends")
+    print(table.to_string(float_format=lambda v: f"{v:.3f}"))
+    print(f"SUMO / highway-env steps per second: {ratio:.1f}x")
     return 0
 
 
@@ -203,6 +235,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_simulate)
 
+    p = sub.add_parser("compare", help="the same scripted policy on SUMO and highway-env, side by side")
+    _scenario_args(p, backend=False)
+    p.add_argument("--policy", default="constant", choices=["constant", "accelerate", "decelerate", "random"])
+    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_compare)
+
     p = sub.add_parser("bench", help="benchmarks: 'env' (decision steps/s vs raw SUMO) or 'learner' (update ms per model)")
     p.add_argument("what", choices=["env", "learner"])
     _scenario_args(p)
@@ -252,7 +292,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _warn_one_line(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"cgrl-sumo: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    warnings.showwarning = _warn_one_line
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -1,0 +1,131 @@
+"""The highway-env backend: same MDP, same frame, parity with SUMO on an empty junction."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cgrl_sumo
+from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+@pytest.fixture
+def make():
+    envs = []
+
+    def _make(**kwargs):
+        env = cgrl_sumo.make_env(**kwargs)
+        envs.append(env)
+        return env
+
+    yield _make
+    for env in envs:
+        env.close()
+
+
+def test_check_env_passes(make):
+    check_env(make(backend="highway", scenario="left", seed=0, hv_count=6), skip_render_check=True)
+
+
+def test_observation_spaces_identical(make):
+    sumo, highway = make(backend="sumo"), make(backend="highway")
+    assert sumo.observation_space == highway.observation_space
+    assert sumo.action_space == highway.action_space
+
+
+@pytest.mark.parametrize("task", ["left", "straight", "right"])
+def test_same_ego_state_same_feature_row(make, task):
+    """On an empty junction both backends place and move the ego identically: on the south
+    arm driving north (cos_h ~ 0, sin_h ~ 1), at the same position and velocity."""
+    rows = {}
+    for backend in ("sumo", "highway"):
+        env = make(backend=backend, scenario=task, hv_count=0)
+        obs, _ = env.reset(seed=0)
+        first = obs["features"][0].copy()
+        obs, *_ = env.step(2)  # decelerate
+        rows[backend] = (first, obs["features"][0].copy())
+        env.close()
+    for k in range(2):
+        s, h = rows["sumo"][k], rows["highway"][k]
+        assert s[0] == h[0] == 1
+        assert s[5] == pytest.approx(0, abs=1e-3) and s[6] == pytest.approx(1, abs=1e-3)
+        assert h[5] == pytest.approx(0, abs=1e-3) and h[6] == pytest.approx(1, abs=1e-3)
+        assert s[1] > 0 and h[1] > 0 and s[2] < 0 and h[2] < 0  # east lane of the south arm
+        assert s[4] > 0 and h[4] > 0  # moving north
+        np.testing.assert_allclose(s, h, atol=0.006)  # 0.6 m, 0.12 m/s
+
+
+@pytest.mark.parametrize("task", ["left", "right"])
+def test_parity_on_an_empty_intersection(make, task):
+    """Crossing time and mean speed agree within 10% for each scripted policy."""
+    for name in ("constant", "accelerate", "decelerate"):
+        summaries = {}
+        for backend in ("sumo", "highway"):
+            env = make(backend=backend, scenario=task, hv_count=0)
+            summaries[backend] = summarize(run_episodes(env, scripted_policy(name), [0, 1]))
+            env.close()
+        s, h = summaries["sumo"], summaries["highway"]
+        assert h["avg_speed"] == pytest.approx(s["avg_speed"], rel=0.10), name
+        if math.isnan(s["crossing_time"]):
+            assert math.isnan(h["crossing_time"]), name  # neither crosses when it brakes to a stop
+        else:
+            assert h["crossing_time"] == pytest.approx(s["crossing_time"], rel=0.10), name
+        assert s["arrival_rate"] == h["arrival_rate"] and s["collision_rate"] == h["collision_rate"] == 0
+
+
+def test_traffic_and_collisions_on_highway(make):
+    env = make(backend="highway", scenario="left")
+    summary = summarize(run_episodes(env, scripted_policy("accelerate"), list(range(8))))
+    assert summary["collision_rate"] > 0
+    obs, _ = env.reset(seed=3)
+    assert obs["features"][:, 0].sum() >= 8
+
+
+def test_unknown_edges_rejected_for_highway(tmp_path):
+    from cgrl_sumo.errors import InputError
+    from cgrl_sumo.scenario import load_scenario
+
+    scenario = load_scenario("left")
+    from dataclasses import replace
+
+    bad = replace(scenario, ego=replace(scenario.ego, origin="AJ"))
+    with pytest.raises(InputError, match="highway backend"):
+        cgrl_sumo.env.make_backend("highway", bad)
+
+
+def test_cli_compare_json(cli):
+    done = cli("compare", "--scenario", "right", "--policy", "accelerate", "--episodes", "2", "--hv-count", "0", "--json", check=True)
+    result = json.loads(done.stdout)
+    for backend in ("sumo", "highway"):
+        assert set(result[backend]) >= {"collision_rate", "arrival_rate", "avg_reward", "avg_speed", "avg_length", "episodes",
+                                         "steps_per_s", "crossing_time"}
+    assert result["speed_ratio"] > 0
+    assert "Traceback" not in done.stderr
+
+
+def test_cli_compare_table(cli):
+    out = cli("compare", "--policy", "decelerate", "--episodes", "1", "--hv-count", "0", check=True).stdout
+    assert "sumo" in out and "highway" in out and "crossing time" in out
+
+
+def test_train_on_highway_every_model_and_cross_evaluate(tmp_path, cli):
+    from cgrl_sumo.models import MODELS
+
+    out = tmp_path / "runs"
+    for model in MODELS:
+        cli("train", "--backend", "highway", "--model", model, "--episodes", "1", "--scenario", "right", "--hv-count", "4",
+            "--out", str(out), "--no-progress", "--set", "learner.learning_starts=2", "--set", "learner.batch_size=2", check=True)
+        assert (out / f"highway__right__{model}__s0" / "checkpoint.pt").is_file()
+    # a SUMO-trained policy evaluated on highway-env (and the reverse)
+    cli("train", "--model", "cgrl", "--episodes", "2", "--scenario", "right", "--out", str(out), "--no-progress",
+        "--set", "learner.learning_starts=2", "--set", "learner.batch_size=2", check=True)
+    report = json.loads(cli("evaluate", str(out / "sumo__right__cgrl__s0"), "--backend", "highway", "--episodes", "2",
+                            "--json", "--no-progress", check=True).stdout)
+    assert report["backend"] == "highway" and report["trained_on"] == "sumo"
+    report = json.loads(cli("evaluate", str(out / "highway__right__cgrl__s0"), "--backend", "sumo", "--episodes", "2",
+                            "--json", "--no-progress", check=True).stdout)
+    assert report["backend"] == "sumo" and report["trained_on"] == "highway"
