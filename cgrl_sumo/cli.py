@@ -268,7 +268,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
-    p = sub.add_parser("evaluate", help="greedy policy of a run on held-out seeds: C.R., A.R., A.V. with 95% CIs")
+    p = sub.add_parser("evaluate", help="greedy policy of a run on held-out seeds: C.R., A.R., A.V. with 95%% CIs")
     p.add_argument("run_dir")
     p.add_argument("--episodes", type=int, default=2000, help="test episodes (paper: 2000)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (disjoint from training seeds)")

@@ -5,7 +5,7 @@ import json
 
 def test_help_for_every_command(cli):
     top = cli("--help", check=True).stdout
-    for command in ("build-net", "simulate", "bench"):
+    for command in ("build-net", "simulate", "bench", "train", "evaluate", "plot", "inspect", "compare"):
         assert command in top
         assert "usage" in cli(command, "--help", check=True).stdout
 
