@@ -93,3 +93,33 @@ def test_bad_input_exits_2_and_loses_nothing(tmp_path, cli):
     assert (run_dir / "checkpoint.pt").read_bytes() == b"not a checkpoint"
     done = cli("evaluate", str(tmp_path / "nowhere"))
     assert done.returncode == 2 and "config.json" in done.stderr
+
+
+def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "runs"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "cgrl_sumo.cli", "train", "--model", "gcn-dqn", "--episodes", "100000", "--out", str(out),
+         "--checkpoint-every", "100000", "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    log = out / "sumo__left__gcn-dqn__s0" / "episodes.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and (not log.is_file() or len(log.read_text().splitlines()) < 4):
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 0, stderr
+    assert "interrupted" in stdout and "Traceback" not in stderr
+    state = torch.load(log.parent / "checkpoint.pt", weights_only=False)
+    done = state["episode"]
+    assert done >= 3
+    resumed = Trainer.resume(log.parent, episodes=done + 2, progress=False)
+    assert resumed.episode == done
+    resumed.run()
+    episodes = [int(r["episode"]) for r in csv.DictReader(open(log))]
+    assert episodes == list(range(done + 2))
