@@ -48,10 +48,11 @@ class IntersectionEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, scenario: Scenario, backend: str = "sumo", gui: bool = False, seed: int | None = None):
+    def __init__(self, scenario: Scenario, backend="sumo", gui: bool = False, seed: int | None = None):
+        """``backend`` is a name (``sumo``, ``highway``) or a backend object built on ``scenario``."""
         self.scenario = scenario
-        self.backend_name = backend
-        self.backend = make_backend(backend, scenario, gui=gui)
+        self.backend = make_backend(backend, scenario, gui=gui) if isinstance(backend, str) else backend
+        self.backend_name = self.backend.name
         N = scenario.graph.rows
         self.observation_space = spaces.Dict(
             {

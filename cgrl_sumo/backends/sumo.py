@@ -45,8 +45,8 @@ def edge_slots(edge_length: float, length: float, min_gap: float, jitter: float)
     return [length + k * slot + jitter * spare for k in range(count)]
 
 
-def _sumo_module(gui: bool):
-    if gui:
+def _sumo_module(traci: bool):
+    if traci:
         import traci
 
         return traci
@@ -60,13 +60,14 @@ class SumoBackend:
 
     name = "sumo"
 
-    def __init__(self, scenario: Scenario, gui: bool = False):
+    def __init__(self, scenario: Scenario, gui: bool = False, traci: bool = False):
         global _active_libsumo
         self.scenario = scenario
         self.gui = gui
-        self.sumo = _sumo_module(gui)
+        self.traci = gui or traci  # TraCI over a socket (sumo-gui, or headless sumo with traci=True)
+        self.sumo = _sumo_module(self.traci)
         self.tc = self.sumo.constants
-        if not gui and _active_libsumo is not None and not _active_libsumo.closed:
+        if not self.traci and _active_libsumo is not None and not _active_libsumo.closed:
             raise RuntimeError(
                 "libsumo runs one simulation per process; close the other env first or use one process per env"
             )
@@ -75,7 +76,7 @@ class SumoBackend:
         self._write_routes()
         self._started = False
         self.closed = False
-        if not gui:
+        if not self.traci:
             _active_libsumo = self
         net = scenario.net
         self._routes = [f"r_{entry}_{exit}" for entry, exit in net.routes]

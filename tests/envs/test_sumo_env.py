@@ -167,3 +167,20 @@ def test_users_own_scenario_and_net(tmp_path, make):
     env = make(scenario=str(scenario), hv_count=0)
     result = run_episodes(env, scripted_policy("accelerate"), [0])[0]
     assert result.arrived and not result.crashed and result.mean_speed > 4.5
+
+
+def test_traci_path_gives_the_libsumo_trajectory(make):
+    """``--gui`` runs through TraCI; headless TraCI must reproduce libsumo exactly."""
+    from cgrl_sumo.backends.sumo import SumoBackend
+    from cgrl_sumo.env import IntersectionEnv
+
+    libsumo_env = make(scenario="left")
+    actions = [1, 2, 0, 1, 1, 2, 0, 0, 1, 1, 1, 1, 1]
+    expected, rewards = _trajectory(libsumo_env, 5, actions)
+    traci_env = IntersectionEnv(libsumo_env.scenario, backend=SumoBackend(libsumo_env.scenario, traci=True))
+    try:
+        got, traci_rewards = _trajectory(traci_env, 5, actions)
+    finally:
+        traci_env.close()
+    assert rewards == traci_rewards
+    assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(expected, got))
