@@ -9,6 +9,7 @@ from torch import Tensor, nn
 from torch_geometric.nn import GATv2Conv, GCN2Conv, GCNConv, global_mean_pool
 
 from cgrl_sumo.config import ModelConfig
+from cgrl_sumo.nn.qnetwork import QHead
 
 
 def dense_to_sparse(features: Tensor, adjacency: Tensor):
@@ -37,12 +38,7 @@ class PyGQNetwork(nn.Module):
             self.norm_b = nn.LayerNorm(H)
         if config.encoder in ("gat", "gcn-gat"):
             self.gat_a, self.gat_b = GATv2Conv(H, H // heads, heads), GATv2Conv(H, H // heads, heads)
-        F_ = config.fc_hidden
-        self.fc = nn.Sequential(nn.Linear(H, F_), nn.ReLU(), nn.Linear(F_, F_), nn.ReLU())
-        if config.dueling:
-            self.value, self.advantage = nn.Linear(F_, 1), nn.Linear(F_, n_actions)
-        else:
-            self.head = nn.Linear(F_, n_actions)
+        self.head = QHead(config, n_actions)
 
     def forward(self, features: Tensor, adjacency: Tensor, with_causal: bool = False):
         x, edge_index, batch = dense_to_sparse(features, adjacency)
@@ -58,10 +54,5 @@ class PyGQNetwork(nn.Module):
             x = self.conv_b(x, x0, edge_index)
             x = self.norm_b(torch.relu(self.gat_a(x, edge_index)))
             x = self.gat_b(x, edge_index)
-        latent = self.fc(global_mean_pool(x, batch, size=features.shape[0]))
-        if self.config.dueling:
-            advantage = self.advantage(latent)
-            q = self.value(latent) + advantage - advantage.mean(1, keepdim=True)
-        else:
-            q = self.head(latent)
+        q = self.head(global_mean_pool(x, batch, size=features.shape[0]))
         return (q, None) if with_causal else q

@@ -17,3 +17,20 @@ def run_cli(*args: str, check: bool = False, timeout: float = 600) -> subprocess
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture
+def make():
+    """make_env, closing every env at the end (libsumo allows one simulation per process)."""
+    import cgrl_sumo
+
+    envs = []
+
+    def _make(**kwargs):
+        env = cgrl_sumo.make_env(**kwargs)
+        envs.append(env)
+        return env
+
+    yield _make
+    for env in envs:
+        env.close()

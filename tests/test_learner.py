@@ -64,8 +64,8 @@ def test_dueling_aggregation():
         mask = f[..., 0] > 0.5
         from cgrl_sumo.nn.layers import masked_mean
 
-        latent = net.fc(masked_mean(net.encoder(f, a, mask), mask))
-        v, adv = net.value(latent), net.advantage(latent)
+        latent = net.head.fc(masked_mean(net.encoder(f, a, mask), mask))
+        v, adv = net.head.value(latent), net.head.advantage(latent)
     assert torch.allclose(q, v + adv - adv.mean(1, keepdim=True), atol=1e-6)
     assert torch.allclose(q.mean(1, keepdim=True), v, atol=1e-6)  # mean advantage is zero
 

@@ -112,11 +112,11 @@ class _ScenarioIntersection:
 
 
 class _V2(_ScenarioIntersection, ConnectedLaneIntersectionEnv):
-    pass
+    """intersection-v2: HVs see leaders across connected lanes (highway-env 1.12)."""
 
 
 class _V0(_ScenarioIntersection, IntersectionEnv):
-    pass
+    """intersection-v0: the paper-era neighbour search."""
 
 
 class HighwayBackend:

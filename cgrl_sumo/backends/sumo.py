@@ -12,6 +12,7 @@ sumo-gui through TraCI instead.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import shutil
 import tempfile
@@ -304,8 +305,6 @@ class SumoBackend:
             return
         self.closed = True
         if self._started:
-            try:
+            with contextlib.suppress(Exception):  # already closed (the user closed sumo-gui's window)
                 self.sumo.close()
-            except Exception:  # already closed by SUMO (sumo-gui window closed by the user)
-                pass
         shutil.rmtree(self._dir, ignore_errors=True)

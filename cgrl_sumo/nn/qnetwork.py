@@ -82,6 +82,30 @@ class CausalOutputs(NamedTuple):
     mask: Tensor  # (B, N)
 
 
+class QHead(nn.Module):
+    """Two fully connected layers with ReLU, then a plain or dueling head (paper eq. 14).
+
+    Shapes: graph embedding (B, hidden) -> Q (B, n_actions)
+    """
+
+    def __init__(self, config: ModelConfig, n_actions: int = 3):
+        super().__init__()
+        self.dueling = config.dueling
+        F_ = config.fc_hidden
+        self.fc = nn.Sequential(nn.Linear(config.hidden, F_), nn.ReLU(), nn.Linear(F_, F_), nn.ReLU())
+        if config.dueling:
+            self.value, self.advantage = nn.Linear(F_, 1), nn.Linear(F_, n_actions)
+        else:
+            self.head = nn.Linear(F_, n_actions)
+
+    def forward(self, embedding: Tensor) -> Tensor:
+        latent = self.fc(embedding)  # (B, F)
+        if not self.dueling:
+            return self.head(latent)
+        advantage = self.advantage(latent)  # (B, A)
+        return self.value(latent) + advantage - advantage.mean(1, keepdim=True)  # Q = V + A - mean_a A
+
+
 class QNetwork(nn.Module):
     """Q(s, .) for the three actions from the graph observation.
 
@@ -101,12 +125,7 @@ class QNetwork(nn.Module):
 
             self.vgae = CausalVGAE(in_features, causal or CausalConfig())
         self.encoder = GraphEncoder(config, in_features)
-        F_ = config.fc_hidden
-        self.fc = nn.Sequential(nn.Linear(config.hidden, F_), nn.ReLU(), nn.Linear(F_, F_), nn.ReLU())
-        if config.dueling:
-            self.value, self.advantage = nn.Linear(F_, 1), nn.Linear(F_, n_actions)
-        else:
-            self.head = nn.Linear(F_, n_actions)
+        self.head = QHead(config, n_actions)
 
     def forward(self, features: Tensor, adjacency: Tensor, with_causal: bool = False):
         mask = features[..., 0] > 0.5  # (B, N) presence column
@@ -115,10 +134,5 @@ class QNetwork(nn.Module):
             causal = self.vgae(features, adjacency, mask, sample=self.training)
             adjacency = causal.causal_adjacency
         nodes = self.encoder(features, adjacency, mask)  # (B, N, H)
-        latent = self.fc(masked_mean(nodes, mask))  # (B, F)
-        if self.config.dueling:
-            advantage = self.advantage(latent)  # (B, A)
-            q = self.value(latent) + advantage - advantage.mean(1, keepdim=True)  # paper eq. 14
-        else:
-            q = self.head(latent)
+        q = self.head(masked_mean(nodes, mask))  # (B, A)
         return (q, causal) if with_causal else q

@@ -13,20 +13,6 @@ from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
-@pytest.fixture
-def make():
-    envs = []
-
-    def _make(**kwargs):
-        env = cgrl_sumo.make_env(**kwargs)
-        envs.append(env)
-        return env
-
-    yield _make
-    for env in envs:
-        env.close()
-
-
 def test_check_env_passes(make):
     check_env(make(backend="highway", scenario="left", seed=0, hv_count=6), skip_render_check=True)
 

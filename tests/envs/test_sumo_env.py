@@ -13,20 +13,6 @@ from cgrl_sumo.network import build_net
 from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize
 
 
-@pytest.fixture
-def make():
-    envs = []
-
-    def _make(**kwargs):
-        env = cgrl_sumo.make_env(**kwargs)
-        envs.append(env)
-        return env
-
-    yield _make
-    for env in envs:
-        env.close()
-
-
 def test_check_env_passes(make):
     env = make(scenario="left", seed=0)
     check_env(env, skip_render_check=True)
