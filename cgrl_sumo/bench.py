@@ -110,7 +110,7 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
             learner.q_online = PyGQNetwork(config.model)
             learner.q_target = PyGQNetwork(config.model)
             learner.q_target.load_state_dict(learner.q_online.state_dict())
-            learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr)
+            learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr, fused=True)
             pyg_update_ms[name] = _time_updates(learner, batch_size, max(10, repeats // 3))
     return {
         "batch_size": batch_size,

@@ -72,12 +72,13 @@ def _metrics_table(summary: dict) -> str:
 
 def cmd_simulate(args) -> int:
     from cgrl_sumo.env import make_env
-    from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize, train_episode_seed
+    from cgrl_sumo.rollout import eval_episode_seed, run_episodes, scripted_policy, summarize, train_episode_seed
 
     policy = scripted_policy(args.policy)
+    seed_of = eval_episode_seed if args.heldout else train_episode_seed
     env = make_env(backend=args.backend, scenario=args.scenario, gui=args.gui, **_overrides(args))
     try:
-        results = run_episodes(env, policy, [train_episode_seed(args.seed, i) for i in range(args.episodes)])
+        results = run_episodes(env, policy, [seed_of(args.seed, i) for i in range(args.episodes)])
     finally:
         env.close()
     summary = summarize(results)
@@ -231,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", default="constant", choices=["constant", "accelerate", "decelerate", "random"])
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--heldout", action="store_true", help="use the evaluation seeds of 'evaluate --seed SEED' (a baseline on the same episodes)")
     p.add_argument("--gui", action="store_true", help="watch it in sumo-gui (TraCI)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_simulate)

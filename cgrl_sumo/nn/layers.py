@@ -7,7 +7,8 @@ passing by 3-10x at this size (see ``cgrl-sumo bench learner``); each layer is c
 numerically against its PyTorch Geometric counterpart in ``tests/nn/``.
 
 Conventions: adjacencies carry no self-loops (layers add them); absent nodes have no
-edges, so present nodes never read from them; outputs of absent nodes are zeroed.
+edges, so present nodes never read from them; outputs of absent nodes are zeroed. Masks
+are (B, N) bool or, precomputed once per forward, (B, N, 1) float (:func:`node_weights`).
 """
 
 from __future__ import annotations
@@ -35,12 +36,18 @@ def normalized_adjacency(adjacency: Tensor) -> Tensor:
     return d_inv_sqrt.unsqueeze(-1) * a_hat * d_inv_sqrt.unsqueeze(-2)
 
 
+def node_weights(mask: Tensor, dtype: torch.dtype) -> Tensor:
+    """A presence mask as float weights: (B, N) bool -> (B, N, 1). A (B, N, 1) float mask
+    passes through, so a network converts it once and hands it to every layer."""
+    return mask if mask.dim() == 3 else mask.unsqueeze(-1).to(dtype)
+
+
 def masked_mean(x: Tensor, mask: Tensor) -> Tensor:
     """Mean over present nodes (paper eq. 13, restricted to the graph's vehicles).
 
     Shapes: x (B, N, F), mask (B, N) -> (B, F). A graph with no present node gives 0.
     """
-    weights = mask.to(x.dtype).unsqueeze(-1)  # (B, N, 1)
+    weights = node_weights(mask, x.dtype)  # (B, N, 1)
     return (x * weights).sum(1) / weights.sum(1).clamp(min=1.0)
 
 
@@ -79,7 +86,7 @@ class DenseGCNConv(nn.Module):
         out = norm_adjacency @ (x @ self.weight.T)  # (B, N, F')
         if self.bias is not None:
             out = out + self.bias
-        return out * mask.unsqueeze(-1).to(out.dtype)
+        return out * node_weights(mask, out.dtype)
 
     def __repr__(self) -> str:
         return f"{self.__class__.__name__}({self.in_channels}, {self.out_channels})"
@@ -119,7 +126,7 @@ class DenseGCN2Conv(nn.Module):
     def forward(self, x: Tensor, x0: Tensor, norm_adjacency: Tensor, mask: Tensor) -> Tensor:
         h = (1.0 - self.alpha) * (norm_adjacency @ x) + self.alpha * x0  # (B, N, C)
         out = (1.0 - self.beta) * h + self.beta * (h @ self.weight)
-        return out * mask.unsqueeze(-1).to(out.dtype)
+        return out * node_weights(mask, out.dtype)
 
     def __repr__(self) -> str:
         return f"{self.__class__.__name__}({self.channels}, alpha={self.alpha}, beta={self.beta:.3f})"
@@ -201,18 +208,19 @@ class DenseGATv2Conv(nn.Module):
         # Scores only on the ~40 (i, j) pairs a graph has, not all N^2 = 225: at this size
         # the pairwise LeakyReLU dominates the cost, so it runs on pairs only; the softmax
         # runs per target over its pairs, and the aggregation is a dense batched matmul.
-        pair = F.leaky_relu(x_r[pairs.target] + x_l[pairs.source], self.negative_slope)  # (E, H, C)
+        # index_select: several times faster than x[index] on CPU
+        pair = F.leaky_relu(x_r.index_select(0, pairs.target) + x_l.index_select(0, pairs.source), self.negative_slope)  # (E, H, C)
         scores = pair.view(-1, H * C) @ self._att_blocks() + pairs.log_weight.unsqueeze(-1)  # (E, H)
         target = pairs.target.unsqueeze(-1).expand(-1, H)  # (E, H)
         peak = scores.new_full((B * N, H), -1e30).scatter_reduce(0, target, scores.detach(), "amax")  # (B*N, H)
-        weight = (scores - peak[pairs.target]).exp()  # (E, H)
+        weight = (scores - peak.index_select(0, pairs.target)).exp()  # (E, H)
         total = scores.new_zeros((B * N, H)).index_add(0, pairs.target, weight)
-        attention = weight / total[pairs.target]  # (E, H), sums to 1 over each target's pairs
+        attention = weight / total.index_select(0, pairs.target)  # (E, H), sums to 1 over each target's pairs
         dense = attention.new_zeros((B * N, N, H)).index_put((pairs.target, pairs.source % N), attention)
         dense = dense.view(B, N, N, H).permute(0, 3, 1, 2)  # (B, H, N_i, N_j)
         values = x_l.view(B, N, H, C).transpose(1, 2)  # (B, H, N_j, C)
         out = (dense @ values).transpose(1, 2).reshape(B, N, H * C) + self.bias  # heads concatenated
-        return out * mask.unsqueeze(-1).to(out.dtype)
+        return out * node_weights(mask, out.dtype)
 
     def _att_blocks(self) -> Tensor:
         """att as an (H*C, H) block-diagonal matrix: e_h = <att_h, pair_h> as one matmul."""

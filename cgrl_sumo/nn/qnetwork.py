@@ -17,6 +17,7 @@ from cgrl_sumo.nn.layers import (
     DenseGCNConv,
     attention_pairs,
     masked_mean,
+    node_weights,
     normalized_adjacency,
 )
 
@@ -52,22 +53,22 @@ class GraphEncoder(nn.Module):
             self.norm_b = nn.LayerNorm(H)
 
     def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor) -> Tensor:
-        m = mask.unsqueeze(-1).to(features.dtype)  # (B, N, 1)
+        m = node_weights(mask, features.dtype)  # (B, N, 1), converted once for every layer
         x = self.project(features) * m  # (B, N, H)
         if self.kind == "gcn":
             norm = normalized_adjacency(adjacency)
-            x = self.norm_a(torch.relu(self.conv_a(x, norm, mask))) * m
-            return self.conv_b(x, norm, mask)
+            x = self.norm_a(torch.relu(self.conv_a(x, norm, m))) * m
+            return self.conv_b(x, norm, m)
         pairs = attention_pairs(adjacency)  # shared by both GATv2 layers
         if self.kind == "gat":
-            x = self.norm_a(torch.relu(self.gat_a(x, adjacency, mask, pairs))) * m
-            return self.gat_b(x, adjacency, mask, pairs)
+            x = self.norm_a(torch.relu(self.gat_a(x, adjacency, m, pairs))) * m
+            return self.gat_b(x, adjacency, m, pairs)
         norm = normalized_adjacency(adjacency)
         x0 = x
-        x = self.norm_a(torch.relu(self.conv_a(x, x0, norm, mask))) * m
-        x = self.conv_b(x, x0, norm, mask)
-        x = self.norm_b(torch.relu(self.gat_a(x, adjacency, mask, pairs))) * m
-        return self.gat_b(x, adjacency, mask, pairs)
+        x = self.norm_a(torch.relu(self.conv_a(x, x0, norm, m))) * m
+        x = self.conv_b(x, x0, norm, m)
+        x = self.norm_b(torch.relu(self.gat_a(x, adjacency, m, pairs))) * m
+        return self.gat_b(x, adjacency, m, pairs)
 
 
 class CausalOutputs(NamedTuple):
