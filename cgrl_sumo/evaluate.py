@@ -11,7 +11,7 @@ import torch
 
 from cgrl_sumo.env import make_env
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.learner import DQNLearner
+from cgrl_sumo.nn.qnetwork import QNetwork
 from cgrl_sumo.rollout import eval_episode_seed, run_episodes, summarize
 from cgrl_sumo.scenario import load_scenario
 from cgrl_sumo.train import CHECKPOINT, load_checkpoint, read_run_config
@@ -21,12 +21,12 @@ def load_policy(run_dir: Path):
     """The run's online Q-network in eval mode, its TrainConfig and config.json."""
     config, saved = read_run_config(run_dir)
     state = load_checkpoint(Path(run_dir) / CHECKPOINT)
-    learner = DQNLearner(config.model, config.learner, config.causal, rows=saved["scenario"]["graph"]["rows"], seed=0)
+    q = QNetwork(config.model, config.causal)
     try:
-        learner.q_online.load_state_dict(state["learner"]["q_online"])
+        q.load_state_dict(state["learner"]["q_online"])
     except (KeyError, RuntimeError) as error:
         raise InputError(f"{Path(run_dir) / CHECKPOINT}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
-    q = learner.q_online.eval()
+    q.eval()
     return q, config, saved, int(state["episode"])
 
 
