@@ -137,7 +137,7 @@ def cmd_bench(args) -> int:
                 f"env cost / raw cost = {result['env_over_raw']:.2f}"
             )
         return 0
-    result = bench.bench_learner(models=args.models, batch_size=args.batch_size, repeats=args.repeats, pyg=not args.no_pyg)
+    result = bench.bench_learner(models=args.models, batch_size=args.batch_size, repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads)
     if args.json:
         _print_json(result)
     else:
@@ -254,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--repeats", type=int, default=50, help="learner: timed updates per model")
     p.add_argument("--no-pyg", action="store_true", help="learner: skip the PyG sparse baseline")
+    p.add_argument("--threads", type=int, default=None, help="learner: torch threads (default: the trainer's, 1)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -26,3 +26,10 @@ def test_bench_env_json(cli):
     result = json.loads(cli("bench", "env", "--steps", "50", "--json", check=True).stdout)
     assert result["decision_steps"] >= 50 and result["sim_steps_per_decision"] == 10
     assert result["env_steps_per_s"] > 0 and result["raw_sim_steps_per_s"] > 0
+
+
+def test_bench_learner_json(cli):
+    result = json.loads(cli("bench", "learner", "--models", "gcn-dqn", "cgrl", "--repeats", "2", "--batch-size", "8", "--json", check=True).stdout)
+    assert set(result["update_ms"]) == {"gcn-dqn", "cgrl"} and all(v > 0 for v in result["update_ms"].values())
+    assert set(result["pyg_update_ms"]) == {"gcn-dqn"}  # CGRL has no PyG twin
+    assert result["torch_threads"] == 1 and result["batch_size"] == 8
