@@ -195,9 +195,9 @@ class CausalConfig:
     latent: int = 16  # L: VGAE latent width, split into z_causal | z_spurious
     causal_fraction: float = 0.5  # share of the latent that is z_causal
     vgae_hidden: int = 32  # width of the VGAE's first GCN layer
-    beta: float = 0.1  # weight of the whole causal objective beside the TD loss
+    beta: float = 1.0  # weight of the whole causal objective beside the TD loss (the paper adds it unweighted)
     lambda_vgae: float = 1.0  # lambda_1: weight of the VGAE's negative ELBO
-    lambda_sparsity: float = 0.1  # lambda_2: weight of ||A_c||_1 / ||A||_1
+    lambda_sparsity: float = 0.1  # lambda_2: weight of ||A_c||_1 / ||A||_1 (a gentle push: 1.0 empties A_c)
     alpha: float = 1.01  # order of the matrix-based Renyi entropy
 
     def __post_init__(self) -> None:

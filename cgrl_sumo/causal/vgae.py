@@ -19,13 +19,18 @@ class CausalVGAE(nn.Module):
     .. math::
         H = \mathrm{ReLU}(\tilde{A} F W_0), \quad
         \mu = \tilde{A} H W_\mu, \quad \log\sigma^2 = \tilde{A} H W_\sigma, \quad
-        Z = \mu + \sigma \odot \epsilon = [Z_c \,|\, Z_s], \quad
+        Z = \mu + \sigma \odot \epsilon, \quad
+        \mu = [Z_c \,|\, Z_s], \quad
         A_c = \sigma(Z_c Z_c^\top) \odot A
 
     Two choices differ from the paper's text, both following the VGAE reference: Ã adds
     self-loops (eq. 20 writes D^-1/2 A D^-1/2, which would zero isolated vehicles), and
     mu and log sigma^2 have their own weights W_mu, W_sigma (eq. 21 writes one shared W_1,
-    which would tie the variance to the mean).
+    which would tie the variance to the mean). The causal and spurious features, and so
+    A_c, are the posterior mean's: the sample Z serves the ELBO only. Decoding A_c from a
+    sample would feed the Q-network noise of the prior's scale during training and the
+    noise-free mean at evaluation, a train/test mismatch (a first 1000-episode run had
+    its Q-network see sigma(z z^T) of unit-variance noise while it trained).
 
     Args:
         in_features: node feature width (7).
@@ -53,12 +58,12 @@ class CausalVGAE(nn.Module):
         hidden = torch.relu(self.gcn(features, norm, mask))  # (B, N, Hv)
         mu = self.gcn_mu(hidden, norm, mask)  # (B, N, L)
         logvar = self.gcn_logvar(hidden, norm, mask).clamp(-10.0, 10.0)
-        z = mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu
-        z = z * mask.unsqueeze(-1).to(z.dtype)
+        weights = mask.unsqueeze(-1).to(mu.dtype)
+        z_sample = (mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu) * weights
         Lc = self.config.causal_dim
-        z_causal, z_spurious = z[..., :Lc], z[..., Lc:]
+        z_causal, z_spurious = mu[..., :Lc], mu[..., Lc:]  # (B, N, Lc), (B, N, L - Lc); zero on absent nodes
         causal_adjacency = torch.sigmoid(z_causal @ z_causal.transpose(1, 2)) * adjacency  # eq. 27, observed edges only
-        return CausalOutputs(z_causal, z_spurious, mu, logvar, causal_adjacency, adjacency, mask)
+        return CausalOutputs(z_causal, z_spurious, z_sample, mu, logvar, causal_adjacency, adjacency, mask)
 
     def __repr__(self) -> str:
         c = self.config
@@ -72,7 +77,7 @@ def vgae_loss(out: CausalOutputs) -> Tensor:
     As in the VGAE reference, positives are up-weighted by #negatives / #positives so the
     sparse A is not reconstructed as all zeros.
     """
-    z = torch.cat([out.z_causal, out.z_spurious], dim=-1)  # (B, N, L)
+    z = out.z_sample  # (B, N, L)
     B, N, _ = z.shape
     present = out.mask.unsqueeze(-1) & out.mask.unsqueeze(-2)  # (B, N, N)
     pairs = present & ~torch.eye(N, dtype=torch.bool, device=z.device)

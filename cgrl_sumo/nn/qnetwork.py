@@ -74,8 +74,9 @@ class GraphEncoder(nn.Module):
 class CausalOutputs(NamedTuple):
     """What the CGRL objective needs from one forward pass (None for other models)."""
 
-    z_causal: Tensor  # (B, N, Lc)
-    z_spurious: Tensor  # (B, N, Ls)
+    z_causal: Tensor  # (B, N, Lc) causal part of the posterior mean
+    z_spurious: Tensor  # (B, N, Ls) spurious part of the posterior mean
+    z_sample: Tensor  # (B, N, L) reparameterised sample (the mean when not sampling), for the ELBO
     mu: Tensor  # (B, N, L)
     logvar: Tensor  # (B, N, L)
     causal_adjacency: Tensor  # (B, N, N) A_c
@@ -111,8 +112,9 @@ class QNetwork(nn.Module):
     """Q(s, .) for the three actions from the graph observation.
 
     ``forward`` returns Q of shape (B, n_actions), plus the :class:`CausalOutputs` when
-    ``with_causal=True`` on a CGRL network. In training mode CGRL samples the VGAE latent
-    (reparameterisation); in eval mode it uses the mean.
+    ``with_causal=True`` on a CGRL network. The causal adjacency is decoded from the VGAE's
+    posterior mean, in training and evaluation alike; the reparameterised sample (training
+    mode only) enters the ELBO.
 
     Shapes: features (B, N, 7), adjacency (B, N, N) -> (B, n_actions)
     """
