@@ -38,6 +38,8 @@ def test_causal_adjacency_is_a_filter_of_observed_edges():
     assert (ac[a > 0] > 0).all()
     assert out.z_causal.shape[-1] == 8 and out.z_spurious.shape[-1] == 8
     assert not out.z_causal[~mask].any()
+    again = vgae(f, a, mask)  # the sample varies, the causal adjacency (from the mean) does not
+    assert torch.equal(again.causal_adjacency, ac) and not torch.equal(again.z_sample, out.z_sample)
 
 
 def test_reconstruction_loss_falls_on_fixed_graphs():
