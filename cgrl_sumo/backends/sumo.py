@@ -193,7 +193,10 @@ class SumoBackend:
         s.vehicle.setLaneChangeMode(EGO, 0)
         self._sim_step(top_up=False)  # no replacement may take the ego's place
         if not self._ego_state:
-            raise RuntimeError(f"{scenario.path}: the ego could not enter at {ego.origin} {ego.depart_pos} m")
+            raise InputError(
+                f"{scenario.path}: <ego> depart_speed: SUMO refused to insert the ego at {ego.origin} "
+                f"{ego.depart_pos} m with {ego.depart_speed} m/s (too close to the junction to stop?)"
+            )
         self._time = 0.0
 
     def _ego_entry_point(self) -> tuple[float, float]:
