@@ -34,10 +34,11 @@ def plot_runs(run_dirs: list[Path], out: Path, window: int = 50) -> Path:
         frame = read_log(run_dir)
         label = Path(run_dir).name
         ax_reward.plot(frame["episode"], frame["return"].rolling(window, min_periods=1).mean(), label=label)
-        loss = pd.to_numeric(frame["mean_loss"], errors="coerce")
+        # the TD loss where logged (CGRL's total adds its causal objective)
+        loss = pd.to_numeric(frame["mean_td_loss" if "mean_td_loss" in frame else "mean_loss"], errors="coerce")
         ax_loss.plot(frame["episode"], loss.rolling(window, min_periods=1).mean(), label=label)
     ax_reward.set(xlabel="episode", ylabel=f"episode reward (mean of {window})", title="Training reward")
-    ax_loss.set(xlabel="episode", ylabel=f"TD + causal loss (mean of {window})", title="Training loss", yscale="log")
+    ax_loss.set(xlabel="episode", ylabel=f"TD loss (mean of {window})", title="Training loss", yscale="log")
     for ax in (ax_reward, ax_loss):
         ax.grid(alpha=0.3)
     ax_reward.legend(fontsize=7)

@@ -41,7 +41,7 @@ from cgrl_sumo.rollout import train_episode_seed
 from cgrl_sumo.scenario import Scenario, load_scenario
 
 EPISODE_COLUMNS = (
-    "episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss",
+    "episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss",
     "epsilon", "steps", "updates", "wall_time",
 )
 CAUSAL_COLUMNS = ("mi", "cmi", "sparsity", "vgae")
@@ -229,7 +229,7 @@ class Trainer:
     def _run_episode(self, env) -> dict[str, Any]:
         learner = self.learner
         obs, _ = env.reset(seed=train_episode_seed(self.config.run.seed, self.episode))
-        total, speeds, losses, done = 0.0, [], [], False
+        total, speeds, losses, td_losses, done = 0.0, [], [], [], False
         causal_sums: dict[str, list[float]] = {k: [] for k in CAUSAL_COLUMNS}
         epsilon = learner.epsilon()
         while not done:
@@ -239,6 +239,7 @@ class Trainer:
             stats = learner.observe(obs, action, reward, next_obs, terminated)
             if stats is not None:
                 losses.append(stats.loss)
+                td_losses.append(stats.td_loss)
                 for k, v in stats.causal.items():
                     causal_sums[k].append(v)
             total += reward
@@ -249,6 +250,7 @@ class Trainer:
             "crashed": int(info["crashed"]), "arrived": int(info["arrived"]),
             "mean_speed": round(float(np.mean(speeds)), 4),
             "mean_loss": round(float(np.mean(losses)), 6) if losses else "",
+            "mean_td_loss": round(float(np.mean(td_losses)), 6) if td_losses else "",
             "epsilon": round(epsilon, 4), "steps": learner.env_steps, "updates": learner.updates,
         }
         for k, values in causal_sums.items():

@@ -44,7 +44,7 @@ def test_run_folder_is_self_describing(tmp_path):
     assert saved["train"]["run"]["seed"] == 3 and saved["train"]["model"]["causal"] is True
     assert saved["scenario"]["traffic"]["hv_count"] == 15 and "torch" in saved["versions"]
     header = next(csv.reader(open(trainer.run_dir / "episodes.csv")))
-    for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "epsilon", "steps", "wall_time", "mi", "cmi", "sparsity", "vgae"):
+    for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss", "epsilon", "steps", "wall_time", "mi", "cmi", "sparsity", "vgae"):
         assert column in header
     state = torch.load(trainer.run_dir / "checkpoint.pt", weights_only=False)
     assert state["episode"] == 2 and state["learner"]["buffer"]["size"] == trainer.learner.env_steps
