@@ -34,14 +34,17 @@ def plot_runs(run_dirs: list[Path], out: Path, window: int = 50) -> Path:
         frame = read_log(run_dir)
         label = Path(run_dir).name
         ax_reward.plot(frame["episode"], frame["return"].rolling(window, min_periods=1).mean(), label=label)
-        # the TD loss where logged (CGRL's total adds its causal objective)
-        loss = pd.to_numeric(frame["mean_td_loss" if "mean_td_loss" in frame else "mean_loss"], errors="coerce")
-        ax_loss.plot(frame["episode"], loss.rolling(window, min_periods=1).mean(), label=label)
+        # the TD loss where logged (CGRL's total adds its causal objective; older logs have only the total)
+        column = "mean_td_loss" if "mean_td_loss" in frame else "mean_loss"
+        loss = pd.to_numeric(frame[column], errors="coerce")
+        ax_loss.plot(frame["episode"], loss.rolling(window, min_periods=1).mean(),
+                     label=label if column == "mean_td_loss" else f"{label} (total loss)")
     ax_reward.set(xlabel="episode", ylabel=f"episode reward (mean of {window})", title="Training reward")
     ax_loss.set(xlabel="episode", ylabel=f"TD loss (mean of {window})", title="Training loss", yscale="log")
     for ax in (ax_reward, ax_loss):
         ax.grid(alpha=0.3)
     ax_reward.legend(fontsize=7)
+    ax_loss.legend(fontsize=7)
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
