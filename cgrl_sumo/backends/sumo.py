@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import math
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
@@ -149,7 +150,9 @@ class SumoBackend:
         if not self._started:
             binary = "sumo-gui" if self.gui else "sumo"
             try:
-                self.sumo.start([binary] + self._options(seed))
+                # traci prints "Retrying in 1 seconds" while sumo-gui starts: keep stdout for results
+                with contextlib.redirect_stdout(sys.stderr):
+                    self.sumo.start([binary] + self._options(seed))
             except Exception as error:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
