@@ -259,7 +259,8 @@ class RunConfig:
         _require(self.episodes >= 1, "episodes", "must be >= 1")
         _require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
         _require(self.torch_threads >= 1, "torch_threads", "must be >= 1")
-        _require(self.seed >= 0, "seed", "must be >= 0")
+        # training env seeds are seed * 1e6 + episode; evaluation seeds start at 5e8
+        _require(0 <= self.seed < 500, "seed", f"must be in [0, 500) so training and evaluation seeds stay disjoint, got {self.seed}")
 
 
 @dataclass(frozen=True)
