@@ -256,7 +256,7 @@ class RunConfig:
     out: str = "runs"  # parent folder of run folders
 
     def __post_init__(self) -> None:
-        _require(self.episodes >= 1, "episodes", "must be >= 1")
+        _require(1 <= self.episodes < 1_000_000, "episodes", "must be in [1, 1000000) (episode seeds are seed * 1e6 + episode)")
         _require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
         _require(self.torch_threads >= 1, "torch_threads", "must be >= 1")
         # training env seeds are seed * 1e6 + episode; evaluation seeds start at 5e8
