@@ -72,7 +72,7 @@ class CausalVGAE(nn.Module):
 
 def vgae_loss(out: CausalOutputs) -> Tensor:
     """Negative ELBO (paper eq. 21, negated): weighted BCE reconstruction of A from
-    sigma(z_i . z_j) over pairs of present vehicles, plus KL(q(Z) || N(0, I)) per node.
+    sigma(z_i . z_j) over pairs of present vehicles, plus KL(q(Z) || N(0, I)).
 
     As in the VGAE reference, positives are up-weighted by #negatives / #positives so the
     sparse A is not reconstructed as all zeros.
@@ -89,6 +89,10 @@ def vgae_loss(out: CausalOutputs) -> Tensor:
     reconstruction = (
         F.binary_cross_entropy_with_logits(logits, target, pos_weight=pos_weight) if logits.numel() else z.sum() * 0.0
     )
+    # KL per graph as the VGAE reference normalises it: (1 / n) * mean over the graph's n
+    # nodes. Without the 1 / n the KL outweighs the reconstruction and the posterior
+    # collapses to the prior (mu -> 0, A_c -> 0.5 A), which a first CGRL run showed.
     kl_nodes = 0.5 * (out.mu.pow(2) + out.logvar.exp() - 1.0 - out.logvar).sum(-1)  # (B, N)
-    kl = (kl_nodes * out.mask).sum() / out.mask.sum().clamp(min=1)
+    present_count = out.mask.sum(1).clamp(min=1)  # (B,)
+    kl = ((kl_nodes * out.mask).sum(1) / present_count**2).mean()
     return reconstruction + kl

@@ -13,15 +13,20 @@ N = 15
 
 
 def graphs(B, seed=0, counts=None):
+    """Graphs built like the env's: edges from positions (|dx| < 0.1, |dy| < 0.3 in the
+    normalised units of 10 m and 30 m), vehicles within 40 m of the junction."""
     rng = np.random.default_rng(seed)
     features = np.zeros((B, N, 7), dtype=np.float32)
     adjacency = np.zeros((B, N, N), dtype=np.float32)
     for b in range(B):
         n = counts[b] if counts else int(rng.integers(2, N + 1))
         features[b, :n] = rng.uniform(-1, 1, (n, 7))
+        features[b, :n, 1:3] *= 0.4
         features[b, :n, 0] = 1
-        upper = np.triu(rng.random((n, n)) < 0.3, 1)
-        adjacency[b, :n, :n] = upper | upper.T
+        x, y = features[b, :n, 1], features[b, :n, 2]
+        close = (np.abs(x[:, None] - x[None]) < 0.1) & (np.abs(y[:, None] - y[None]) < 0.3)
+        np.fill_diagonal(close, False)
+        adjacency[b, :n, :n] = close
     return torch.from_numpy(features), torch.from_numpy(adjacency)
 
 
@@ -91,3 +96,19 @@ def test_cli_inspect_writes_png_and_rejects_non_causal_runs(tmp_path, cli):
     assert png.read_bytes()[:4] == b"\x89PNG"
     done = cli("inspect", str(out / "sumo__left__gcn-dqn__s0"))
     assert done.returncode == 2 and "cgrl" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_vgae_alone_learns_a_selective_causal_adjacency():
+    """Trained on its ELBO only, the posterior does not collapse: A_c moves away from 0.5 A."""
+    torch.manual_seed(0)
+    vgae = CausalVGAE(7, CausalConfig())
+    f, a = graphs(64, seed=2)
+    mask = f[..., 0] > 0.5
+    optimizer = torch.optim.Adam(vgae.parameters(), lr=3e-3)
+    for _ in range(300):
+        loss = vgae_loss(vgae(f, a, mask))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    ac = vgae(f, a, mask, sample=False).causal_adjacency[a > 0]
+    assert ac.std() > 0.05 and abs(ac.mean() - 0.5) > 0.05
