@@ -47,19 +47,24 @@ def test_causal_adjacency_is_a_filter_of_observed_edges():
     assert torch.equal(again.causal_adjacency, ac) and not torch.equal(again.z_sample, out.z_sample)
 
 
-def test_reconstruction_loss_falls_on_fixed_graphs():
+def train_vgae(f, a, steps, lr, sample):
+    """A fresh VGAE fitted to its ELBO alone; returns it and the loss history."""
     torch.manual_seed(0)
     vgae = CausalVGAE(7, CausalConfig())
-    f, a = graphs(32, seed=1)
     mask = f[..., 0] > 0.5
-    optimizer = torch.optim.Adam(vgae.parameters(), lr=1e-2)
+    optimizer = torch.optim.Adam(vgae.parameters(), lr=lr)
     losses = []
-    for _ in range(200):
-        loss = vgae_loss(vgae(f, a, mask, sample=False))
+    for _ in range(steps):
+        loss = vgae_loss(vgae(f, a, mask, sample=sample))
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
         losses.append(loss.item())
+    return vgae, losses
+
+
+def test_reconstruction_loss_falls_on_fixed_graphs():
+    _, losses = train_vgae(*graphs(32, seed=1), steps=200, lr=1e-2, sample=False)
     assert losses[-1] < 0.7 * losses[0]
 
 
@@ -100,15 +105,7 @@ def test_cli_inspect_writes_png_and_rejects_non_causal_runs(tmp_path, cli):
 
 def test_vgae_alone_learns_a_selective_causal_adjacency():
     """Trained on its ELBO only, the posterior does not collapse: A_c moves away from 0.5 A."""
-    torch.manual_seed(0)
-    vgae = CausalVGAE(7, CausalConfig())
     f, a = graphs(64, seed=2)
-    mask = f[..., 0] > 0.5
-    optimizer = torch.optim.Adam(vgae.parameters(), lr=3e-3)
-    for _ in range(300):
-        loss = vgae_loss(vgae(f, a, mask))
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-    ac = vgae(f, a, mask, sample=False).causal_adjacency[a > 0]
+    vgae, _ = train_vgae(f, a, steps=300, lr=3e-3, sample=True)
+    ac = vgae(f, a, f[..., 0] > 0.5, sample=False).causal_adjacency[a > 0]
     assert ac.std() > 0.05 and abs(ac.mean() - 0.5) > 0.05
