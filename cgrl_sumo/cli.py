@@ -15,13 +15,9 @@ import warnings
 from cgrl_sumo.errors import InputError
 
 
-def _json_default(value):
-    if isinstance(value, float) and math.isnan(value):
-        return None
-    return str(value)
-
-
 def _print_json(obj) -> None:
+    """One JSON object; NaN and inf (e.g. no crossing observed) become null."""
+
     def clean(v):
         if isinstance(v, float) and not math.isfinite(v):
             return None
@@ -31,7 +27,7 @@ def _print_json(obj) -> None:
             return [clean(x) for x in v]
         return v
 
-    print(json.dumps(clean(obj), indent=2, default=_json_default))
+    print(json.dumps(clean(obj), indent=2, default=str))
 
 
 def _scenario_args(parser: argparse.ArgumentParser, backend: bool = True) -> None:

@@ -16,7 +16,6 @@ import numpy as np
 from cgrl_sumo.config import EgoConfig
 
 CONSTANT, ACCELERATE, DECELERATE = 0, 1, 2  # paper order (eq. 3)
-ACTION_NAMES = ("constant", "accelerate", "decelerate")
 
 
 class SpeedLadder:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -114,6 +114,3 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
         "steps_per_s": steps / wall if wall > 0 else float("nan"),
     }
 
-
-def episode_rows(results: list[EpisodeResult]) -> list[dict]:
-    return [asdict(r) for r in results]

@@ -28,8 +28,6 @@ This module depends on torch only and can be used on its own.
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import Tensor
 
@@ -124,7 +122,3 @@ def renyi_conditional_mutual_information(
         - entropy_of_gram(kx, ky, kz, alpha=alpha)
     )
 
-
-def max_entropy(batch: int) -> float:
-    """log2(B): the entropy of B distinct, far-apart samples."""
-    return math.log2(batch)
