@@ -1,12 +1,11 @@
 """Scenario XML: the bundled tasks load; every kind of bad input is one line and exit 2."""
 
-import shutil
 
 import pytest
 
 from cgrl_sumo.config import EgoConfig, TrafficConfig
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.scenario import SCENARIO_DIR, TASKS, load_scenario
+from cgrl_sumo.scenario import SCENARIO_DIR, load_scenario
 
 
 @pytest.mark.parametrize("task,destination", [("left", "w_out"), ("straight", "n_out"), ("right", "e_out")])

@@ -8,7 +8,6 @@ online network's greedy action, one-hot (a delta kernel over action labels), no 
 
 from __future__ import annotations
 
-import torch
 from torch import Tensor
 
 from cgrl_sumo.causal.renyi import entropy_of_gram, gram_matrix

@@ -1,6 +1,5 @@
 """The SUMO env for real: gymnasium's checker, determinism, scripted behaviour."""
 
-import math
 import textwrap
 
 import gymnasium
