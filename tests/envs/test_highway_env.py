@@ -115,3 +115,23 @@ def test_train_on_highway_every_model_and_cross_evaluate(tmp_path, cli):
     report = json.loads(cli("evaluate", str(out / "highway__right__cgrl__s0"), "--backend", "sumo", "--episodes", "2",
                             "--json", "--no-progress", check=True).stdout)
     assert report["backend"] == "sumo" and report["trained_on"] == "highway"
+
+
+def test_unhonoured_fields_warn_once(tmp_path):
+    import shutil
+    import warnings
+
+    from cgrl_sumo.backends import highway
+    from cgrl_sumo.scenario import NETWORK_DIR, SCENARIO_DIR
+
+    shutil.copy(NETWORK_DIR / "intersection.net.xml", tmp_path / "copy.net.xml")
+    text = (SCENARIO_DIR / "right.xml").read_text().replace("../networks/intersection.net.xml", "copy.net.xml")
+    (tmp_path / "mine.xml").write_text(text.replace('speed_dev="0.0"', 'speed_dev="0.2"'))
+    highway._warned.clear()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(2):
+            cgrl_sumo.make_env(backend="highway", scenario=str(tmp_path / "mine.xml")).close()
+    messages = [str(w.message) for w in caught]
+    assert sum("copy.net.xml is not read" in m for m in messages) == 1
+    assert sum("speed_dev is ignored" in m for m in messages) == 1
