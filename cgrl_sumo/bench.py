@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from cgrl_sumo.env import make_env
-from cgrl_sumo.rollout import scripted_policy
+from cgrl_sumo.policies import make_policy
 
 
 def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, seed: int = 0) -> dict:
@@ -21,7 +21,7 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
     them. Both passes include the resets.
     """
     env = make_env(backend=backend, scenario=scenario)
-    policy, rng = scripted_policy("random"), np.random.default_rng(seed)
+    policy, rng = make_policy("random"), np.random.default_rng(seed)
     episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
     done_steps, episode = 0, 0
     start = time.perf_counter()

@@ -13,6 +13,8 @@ import sys
 import warnings
 
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.models import LEARNER_PRESETS
+from cgrl_sumo.policies import POLICIES
 
 
 def _print_json(obj) -> None:
@@ -34,11 +36,42 @@ def _scenario_args(parser: argparse.ArgumentParser, backend: bool = True) -> Non
     parser.add_argument("--scenario", default="left", help="bundled task (left, straight, right) or a scenario XML path (default: left)")
     if backend:
         parser.add_argument("--backend", default="sumo", help="simulator: sumo (default) or highway")
-    parser.add_argument("--hv-count", type=int, default=None, help="override the scenario's HV count")
+    parser.add_argument("--hv-count", type=int, default=None, help="override the scenario's HV count (same as --set traffic.hv_count=N)")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                        help="any config field: scenario sections (env, ego, traffic, reward, graph), e.g. traffic.main_rate=0.2, "
+                             "and for train also run, model, learner, causal (repeatable)")
+
+
+SCENARIO_SECTIONS = ("env", "ego", "traffic", "reward", "graph")
+TRAIN_SECTIONS = ("run", "model", "learner", "causal")
+
+
+def split_settings(pairs: list[str], train: bool = False) -> tuple[dict, dict]:
+    """``SECTION.FIELD=VALUE`` pairs split into train settings and scenario overrides."""
+    settings, scenario = {}, {}
+    sections = SCENARIO_SECTIONS + (TRAIN_SECTIONS if train else ())
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot or section not in sections or not name:
+            raise InputError(f"--set {pair}: expected SECTION.FIELD=VALUE (sections: {', '.join(sections)})")
+        if section in SCENARIO_SECTIONS:
+            scenario[f"{section}__{name}"] = value.strip()
+        else:
+            settings[key.strip()] = value.strip()
+    return settings, scenario
+
+
+def _settings(args, train: bool = False) -> tuple[dict, dict]:
+    """``--set`` pairs (and ``--hv-count``) split into train settings and scenario overrides."""
+    settings, scenario = split_settings(args.set, train)
+    if getattr(args, "hv_count", None) is not None:
+        scenario["traffic__hv_count"] = args.hv_count
+    return settings, scenario
 
 
 def _overrides(args) -> dict:
-    return {} if getattr(args, "hv_count", None) is None else {"hv_count": args.hv_count}
+    return _settings(args)[1]
 
 
 # --------------------------------------------------------------------------- commands
@@ -55,9 +88,9 @@ def cmd_build_net(args) -> int:
 def _metrics_table(summary: dict) -> str:
     rows = [
         ("episodes", f"{summary['episodes']}"),
-        ("collision rate", f"{100 * summary['collision_rate']:.1f} %"),
-        ("arrival rate", f"{100 * summary['arrival_rate']:.1f} %"),
-        ("mean return", f"{summary['avg_reward']:.3f}"),
+        ("collision rate", f"{summary['collision_pct']:.1f} % +- {summary['collision_pct_ci95']:.1f}"),
+        ("arrival rate", f"{summary['arrival_pct']:.1f} % +- {summary['arrival_pct_ci95']:.1f}"),
+        ("mean return", f"{summary['avg_reward']:.3f} +- {summary['avg_reward_ci95']:.3f}"),
         ("mean ego speed", f"{summary['avg_speed']:.2f} m/s"),
         ("mean length", f"{summary['avg_length']:.2f} decisions"),
         ("crossing time", f"{summary['crossing_time']:.2f} s"),
@@ -67,20 +100,37 @@ def _metrics_table(summary: dict) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from cgrl_sumo.env import make_env
-    from cgrl_sumo.rollout import eval_episode_seed, run_episodes, scripted_policy, summarize, train_episode_seed
+    from cgrl_sumo.calibration import demand_sweep, plot_demand, simulate_policy
 
-    policy = scripted_policy(args.policy)
-    seed_of = eval_episode_seed if args.heldout else train_episode_seed
-    env = make_env(backend=args.backend, scenario=args.scenario, gui=args.gui, **_overrides(args))
-    try:
-        results = run_episodes(env, policy, [seed_of(args.seed, i) for i in range(args.episodes)])
-    finally:
-        env.close()
-    summary = summarize(results)
-    keys = ("collision_rate", "arrival_rate", "avg_reward", "avg_speed", "avg_length", "episodes")
+    overrides = _overrides(args)
+    if args.demand_sweep:
+        from cgrl_sumo.scenario import load_scenario
+
+        for scenario in args.tasks or [args.scenario]:
+            load_scenario(scenario).with_overrides(**overrides)  # bad input fails before any run
+        if args.backend != "sumo" and "sumo" in args.policies:
+            raise InputError(f"--policies sumo: SUMO's own driver runs on --backend sumo only, not {args.backend!r}")
+        if args.figure and not args.figure.endswith(".png"):
+            raise InputError(f"--figure {args.figure}: must be a .png path")
+        rows = []
+        for scenario in args.tasks or [args.scenario]:
+            rows += demand_sweep(scenario, args.demand_sweep, args.policies, args.episodes, args.seed, args.backend,
+                                 overrides, heldout=args.heldout, progress=not args.json)
+        if args.figure:
+            plot_demand(rows, args.figure, calibrated=args.calibrated)
+        if args.json:
+            _print_json(rows)
+        else:
+            for row in rows:
+                print(f"main_rate {row['main_rate']:.3f} minor_rate {row['minor_rate']:.3f}  {row['policy']:>8}: "
+                      f"C.R. {row['collision_pct']:5.1f} %  arrival {row['arrival_pct']:5.1f} %  A.R. {row['avg_reward']:.2f}")
+            if args.figure:
+                print(f"wrote {args.figure}")
+        return 0
+    summary = simulate_policy(args.scenario, args.policy, args.episodes, args.seed, args.backend, overrides,
+                              heldout=args.heldout, gui=args.gui)
     if args.json:
-        _print_json({k: summary[k] for k in keys} | {"crossing_time": summary["crossing_time"], "steps_per_s": summary["steps_per_s"]})
+        _print_json(summary | {"policy": args.policy, "backend": args.backend})
     else:
         print(f"{args.policy} policy on {args.scenario} ({args.backend})")
         print(_metrics_table(summary))
@@ -90,26 +140,19 @@ def cmd_simulate(args) -> int:
 def cmd_compare(args) -> int:
     import pandas as pd
 
-    from cgrl_sumo.env import make_env
-    from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize, train_episode_seed
+    from cgrl_sumo.calibration import simulate_policy
 
-    policy = scripted_policy(args.policy)
-    seeds = [train_episode_seed(args.seed, i) for i in range(args.episodes)]
-    keys = ("collision_rate", "arrival_rate", "avg_reward", "avg_speed", "avg_length", "episodes", "crossing_time", "steps_per_s")
+    keys = ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "avg_length", "episodes", "crossing_time", "steps_per_s")
     results = {}
     for backend in ("sumo", "highway"):
-        env = make_env(backend=backend, scenario=args.scenario, **_overrides(args))
-        try:
-            summary = summarize(run_episodes(env, policy, seeds))
-        finally:
-            env.close()
+        summary = simulate_policy(args.scenario, args.policy, args.episodes, args.seed, backend, _overrides(args))
         results[backend] = {k: summary[k] for k in keys}
     ratio = results["sumo"]["steps_per_s"] / results["highway"]["steps_per_s"]
     if args.json:
         _print_json(results | {"speed_ratio": ratio})
         return 0
     table = pd.DataFrame(results).rename(index={
-        "collision_rate": "collision rate", "arrival_rate": "arrival rate", "avg_reward": "mean return",
+        "collision_pct": "collision rate [%]", "arrival_pct": "arrival rate [%]", "avg_reward": "mean return",
         "avg_speed": "mean ego speed [m/s]", "avg_length": "mean length [decisions]", "crossing_time": "crossing time [s]",
         "steps_per_s": "env steps/s"})
     print(f"{args.policy} policy on {args.scenario}, {args.episodes} episodes, same seeds on both backends")
@@ -145,16 +188,6 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def _settings(pairs: list[str]) -> dict:
-    settings = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or "." not in key:
-            raise InputError(f"--set {pair}: expected SECTION.FIELD=VALUE (sections: run, model, learner, causal)")
-        settings[key.strip()] = value.strip()
-    return settings
-
-
 def cmd_train(args) -> int:
     from cgrl_sumo.train import Trainer, make_train_config
 
@@ -165,14 +198,49 @@ def cmd_train(args) -> int:
 
         episodes = 1000 if args.episodes is None else args.episodes
         run = {"backend": args.backend, "scenario": args.scenario, "episodes": episodes, "seed": args.seed,
-               "out": args.out, "checkpoint_every": args.checkpoint_every}
+               "out": args.out, "checkpoint_every": args.checkpoint_every, "preset": args.preset}
+        settings, scenario_overrides = _settings(args, train=True)
         try:
-            config = make_train_config(args.model, run, _settings(args.set))
+            config = make_train_config(args.model, run, settings)
         except ConfigError as error:
             raise InputError(f"config {error.field}: {error.message}") from None
-        trainer = Trainer.create(config, _overrides(args), progress=not args.no_progress)
+        trainer = Trainer.create(config, scenario_overrides, progress=not args.no_progress)
     run_dir = trainer.run()
     print(f"run folder: {run_dir} ({trainer.episode}/{trainer.config.run.episodes} episodes)")
+    if trainer.episode:
+        s = trainer.summary()
+        print(f"last {s['episodes']} training episodes: C.R. {s['collision_pct']:.1f} %, arrival {s['arrival_pct']:.1f} %, "
+              f"A.R. {s['avg_reward']:.2f}, A.V. {s['avg_speed']:.2f} m/s")
+    if trainer.done:
+        print("next:")
+        print(f"  cgrl-sumo evaluate {run_dir} --episodes 2000     # held-out C.R. / A.R. / A.V.")
+        print(f"  cgrl-sumo plot {run_dir} --out {run_dir}/curves.png")
+    else:
+        print(f"continue: cgrl-sumo train --resume {run_dir}")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from cgrl_sumo.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec(
+        models=tuple(args.models), tasks=tuple(args.tasks), seeds=tuple(args.seeds), backend=args.backend,
+        episodes=args.episodes, eval_episodes=args.eval_episodes, preset=args.preset, settings=tuple(args.set),
+        references=not args.no_references, checkpoint_every=args.checkpoint_every,
+    )
+    settings, scenario_overrides = split_settings(list(spec.settings), train=True)  # bad --set fails before Ray starts
+    from cgrl_sumo.config import ConfigError
+    from cgrl_sumo.scenario import load_scenario
+    from cgrl_sumo.train import make_train_config
+
+    try:
+        for task in spec.tasks:
+            load_scenario(task).with_overrides(**scenario_overrides)
+        make_train_config(spec.models[0], {"preset": spec.preset}, settings)
+    except ConfigError as error:
+        raise InputError(f"--set {error.field}: {error.message}") from None
+    out = run_sweep(spec, args.out, address=args.address, workers=args.workers, progress=not args.no_progress)
+    print((out / "table3.md").read_text())
     return 0
 
 
@@ -184,7 +252,8 @@ def cmd_evaluate(args) -> int:
         _print_json(report)
     else:
         print(f"{report['model']} on {report['scenario']} ({report['backend']}), {report['episodes']} episodes:")
-        print(f"  C.R. {report['collision_rate']:.2f} % +- {report['collision_rate_ci95']:.2f}")
+        print(f"  C.R. {report['collision_pct']:.2f} % +- {report['collision_pct_ci95']:.2f}")
+        print(f"  arrival {report['arrival_pct']:.2f} % +- {report['arrival_pct_ci95']:.2f}")
         print(f"  A.R. {report['avg_reward']:.3f} +- {report['avg_reward_ci95']:.3f}")
         print(f"  A.V. {report['avg_speed']:.3f} +- {report['avg_speed_ci95']:.3f} m/s")
         print(f"  saved to {report['saved_to']}")
@@ -196,7 +265,13 @@ def cmd_plot(args) -> int:
 
     from cgrl_sumo.plot import plot_runs
 
-    out = Path(args.out) if args.out else Path(args.run_dirs[0]) / "curves.png"
+    first = Path(args.run_dirs[0])
+    out = Path(args.out) if args.out else first / "curves.png"
+    if (first / "sweep.json").is_file():  # a sweep folder: the paper's Fig. 3
+        from cgrl_sumo.plot import plot_sweep
+
+        print(f"wrote {plot_sweep(first, out, window=args.window)}")
+        return 0
     print(f"wrote {plot_runs([Path(d) for d in args.run_dirs], out, window=args.window)}")
     return 0
 
@@ -223,9 +298,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", default=None, help="output .net.xml (default: PREFIX.net.xml)")
     p.set_defaults(func=cmd_build_net)
 
-    p = sub.add_parser("simulate", help="run a scripted policy and print collision/arrival rates, return, speed")
+    p = sub.add_parser("simulate", help="run a scripted or reference policy and print collision/arrival rates, return, speed")
     _scenario_args(p)
-    p.add_argument("--policy", default="constant", choices=["constant", "accelerate", "decelerate", "random"])
+    p.add_argument("--policy", default="constant", choices=POLICIES,
+                   help="constant, accelerate, decelerate, random; references: gap (a gap-acceptance rule on the "
+                        "observation), sumo (SUMO's own driver, --backend sumo only)")
+    p.add_argument("--demand-sweep", type=float, nargs="+", default=None, metavar="MAIN_RATE",
+                   help="run --policies at each main-road rate [veh/s per arm]; the minor rate keeps the scenario's "
+                        "minor/main ratio")
+    p.add_argument("--policies", nargs="+", default=["constant", "gap", "sumo"], choices=POLICIES,
+                   help="with --demand-sweep: the policies to run (default: constant gap sumo)")
+    p.add_argument("--tasks", nargs="+", default=None, help="with --demand-sweep: several scenarios, one figure column each")
+    p.add_argument("--figure", default=None, help="with --demand-sweep: write the C.R./arrival figure to this PNG")
+    p.add_argument("--calibrated", type=float, default=None, metavar="MAIN_RATE",
+                   help="with --figure: mark this main-road rate as the calibrated point")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--heldout", action="store_true", help="use the evaluation seeds of 'evaluate --seed SEED' (a baseline on the same episodes)")
@@ -235,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("compare", help="the same scripted policy on SUMO and highway-env, side by side")
     _scenario_args(p, backend=False)
-    p.add_argument("--policy", default="constant", choices=["constant", "accelerate", "decelerate", "random"])
+    p.add_argument("--policy", default="constant", choices=[p for p in POLICIES if p != "sumo"])
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
@@ -261,11 +347,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="master seed, 0-499 (evaluation seeds are disjoint)")
     p.add_argument("--out", default="runs", help="parent folder of run folders (default: runs)")
     p.add_argument("--checkpoint-every", type=int, default=100, help="episodes between checkpoints")
-    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                   help="any config field, e.g. learner.lr=3e-4, model.hidden=32, causal.beta=0.5 (repeatable)")
+    p.add_argument("--preset", default="default", choices=LEARNER_PRESETS,
+                   help="learner preset: default (learns in 1000 episodes, see README) or table2 (the paper's Table II as written)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run where it stopped (--episodes may extend it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
+
+    from cgrl_sumo.models import MODELS
+
+    p = sub.add_parser("sweep", help="the paper's Table III: models x tasks x seeds, each trained and evaluated, on Ray; resumable")
+    p.add_argument("--models", nargs="+", default=list(MODELS), help="default: all seven")
+    p.add_argument("--tasks", nargs="+", default=["left", "straight", "right"], help="bundled tasks or scenario XML paths")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--backend", default="sumo", help="sumo (default) or highway")
+    p.add_argument("--episodes", type=int, default=1000, help="training episodes per cell (paper: 1000)")
+    p.add_argument("--eval-episodes", type=int, default=2000, help="held-out test episodes per cell (paper: 2000)")
+    p.add_argument("--preset", default="default", choices=LEARNER_PRESETS, help="learner preset of every cell")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="applied to every cell (repeatable)")
+    p.add_argument("--out", default="sweeps/table3", help="output folder (default: sweeps/table3)")
+    p.add_argument("--address", default=None, help="join an existing Ray cluster (default: RAY_ADDRESS, else a local cluster)")
+    p.add_argument("--workers", type=int, default=None, help="CPUs of the local cluster (default: all cores)")
+    p.add_argument("--checkpoint-every", type=int, default=50, help="episodes between a cell's checkpoints")
+    p.add_argument("--no-references", action="store_true", help="skip the constant/gap/sumo reference cells")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("evaluate", help="greedy policy of a run on held-out seeds: C.R., A.R., A.V. with 95%% CIs")
     p.add_argument("run_dir")
@@ -276,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("plot", help="training curves (reward and loss, smoothed) of runs as a PNG")
+    p = sub.add_parser("plot", help="training curves (reward and loss, smoothed) of runs, or of a sweep folder (the paper's Fig. 3), as a PNG")
     p.add_argument("run_dirs", nargs="+")
     p.add_argument("--out", default=None, help="PNG path (default: <first run>/curves.png)")
     p.add_argument("--window", type=int, default=50, help="smoothing window in episodes")

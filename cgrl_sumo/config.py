@@ -108,11 +108,27 @@ class EgoConfig:
         _require(self.origin != self.destination, "destination", "must differ from origin")
 
 
+DEMANDS = ("flow", "keep")
+
+
 @dataclass(frozen=True)
 class TrafficConfig:
-    """Human-driven vehicles (HVs): count and IDM parameters (paper Table I)."""
+    """Human-driven vehicles (HVs): demand, cap and IDM parameters (paper Table I).
 
-    hv_count: int = 15  # vehicles kept in the scene whenever space allows
+    ``demand="flow"`` (default): HVs arrive at random at every arm entry, a Bernoulli
+    trial per simulator step with probability ``rate * step_length`` (SUMO's
+    ``<flow probability=...>``, a Poisson stream of ``rate`` veh/s), main-road arms at
+    ``main_rate``, minor-road arms at ``minor_rate`` (``arm_rates`` overrides single
+    entries), each with a uniformly random exit (no U-turns); arrivals while ``hv_count``
+    HVs are in the scene are dropped. ``demand="keep"``: the stress setting, ``hv_count``
+    HVs kept in the scene whenever space allows (saturates 30 m arms).
+    """
+
+    hv_count: int = 15  # cap on HVs in the scene (paper: 15); with demand="keep", kept in the scene
+    demand: str = "flow"  # one of DEMANDS
+    main_rate: float = 0.1  # [veh/s] arrivals per main-road arm entry (priority road)
+    minor_rate: float = 0.05  # [veh/s] arrivals per minor-road arm entry
+    arm_rates: tuple[str, ...] = ()  # "edge=rate" pairs [veh/s] overriding main_rate/minor_rate per entry edge
     accel: float = 6.0  # [m/s^2] IDM maximum acceleration a_max
     decel: float = 5.0  # [m/s^2] IDM comfortable deceleration b
     tau: float = 1.5  # [s] IDM desired time gap T
@@ -122,9 +138,28 @@ class TrafficConfig:
     speed_dev: float = 0.0  # relative spread of the desired speed across HVs
     length: float = 5.0  # [m]
     width: float = 2.0  # [m]
+    # SUMO's default lets an HV brake for any vehicle already inside the junction, even one
+    # that entered against its right of way; highway-env's IDM HVs only follow their lane
+    # and yield by priority. False (jmIgnoreJunctionFoeProb=1) is highway-env's behaviour.
+    brake_in_junction: bool = False  # HVs brake for vehicles already inside the junction (SUMO backend)
+
+    @property
+    def rate_overrides(self) -> dict[str, float]:
+        """``arm_rates`` as {entry edge: veh/s}."""
+        return {edge: float(rate) for edge, _, rate in (pair.partition("=") for pair in self.arm_rates)}
 
     def __post_init__(self) -> None:
         _require(self.hv_count >= 0, "hv_count", f"must be >= 0, got {self.hv_count}")
+        _require(self.demand in DEMANDS, "demand", f"must be one of {DEMANDS}, got {self.demand!r}")
+        _non_negative(self, "main_rate", "minor_rate")
+        for pair in self.arm_rates:
+            edge, sep, rate = pair.partition("=")
+            _require(bool(sep and edge), "arm_rates", f"needs edge=rate pairs, got {pair!r}")
+            try:
+                value = float(rate)
+            except ValueError:
+                raise ConfigError("arm_rates", f"rate of {edge!r} is not a number: {rate!r}") from None
+            _require(math.isfinite(value) and value >= 0, "arm_rates", f"rate of {edge!r} must be >= 0, got {rate}")
         _positive(self, "accel", "decel", "tau", "delta", "desired_speed", "length", "width")
         _non_negative(self, "min_gap", "speed_dev")
 
@@ -219,14 +254,15 @@ class LearnerConfig:
     """D3QN and its variants (paper IV-C, Table II)."""
 
     double: bool = True  # Double-DQN target: Q_target(s', argmax_a Q_online(s', a))
-    gamma: float = 0.95  # discount
-    buffer_size: int = 100_000  # replay memory
-    batch_size: int = 64  # mini-batch
-    lr: float = 1e-4  # Adam learning rate
-    epsilon: float = 0.1  # exploration rate (final value when a schedule is used)
-    epsilon_start: float = 0.1  # initial exploration rate; == epsilon means constant (Table II)
-    epsilon_decay_steps: int = 1  # [env steps] linear decay from epsilon_start to epsilon
-    target_update: int = 5000  # [gradient updates] hard target sync period
+    gamma: float = 0.95  # discount (Table II)
+    buffer_size: int = 100_000  # replay memory (Table II)
+    batch_size: int = 64  # mini-batch (Table II)
+    # Departures from Table II (preset "table2" restores it), for 1000 episodes of ~5-8 decisions:
+    lr: float = 5e-4  # Adam learning rate (Table II: 1e-4; 5x, as only ~6000 updates happen)
+    epsilon: float = 0.05  # final exploration rate (Table II: constant 0.1)
+    epsilon_start: float = 1.0  # initial exploration rate, decayed linearly (Table II: 0.1, no decay)
+    epsilon_decay_steps: int = 3000  # [env steps] linear decay from epsilon_start to epsilon (~half the budget)
+    target_update: int = 500  # [gradient updates] hard target sync period (Table II: 5000, i.e. at most one sync)
     learning_starts: int = 200  # [env steps] before the first update
     train_frequency: int = 1  # [env steps] between two updates
     max_grad_norm: float = 10.0  # gradient clipping (0 disables)
@@ -249,6 +285,7 @@ class RunConfig:
     backend: str = "sumo"  # simulator backend
     scenario: str = "left"  # bundled task name or path to a scenario XML
     model: str = "cgrl"  # model preset name (cgrl_sumo.models.MODEL_PRESETS)
+    preset: str = "default"  # learner preset name (cgrl_sumo.models.LEARNER_PRESETS): default or table2
     episodes: int = 1000  # training episodes (paper: 1000)
     seed: int = 0  # master seed; env seeds and torch seeds derive from it
     checkpoint_every: int = 100  # [episodes] between checkpoints

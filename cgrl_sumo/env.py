@@ -25,14 +25,17 @@ BACKENDS = ("sumo", "highway")
 ENV_ID = "cgrl_sumo/Intersection-v0"
 
 
-def make_backend(name: str, scenario: Scenario, gui: bool = False):
+def make_backend(name: str, scenario: Scenario, gui: bool = False, ego_driver: str = "agent"):
+    """A backend by name; ``ego_driver="sumo"`` lets SUMO's own driver move the ego."""
     if name == "sumo":
         from cgrl_sumo.backends.sumo import SumoBackend
 
-        return SumoBackend(scenario, gui=gui)
+        return SumoBackend(scenario, gui=gui, ego_driver=ego_driver)
     if name == "highway":
         from cgrl_sumo.backends.highway import HighwayBackend
 
+        if ego_driver != "agent":
+            raise InputError(f"--policy sumo: SUMO's own driver runs on --backend sumo only, not {name!r}")
         return HighwayBackend(scenario)
     raise InputError(f"backend: unknown backend {name!r} (known: {', '.join(BACKENDS)})")
 
@@ -48,10 +51,11 @@ class IntersectionEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, scenario: Scenario, backend="sumo", gui: bool = False, seed: int | None = None):
+    def __init__(self, scenario: Scenario, backend="sumo", gui: bool = False, seed: int | None = None,
+                 ego_driver: str = "agent"):
         """``backend`` is a name (``sumo``, ``highway``) or a backend object built on ``scenario``."""
         self.scenario = scenario
-        self.backend = make_backend(backend, scenario, gui=gui) if isinstance(backend, str) else backend
+        self.backend = make_backend(backend, scenario, gui=gui, ego_driver=ego_driver) if isinstance(backend, str) else backend
         self.backend_name = self.backend.name
         N = scenario.graph.rows
         self.observation_space = spaces.Dict(
@@ -114,15 +118,17 @@ def make_env(
     scenario: str | Scenario = "left",
     seed: int | None = None,
     gui: bool = False,
+    ego_driver: str = "agent",
     **overrides: Any,
 ) -> IntersectionEnv:
     """The intersection env on a backend and scenario (bundled task name or XML path).
 
     ``overrides`` replace scenario fields by name (``hv_count=0``, ``duration=20``) or by
-    ``section__field`` (``traffic__hv_count=0``); ``seed`` seeds the first reset.
+    ``section__field`` (``traffic__hv_count=0``); ``seed`` seeds the first reset;
+    ``ego_driver="sumo"`` lets SUMO's own driver move the ego (the ``sumo`` reference).
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     if overrides:
         scenario = scenario.with_overrides(**overrides)
-    return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed)
+    return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed, ego_driver=ego_driver)

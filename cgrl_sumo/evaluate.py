@@ -12,7 +12,7 @@ import torch
 from cgrl_sumo.env import make_env
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.nn.qnetwork import QNetwork
-from cgrl_sumo.rollout import eval_episode_seed, run_episodes, summarize
+from cgrl_sumo.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
 from cgrl_sumo.scenario import load_scenario
 from cgrl_sumo.train import CHECKPOINT, load_checkpoint, read_run_config
 
@@ -68,15 +68,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
         if bar is not None:
             bar.close()
     s = summarize(results)
-    report = {
-        "collision_rate": 100 * s["collision_rate"],
-        "collision_rate_ci95": 100 * s["collision_rate_ci95"],
-        "avg_reward": s["avg_reward"],
-        "avg_reward_ci95": s["avg_reward_ci95"],
-        "avg_speed": s["avg_speed"],
-        "avg_speed_ci95": s["avg_speed_ci95"],
-        "arrival_rate": 100 * s["arrival_rate"],
-        "crossing_time": s["crossing_time"],
+    report = {k: s[k] for k in METRIC_KEYS} | {
         "episodes": episodes,
         "model": config.run.model,
         "scenario": saved["scenario"]["task"],
@@ -84,7 +76,6 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
         "trained_on": config.run.backend,
         "trained_episodes": trained,
         "eval_seed": seed,
-        "steps_per_s": s["steps_per_s"],
     }
     out = run_dir / "evaluation"
     out.mkdir(exist_ok=True)

@@ -16,6 +16,23 @@ MODEL_PRESETS: dict[str, dict[str, dict]] = {
 }
 MODELS = tuple(MODEL_PRESETS)
 
+# Learner presets (``train --preset``), applied before the model preset. "default" is the
+# LearnerConfig defaults: a configuration that learns in the paper's 1000 episodes of ~5-8
+# decisions. "table2" is the paper's Table II as written; with its target synced every
+# 5000 updates it syncs at most once in 1000 short episodes and the greedy policy stays
+# that of the random network (docs/RESULTS.md).
+LEARNER_PRESETS_VALUES: dict[str, dict[str, dict]] = {
+    "default": {},
+    "table2": {"learner": {"target_update": 5000, "lr": 1e-4, "epsilon": 0.1, "epsilon_start": 0.1, "epsilon_decay_steps": 1}},
+}
+LEARNER_PRESETS = tuple(LEARNER_PRESETS_VALUES)
+
+
+def learner_preset(name: str) -> dict[str, dict]:
+    if name not in LEARNER_PRESETS_VALUES:
+        raise InputError(f"preset: unknown learner preset {name!r} (known: {', '.join(LEARNER_PRESETS)})")
+    return LEARNER_PRESETS_VALUES[name]
+
 
 def preset(name: str) -> dict[str, dict]:
     """The config overrides of a model name; unknown names are an InputError."""

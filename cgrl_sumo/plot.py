@@ -51,3 +51,62 @@ def plot_runs(run_dirs: list[Path], out: Path, window: int = 50) -> Path:
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
+
+
+def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
+    """The paper's Fig. 3 for a sweep: per task, training reward and TD loss of every model,
+    the mean over seeds as a line and the min-max over seeds as a band."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    sweep_dir = Path(sweep_dir)
+    try:
+        grid = json.loads((sweep_dir / "sweep.json").read_text())["grid"]
+    except (OSError, json.JSONDecodeError, KeyError) as error:
+        raise InputError(f"{sweep_dir / 'sweep.json'}: sweep: cannot be read ({error})") from None
+    runs: dict[tuple[str, str], list[pd.DataFrame]] = {}
+    for config_path in sorted((sweep_dir / "runs").glob("*/config.json")):
+        saved = json.loads(config_path.read_text())
+        key = (saved["scenario"]["task"], saved["train"]["run"]["model"])
+        if (config_path.parent / "episodes.csv").is_file():
+            runs.setdefault(key, []).append(read_log(config_path.parent))
+    if not runs:
+        raise InputError(f"{sweep_dir}: sweep: no run has an episodes.csv yet")
+    tasks = [t for t in ("left", "straight", "right") if any(k[0] == t for k in runs)] + sorted(
+        {k[0] for k in runs} - {"left", "straight", "right"})
+    models = [m for m in grid["models"] if any(k[1] == m for k in runs)]
+    fig, axes = plt.subplots(2, len(tasks), figsize=(4.6 * len(tasks), 7), squeeze=False)
+    for column, task in enumerate(tasks):
+        for model in models:
+            frames = runs.get((task, model))
+            if not frames:
+                continue
+            length = min(len(f) for f in frames)
+            for row, name in enumerate(("return", "mean_td_loss")):
+                values = np.stack([
+                    pd.to_numeric(f[name if name in f else "mean_loss"], errors="coerce")[:length]
+                    .rolling(window, min_periods=1).mean().to_numpy() for f in frames
+                ])  # (seeds, episodes)
+                episodes = np.arange(length)
+                ax = axes[row, column]
+                line, = ax.plot(episodes, np.nanmean(values, axis=0), label=model, lw=1.2)
+                ax.fill_between(episodes, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.15)
+        axes[0, column].set(title=f"{task} ({len(grid['seeds'])} seeds)", xlabel="episode",
+                            ylabel=f"episode reward (mean of {window})")
+        axes[1, column].set(xlabel="episode", ylabel=f"TD loss (mean of {window})")
+        if any(np.nanmax(line.get_ydata(), initial=0) > 0 for line in axes[1, column].get_lines()):
+            axes[1, column].set_yscale("log")
+        for ax in axes[:, column]:
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

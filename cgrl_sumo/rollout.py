@@ -14,14 +14,10 @@ from typing import Callable
 
 import numpy as np
 
-from cgrl_sumo.control import ACCELERATE, CONSTANT, DECELERATE
-from cgrl_sumo.errors import InputError
+from cgrl_sumo.policies import Policy
 
 EVAL_SEED_BASE = 500_000_000
 SEED_STRIDE = 1_000_000
-SCRIPTED_POLICIES = ("constant", "accelerate", "decelerate", "random")
-
-Policy = Callable[[dict, np.random.Generator], int]
 
 
 def train_episode_seed(run_seed: int, episode: int) -> int:
@@ -30,17 +26,6 @@ def train_episode_seed(run_seed: int, episode: int) -> int:
 
 def eval_episode_seed(eval_seed: int, episode: int) -> int:
     return EVAL_SEED_BASE + eval_seed * SEED_STRIDE + episode
-
-
-def scripted_policy(name: str) -> Policy:
-    """A fixed-action or uniformly random policy by name."""
-    fixed = {"constant": CONSTANT, "accelerate": ACCELERATE, "decelerate": DECELERATE}
-    if name in fixed:
-        action = fixed[name]
-        return lambda obs, rng: action
-    if name == "random":
-        return lambda obs, rng: int(rng.integers(3))
-    raise InputError(f"policy: unknown policy {name!r} (known: {', '.join(SCRIPTED_POLICIES)})")
 
 
 @dataclass(frozen=True)
@@ -91,9 +76,16 @@ def _ci95(values: np.ndarray) -> float:
     return float(1.96 * values.std(ddof=1) / math.sqrt(len(values))) if len(values) > 1 else float("nan")
 
 
+METRIC_KEYS = (
+    "collision_pct", "collision_pct_ci95", "arrival_pct", "arrival_pct_ci95", "avg_reward", "avg_reward_ci95",
+    "avg_speed", "avg_speed_ci95", "avg_length", "crossing_time", "steps_per_s",
+)
+
+
 def summarize(results: list[EpisodeResult]) -> dict[str, float]:
-    """The metrics of simulate/evaluate: rates as fractions, plus 95% CI half-widths."""
+    """The metrics of every table: rates in % (``*_pct``), with 95% CI half-widths."""
     crashed = np.array([r.crashed for r in results], dtype=float)
+    arrived = np.array([r.arrived for r in results], dtype=float)
     returns = np.array([r.episode_return for r in results])
     speeds = np.array([r.mean_speed for r in results])
     crossing = np.array([r.crossing_time for r in results])
@@ -102,9 +94,10 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
     crossed = crossing[~np.isnan(crossing)]
     return {
         "episodes": len(results),
-        "collision_rate": float(crashed.mean()),
-        "collision_rate_ci95": _ci95(crashed),
-        "arrival_rate": float(np.mean([r.arrived for r in results])),
+        "collision_pct": 100 * float(crashed.mean()),
+        "collision_pct_ci95": 100 * _ci95(crashed),
+        "arrival_pct": 100 * float(arrived.mean()),
+        "arrival_pct_ci95": 100 * _ci95(arrived),
         "avg_reward": float(returns.mean()),
         "avg_reward_ci95": _ci95(returns),
         "avg_speed": float(speeds.mean()),
@@ -113,4 +106,3 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
         "crossing_time": float(crossed.mean()) if crossed.size else float("nan"),
         "steps_per_s": steps / wall if wall > 0 else float("nan"),
     }
-

@@ -58,6 +58,17 @@ class NetInfo:
     entries: tuple[str, ...]  # edges that start at a dead end (where HVs enter)
     routes: tuple[tuple[str, str], ...]  # (entry, exit) pairs an HV may drive; no U-turns
     lane_width: float  # [m] of the first lane of the first entry
+    main_entries: tuple[str, ...] = ()  # entries of the priority (main) road: the highest edge priority
+
+    def exits_of(self, entry: str) -> tuple[str, ...]:
+        return tuple(exit for start, exit in self.routes if start == entry)
+
+    def entry_rate(self, entry: str, traffic) -> float:
+        """[veh/s] the demand at an entry edge (TrafficConfig main_rate/minor_rate/arm_rates)."""
+        overrides = traffic.rate_overrides
+        if entry in overrides:
+            return overrides[entry]
+        return traffic.main_rate if entry in self.main_entries else traffic.minor_rate
 
 
 @dataclass(frozen=True)
@@ -187,9 +198,15 @@ def _check_against_net(scenario: Scenario, where: str) -> None:
             f"{where}: <ego> arrival_pos: must be at least 1 m short of the destination edge's end ({net.edge_lengths[ego.destination]:.1f} m)"
         )
     traffic = scenario.traffic
+    for edge in traffic.rate_overrides:
+        if edge not in net.entries:
+            raise InputError(
+                f"{where}: <traffic> arm_rates: {edge!r} is not an arm entry of {scenario.net_file.name} "
+                f"(entries: {', '.join(net.entries)})"
+            )
     slot = traffic.length + traffic.min_gap
     capacity = sum(_slots(length, traffic.length, slot) for length in net.edge_lengths.values())
-    if traffic.hv_count > capacity:
+    if traffic.demand == "keep" and traffic.hv_count > capacity:
         raise InputError(
             f"{where}: <traffic> hv_count: {traffic.hv_count} HVs do not fit in {scenario.net_file.name} "
             f"(room for {capacity} at {slot:.1f} m per vehicle)"
@@ -224,11 +241,13 @@ def read_net(net_file: Path) -> NetInfo:
             routes.append((entry, out.getID()))
     if not entries or not routes:
         raise InputError(f"{net_file}: net: no entry edge with a route through a junction")
+    top = max(net.getEdge(e).getPriority() for e in entries)
     return NetInfo(
         edge_lengths=lengths,
         entries=entries,
         routes=tuple(routes),
         lane_width=net.getEdge(entries[0]).getLane(0).getWidth(),
+        main_entries=tuple(e for e in entries if net.getEdge(e).getPriority() == top),
     )
 
 
@@ -238,3 +257,26 @@ def _connections(net_file: Path) -> frozenset[tuple[str, str]]:
 
     net = sumolib.net.readNet(str(net_file), withInternal=False)
     return frozenset((e.getID(), o.getID()) for e in net.getEdges(withInternal=False) for o in e.getOutgoing())
+
+
+@lru_cache(maxsize=16)
+def ego_path(net_file: Path, origin: str, destination: str) -> tuple[tuple[float, float], ...]:
+    """Centre line of the ego's lane from the origin edge through the junction to the
+    destination, in net coordinates: map geometry only (what a driver sees of the road)."""
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_file), withInternal=True)
+    lane = net.getEdge(origin).getLane(0)
+    points = list(lane.getShape())
+    for connection in lane.getOutgoing():
+        if connection.getTo().getID() != destination:
+            continue
+        via = connection.getViaLaneID()
+        while via:  # a junction may chain internal lanes
+            internal = net.getLane(via)
+            points += internal.getShape()[1:]
+            outgoing = internal.getOutgoing()
+            via = outgoing[0].getViaLaneID() if outgoing else ""
+        points += connection.getToLane().getShape()[1:]
+        break
+    return tuple((float(x), float(y)) for x, y in points)

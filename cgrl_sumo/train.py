@@ -36,7 +36,7 @@ from cgrl_sumo.config import TrainConfig, build, override, to_dict
 from cgrl_sumo.env import BACKENDS, make_env
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.learner import DQNLearner
-from cgrl_sumo.models import preset
+from cgrl_sumo.models import learner_preset, preset
 from cgrl_sumo.rollout import train_episode_seed
 from cgrl_sumo.scenario import Scenario, load_scenario
 
@@ -51,15 +51,17 @@ CHECKPOINT = "checkpoint.pt"
 def make_train_config(model: str, run: dict[str, Any], settings: dict[str, Any] | None = None) -> TrainConfig:
     """The model preset, then the run fields, then ``section.field=value`` settings."""
     values: dict[str, Any] = {f"run.{k}": v for k, v in run.items()} | {"run.model": model}
-    for section, fields in preset(model).items():
-        values |= {f"{section}.{k}": v for k, v in fields.items()}
+    for chosen in (learner_preset(run.get("preset", "default")), preset(model)):
+        for section, fields in chosen.items():
+            values |= {f"{section}.{k}": v for k, v in fields.items()}
     values |= settings or {}
     return override(TrainConfig(), values)
 
 
 def run_name(config: TrainConfig, scenario: Scenario) -> str:
     r = config.run
-    return f"{r.backend}__{scenario.task}__{r.model}__s{r.seed}"
+    model = r.model if r.preset == "default" else f"{r.model}-{r.preset}"
+    return f"{r.backend}__{scenario.task}__{model}__s{r.seed}"
 
 
 def _scenario_of(config: TrainConfig, scenario_overrides: dict) -> Scenario:
@@ -148,6 +150,35 @@ class Trainer:
         if episodes is not None:
             trainer._write_config()
         return trainer
+
+    @classmethod
+    def open(cls, config: TrainConfig, scenario_overrides: dict | None = None, progress: bool = True) -> "Trainer":
+        """Creates the run, or resumes it from its checkpoint when its folder exists (a sweep's
+        cell that was killed or rerun). A folder with no checkpoint yet starts afresh."""
+        scenario = _scenario_of(config, scenario_overrides or {})
+        run_dir = Path(config.run.out) / run_name(config, scenario)
+        if (run_dir / CHECKPOINT).is_file():
+            return cls.resume(run_dir, progress=progress)
+        if (run_dir / "config.json").exists():
+            (run_dir / "config.json").unlink()  # killed before its first checkpoint
+        return cls.create(config, scenario_overrides, progress)
+
+    @property
+    def done(self) -> bool:
+        return self.episode >= self.config.run.episodes
+
+    def summary(self, last: int = 100) -> dict[str, float]:
+        """C.R. %, arrival %, A.R. and A.V. of the last ``last`` training episodes."""
+        import pandas as pd
+
+        log = pd.read_csv(self.run_dir / "episodes.csv").tail(last)
+        return {
+            "episodes": int(len(log)),
+            "collision_pct": 100 * float(log["crashed"].mean()),
+            "arrival_pct": 100 * float(log["arrived"].mean()),
+            "avg_reward": float(log["return"].mean()),
+            "avg_speed": float(log["mean_speed"].mean()),
+        }
 
     @property
     def columns(self) -> tuple[str, ...]:

@@ -39,6 +39,7 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 
 from cgrl_sumo.control import next_speed
+from cgrl_sumo.demand import Demand
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.scenario import NETWORK_DIR, Scenario
 from cgrl_sumo.vehicles import StepFlags, Vehicles
@@ -156,6 +157,8 @@ class HighwayBackend:
         )
         self.ego_class = type("ScenarioEgo", (ControlledVehicle,), {"LENGTH": ego.length, "WIDTH": ego.width})
         self.ego = None
+        self.demand = Demand(traffic, scenario.net)
+        self._pending: list[tuple[str, str]] = []
         self._rng = np.random.default_rng(0)
         # highway-env resets inside __init__, so the env class must know its backend first.
         cls = type("ScenarioIntersectionEnv", ({"v2": _V2, "v0": _V0}[env_id],), {"backend": self})
@@ -188,8 +191,9 @@ class HighwayBackend:
         env.road.vehicles.append(vehicle)
         return True
 
-    def _random_destination(self, corner: int) -> str:
-        return f"o{(corner + int(self._rng.integers(1, 4))) % 4}"  # never a U-turn
+    def _destination(self, exit_edge: str) -> str:
+        """highway-env's destination node of a SUMO exit edge (``w_out`` -> ``o1``)."""
+        return f"o{CORNERS[exit_edge.partition('_')[0]]}"
 
     def _clear_departed(self, env) -> None:
         """Removes HVs whose front reached the end of their exit lane, as SUMO does
@@ -199,38 +203,33 @@ class HighwayBackend:
 
         env.road.vehicles = [v for v in env.road.vehicles if v is self.ego or not leaving(v)]
 
-    def _top_up(self, env) -> None:
-        """Keeps hv_count HVs: missing ones enter at random arm entries when there is room."""
-        missing = self.scenario.traffic.hv_count - (len(env.road.vehicles) - (self.ego is not None))
-        for _ in range(missing):
-            corner = int(self._rng.integers(4))
-            self._add_hv(env, (f"o{corner}", f"ir{corner}", 0), 0.0, self._random_destination(corner))
+    def _arrivals(self, env) -> None:
+        """The demand's new HVs (:class:`Demand`); highway-env has no insertion queue, so an
+        arrival whose arm entry has no room waits in ``_pending`` and enters when it has."""
+        in_scene = len(env.road.vehicles) - (self.ego is not None) + len(self._pending)
+        self._pending += self.demand.arrivals(self._rng, self.scenario.env.step_length, in_scene)
+        waiting = []
+        for entry, exit in self._pending:
+            if not self._add_hv(env, _lane_of_edge(entry, ""), 0.0, self._destination(exit)):
+                waiting.append((entry, exit))
+        self._pending = waiting
 
     def populate(self, env) -> None:
-        """Initial traffic (random slots on every arm), warm-up, then the ego (as SUMO)."""
+        """Initial traffic (the demand's placements), warm-up, then the ego (as SUMO)."""
         traffic, ego_cfg = self.scenario.traffic, self.scenario.ego
         self.ego = None
-        slot = traffic.length + traffic.min_gap
-        slots = []
-        for c in range(4):
-            for lane_index in ((f"o{c}", f"ir{c}", 0), (f"il{c}", f"o{c}", 0)):
-                jitter = float(self._rng.uniform())
-                count = int((self.arm_length - traffic.length) // slot) + 1
-                spare = self.arm_length - traffic.length - (count - 1) * slot
-                # slots by centre, half a length back from SUMO's front-bumper slots
-                slots += [(lane_index, traffic.length / 2 + k * slot + jitter * spare) for k in range(count)]
-        order = self._rng.permutation(len(slots))
-        for k in order[: traffic.hv_count]:
-            lane_index, position = slots[k]
-            corner = int(lane_index[0][-1]) if lane_index[0].startswith("o") else None
-            self._add_hv(env, lane_index, position, self._random_destination(corner) if corner is not None else None)
+        self._pending = []
+        for placement in self.demand.initial(self._rng):
+            # SUMO positions are front bumpers; highway-env's are centres
+            destination = self._destination(placement.exit) if placement.exit else None
+            self._add_hv(env, _lane_of_edge(placement.edge, ""), placement.position - traffic.length / 2, destination)
         frames = int(round(self.scenario.env.warmup / self.scenario.env.step_length))
         dt = self.scenario.env.step_length
         for _ in range(frames):
             env.road.act()
             env.road.step(dt)
             self._clear_departed(env)
-            self._top_up(env)
+            self._arrivals(env)
 
         lane = env.road.network.get_lane(self.origin_lane)
         position = lane.position(ego_cfg.depart_pos - ego_cfg.length / 2, 0.0)  # depart_pos is the front, as SUMO
@@ -260,7 +259,7 @@ class HighwayBackend:
             ego.action["acceleration"] = (next_speed(ego.speed, target_speed, dt, ego_cfg) - ego.speed) / dt
             env.road.step(dt)
             self._clear_departed(env)
-            self._top_up(env)  # a missing HV enters as soon as its arm entry has room
+            self._arrivals(env)
             self._time += dt
             on_exit = ego.lane_index[:2] == self.destination_lane[:2]
             if on_exit and math.isnan(self._crossing_time):

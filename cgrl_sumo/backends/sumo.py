@@ -1,9 +1,15 @@
 """The SUMO backend: the only module that imports libsumo or traci.
 
-It loads the scenario's net, keeps ``hv_count`` IDM vehicles in the scene, drives the ego
-with the shared speed controller (:mod:`cgrl_sumo.control`) with SUMO's safety checks off,
-and reports plain vehicle states in the common frame plus the ego's flags. Everything above
-it (graph, reward, termination) is simulator-independent.
+It loads the scenario's net, inserts IDM vehicles as the scenario's demand says
+(:mod:`cgrl_sumo.demand`), drives the ego with the shared speed controller
+(:mod:`cgrl_sumo.control`) with SUMO's safety checks off, and reports plain vehicle states
+in the common frame plus the ego's flags. Everything above it (graph, reward, termination)
+is simulator-independent.
+
+``ego_driver="sumo"`` hands the ego to SUMO's own driver instead (the ``sumo`` reference
+policy): speed mode 31 (safe speed, acceleration limits, right of way), Krauss with no
+dawdling, and the junction-model parameters in ``SUMO_DRIVER``. It uses what SUMO knows
+(every foe's route and intention), so it is an upper reference, not a baseline.
 
 libsumo allows one simulation per process: parallel envs are separate processes (a second
 ``SumoBackend`` in the same process raises). ``gui=True`` runs the same episode in
@@ -22,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from cgrl_sumo.control import next_speed
+from cgrl_sumo.demand import Demand
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.scenario import Scenario
 from cgrl_sumo.vehicles import StepFlags, Vehicles, sumo_angle_to_heading
@@ -31,20 +38,15 @@ EGO = "ego"
 # red-light braking) and bit 5 on (disregard right of way inside the junction), so SUMO
 # never brakes for the agent and the ego can collide.
 EGO_SPEED_MODE = 32
+# SUMO's own driver for the ego (ego_driver="sumo"): every check on (bits 0-4).
+SUMO_DRIVER_SPEED_MODE = 31
+# The junction model of the reference driver (SUMO's defaults made explicit, impatience
+# off so it never forces its way): jmTimegapMinor is the gap [s] it needs before a foe on
+# a prioritised link reaches the conflict point; jmIgnoreFoeProb 0 never ignores a foe.
+SUMO_DRIVER = {"carFollowModel": "Krauss", "sigma": "0", "impatience": "0", "jmTimegapMinor": "1",
+               "jmIgnoreFoeProb": "0", "jmCrossingGap": "10", "jmDriveAfterYellowTime": "0"}
+EGO_DRIVERS = ("agent", "sumo")
 _active_libsumo: "SumoBackend | None" = None
-
-
-def edge_slots(edge_length: float, length: float, min_gap: float, jitter: float) -> list[float]:
-    """Front-bumper positions of the HV slots on an edge, ``length + min_gap`` apart.
-
-    ``jitter`` in [0, 1) shifts all slots by a share of the spare room at the edge's end.
-    """
-    slot = length + min_gap
-    if edge_length < length:
-        return []
-    count = int((edge_length - length) // slot) + 1
-    spare = edge_length - length - (count - 1) * slot
-    return [length + k * slot + jitter * spare for k in range(count)]
 
 
 def _sumo_module(traci: bool):
@@ -62,9 +64,12 @@ class SumoBackend:
 
     name = "sumo"
 
-    def __init__(self, scenario: Scenario, gui: bool = False, traci: bool = False):
+    def __init__(self, scenario: Scenario, gui: bool = False, traci: bool = False, ego_driver: str = "agent"):
         global _active_libsumo
+        if ego_driver not in EGO_DRIVERS:
+            raise InputError(f"ego_driver: unknown driver {ego_driver!r} (known: {', '.join(EGO_DRIVERS)})")
         self.scenario = scenario
+        self.ego_driver = ego_driver
         self.gui = gui
         self.traci = gui or traci  # TraCI over a socket (sumo-gui, or headless sumo with traci=True)
         self.sumo = _sumo_module(self.traci)
@@ -80,8 +85,7 @@ class SumoBackend:
         self.closed = False
         if not self.traci:
             _active_libsumo = self
-        net = scenario.net
-        self._routes = [f"r_{entry}_{exit}" for entry, exit in net.routes]
+        self.demand = Demand(scenario.traffic, scenario.net)
         self._ego_vars = (
             self.tc.VAR_POSITION,
             self.tc.VAR_ANGLE,
@@ -103,6 +107,7 @@ class SumoBackend:
     def _write_routes(self) -> None:
         traffic, ego = self.scenario.traffic, self.scenario.ego
         net = self.scenario.net
+        sumo_driver = " ".join(f'{k}="{v}"' for k, v in SUMO_DRIVER.items())
         routes = "\n".join(
             [f'    <route id="r_{entry}_{exit}" edges="{entry} {exit}"/>' for entry, exit in net.routes]
             + [f'    <route id="x_{edge}" edges="{edge}"/>' for edge in net.edge_lengths if edge not in net.entries]
@@ -112,10 +117,13 @@ class SumoBackend:
     <vType id="hv" vClass="passenger" carFollowModel="IDM" accel="{traffic.accel}" decel="{traffic.decel}"
            emergencyDecel="{max(9.0, traffic.decel)}" tau="{traffic.tau}" minGap="{traffic.min_gap}"
            delta="{traffic.delta}" maxSpeed="{traffic.desired_speed}" speedFactor="1" speedDev="{traffic.speed_dev}"
-           length="{traffic.length}" width="{traffic.width}"/>
+           length="{traffic.length}" width="{traffic.width}" jmIgnoreJunctionFoeProb="{0 if traffic.brake_in_junction else 1}"/>
     <vType id="ego" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
            maxSpeed="{max(ego.target_speeds) + 1.0}" minGap="0" length="{ego.length}" width="{ego.width}"
            color="1,0,0"/>
+    <vType id="ego_sumo" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
+           maxSpeed="{max(ego.target_speeds)}" minGap="0" length="{ego.length}" width="{ego.width}"
+           color="0,0,1" {sumo_driver}/>
 {routes}
     <route id="ego_route" edges="{ego.origin} {ego.destination}"/>
 </routes>
@@ -175,7 +183,7 @@ class SumoBackend:
         for k in range(warmup_steps):
             # The last warm-up step adds no HV: one added now would not be pending yet,
             # and could be inserted at the ego's place together with the ego.
-            self._sim_step(top_up=k < warmup_steps - 1)
+            self._sim_step(arrivals=k < warmup_steps - 1)
 
         # As highway-env: HVs too close to where the ego enters are taken away (and replaced
         # at an arm entry), so an episode does not start inside a collision.
@@ -188,13 +196,14 @@ class SumoBackend:
         for vid in s.simulation.getPendingVehicles():  # queued HVs could take its place
             s.vehicle.remove(vid)
         ego = scenario.ego
+        sumo_drives = self.ego_driver == "sumo"
         s.vehicle.add(
-            EGO, "ego_route", typeID="ego", departLane="first",
+            EGO, "ego_route", typeID="ego_sumo" if sumo_drives else "ego", departLane="first",
             departPos=repr(ego.depart_pos), departSpeed=repr(ego.depart_speed),
         )
-        s.vehicle.setSpeedMode(EGO, EGO_SPEED_MODE)
+        s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)
         s.vehicle.setLaneChangeMode(EGO, 0)
-        self._sim_step(top_up=False)  # no replacement may take the ego's place
+        self._sim_step(arrivals=False)  # no replacement may take the ego's place
         if not self._ego_state:
             raise InputError(
                 f"{scenario.path}: <ego> depart_speed: SUMO refused to insert the ego at {ego.origin} "
@@ -208,37 +217,17 @@ class SumoBackend:
         return x, y
 
     def _place_initial_traffic(self) -> None:
-        """Puts hv_count HVs on random slots of every arm (entry and exit edges).
-
-        Slots are spaced by length + min_gap (see ``edge_slots``); an HV on an entry edge
-        gets a random destination (no U-turn), one on an exit edge just leaves. HVs that find
-        no slot queue at a random arm entry.
-        """
-        traffic, net = self.scenario.traffic, self.scenario.net
-        slots = [
-            (edge, position)
-            for edge, length in net.edge_lengths.items()
-            for position in edge_slots(length, traffic.length, traffic.min_gap, float(self._rng.uniform()))
-        ]
-        order = self._rng.permutation(len(slots))
-        for k in range(traffic.hv_count):
-            if k >= len(slots):
-                self._add_hv(self._random_route())
-                continue
-            edge, position = slots[order[k]]
-            exits = [i for i, (entry, _exit) in enumerate(net.routes) if entry == edge]
-            route = self._routes[int(self._rng.choice(exits))] if exits else f"x_{edge}"
-            self._add_hv(route, f"{position:.2f}")
-
-    def _random_route(self) -> str:
-        return self._routes[int(self._rng.integers(len(self._routes)))]
+        """The demand's initial HVs (:meth:`Demand.initial`); an HV on an exit edge just leaves."""
+        for placement in self.demand.initial(self._rng):
+            route = f"r_{placement.edge}_{placement.exit}" if placement.exit else f"x_{placement.edge}"
+            self._add_hv(route, f"{placement.position:.2f}")
 
     def _add_hv(self, route: str, position: str = "base") -> None:
         vid = f"hv{self._hv_serial}"
         self._hv_serial += 1
         self.sumo.vehicle.add(vid, route, typeID="hv", departLane="first", departPos=position, departSpeed="max")
 
-    def _sim_step(self, top_up: bool = True) -> None:
+    def _sim_step(self, arrivals: bool = True) -> None:
         s = self.sumo
         s.simulationStep()
         for vid in s.simulation.getDepartedIDList():
@@ -247,12 +236,12 @@ class SumoBackend:
         arrived = s.simulation.getArrivedIDList()
         if arrived:
             self._ego_in = self._ego_in and EGO not in arrived
-        if top_up:
-            # A departed HV is replaced at a random arm entry, where it waits until the
-            # entry has room: that is what "15 HVs whenever space allows" means in SUMO.
-            missing = self.scenario.traffic.hv_count - (s.simulation.getMinExpectedNumber() - self._ego_in)
-            for _ in range(missing):
-                self._add_hv(self._random_route())
+        if arrivals:
+            # New HVs wait at their arm entry until it has room (SUMO's insertion queue);
+            # queued ones count towards the cap.
+            in_scene = s.simulation.getMinExpectedNumber() - self._ego_in
+            for entry, exit in self.demand.arrivals(self._rng, self.scenario.env.step_length, in_scene):
+                self._add_hv(f"r_{entry}_{exit}")
         # Asking for the results of a vehicle not yet in the net would add an empty entry.
         self._ego_state = s.vehicle.getSubscriptionResults(EGO) if self._ego_in else {}
 
@@ -262,8 +251,9 @@ class SumoBackend:
         dt, ego = scenario.env.step_length, scenario.ego
         crashed = arrived = False
         for _ in range(scenario.env.substeps):
-            speed = self._ego_state[tc.VAR_SPEED]
-            s.vehicle.setSpeed(EGO, next_speed(speed, target_speed, dt, ego))
+            if self.ego_driver == "agent":
+                speed = self._ego_state[tc.VAR_SPEED]
+                s.vehicle.setSpeed(EGO, next_speed(speed, target_speed, dt, ego))
             self._sim_step()
             self._time += dt
             if not self._ego_state:  # SUMO removed it at the route's end

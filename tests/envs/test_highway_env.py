@@ -8,7 +8,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import cgrl_sumo
-from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize
+from cgrl_sumo.policies import make_policy
+from cgrl_sumo.rollout import run_episodes, summarize
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -52,7 +53,7 @@ def test_parity_on_an_empty_intersection(make, task):
         summaries = {}
         for backend in ("sumo", "highway"):
             env = make(backend=backend, scenario=task, hv_count=0)
-            summaries[backend] = summarize(run_episodes(env, scripted_policy(name), [0, 1]))
+            summaries[backend] = summarize(run_episodes(env, make_policy(name), [0, 1]))
             env.close()
         s, h = summaries["sumo"], summaries["highway"]
         assert h["avg_speed"] == pytest.approx(s["avg_speed"], rel=0.10), name
@@ -65,7 +66,7 @@ def test_parity_on_an_empty_intersection(make, task):
 
 def test_traffic_and_collisions_on_highway(make):
     env = make(backend="highway", scenario="left")
-    summary = summarize(run_episodes(env, scripted_policy("accelerate"), list(range(8))))
+    summary = summarize(run_episodes(env, make_policy("accelerate"), list(range(8))))
     assert summary["collision_rate"] > 0
     obs, _ = env.reset(seed=3)
     assert obs["features"][:, 0].sum() >= 8

@@ -9,7 +9,8 @@ from gymnasium.utils.env_checker import check_env
 
 import cgrl_sumo
 from cgrl_sumo.network import build_net
-from cgrl_sumo.rollout import run_episodes, scripted_policy, summarize
+from cgrl_sumo.policies import make_policy
+from cgrl_sumo.rollout import run_episodes, summarize
 
 
 def test_check_env_passes(make):
@@ -70,7 +71,7 @@ def test_fifteen_hvs_and_observation_contents(make):
 
 def test_accelerate_on_left_collides_sometimes(make):
     env = make(scenario="left")
-    summary = summarize(run_episodes(env, scripted_policy("accelerate"), list(range(30))))
+    summary = summarize(run_episodes(env, make_policy("accelerate"), list(range(30))))
     assert 0 < summary["collision_rate"] < 1
     assert summary["arrival_rate"] > 0
 
@@ -78,7 +79,7 @@ def test_accelerate_on_left_collides_sometimes(make):
 def test_empty_intersection_accelerate_always_arrives(make):
     for task in ("left", "straight", "right"):
         env = make(scenario=task, hv_count=0)
-        results = run_episodes(env, scripted_policy("accelerate"), list(range(5)))
+        results = run_episodes(env, make_policy("accelerate"), list(range(5)))
         env.close()
         assert all(r.arrived and not r.crashed for r in results)
         assert all(r.length < 13 for r in results)
@@ -146,11 +147,11 @@ def test_users_own_scenario_and_net(tmp_path, make):
             <traffic hv_count="8"/>
         </scenario>"""))
     env = make(scenario=str(scenario), seed=1)
-    summary = summarize(run_episodes(env, scripted_policy("accelerate"), [1, 2, 3]))
+    summary = summarize(run_episodes(env, make_policy("accelerate"), [1, 2, 3]))
     assert summary["episodes"] == 3 and summary["avg_length"] >= 1
     env.close()
     env = make(scenario=str(scenario), hv_count=0)
-    result = run_episodes(env, scripted_policy("accelerate"), [0])[0]
+    result = run_episodes(env, make_policy("accelerate"), [0])[0]
     assert result.arrived and not result.crashed and result.mean_speed > 4.5
 
 
