@@ -8,10 +8,10 @@ probability ``rate * dt``, SUMO's ``<flow probability=...>`` semantics: a Poisso
 of ``rate`` veh/s. Each arrival takes a uniformly random exit (no U-turn). Arrivals while
 ``hv_count`` HVs are in the scene (queued ones included) are dropped, so ``hv_count`` is a
 cap. The initial HVs are placed in the demand's free-flow steady state: on each entry edge
-a Poisson process of density ``rate / v0`` (veh/m), on each exit edge the same with the
-exit's inflow (the sum of the shares of the other arms' rates that turn into it), with
-headways never below one vehicle length plus the jam distance; the scenario's warm-up
-then lets queues form at the minor arms.
+a stationary renewal process of density ``rate / v0`` (veh/m; headways one vehicle length
+plus the jam distance plus an exponential, so a Poisson stream that never overlaps), on
+each exit edge the same with the exit's inflow (each entry's rate split evenly over its
+exits); the scenario's warm-up then lets queues form at the minor arms.
 
 ``keep``: the stress setting of the first release: ``hv_count`` HVs on random slots of
 every arm, and every HV that leaves replaced at a random arm entry (saturates 30 m arms).
@@ -100,12 +100,18 @@ class Demand:
             rate = float(self.rates[self.entries.index(edge)]) if edge in self.exits else self.exit_inflow(edge)
             if rate <= 0:
                 continue
-            mean_headway = traffic.desired_speed / rate  # [m] between fronts in free flow
-            position = traffic.length + rng.exponential(mean_headway)  # from the edge's start
+            # Headways slot + Exp(mean - slot) keep the mean v0 / rate and never overlap; the
+            # first front is drawn from the stationary residual of that renewal process.
+            mean_headway = max(traffic.desired_speed / rate, slot + 1e-6)  # [m] between fronts
+            spread = mean_headway - slot
+            if rng.random() < slot / mean_headway:
+                position = traffic.length + rng.uniform(0.0, slot)
+            else:
+                position = traffic.length + slot + rng.exponential(spread)
             while position <= length:
                 exit = self.random_exit(edge, rng) if edge in self.exits else None
                 placements.append(Placement(edge, float(position), exit))
-                position += slot + rng.exponential(max(mean_headway - slot, 1e-6))
+                position += slot + rng.exponential(spread)
         if len(placements) > traffic.hv_count:
             keep = np.sort(rng.permutation(len(placements))[: traffic.hv_count])
             placements = [placements[k] for k in keep]

@@ -13,8 +13,8 @@ def test_help_for_every_command(cli):
 def test_simulate_json(cli):
     done = cli("simulate", "--scenario", "right", "--policy", "accelerate", "--episodes", "3", "--hv-count", "0", "--json", check=True)
     result = json.loads(done.stdout)
-    assert set(result) >= {"collision_rate", "arrival_rate", "avg_reward", "avg_speed", "avg_length", "episodes"}
-    assert result["episodes"] == 3 and result["arrival_rate"] == 1.0 and result["collision_rate"] == 0.0
+    assert set(result) >= {"collision_pct", "arrival_pct", "avg_reward", "avg_speed", "avg_length", "episodes"}
+    assert result["episodes"] == 3 and result["arrival_pct"] == 100.0 and result["collision_pct"] == 0.0
 
 
 def test_simulate_table(cli):

@@ -103,7 +103,9 @@ def test_epsilon_schedule():
     assert learner.epsilon() == pytest.approx(0.55)
     learner.env_steps = 1000
     assert learner.epsilon() == pytest.approx(0.1)
-    assert DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(), CausalConfig(), N).epsilon() == 0.1  # Table II
+    assert DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(), CausalConfig(), N).epsilon() == 1.0  # the default decays
+    table2 = make_train_config("gcn-d3qn", {"preset": "table2"}).learner
+    assert DQNLearner(ModelConfig(encoder="gcn"), table2, CausalConfig(), N).epsilon() == 0.1  # Table II: constant
 
 
 @pytest.mark.parametrize("name", ["gcn-dqn", "gcn-gat-d3qn", "cgrl"])
@@ -128,6 +130,12 @@ def test_presets_are_independent_flags():
         "gat-d3qn": ("gat", True, True), "gcn-gat-d3qn": ("gcn-gat", True, True), "cgrl": ("gcn-gat", True, True),
     }
     assert make_train_config("cgrl", {}).model.causal and not make_train_config("gcn-gat-d3qn", {}).model.causal
-    defaults = LearnerConfig()  # Table II
-    assert (defaults.gamma, defaults.buffer_size, defaults.batch_size, defaults.lr, defaults.epsilon, defaults.target_update) == (
-        0.95, 100_000, 64, 1e-4, 0.1, 5000)
+    table2 = make_train_config("cgrl", {"preset": "table2"}, {"model.hidden": 32})  # Table II, then the settings
+    assert (table2.learner.gamma, table2.learner.buffer_size, table2.learner.batch_size, table2.learner.lr,
+            table2.learner.epsilon, table2.learner.epsilon_start, table2.learner.target_update) == (
+        0.95, 100_000, 64, 1e-4, 0.1, 0.1, 5000)
+    assert table2.run.preset == "table2" and table2.model.causal and table2.model.hidden == 32
+    defaults = LearnerConfig()  # learns in 1000 episodes: Table II's gamma, buffer and batch, faster sync
+    assert (defaults.gamma, defaults.buffer_size, defaults.batch_size, defaults.lr, defaults.target_update) == (
+        0.95, 100_000, 64, 5e-4, 500)
+    assert (defaults.epsilon_start, defaults.epsilon, defaults.epsilon_decay_steps) == (1.0, 0.05, 3000)

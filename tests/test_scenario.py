@@ -13,7 +13,9 @@ def test_bundled_tasks(task, destination):
     s = load_scenario(task)
     assert s.task == task and s.ego.origin == "s_in" and s.ego.destination == destination
     assert s.net_file.is_file()
-    assert s.traffic == TrafficConfig()  # Table I, 15 HVs
+    # Table I, at most 15 HVs, the calibrated demand, none ahead of the ego on its own arm
+    assert s.traffic == TrafficConfig(arm_rates=("s_in=0",))
+    assert (s.traffic.demand, s.traffic.main_rate, s.traffic.minor_rate) == ("flow", 0.1, 0.05)
     assert (s.env.step_length, s.env.decision_interval, s.env.duration) == (0.1, 1.0, 13.0)
     assert s.env.substeps == 10 and s.env.max_decisions == 13
 
@@ -46,7 +48,12 @@ BAD = [
     ("duration", lambda t: t.replace('duration="13.0"', 'duration="0"'), ["<env>", "duration", "> 0"]),
     ("negative duration", lambda t: t.replace('duration="13.0"', 'duration="-3"'), ["<env>", "duration"]),
     ("not a number", lambda t: t.replace('tau="1.5"', 'tau="fast"'), ["<traffic>", "tau", "fast"]),
-    ("too many HVs", lambda t: t.replace('hv_count="15"', 'hv_count="500"'), ["<traffic>", "hv_count", "do not fit"]),
+    ("too many HVs kept", lambda t: t.replace('hv_count="15" demand="flow"', 'hv_count="500" demand="keep"'), ["<traffic>", "hv_count", "do not fit"]),
+    ("negative demand", lambda t: t.replace('main_rate="0.1"', 'main_rate="-0.1"'), ["<traffic>", "main_rate", ">= 0"]),
+    ("negative cap", lambda t: t.replace('hv_count="15"', 'hv_count="-1"'), ["<traffic>", "hv_count", ">= 0"]),
+    ("unknown demand", lambda t: t.replace('demand="flow"', 'demand="rush"'), ["<traffic>", "demand", "rush"]),
+    ("rate for a missing arm", lambda t: t.replace('arm_rates="s_in=0"', 'arm_rates="x_in=0.2"'), ["<traffic>", "arm_rates", "x_in"]),
+    ("malformed arm rate", lambda t: t.replace('arm_rates="s_in=0"', 'arm_rates="s_in"'), ["<traffic>", "arm_rates", "edge=rate"]),
     ("U-turn", lambda t: t.replace('destination="w_out"', 'destination="s_out"'), ["<ego>", "destination"]),
 ]
 

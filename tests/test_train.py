@@ -57,8 +57,8 @@ def test_cli_train_and_evaluate_every_model(tmp_path, cli, model):
     run_dir = out / f"sumo__right__{model}__s0"
     assert (run_dir / "checkpoint.pt").is_file()
     report = json.loads(cli("evaluate", str(run_dir), "--episodes", "3", "--json", "--no-progress", check=True).stdout)
-    assert set(report) >= {"collision_rate", "avg_reward", "avg_speed", "episodes", "model", "scenario", "backend"}
-    assert report["model"] == model and report["episodes"] == 3 and 0 <= report["collision_rate"] <= 100
+    assert set(report) >= {"collision_pct", "arrival_pct", "avg_reward", "avg_speed", "episodes", "model", "scenario", "backend"}
+    assert report["model"] == model and report["episodes"] == 3 and 0 <= report["collision_pct"] <= 100
     assert (run_dir / "evaluation" / "sumo__seed0__n3.json").is_file()
 
 

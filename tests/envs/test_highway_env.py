@@ -61,13 +61,13 @@ def test_parity_on_an_empty_intersection(make, task):
             assert math.isnan(h["crossing_time"]), name  # neither crosses when it brakes to a stop
         else:
             assert h["crossing_time"] == pytest.approx(s["crossing_time"], rel=0.10), name
-        assert s["arrival_rate"] == h["arrival_rate"] and s["collision_rate"] == h["collision_rate"] == 0
+        assert s["arrival_pct"] == h["arrival_pct"] and s["collision_pct"] == h["collision_pct"] == 0
 
 
 def test_traffic_and_collisions_on_highway(make):
     env = make(backend="highway", scenario="left")
     summary = summarize(run_episodes(env, make_policy("accelerate"), list(range(8))))
-    assert summary["collision_rate"] > 0
+    assert summary["collision_pct"] > 0
     obs, _ = env.reset(seed=3)
     assert obs["features"][:, 0].sum() >= 8
 
@@ -88,7 +88,7 @@ def test_cli_compare_json(cli):
     done = cli("compare", "--scenario", "right", "--policy", "accelerate", "--episodes", "2", "--hv-count", "0", "--json", check=True)
     result = json.loads(done.stdout)
     for backend in ("sumo", "highway"):
-        assert set(result[backend]) >= {"collision_rate", "arrival_rate", "avg_reward", "avg_speed", "avg_length", "episodes",
+        assert set(result[backend]) >= {"collision_pct", "arrival_pct", "avg_reward", "avg_speed", "avg_length", "episodes",
                                          "steps_per_s", "crossing_time"}
     assert result["speed_ratio"] > 0
     assert "Traceback" not in done.stderr

@@ -56,7 +56,7 @@ def test_same_seed_same_trajectory(make):
 
 
 def test_fifteen_hvs_and_observation_contents(make):
-    env = make(scenario="straight")
+    env = make(scenario="straight", traffic__demand="keep")
     present = []
     for seed in range(5):
         obs, _ = env.reset(seed=seed)
@@ -65,15 +65,15 @@ def test_fifteen_hvs_and_observation_contents(make):
         assert ego[0] == 1
         assert ego[5] == pytest.approx(0, abs=1e-3) and ego[6] == pytest.approx(1, abs=1e-3)  # driving north
         assert ego[2] < 0 and ego[4] > 0  # south arm, moving north
-    # 15 HVs are kept in the scene whenever the short arms have room: most rows are filled.
+    # demand="keep" (the stress setting): 15 HVs whenever the short arms have room, most rows filled.
     assert np.mean(present) >= 9
 
 
 def test_accelerate_on_left_collides_sometimes(make):
     env = make(scenario="left")
     summary = summarize(run_episodes(env, make_policy("accelerate"), list(range(30))))
-    assert 0 < summary["collision_rate"] < 1
-    assert summary["arrival_rate"] > 0
+    assert 0 < summary["collision_pct"] < 100
+    assert summary["arrival_pct"] > 0
 
 
 def test_empty_intersection_accelerate_always_arrives(make):
