@@ -12,7 +12,7 @@ import math
 import sys
 import warnings
 
-from cgrl_sumo.errors import InputError
+from cgrl_sumo.errors import ConfigError, InputError
 from cgrl_sumo.models import LEARNER_PRESETS
 from cgrl_sumo.policies import POLICIES
 
@@ -406,6 +406,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except ConfigError as error:  # a --set/--hv-count value (scenario files raise InputError with their path)
+        print(f"cgrl-sumo: error: --set {error}", file=sys.stderr)
+        return error.exit_code
     except InputError as error:
         print(f"cgrl-sumo: error: {error}", file=sys.stderr)
         return error.exit_code

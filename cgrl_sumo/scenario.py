@@ -104,7 +104,7 @@ class Scenario:
             if section not in SECTIONS:
                 raise ConfigError(key, f"unknown section {section!r}")
             per_section.setdefault(section, {})[name] = value
-        replaced = {s: override(getattr(self, s), v) for s, v in per_section.items()}
+        replaced = {s: override(getattr(self, s), v, prefix=f"{s}.") for s, v in per_section.items()}
         scenario = dataclasses.replace(self, **replaced)
         _check_against_net(scenario, str(self.path))
         return scenario

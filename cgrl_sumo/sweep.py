@@ -251,8 +251,9 @@ def _connect(address: str | None, workers: int | None) -> int:
         if address:
             ray.init(address=address, log_to_driver=False, logging_level="ERROR")
         else:
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False,
-                     logging_level="ERROR")
+            # "local": always a new cluster of our own, never one that another `ray start` left running
+            ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
+                     log_to_driver=False, logging_level="ERROR")
     except Exception as error:  # ray raises ConnectionError, RuntimeError or its own types
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise InputError(f"--address {address}: cannot join the Ray cluster ({first})") from None

@@ -2,10 +2,12 @@
 
 import json
 
+import pytest
+
 
 def test_help_for_every_command(cli):
     top = cli("--help", check=True).stdout
-    for command in ("build-net", "simulate", "bench", "train", "evaluate", "plot", "inspect", "compare"):
+    for command in ("build-net", "simulate", "bench", "train", "evaluate", "plot", "inspect", "compare", "sweep"):
         assert command in top
         assert "usage" in cli(command, "--help", check=True).stdout
 
@@ -33,3 +35,30 @@ def test_bench_learner_json(cli):
     assert set(result["update_ms"]) == {"gcn-dqn", "cgrl"} and all(v > 0 for v in result["update_ms"].values())
     assert set(result["pyg_update_ms"]) == {"gcn-dqn"}  # CGRL has no PyG twin
     assert result["torch_threads"] == 1 and result["batch_size"] == 8
+
+
+def test_demand_sweep_writes_rows_and_figure(cli, tmp_path):
+    figure = tmp_path / "demand.png"
+    done = cli("simulate", "--demand-sweep", "0.05", "0.2", "--policies", "constant", "gap", "--episodes", "3",
+               "--tasks", "left", "right", "--figure", str(figure), "--calibrated", "0.1", "--json", check=True)
+    rows = json.loads(done.stdout)
+    assert [(r["task"], r["main_rate"], r["policy"]) for r in rows] == [
+        (t, rate, p) for t in ("left", "right") for rate in (0.05, 0.2) for p in ("constant", "gap")]
+    assert all(r["minor_rate"] == pytest.approx(r["main_rate"] / 2) for r in rows)  # the scenario's ratio
+    assert figure.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args,words", [
+    (["--set", "traffic.main_rate=-1"], ["traffic.main_rate", ">= 0"]),
+    (["--set", "traffic.hv_count=-2"], ["hv_count", ">= 0"]),
+    (["--set", "traffic.arm_rates=q_in=0.3"], ["arm_rates", "q_in"]),
+    (["--set", "nosection"], ["--set", "SECTION.FIELD=VALUE"]),
+    (["--demand-sweep", "0.1", "--policies", "sumo", "--backend", "highway"], ["sumo only"]),
+])
+def test_bad_demand_is_one_line_and_writes_nothing(cli, tmp_path, args, words):
+    figure = tmp_path / "demand.png"
+    extra = ["--demand-sweep", "0.1", "--figure", str(figure)] if "--demand-sweep" not in args else ["--figure", str(figure)]
+    done = cli("simulate", "--episodes", "2", *args, *extra)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
+    assert all(w in done.stderr for w in words), done.stderr
+    assert not figure.exists()

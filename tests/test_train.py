@@ -122,3 +122,25 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
     resumed.run()
     episodes = [int(r["episode"]) for r in csv.DictReader(open(log))]
     assert episodes == list(range(done + 2))
+
+
+def test_train_ends_with_metrics_and_next_commands(tmp_path, cli):
+    out = tmp_path / "runs"
+    done = cli("train", "--model", "gcn-dqn", "--episodes", "4", "--scenario", "right", "--out", str(out), "--no-progress",
+               "--set", "learner.learning_starts=5", "--set", "learner.batch_size=4", check=True)
+    run_dir = out / "sumo__right__gcn-dqn__s0"
+    log = list(csv.DictReader(open(run_dir / "episodes.csv")))
+    crashes = 100 * sum(int(r["crashed"]) for r in log) / len(log)
+    assert f"last 4 training episodes: C.R. {crashes:.1f} %" in done.stdout
+    assert f"cgrl-sumo evaluate {run_dir} --episodes 2000" in done.stdout and f"cgrl-sumo plot {run_dir}" in done.stdout
+
+
+def test_table2_preset_is_one_flag_away_and_recorded(tmp_path, cli):
+    out = tmp_path / "runs"
+    cli("train", "--model", "gcn-dqn", "--preset", "table2", "--episodes", "1", "--scenario", "right", "--out", str(out),
+        "--no-progress", "--set", "traffic.hv_count=0", check=True)
+    saved = json.loads((out / "sumo__right__gcn-dqn-table2__s0" / "config.json").read_text())
+    learner = saved["train"]["learner"]
+    assert saved["train"]["run"]["preset"] == "table2"
+    assert (learner["lr"], learner["epsilon"], learner["epsilon_start"], learner["target_update"]) == (1e-4, 0.1, 0.1, 5000)
+    assert saved["scenario_overrides"] == {"traffic__hv_count": "0"} and saved["scenario"]["traffic"]["hv_count"] == 0

@@ -1,0 +1,129 @@
+"""cgrl-sumo sweep: the grid, its results table, and Ray for real (a local cluster, a killed
+worker, a cluster started with `ray start`)."""
+
+import csv
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cgrl_sumo.sweep import SweepSpec, table3_markdown
+
+TINY = ["--models", "gcn-dqn", "--tasks", "right", "--seeds", "0", "--no-references", "--no-progress"]
+
+
+def _row(model, task, seed, cr, ar=6.0, av=8.0, kind="model"):
+    return {"kind": kind, "model": model, "task": task, "seed": seed, "collision_pct": cr, "arrival_pct": 100 - cr,
+            "avg_reward": ar, "avg_speed": av}
+
+
+def test_table3_means_over_seeds_with_t_intervals_and_bold_best():
+    rows = [_row("gcn-dqn", "left", s, cr) for s, cr in enumerate((20.0, 22.0, 24.0))]
+    rows += [_row("cgrl", "left", s, cr, ar=7.0) for s, cr in enumerate((10.0, 10.0, 13.0))]
+    rows += [_row("constant", "left", "", 30.0, kind="reference")]
+    text = table3_markdown(rows, SweepSpec(models=("gcn-dqn", "cgrl"), tasks=("left",)))
+    ours = text.split("Arrival rate")[0]  # the paper's rows follow under the same names
+    lines = {line.split("|")[1].strip(): line for line in ours.splitlines() if line.startswith("| ")}
+    # mean 22, sd 2, t(2) = 4.303: half-width 4.303 * 2 / sqrt(3) = 4.97
+    assert "| 22.0 +- 5.0 |" in lines["gcn-dqn"] and "**11.0 +- 4.3**" in lines["cgrl"] and "**7.00 +- 0.00**" in lines["cgrl"]
+    assert "30.0" in lines["*constant* (reference)"]
+    assert "13.50" in text  # the paper's table beside it
+
+
+def test_bad_grids_are_one_line_and_write_nothing(cli, tmp_path):
+    out = tmp_path / "sweep"
+    for args, words in (
+        (["--models", "gcn-dqn", "gpt"], ["--models", "gpt"]),
+        (["--tasks", "uphill"], ["uphill", "scenario"]),
+        (["--backend", "carla"], ["--backend", "carla"]),
+        (["--address", "127.0.0.1:9"], ["--address", "no Ray head node"]),
+        (["--set", "learner.lr=-1"], ["--set", "lr"]),
+    ):
+        done = cli("sweep", "--out", str(out), *args)
+        assert done.returncode == 2 and done.stderr.count("\n") == 1 and all(w in done.stderr for w in words), done.stderr
+        assert not out.exists()
+    out.mkdir()
+    (out / "sweep.json").write_text(json.dumps({"grid": SweepSpec(seeds=(7,)).to_json()}))
+    done = cli("sweep", "--out", str(out))
+    assert done.returncode == 2 and "different sweep" in done.stderr and "seeds" in done.stderr
+    assert json.loads((out / "sweep.json").read_text())["grid"]["seeds"] == [7]  # untouched
+
+
+def _csv_episodes(run_dir):
+    return [int(r["episode"]) for r in csv.DictReader(open(run_dir / "episodes.csv"))]
+
+
+@pytest.mark.slow
+def test_a_killed_worker_resumes_and_matches_an_uninterrupted_run(tmp_path):
+    grid = TINY + ["--episodes", "40", "--eval-episodes", "20", "--checkpoint-every", "5", "--workers", "1"]
+    killed_out, clean_out = tmp_path / "killed", tmp_path / "clean"
+    run_dir = killed_out / "runs" / "sumo__right__gcn-dqn__s0"
+    sweep = subprocess.Popen([sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(killed_out), *grid],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline:  # kill the worker mid-training, after a checkpoint or two
+        if (run_dir / "worker.pid").is_file() and (run_dir / "episodes.csv").is_file() and len(_csv_episodes(run_dir)) >= 12:
+            break
+        time.sleep(0.2)
+    first_pid = int((run_dir / "worker.pid").read_text())
+    os.kill(first_pid, signal.SIGKILL)
+    stdout, stderr = sweep.communicate(timeout=600)
+    assert sweep.returncode == 0, stderr
+    assert int((run_dir / "worker.pid").read_text()) != first_pid  # Ray retried the cell in a new worker
+    assert _csv_episodes(run_dir) == list(range(40))  # every episode exactly once
+
+    done = subprocess.run([sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(clean_out), *grid],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    killed = json.loads((run_dir / "result.json").read_text())
+    clean = json.loads((clean_out / "runs" / run_dir.name / "result.json").read_text())
+    for key in ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "crossing_time"):
+        assert killed[key] == clean[key], key
+    # the same command again is idempotent: nothing reruns, the table is rewritten
+    again = subprocess.run([sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(clean_out), *grid],
+                           capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and "| gcn-dqn |" in again.stdout
+    assert json.loads((clean_out / "runs" / run_dir.name / "result.json").read_text()) == clean
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_sweep_joins_a_cluster_started_with_ray_start(tmp_path):
+    port = _free_port()
+    temp_dir = f"/tmp/rt{os.getpid()}"  # unix socket paths must stay short
+    ray_bin = os.path.join(os.path.dirname(sys.executable), "ray")
+    # Ray >= 2.59 authenticates with a token: the head and the driver share it
+    env = os.environ | {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": os.urandom(16).hex()}
+    head = subprocess.Popen([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "1", "--block",
+                             "--include-dashboard=false", "--node-ip-address", "127.0.0.1", "--temp-dir", temp_dir,
+                             "--disable-usage-stats"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True, env=env)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.5)
+        out = tmp_path / "sweep"
+        done = subprocess.run([sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(out), *TINY,
+                               "--episodes", "3", "--eval-episodes", "3", "--address", f"127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=600, env=env)
+        assert done.returncode == 0, done.stderr
+        rows = list(csv.DictReader(open(out / "results.csv")))
+        assert [(r["model"], r["task"], r["seed"]) for r in rows] == [("gcn-dqn", "right", "0")]
+        assert json.loads((out / "sweep.json").read_text())["runs"][0]["cpus"] == 1  # the cluster's, not ours
+    finally:
+        os.killpg(head.pid, signal.SIGTERM)  # --block: ray start stops the processes it started
+        head.wait(timeout=60)
