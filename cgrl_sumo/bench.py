@@ -98,6 +98,12 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
     threads = threads or RunConfig().torch_threads
     torch.set_num_threads(threads)
     models = models or list(MODELS)
+    import importlib.util
+    import warnings
+
+    if pyg and importlib.util.find_spec("torch_geometric") is None:  # a plain install has no dev extra
+        warnings.warn("PyTorch Geometric is not installed (pip install 'cgrl-sumo[dev]'): timing the dense layers only")
+        pyg = False
     update_ms, pyg_update_ms = {}, {}
     for name in models:
         config = make_train_config(name, {}, {"learner.batch_size": batch_size})
@@ -118,4 +124,5 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
         "update_ms": update_ms,
         "pyg_update_ms": pyg_update_ms,
         "speedup_over_pyg": {k: pyg_update_ms[k] / update_ms[k] for k in pyg_update_ms},
+        "pyg": pyg,
     }

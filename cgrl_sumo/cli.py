@@ -78,9 +78,16 @@ def _overrides(args) -> dict:
 
 
 def cmd_build_net(args) -> int:
-    from cgrl_sumo.network import build_net
+    from pathlib import Path
 
-    output = build_net(args.prefix, args.output) if args.prefix else build_net(output=args.output)
+    from cgrl_sumo.network import build_net
+    from cgrl_sumo.scenario import NETWORK_DIR
+
+    output = args.output
+    installed = any(part.endswith("-packages") for part in NETWORK_DIR.parts)
+    if output is None and args.prefix is None and installed:
+        output = Path.cwd() / "intersection.net.xml"  # an installed wheel: never write into site-packages
+    output = build_net(args.prefix, output) if args.prefix else build_net(output=output)
     print(f"wrote {output}")
     return 0
 

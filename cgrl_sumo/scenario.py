@@ -19,6 +19,7 @@ Every attribute is a field of the config dataclass of the same element name
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import lru_cache
@@ -37,9 +38,21 @@ from cgrl_sumo.config import (
 from cgrl_sumo.errors import ConfigError, InputError
 
 TASKS = ("left", "straight", "right")
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-SCENARIO_DIR = PROJECT_ROOT / "scenarios"
-NETWORK_DIR = PROJECT_ROOT / "networks"
+
+
+def _bundled(name: str, marker: str) -> Path:
+    """The bundled ``scenarios/`` or ``networks/`` folder: package data of an installed wheel
+    (``cgrl_sumo.scenarios``, mapped from the top-level folder by pyproject.toml), or the
+    top-level folder of a source checkout run without installing."""
+    spec = importlib.util.find_spec(f"cgrl_sumo.{name}")
+    for location in (spec.submodule_search_locations or []) if spec else []:
+        if (Path(location) / marker).is_file():
+            return Path(location).resolve()
+    return Path(__file__).resolve().parents[1] / name
+
+
+SCENARIO_DIR = _bundled("scenarios", "left.xml")
+NETWORK_DIR = _bundled("networks", "intersection.net.xml")
 
 SECTIONS: dict[str, type] = {
     "env": EnvConfig,
