@@ -71,6 +71,7 @@ class GapAcceptance:
     def __init__(self, scenario: Scenario, horizon: float = 6.0, safe_distance: float = 6.0, dt: float = 0.1):
         self.scenario, self.horizon, self.safe_distance, self.dt = scenario, horizon, safe_distance, dt
         path = np.asarray(ego_path(scenario.net_file, scenario.ego.origin, scenario.ego.destination))  # (P, 2)
+        path = path - np.asarray(scenario.net.centre)  # into the observation's frame
         self.path = path
         self.arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))))  # (P,)
         self.stop_line = float(scenario.net.edge_lengths[scenario.ego.origin])  # [m] along the path

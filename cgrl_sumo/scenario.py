@@ -65,13 +65,17 @@ SECTIONS: dict[str, type] = {
 
 @dataclass(frozen=True)
 class NetInfo:
-    """What the env needs to know of a net, read once with sumolib."""
+    """What the env needs to know of a net around the junction the ego crosses, read once
+    with sumolib. Any netconvert net works: turnarounds are ignored, arms may have several
+    lanes and any length, the junction may have three arms or more."""
 
-    edge_lengths: dict[str, float]  # [m] non-internal edges
-    entries: tuple[str, ...]  # edges that start at a dead end (where HVs enter)
+    edge_lengths: dict[str, float]  # [m] the junction's arms: its incoming and outgoing edges
+    entries: tuple[str, ...]  # edges into the junction (where HVs enter)
     routes: tuple[tuple[str, str], ...]  # (entry, exit) pairs an HV may drive; no U-turns
     lane_width: float  # [m] of the first lane of the first entry
     main_entries: tuple[str, ...] = ()  # entries of the priority (main) road: the highest edge priority
+    junction: str = ""  # id of the junction node the ego crosses
+    centre: tuple[float, float] = (0.0, 0.0)  # [m] its position in net coordinates: the common frame's origin
 
     def exits_of(self, entry: str) -> tuple[str, ...]:
         return tuple(exit for start, exit in self.routes if start == entry)
@@ -91,6 +95,7 @@ class Scenario:
     path: Path
     task: str
     net_file: Path
+    junction: str  # the junction node the ego crosses (the common frame is centred on it)
     env: EnvConfig
     ego: EgoConfig
     traffic: TrafficConfig
@@ -99,7 +104,7 @@ class Scenario:
 
     @property
     def net(self) -> NetInfo:
-        return read_net(self.net_file)
+        return read_net(self.net_file, self.junction)
 
     def with_overrides(self, **values: Any) -> "Scenario":
         """A copy with fields replaced: ``hv_count=0`` or ``traffic__hv_count=0``.
@@ -150,15 +155,17 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     task = root.attrib.get("task", path.stem)
 
     net_file = None
+    junction = None
     sections: dict[str, Any] = {}
     for element in root:
         if not isinstance(element.tag, str):  # comments
             continue
         if element.tag == "net":
             file_attr = element.attrib.get("file")
-            extra = set(element.attrib) - {"file"}
+            junction = element.attrib.get("junction")
+            extra = set(element.attrib) - {"file", "junction"}
             if extra:
-                raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file)")
+                raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file, junction)")
             if not file_attr:
                 raise InputError(f"{where}: <net> file: missing")
             net_file = (path.parent / file_attr).resolve()
@@ -183,6 +190,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         path=path,
         task=task,
         net_file=net_file,
+        junction=_junction_of(net_file, junction, sections["ego"], where),
         env=sections.get("env", EnvConfig()),
         ego=sections["ego"],
         traffic=sections.get("traffic", TrafficConfig()),
@@ -193,16 +201,30 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return scenario
 
 
+def _junction_of(net_file: Path, junction: str | None, ego: EgoConfig, where: str) -> str:
+    """The junction named in ``<net junction=...>``, or the one the ego's origin leads to."""
+    net = _sumolib_net(net_file)
+    if junction is not None:
+        if not net.hasNode(junction):
+            raise InputError(f"{where}: <net> junction: node {junction!r} is not in {net_file.name}")
+        return junction
+    if not net.hasEdge(ego.origin):
+        raise InputError(f"{where}: <ego> origin: edge {ego.origin!r} is not in {net_file.name}")
+    return net.getEdge(ego.origin).getToNode().getID()
+
+
 def _check_against_net(scenario: Scenario, where: str) -> None:
-    net = read_net(scenario.net_file)
+    net = scenario.net
     ego = scenario.ego
     for name in ("origin", "destination"):
         edge = getattr(ego, name)
         if edge not in net.edge_lengths:
-            raise InputError(f"{where}: <ego> {name}: edge {edge!r} is not in {scenario.net_file.name}")
-    if (ego.origin, ego.destination) not in _connections(scenario.net_file):
+            where_not = f"an arm of junction {net.junction!r}" if _sumolib_net(scenario.net_file).hasEdge(edge) else f"in {scenario.net_file.name}"
+            raise InputError(f"{where}: <ego> {name}: edge {edge!r} is not {where_not}")
+    if (ego.origin, ego.destination) not in net.routes:
         raise InputError(
-            f"{where}: <ego> destination: {ego.destination!r} is not reachable from {ego.origin!r} through one junction"
+            f"{where}: <ego> destination: {ego.destination!r} is not reachable from {ego.origin!r} through "
+            f"junction {net.junction!r} (U-turns excluded)"
         )
     if ego.depart_pos >= net.edge_lengths[ego.origin]:
         raise InputError(f"{where}: <ego> depart_pos: {ego.depart_pos} m is beyond the origin edge ({net.edge_lengths[ego.origin]:.1f} m)")
@@ -232,54 +254,64 @@ def _slots(edge_length: float, length: float, slot: float) -> int:
 
 
 @lru_cache(maxsize=16)
-def read_net(net_file: Path) -> NetInfo:
-    """Reads the parts of a SUMO net the env uses (cached per file)."""
+def _sumolib_net(net_file: Path):
     import sumolib  # sumolib reads XML only; it is not the simulator
 
     try:
-        net = sumolib.net.readNet(str(net_file), withInternal=False)
+        return sumolib.net.readNet(str(net_file), withInternal=True)
     except Exception as error:  # sumolib raises bare SAX errors
         raise InputError(f"{net_file}: net: cannot read SUMO net ({error})") from None
-    edges = net.getEdges(withInternal=False)
-    if not edges:
-        raise InputError(f"{net_file}: net: has no edges")
-    lengths = {e.getID(): e.getLength() for e in edges}
-    entries = tuple(sorted(e.getID() for e in edges if not e.getIncoming()))  # nothing drives into them
+
+
+@lru_cache(maxsize=16)
+def read_net(net_file: Path, junction: str) -> NetInfo:
+    """The junction's arms, routes and frame (cached per file and junction).
+
+    Entries are the normal edges into the junction, exits those out of it; a route is an
+    (entry, exit) pair the junction connects, except a U-turn (the exit leading back to the
+    entry's start). netconvert's turnaround connections at dead ends are never used.
+    """
+    net = _sumolib_net(net_file)
+    if not net.hasNode(junction):
+        raise InputError(f"{net_file}: net: no junction {junction!r}")
+    node = net.getNode(junction)
+    if node.getType() in ("dead_end", "internal"):
+        raise InputError(f"{net_file}: net: {junction!r} is a {node.getType()} node, not a junction to cross")
+    if node.getType() == "unregulated":
+        raise InputError(f"{net_file}: net: junction {junction!r} is 'unregulated': SUMO registers no collisions there "
+                         "(build it with netconvert's default or --default.junctions.type priority)")
+    incoming = sorted((e for e in node.getIncoming() if e.getFunction() != "internal"), key=lambda e: e.getID())
+    outgoing = sorted((e for e in node.getOutgoing() if e.getFunction() != "internal"), key=lambda e: e.getID())
     routes = []
-    for entry in entries:
-        edge = net.getEdge(entry)
+    for edge in incoming:
         for out in sorted(edge.getOutgoing(), key=lambda e: e.getID()):
-            if out.getToNode() is edge.getFromNode():  # U-turn
-                continue
-            routes.append((entry, out.getID()))
-    if not entries or not routes:
-        raise InputError(f"{net_file}: net: no entry edge with a route through a junction")
+            if out in outgoing and out.getToNode() is not edge.getFromNode():  # no U-turn
+                routes.append((edge.getID(), out.getID()))
+    entries = tuple(sorted({entry for entry, _ in routes}))
+    if not entries:
+        raise InputError(f"{net_file}: net: junction {junction!r} connects no incoming edge to an outgoing one")
+    arms = [e for e in incoming + outgoing]
     top = max(net.getEdge(e).getPriority() for e in entries)
+    x, y = node.getCoord()[:2]
     return NetInfo(
-        edge_lengths=lengths,
+        edge_lengths={e.getID(): e.getLength() for e in arms},
         entries=entries,
         routes=tuple(routes),
         lane_width=net.getEdge(entries[0]).getLane(0).getWidth(),
         main_entries=tuple(e for e in entries if net.getEdge(e).getPriority() == top),
+        junction=junction,
+        centre=(float(x), float(y)),
     )
-
-
-@lru_cache(maxsize=16)
-def _connections(net_file: Path) -> frozenset[tuple[str, str]]:
-    import sumolib
-
-    net = sumolib.net.readNet(str(net_file), withInternal=False)
-    return frozenset((e.getID(), o.getID()) for e in net.getEdges(withInternal=False) for o in e.getOutgoing())
 
 
 @lru_cache(maxsize=16)
 def ego_path(net_file: Path, origin: str, destination: str) -> tuple[tuple[float, float], ...]:
     """Centre line of the ego's lane from the origin edge through the junction to the
-    destination, in net coordinates: map geometry only (what a driver sees of the road)."""
-    import sumolib
-
-    net = sumolib.net.readNet(str(net_file), withInternal=True)
-    lane = net.getEdge(origin).getLane(0)
+    destination, in net coordinates: map geometry only (what a driver sees of the road).
+    On a multi-lane arm, the first lane (from the right) that leads to the destination."""
+    net = _sumolib_net(net_file)
+    lanes = net.getEdge(origin).getLanes()
+    lane = next((l for l in lanes if any(c.getTo().getID() == destination for c in l.getOutgoing())), lanes[0])
     points = list(lane.getShape())
     for connection in lane.getOutgoing():
         if connection.getTo().getID() != destination:

@@ -198,7 +198,7 @@ class SumoBackend:
         ego = scenario.ego
         sumo_drives = self.ego_driver == "sumo"
         s.vehicle.add(
-            EGO, "ego_route", typeID="ego_sumo" if sumo_drives else "ego", departLane="first",
+            EGO, "ego_route", typeID="ego_sumo" if sumo_drives else "ego", departLane="best",
             departPos=repr(ego.depart_pos), departSpeed=repr(ego.depart_speed),
         )
         s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)
@@ -225,7 +225,7 @@ class SumoBackend:
     def _add_hv(self, route: str, position: str = "base") -> None:
         vid = f"hv{self._hv_serial}"
         self._hv_serial += 1
-        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="first", departPos=position, departSpeed="max")
+        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max")
 
     def _sim_step(self, arrivals: bool = True) -> None:
         s = self.sumo
@@ -273,15 +273,18 @@ class SumoBackend:
         return StepFlags(crashed, arrived, on_road, speed, self._crossing_time)
 
     def vehicles(self) -> Vehicles:
-        """Every vehicle in the scene, ego first, centres in the common frame."""
+        """Every vehicle in the scene, ego first, centres in the common frame (origin at the
+        junction's node, x east, y north)."""
         tc = self.tc
         results = self.sumo.vehicle.getAllSubscriptionResults()
         ids, rows = [], []
         ego_values = results.get(EGO) or self._last_ego
         ordered = [(EGO, ego_values)] + [(vid, v) for vid, v in results.items() if vid != EGO]
         half_ego, half_hv = self.scenario.ego.length / 2, self.scenario.traffic.length / 2
+        cx, cy = self.scenario.net.centre  # the common frame is centred on the junction
         for vid, values in ordered:
             x, y = values[tc.VAR_POSITION]
+            x, y = x - cx, y - cy
             heading = sumo_angle_to_heading(values[tc.VAR_ANGLE])
             half = half_ego if vid == EGO else half_hv
             # SUMO's position is the front bumper; the common frame uses centres.

@@ -65,7 +65,7 @@ def test_parity_on_an_empty_intersection(make, task):
 
 
 def test_traffic_and_collisions_on_highway(make):
-    env = make(backend="highway", scenario="left")
+    env = make(backend="highway", scenario="left", traffic__demand="keep")  # the saturated stress setting
     summary = summarize(run_episodes(env, make_policy("accelerate"), list(range(8))))
     assert summary["collision_pct"] > 0
     obs, _ = env.reset(seed=3)

@@ -1,0 +1,99 @@
+"""A user's own net, built here with plain netconvert (its default options: turnarounds at
+dead ends, the origin normalised away from the junction): shifted frames, two-lane arms,
+50 m arms and a T-junction all load, observe in the junction's frame and run the ego's task."""
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.network import netconvert_binary
+from cgrl_sumo.policies import make_policy
+from cgrl_sumo.rollout import run_episodes
+from cgrl_sumo.scenario import SCENARIO_DIR, load_scenario
+
+ARMS = {"n": (0, 1), "s": (0, -1), "e": (1, 0), "w": (-1, 0)}
+
+
+def build_user_net(folder, arms=("n", "s", "e", "w"), arm=50.0, lanes=1, width=3.5, centre=(200.0, 100.0)):
+    """A priority junction at ``centre`` with a north-south main road, as a new user builds it."""
+    cx, cy = centre
+    nodes = [f'<node id="C" x="{cx}" y="{cy}" type="priority"/>']
+    edges = []
+    for name in arms:
+        dx, dy = ARMS[name]
+        nodes.append(f'<node id="{name.upper()}" x="{cx + dx * (arm + 10)}" y="{cy + dy * (arm + 10)}"/>')
+        priority = 2 if name in "ns" else 1
+        for edge, start, end in ((f"{name}_in", name.upper(), "C"), (f"{name}_out", "C", name.upper())):
+            edges.append(f'<edge id="{edge}" from="{start}" to="{end}" numLanes="{lanes}" speed="13.9" '
+                         f'priority="{priority}" width="{width}"/>')
+    (folder / "user.nod.xml").write_text("<nodes>\n" + "\n".join(nodes) + "\n</nodes>\n")
+    (folder / "user.edg.xml").write_text("<edges>\n" + "\n".join(edges) + "\n</edges>\n")
+    subprocess.run([netconvert_binary(), "-n", "user.nod.xml", "-e", "user.edg.xml", "-o", "user.net.xml"],
+                   cwd=folder, check=True, capture_output=True)
+    return folder / "user.net.xml"
+
+
+def user_scenario(folder, net, origin="s_in", destination="w_out", extra=""):
+    text = (SCENARIO_DIR / "left.xml").read_text()
+    text = text.replace('<net file="../networks/intersection.net.xml"/>', f'<net file="{net.name}"{extra}/>')
+    text = text.replace('origin="s_in" destination="w_out"', f'origin="{origin}" destination="{destination}"')
+    path = folder / "mine.xml"
+    path.write_text(text)
+    return path
+
+
+def _ego_position(obs, scenario):
+    x_low, x_high = scenario.env.x_range
+    y_low, y_high = scenario.env.y_range
+    features = obs["features"][0]
+    return x_low + (features[1] + 1) * (x_high - x_low) / 2, y_low + (features[2] + 1) * (y_high - y_low) / 2
+
+
+@pytest.mark.parametrize("case", ["shifted", "two-lane", "t-junction"])
+def test_user_net_loads_observes_in_the_junction_frame_and_runs_the_task(tmp_path, make, case):
+    kwargs = {"shifted": {}, "two-lane": {"lanes": 2}, "t-junction": {"arms": ("s", "e", "w")}}[case]
+    net = build_user_net(tmp_path, **kwargs)
+    scenario = load_scenario(user_scenario(tmp_path, net))
+    info = scenario.net
+    assert info.junction == "C" and info.centre != (0.0, 0.0)  # netconvert moved the origin
+    assert set(info.entries) == {f"{a}_in" for a in kwargs.get("arms", ARMS)}
+    assert all(exit[0] != entry[0] for entry, exit in info.routes)  # turnarounds ignored
+    assert set(info.main_entries) == ({"n_in", "s_in"} & set(info.entries))
+    assert info.edge_lengths["s_in"] == pytest.approx(50.0, abs=3.0)
+
+    env = make(scenario=scenario, hv_count=0)
+    obs, _ = env.reset(seed=0)
+    x, y = _ego_position(obs, scenario)
+    lane_offset = 3.5 * kwargs.get("lanes", 1)
+    assert 0.0 < x < lane_offset + 0.5  # right-hand traffic: east of the centre line, in the junction's frame
+    assert -60.0 < y < -5.0  # on the south arm, about 45 m before the junction centre
+    results = run_episodes(env, make_policy("accelerate"), [0, 1])
+    assert all(r.arrived and not r.crashed for r in results)  # the ego's left turn on the user's net
+    env.close()
+
+    busy = make(scenario=scenario)  # with its demand, the gap reference runs too
+    crossed = run_episodes(busy, make_policy("gap", scenario), [2, 3, 4])
+    assert all(r.length >= 1 for r in crossed)
+
+
+def test_junction_named_in_the_scenario_and_bad_names(tmp_path):
+    net = build_user_net(tmp_path)
+    scenario = load_scenario(user_scenario(tmp_path, net, extra=' junction="C"'))
+    assert scenario.junction == "C"
+    with pytest.raises(InputError, match=r"<net> junction: node 'Q'"):
+        load_scenario(user_scenario(tmp_path, net, extra=' junction="Q"'))
+    with pytest.raises(InputError, match="dead_end|connects no incoming edge"):
+        load_scenario(user_scenario(tmp_path, net, extra=' junction="N"'))
+    with pytest.raises(InputError, match="not reachable|not an arm"):
+        load_scenario(user_scenario(tmp_path, net, destination="s_out"))  # a U-turn
+
+
+def test_fifty_metre_arms_keep_the_frame_and_arrival(tmp_path, make):
+    net = build_user_net(tmp_path, arm=50.0, centre=(1500.0, -800.0))  # far from the origin, like an OSM import
+    scenario = load_scenario(user_scenario(tmp_path, net))
+    env = make(scenario=scenario, hv_count=0)
+    obs, _ = env.reset(seed=0)
+    x, y = _ego_position(obs, scenario)
+    assert abs(x) < 5 and -60 < y < 0 and np.all(np.abs(obs["features"]) <= 1)
