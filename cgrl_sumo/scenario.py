@@ -145,8 +145,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     where = str(path)
     try:
         root = ET.parse(path).getroot()
-    except ET.ParseError as error:
-        raise InputError(f"{where}: malformed XML: {error}") from None
+    except (ET.ParseError, LookupError, UnicodeError, ValueError) as error:  # LookupError: an unknown encoding=
+        raise InputError(f"{where}: malformed XML: {str(error).splitlines()[0] if str(error) else type(error).__name__}") from None
     if root.tag != "scenario":
         raise InputError(f"{where}: <{root.tag}>: root element must be <scenario>")
     unknown = set(root.attrib) - {"task"}

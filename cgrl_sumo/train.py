@@ -207,7 +207,16 @@ class Trainer:
             return
         with open(path, newline="") as f:
             rows = list(csv.reader(f))
-        kept = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) < self.episode]
+        # Keep each episode before the checkpoint once, from whole rows only: a kill -9 can
+        # leave a last row cut short (its episode number too).
+        kept, seen = [rows[0]], set()
+        for row in rows[1:]:
+            if len(row) != len(rows[0]) or not row[0].isdigit():
+                continue
+            episode = int(row[0])
+            if episode < self.episode and episode not in seen:
+                seen.add(episode)
+                kept.append(row)
         with open(path.with_name("episodes.csv.tmp"), "w", newline="") as f:
             csv.writer(f).writerows(kept)
         os.replace(path.with_name("episodes.csv.tmp"), path)

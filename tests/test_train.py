@@ -144,3 +144,37 @@ def test_table2_preset_is_one_flag_away_and_recorded(tmp_path, cli):
     assert saved["train"]["run"]["preset"] == "table2"
     assert (learner["lr"], learner["epsilon"], learner["epsilon_start"], learner["target_update"]) == (1e-4, 0.1, 0.1, 5000)
     assert saved["scenario_overrides"] == {"traffic__hv_count": "0"} and saved["scenario"]["traffic"]["hv_count"] == 0
+
+
+@pytest.mark.slow
+def test_kill_9_during_a_checkpoint_write_keeps_the_previous_one(tmp_path, cli):
+    """SIGKILL while checkpoint.pt is being written: the previous checkpoint loads, and the
+    resumed run logs every episode exactly once."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from cgrl_sumo.train import load_checkpoint
+
+    out = tmp_path / "runs"
+    run_dir = out / "sumo__right__gcn-dqn__s0"
+    args = ["train", "--model", "gcn-dqn", "--episodes", "40", "--scenario", "right", "--out", str(out), "--no-progress",
+            "--checkpoint-every", "1", "--set", "learner.learning_starts=5", "--set", "learner.batch_size=8",
+            "--set", "model.hidden=512", "--set", "model.fc_hidden=1024"]  # tens of MB: a write takes a while
+    train = subprocess.Popen([sys.executable, "-m", "cgrl_sumo.cli", *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    partial = run_dir / "checkpoint.pt.tmp"
+    deadline = time.time() + 300
+    while time.time() < deadline and train.poll() is None:
+        if partial.exists() and (run_dir / "checkpoint.pt").exists():
+            os.kill(train.pid, signal.SIGKILL)
+            break
+        time.sleep(0.001)
+    train.wait(timeout=60)
+    assert train.returncode == -signal.SIGKILL, "the run ended before a checkpoint write was caught"
+    state = load_checkpoint(run_dir / "checkpoint.pt")  # the previous checkpoint, whole
+    assert 1 <= state["episode"] < 40
+    cli("train", "--resume", str(run_dir), "--no-progress", check=True)
+    episodes = [int(r["episode"]) for r in csv.DictReader(open(run_dir / "episodes.csv"))]
+    assert episodes == list(range(40))

@@ -170,3 +170,30 @@ def test_traci_path_gives_the_libsumo_trajectory(make):
         traci_env.close()
     assert rewards == traci_rewards
     assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(expected, got))
+
+
+def _trajectory(env, seed=3):
+    obs, _ = env.reset(seed=seed)
+    features = [obs["features"].copy()]
+    for action in (0, 1, 2, 0, 0, 1, 0):
+        obs, reward, terminated, truncated, info = env.step(action)
+        features.append(obs["features"].copy())
+        if terminated or truncated:
+            break
+    return features
+
+
+@pytest.mark.parametrize("backend,demand", [("sumo", "flow"), ("sumo", "keep"), ("highway", "flow")])
+def test_reset_with_a_seed_ignores_what_the_env_did_before(make, backend, demand):
+    """gymnasium's contract: reset(seed=s) gives the same episode after check_env as fresh."""
+    import warnings
+
+    env = make(backend=backend, scenario="left", traffic__demand=demand)
+    fresh = _trajectory(env)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env, skip_render_check=True)
+    env.reset(seed=11)
+    env.step(1)  # leave it mid-episode
+    again = _trajectory(env)
+    assert len(again) == len(fresh) and all(np.array_equal(a, b) for a, b in zip(fresh, again))
