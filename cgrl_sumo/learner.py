@@ -147,7 +147,7 @@ class DQNLearner:
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + c.gamma * (1.0 - batch.terminated) * next_q  # eq. 16
 
-        q, causal = self.q_online(batch.features, batch.adjacency, with_causal=True)  # (B, A)
+        q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency)  # (B, A), CGRL's terms or None
         q_taken = q.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
         td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
         loss, causal_terms = td_loss, {}

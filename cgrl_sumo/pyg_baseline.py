@@ -9,7 +9,7 @@ from torch import Tensor, nn
 from torch_geometric.nn import GATv2Conv, GCN2Conv, GCNConv, global_mean_pool
 
 from cgrl_sumo.config import ModelConfig
-from cgrl_sumo.nn.qnetwork import QHead
+from cgrl_sumo.nn.qnetwork import QHead, QOutputs
 
 
 def dense_to_sparse(features: Tensor, adjacency: Tensor):
@@ -40,7 +40,10 @@ class PyGQNetwork(nn.Module):
             self.gat_a, self.gat_b = GATv2Conv(H, H // heads, heads), GATv2Conv(H, H // heads, heads)
         self.head = QHead(config, n_actions)
 
-    def forward(self, features: Tensor, adjacency: Tensor, with_causal: bool = False):
+    def forward(self, features: Tensor, adjacency: Tensor) -> Tensor:
+        return self.forward_with_causal(features, adjacency).q
+
+    def forward_with_causal(self, features: Tensor, adjacency: Tensor) -> QOutputs:
         x, edge_index, batch = dense_to_sparse(features, adjacency)
         x = self.project(x)
         kind = self.config.encoder
@@ -55,4 +58,4 @@ class PyGQNetwork(nn.Module):
             x = self.norm_b(torch.relu(self.gat_a(x, edge_index)))
             x = self.gat_b(x, edge_index)
         q = self.head(global_mean_pool(x, batch, size=features.shape[0]))
-        return (q, None) if with_causal else q
+        return QOutputs(q, None)

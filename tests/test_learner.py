@@ -7,7 +7,7 @@ import torch
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
 from cgrl_sumo.learner import DQNLearner, ReplayBatch
 from cgrl_sumo.models import MODEL_PRESETS, MODELS
-from cgrl_sumo.nn.qnetwork import QNetwork
+from cgrl_sumo.nn.qnetwork import QNetwork, QOutputs
 from cgrl_sumo.train import make_train_config
 
 N = 15
@@ -31,9 +31,12 @@ class FixedQ(torch.nn.Module):
         self.table = table
         self.dummy = torch.nn.Parameter(torch.zeros(()))
 
-    def forward(self, features, adjacency, with_causal=False):
+    def forward(self, features, adjacency):
+        return self.forward_with_causal(features, adjacency).q
+
+    def forward_with_causal(self, features, adjacency):
         q = self.table[features[:, 0, 1].long()] + self.dummy
-        return (q, None) if with_causal else q
+        return QOutputs(q, None)
 
 
 def test_double_vs_plain_dqn_target():

@@ -11,10 +11,9 @@ from __future__ import annotations
 from torch import Tensor
 
 from cgrl_sumo.causal.renyi import entropy_of_gram, gram_matrix
-from cgrl_sumo.causal.vgae import vgae_loss
+from cgrl_sumo.causal.vgae import CausalOutputs, vgae_loss
 from cgrl_sumo.config import CausalConfig
 from cgrl_sumo.nn.layers import masked_mean
-from cgrl_sumo.nn.qnetwork import CausalOutputs
 
 
 def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalConfig) -> tuple[Tensor, dict[str, float]]:

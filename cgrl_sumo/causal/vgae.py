@@ -3,13 +3,27 @@ latent splits into causal and spurious parts, and the causal adjacency it decode
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
 from cgrl_sumo.config import CausalConfig
 from cgrl_sumo.nn.layers import DenseGCNConv, normalized_adjacency
-from cgrl_sumo.nn.qnetwork import CausalOutputs
+
+
+class CausalOutputs(NamedTuple):
+    """What the CGRL objective needs from one forward pass (the VGAE's output)."""
+
+    z_causal: Tensor  # (B, N, Lc) causal part of the posterior mean
+    z_spurious: Tensor  # (B, N, Ls) spurious part of the posterior mean
+    z_sample: Tensor  # (B, N, L) reparameterised sample (the mean when not sampling), for the ELBO
+    mu: Tensor  # (B, N, L)
+    logvar: Tensor  # (B, N, L)
+    causal_adjacency: Tensor  # (B, N, N) A_c
+    adjacency: Tensor  # (B, N, N) the observed A
+    mask: Tensor  # (B, N)
 
 
 class CausalVGAE(nn.Module):

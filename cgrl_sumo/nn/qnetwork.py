@@ -10,6 +10,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor, nn
 
+from cgrl_sumo.causal.vgae import CausalOutputs, CausalVGAE
 from cgrl_sumo.config import CausalConfig, ModelConfig
 from cgrl_sumo.nn.layers import (
     DenseGATv2Conv,
@@ -71,17 +72,11 @@ class GraphEncoder(nn.Module):
         return self.gat_b(x, adjacency, m, pairs)
 
 
-class CausalOutputs(NamedTuple):
-    """What the CGRL objective needs from one forward pass (None for other models)."""
+class QOutputs(NamedTuple):
+    """Q-values and, for CGRL, what its objective needs from the same forward pass."""
 
-    z_causal: Tensor  # (B, N, Lc) causal part of the posterior mean
-    z_spurious: Tensor  # (B, N, Ls) spurious part of the posterior mean
-    z_sample: Tensor  # (B, N, L) reparameterised sample (the mean when not sampling), for the ELBO
-    mu: Tensor  # (B, N, L)
-    logvar: Tensor  # (B, N, L)
-    causal_adjacency: Tensor  # (B, N, N) A_c
-    adjacency: Tensor  # (B, N, N) the observed A
-    mask: Tensor  # (B, N)
+    q: Tensor  # (B, n_actions)
+    causal: CausalOutputs | None  # None for the six baselines
 
 
 class QHead(nn.Module):
@@ -111,8 +106,9 @@ class QHead(nn.Module):
 class QNetwork(nn.Module):
     """Q(s, .) for the three actions from the graph observation.
 
-    ``forward`` returns Q of shape (B, n_actions), plus the :class:`CausalOutputs` when
-    ``with_causal=True`` on a CGRL network. The causal adjacency is decoded from the VGAE's
+    ``forward`` returns Q of shape (B, n_actions); ``forward_with_causal`` returns
+    :class:`QOutputs`, Q plus the :class:`CausalOutputs` of a CGRL network (None for the
+    others), each method one return type. The causal adjacency is decoded from the VGAE's
     posterior mean, in training and evaluation alike; the reparameterised sample (training
     mode only) enters the ELBO.
 
@@ -124,13 +120,14 @@ class QNetwork(nn.Module):
         self.config = config
         self.vgae = None
         if config.causal:
-            from cgrl_sumo.causal.vgae import CausalVGAE
-
             self.vgae = CausalVGAE(in_features, causal or CausalConfig())
         self.encoder = GraphEncoder(config, in_features)
         self.head = QHead(config, n_actions)
 
-    def forward(self, features: Tensor, adjacency: Tensor, with_causal: bool = False):
+    def forward(self, features: Tensor, adjacency: Tensor) -> Tensor:
+        return self.forward_with_causal(features, adjacency).q
+
+    def forward_with_causal(self, features: Tensor, adjacency: Tensor) -> QOutputs:
         mask = features[..., 0] > 0.5  # (B, N) presence column
         causal = None
         if self.vgae is not None:
@@ -138,4 +135,4 @@ class QNetwork(nn.Module):
             adjacency = causal.causal_adjacency
         nodes = self.encoder(features, adjacency, mask)  # (B, N, H)
         q = self.head(masked_mean(nodes, mask))  # (B, A)
-        return (q, causal) if with_causal else q
+        return QOutputs(q, causal)

@@ -71,7 +71,7 @@ def test_reconstruction_loss_falls_on_fixed_graphs():
 def _cgrl_gradients_finite(features, adjacency, actions):
     config = make_train_config("cgrl", {})
     learner = DQNLearner(config.model, config.learner, config.causal, N, seed=0)
-    q, causal = learner.q_online(features, adjacency, with_causal=True)
+    q, causal = learner.q_online.forward_with_causal(features, adjacency)
     objective, terms = causal_objective(causal, actions, config.causal)
     loss = q.sum() + objective
     loss.backward()
