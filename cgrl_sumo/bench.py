@@ -11,6 +11,7 @@ import numpy as np
 
 from cgrl_sumo.env import make_env
 from cgrl_sumo.policies import make_policy
+from cgrl_sumo.rollout import episode_steps, train_episode_seed
 
 
 def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, seed: int = 0) -> dict:
@@ -26,12 +27,7 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
     done_steps, episode = 0, 0
     start = time.perf_counter()
     while done_steps < steps:
-        obs, _ = env.reset(seed=seed * 1_000_000 + episode)
-        length, done = 0, False
-        while not done:
-            obs, _, terminated, truncated, _ = env.step(policy(obs, rng))
-            length += 1
-            done = terminated or truncated
+        length = sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, episode), rng))
         episodes.append((env.backend_seed, length))
         done_steps += length
         episode += 1
@@ -93,7 +89,7 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
     from cgrl_sumo.config import RunConfig
     from cgrl_sumo.learner import DQNLearner
     from cgrl_sumo.models import MODELS
-    from cgrl_sumo.train import make_train_config
+    from cgrl_sumo.runs import make_train_config
 
     threads = threads or RunConfig().torch_threads
     torch.set_num_threads(threads)

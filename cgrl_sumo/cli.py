@@ -13,7 +13,8 @@ import sys
 import warnings
 
 from cgrl_sumo.errors import ConfigError, InputError
-from cgrl_sumo.models import LEARNER_PRESETS
+from cgrl_sumo.config import RunConfig
+from cgrl_sumo.models import LEARNER_PRESETS, MODELS
 from cgrl_sumo.policies import POLICIES
 
 
@@ -196,14 +197,15 @@ def cmd_bench(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from cgrl_sumo.train import Trainer, make_train_config
+    from cgrl_sumo.runs import make_train_config
+    from cgrl_sumo.train import Trainer
 
     if args.resume:
         trainer = Trainer.resume(args.resume, episodes=args.episodes, progress=not args.no_progress)
     else:
         from cgrl_sumo.config import ConfigError
 
-        episodes = 1000 if args.episodes is None else args.episodes
+        episodes = RunConfig().episodes if args.episodes is None else args.episodes
         run = {"backend": args.backend, "scenario": args.scenario, "episodes": episodes, "seed": args.seed,
                "out": args.out, "checkpoint_every": args.checkpoint_every, "preset": args.preset}
         settings, scenario_overrides = _settings(args, train=True)
@@ -238,7 +240,7 @@ def cmd_sweep(args) -> int:
     settings, scenario_overrides = split_settings(list(spec.settings), train=True)  # bad --set fails before Ray starts
     from cgrl_sumo.config import ConfigError
     from cgrl_sumo.scenario import load_scenario
-    from cgrl_sumo.train import make_train_config
+    from cgrl_sumo.runs import make_train_config
 
     try:
         for task in spec.tasks:
@@ -347,34 +349,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("train", help="train a model (default: cgrl) on a scenario; resumable")
+    run = RunConfig()  # the CLI's defaults are the dataclass's
+    p = sub.add_parser("train", help=f"train a model (default: {run.model}) on a scenario; resumable")
     _scenario_args(p)
-    p.add_argument("--model", default="cgrl", help="gcn-dqn, gcn-double-dqn, gcn-dueling-dqn, gcn-d3qn, gat-d3qn, gcn-gat-d3qn, cgrl (default)")
-    p.add_argument("--episodes", type=int, default=None, help="training episodes (default 1000, as the paper; with --resume: extend to this many)")
-    p.add_argument("--seed", type=int, default=0, help="master seed, 0-499 (evaluation seeds are disjoint)")
-    p.add_argument("--out", default="runs", help="parent folder of run folders (default: runs)")
-    p.add_argument("--checkpoint-every", type=int, default=100, help="episodes between checkpoints")
-    p.add_argument("--preset", default="default", choices=LEARNER_PRESETS,
+    p.add_argument("--model", default=run.model, help=f"{', '.join(MODELS)} (default: {run.model})")
+    p.add_argument("--episodes", type=int, default=None, help=f"training episodes (default {run.episodes}, as the paper; with --resume: extend to this many)")
+    p.add_argument("--seed", type=int, default=run.seed, help="master seed, 0-499 (evaluation seeds are disjoint)")
+    p.add_argument("--out", default=run.out, help=f"parent folder of run folders (default: {run.out})")
+    p.add_argument("--checkpoint-every", type=int, default=run.checkpoint_every, help=f"episodes between checkpoints (default {run.checkpoint_every})")
+    p.add_argument("--preset", default=run.preset, choices=LEARNER_PRESETS,
                    help="learner preset: default (learns in 1000 episodes, see README) or table2 (the paper's Table II as written)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run where it stopped (--episodes may extend it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
-    from cgrl_sumo.models import MODELS
+    from cgrl_sumo.sweep import SweepSpec
 
+    grid = SweepSpec.__dataclass_fields__  # the sweep's defaults are its dataclass's
     p = sub.add_parser("sweep", help="the paper's Table III: models x tasks x seeds, each trained and evaluated, on Ray; resumable")
-    p.add_argument("--models", nargs="+", default=list(MODELS), help="default: all seven")
-    p.add_argument("--tasks", nargs="+", default=["left", "straight", "right"], help="bundled tasks or scenario XML paths")
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--backend", default="sumo", help="sumo (default) or highway")
-    p.add_argument("--episodes", type=int, default=1000, help="training episodes per cell (paper: 1000)")
-    p.add_argument("--eval-episodes", type=int, default=2000, help="held-out test episodes per cell (paper: 2000)")
-    p.add_argument("--preset", default="default", choices=LEARNER_PRESETS, help="learner preset of every cell")
+    p.add_argument("--models", nargs="+", default=list(grid["models"].default), help="default: all seven")
+    p.add_argument("--tasks", nargs="+", default=list(grid["tasks"].default), help="bundled tasks or scenario XML paths")
+    p.add_argument("--seeds", nargs="+", type=int, default=list(grid["seeds"].default))
+    p.add_argument("--backend", default=grid["backend"].default, help="sumo (default) or highway")
+    p.add_argument("--episodes", type=int, default=grid["episodes"].default, help="training episodes per cell (paper: 1000)")
+    p.add_argument("--eval-episodes", type=int, default=grid["eval_episodes"].default, help="held-out test episodes per cell (paper: 2000)")
+    p.add_argument("--preset", default=grid["preset"].default, choices=LEARNER_PRESETS, help="learner preset of every cell")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="applied to every cell (repeatable)")
     p.add_argument("--out", default="sweeps/table3", help="output folder (default: sweeps/table3)")
     p.add_argument("--address", default=None, help="join an existing Ray cluster (default: RAY_ADDRESS, else a local cluster)")
     p.add_argument("--workers", type=int, default=None, help="CPUs of the local cluster (default: all cores)")
-    p.add_argument("--checkpoint-every", type=int, default=50, help="episodes between a cell's checkpoints")
+    p.add_argument("--checkpoint-every", type=int, default=grid["checkpoint_every"].default, help="episodes between a cell's checkpoints")
     p.add_argument("--no-references", action="store_true", help="skip the constant/gap/sumo reference cells")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep)

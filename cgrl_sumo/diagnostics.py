@@ -11,7 +11,8 @@ import torch
 from cgrl_sumo.env import make_env
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.evaluate import greedy_policy, load_policy
-from cgrl_sumo.scenario import load_scenario
+from cgrl_sumo.rollout import episode_steps
+from cgrl_sumo.runs import run_scenario
 
 
 def _positions(features: np.ndarray, x_range, y_range) -> np.ndarray:
@@ -32,18 +33,14 @@ def inspect_state(run_dir: Path, episode_seed: int = 0, step: int = 2, out: Path
     q, config, saved, _ = load_policy(run_dir)
     if q.vgae is None:
         raise InputError(f"{run_dir}: model: {config.run.model} has no causal adjacency (inspect needs a cgrl run)")
-    scenario = load_scenario(saved["scenario_path"])
-    if saved.get("scenario_overrides"):
-        scenario = scenario.with_overrides(**saved["scenario_overrides"])
+    scenario = run_scenario(saved)
     env = make_env(backend=config.run.backend, scenario=scenario)
-    policy, rng = greedy_policy(q), np.random.default_rng(0)
+    obs = None
     try:
-        obs, _ = env.reset(seed=episode_seed)
-        for _ in range(step):
-            next_obs, _, terminated, truncated, _ = env.step(policy(obs, rng))
-            if terminated or truncated:
+        for k, played in enumerate(episode_steps(env, greedy_policy(q), episode_seed, np.random.default_rng(0))):
+            obs = played.obs  # the state before decision k
+            if k == step or played.terminated or played.truncated:
                 break
-            obs = next_obs
     finally:
         env.close()
     features, adjacency = torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None]

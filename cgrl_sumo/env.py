@@ -15,29 +15,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from cgrl_sumo.backends import BACKENDS, make_backend  # noqa: F401  (BACKENDS re-exported)
 from cgrl_sumo.control import SpeedLadder
-from cgrl_sumo.errors import InputError
 from cgrl_sumo.graph import FEATURES, build_graph
 from cgrl_sumo.reward import reward_terms, total_reward
 from cgrl_sumo.scenario import Scenario, load_scenario
 
-BACKENDS = ("sumo", "highway")
 ENV_ID = "cgrl_sumo/Intersection-v0"
-
-
-def make_backend(name: str, scenario: Scenario, gui: bool = False, ego_driver: str = "agent"):
-    """A backend by name; ``ego_driver="sumo"`` lets SUMO's own driver move the ego."""
-    if name == "sumo":
-        from cgrl_sumo.backends.sumo import SumoBackend
-
-        return SumoBackend(scenario, gui=gui, ego_driver=ego_driver)
-    if name == "highway":
-        from cgrl_sumo.backends.highway import HighwayBackend
-
-        if ego_driver != "agent":
-            raise InputError(f"--policy sumo: SUMO's own driver runs on --backend sumo only, not {name!r}")
-        return HighwayBackend(scenario)
-    raise InputError(f"backend: unknown backend {name!r} (known: {', '.join(BACKENDS)})")
 
 
 class IntersectionEnv(gym.Env):

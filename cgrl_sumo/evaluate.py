@@ -13,8 +13,7 @@ from cgrl_sumo.env import make_env
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.nn.qnetwork import QNetwork
 from cgrl_sumo.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
-from cgrl_sumo.scenario import load_scenario
-from cgrl_sumo.train import CHECKPOINT, load_checkpoint, read_run_config
+from cgrl_sumo.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario
 
 
 def load_policy(run_dir: Path):
@@ -44,9 +43,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     q, config, saved, trained = load_policy(run_dir)
     torch.set_num_threads(config.run.torch_threads)
     backend = backend or config.run.backend
-    scenario = load_scenario(saved["scenario_path"])
-    if saved.get("scenario_overrides"):
-        scenario = scenario.with_overrides(**saved["scenario_overrides"])
+    scenario = run_scenario(saved)
     env = make_env(backend=backend, scenario=scenario)
     bar = None
     if progress:

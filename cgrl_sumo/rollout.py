@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterator, NamedTuple
 
 import numpy as np
 
@@ -40,15 +40,38 @@ class EpisodeResult:
     wall_time: float  # [s]
 
 
+class Step(NamedTuple):
+    """One decision of an episode, as :func:`episode_steps` yields it."""
+
+    obs: dict
+    action: int
+    reward: float
+    next_obs: dict
+    terminated: bool  # collision or arrival
+    truncated: bool  # the episode's duration ran out (not a termination: bootstrapped)
+    info: dict
+
+
+def episode_steps(env, policy: Policy, seed: int, rng: np.random.Generator) -> Iterator[Step]:
+    """The one episode loop of the package (train, evaluate, simulate, bench, inspect):
+    reset with ``seed``, then one :class:`Step` per decision until termination or
+    truncation. The policy is asked lazily, so a learner may update between two steps."""
+    obs, _ = env.reset(seed=seed)
+    done = False
+    while not done:
+        action = policy(obs, rng)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        yield Step(obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info)
+        obs, done = next_obs, terminated or truncated
+
+
 def run_episode(env, policy: Policy, seed: int, rng: np.random.Generator) -> EpisodeResult:
     start = time.perf_counter()
-    obs, info = env.reset(seed=seed)
-    total, speeds, done = 0.0, [], False
-    while not done:
-        obs, reward, terminated, truncated, info = env.step(policy(obs, rng))
-        total += reward
-        speeds.append(info["speed"])
-        done = terminated or truncated
+    total, speeds, info = 0.0, [], {}
+    for step in episode_steps(env, policy, seed, rng):
+        total += step.reward
+        speeds.append(step.info["speed"])
+        info = step.info
     return EpisodeResult(
         seed=seed,
         episode_return=total,

@@ -239,18 +239,15 @@ def _check_against_net(scenario: Scenario, where: str) -> None:
                 f"{where}: <traffic> arm_rates: {edge!r} is not an arm entry of {scenario.net_file.name} "
                 f"(entries: {', '.join(net.entries)})"
             )
+    from cgrl_sumo.demand import edge_slots  # the one slot geometry (demand imports this module)
+
     slot = traffic.length + traffic.min_gap
-    capacity = sum(_slots(length, traffic.length, slot) for length in net.edge_lengths.values())
+    capacity = sum(len(edge_slots(length, traffic.length, traffic.min_gap, 0.0)) for length in net.edge_lengths.values())
     if traffic.demand == "keep" and traffic.hv_count > capacity:
         raise InputError(
             f"{where}: <traffic> hv_count: {traffic.hv_count} HVs do not fit in {scenario.net_file.name} "
             f"(room for {capacity} at {slot:.1f} m per vehicle)"
         )
-
-
-def _slots(edge_length: float, length: float, slot: float) -> int:
-    """HVs an edge holds at rest: the same count as the SUMO backend's ``edge_slots``."""
-    return int((edge_length - length) // slot) + 1 if edge_length >= length else 0
 
 
 @lru_cache(maxsize=16)

@@ -30,7 +30,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -75,7 +75,7 @@ class SweepSpec:
     checkpoint_every: int = 50  # [episodes] a killed cell loses at most this many
 
     def __post_init__(self) -> None:
-        from cgrl_sumo.env import BACKENDS
+        from cgrl_sumo.backends import BACKENDS
         from cgrl_sumo.scenario import resolve_path
 
         for model in self.models:
@@ -137,7 +137,8 @@ def run_cell(cell: Cell, spec: SweepSpec, out: str) -> dict:
     if cell.policy:
         return _run_reference(cell, spec, out_dir)
     from cgrl_sumo.evaluate import evaluate
-    from cgrl_sumo.train import Trainer, make_train_config
+    from cgrl_sumo.runs import make_train_config
+    from cgrl_sumo.train import Trainer
 
     settings, scenario_overrides = _settings_of(spec)
     run = {"backend": spec.backend, "scenario": cell.task, "episodes": spec.episodes, "seed": cell.seed,

@@ -1,14 +1,4 @@
-"""Training runs: self-describing run folders, per-episode CSV, atomic checkpoints, resume.
-
-A run folder ``<out>/<backend>__<task>__<model>__s<seed>`` holds::
-
-    config.json       the full resolved config (run, model, learner, causal, scenario),
-                      the package and torch versions
-    episodes.csv      one row per episode (see EPISODE_COLUMNS)
-    checkpoint.pt     model, target, optimizer, replay buffer, RNG states, counters;
-                      written atomically every ``checkpoint_every`` episodes, at the end
-                      and on Ctrl-C
-    evaluation/       results of ``cgrl-sumo evaluate``
+"""Training runs: the loop that fills a run folder (:mod:`cgrl_sumo.runs` reads and writes it).
 
 Training episode i uses env seed ``seed * 1_000_000 + i``, so a resumed run replays the
 same episodes. Resuming from a checkpoint taken at an episode boundary continues exactly
@@ -19,12 +9,8 @@ buffer and that episode is run again from its seed.
 from __future__ import annotations
 
 import csv
-import json
-import os
-import platform
 import time
 from collections import deque
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -32,75 +18,26 @@ import numpy as np
 import torch
 
 from cgrl_sumo import __version__
-from cgrl_sumo.config import TrainConfig, build, override, to_dict
-from cgrl_sumo.env import BACKENDS, make_env
+from cgrl_sumo.backends import BACKENDS
+from cgrl_sumo.config import TrainConfig, override
+from cgrl_sumo.env import make_env
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.learner import DQNLearner
-from cgrl_sumo.models import learner_preset, preset
-from cgrl_sumo.rollout import train_episode_seed
-from cgrl_sumo.scenario import Scenario, load_scenario
-
-EPISODE_COLUMNS = (
-    "episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss",
-    "epsilon", "steps", "updates", "wall_time",
+from cgrl_sumo.rollout import episode_steps, train_episode_seed
+from cgrl_sumo.runs import (
+    CAUSAL_COLUMNS,
+    CHECKPOINT,
+    LOG,
+    columns_of,
+    load_checkpoint,
+    read_run_config,
+    run_name,
+    save_checkpoint,
+    scenario_of,
+    start_log,
+    truncate_log,
+    write_config,
 )
-CAUSAL_COLUMNS = ("mi", "cmi", "sparsity", "vgae")
-CHECKPOINT = "checkpoint.pt"
-
-
-def make_train_config(model: str, run: dict[str, Any], settings: dict[str, Any] | None = None) -> TrainConfig:
-    """The model preset, then the run fields, then ``section.field=value`` settings."""
-    values: dict[str, Any] = {f"run.{k}": v for k, v in run.items()} | {"run.model": model}
-    for chosen in (learner_preset(run.get("preset", "default")), preset(model)):
-        for section, fields in chosen.items():
-            values |= {f"{section}.{k}": v for k, v in fields.items()}
-    values |= settings or {}
-    return override(TrainConfig(), values)
-
-
-def run_name(config: TrainConfig, scenario: Scenario) -> str:
-    r = config.run
-    model = r.model if r.preset == "default" else f"{r.model}-{r.preset}"
-    return f"{r.backend}__{scenario.task}__{model}__s{r.seed}"
-
-
-def _scenario_of(config: TrainConfig, scenario_overrides: dict) -> Scenario:
-    scenario = load_scenario(config.run.scenario)
-    return scenario.with_overrides(**scenario_overrides) if scenario_overrides else scenario
-
-
-def _atomic_torch_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def load_checkpoint(path: Path) -> dict:
-    """Reads a checkpoint; a missing or corrupt file is an InputError naming it."""
-    if not path.is_file():
-        raise InputError(f"{path}: checkpoint: not found")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as error:
-        raise InputError(f"{path}: checkpoint: cannot be read ({type(error).__name__})") from None
-    if not isinstance(state, dict) or "learner" not in state or "episode" not in state:
-        raise InputError(f"{path}: checkpoint: missing fields 'learner'/'episode' (not a cgrl-sumo checkpoint)")
-    return state
-
-
-def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:
-    """The TrainConfig and the whole config.json of a run folder."""
-    path = Path(run_dir) / "config.json"
-    if not path.is_file():
-        raise InputError(f"{path}: run folder: config.json not found (not a cgrl-sumo run)")
-    try:
-        saved = json.loads(path.read_text())
-        config = build(TrainConfig, saved["train"])
-    except (json.JSONDecodeError, KeyError, TypeError) as error:
-        raise InputError(f"{path}: config: cannot be read ({error})") from None
-    except InputError as error:
-        raise InputError(f"{path}: {error}") from None
-    return config, saved
 
 
 class Trainer:
@@ -111,26 +48,25 @@ class Trainer:
         self.scenario_overrides = scenario_overrides or {}
         if config.run.backend not in BACKENDS:
             raise InputError(f"backend: unknown backend {config.run.backend!r} (known: {', '.join(BACKENDS)})")
-        self.scenario = _scenario_of(config, self.scenario_overrides)
+        self.scenario = scenario_of(config, self.scenario_overrides)
         torch.set_num_threads(config.run.torch_threads)
         self.learner = DQNLearner(config.model, config.learner, config.causal, self.scenario.graph.rows, seed=config.run.seed)
         self.episode = 0  # completed episodes
-        self.wall_time = 0.0
+        self.wall_time = 0.0  # [s] training time over every attempt (kept in the checkpoint)
         self.causal = config.model.causal
 
     # ------------------------------------------------------------------ folder
 
     @classmethod
     def create(cls, config: TrainConfig, scenario_overrides: dict | None = None, progress: bool = True) -> "Trainer":
-        scenario = _scenario_of(config, scenario_overrides or {})
+        scenario = scenario_of(config, scenario_overrides or {})
         run_dir = Path(config.run.out) / run_name(config, scenario)
         if (run_dir / "config.json").exists():
             raise InputError(f"{run_dir}: run folder: exists already; resume it with --resume {run_dir} or pick another --seed/--out")
         trainer = cls(config, run_dir, scenario_overrides, progress)
         run_dir.mkdir(parents=True, exist_ok=True)
-        trainer._write_config()
-        with open(run_dir / "episodes.csv", "w", newline="") as f:
-            csv.writer(f).writerow(trainer.columns)
+        write_config(run_dir, config, trainer.scenario, trainer.scenario_overrides)
+        start_log(run_dir, trainer.columns)
         return trainer
 
     @classmethod
@@ -146,16 +82,16 @@ class Trainer:
         except (KeyError, RuntimeError, ValueError) as error:
             raise InputError(f"{run_dir / CHECKPOINT}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
         trainer.episode, trainer.wall_time = int(state["episode"]), float(state.get("wall_time", 0.0))
-        trainer._truncate_log()
+        truncate_log(run_dir, trainer.columns, trainer.episode)
         if episodes is not None:
-            trainer._write_config()
+            write_config(run_dir, trainer.config, trainer.scenario, trainer.scenario_overrides)
         return trainer
 
     @classmethod
     def open(cls, config: TrainConfig, scenario_overrides: dict | None = None, progress: bool = True) -> "Trainer":
         """Creates the run, or resumes it from its checkpoint when its folder exists (a sweep's
         cell that was killed or rerun). A folder with no checkpoint yet starts afresh."""
-        scenario = _scenario_of(config, scenario_overrides or {})
+        scenario = scenario_of(config, scenario_overrides or {})
         run_dir = Path(config.run.out) / run_name(config, scenario)
         if (run_dir / CHECKPOINT).is_file():
             return cls.resume(run_dir, progress=progress)
@@ -171,7 +107,7 @@ class Trainer:
         """C.R. %, arrival %, A.R. and A.V. of the last ``last`` training episodes."""
         import pandas as pd
 
-        log = pd.read_csv(self.run_dir / "episodes.csv").tail(last)
+        log = pd.read_csv(self.run_dir / LOG).tail(last)
         return {
             "episodes": int(len(log)),
             "collision_pct": 100 * float(log["crashed"].mean()),
@@ -182,50 +118,13 @@ class Trainer:
 
     @property
     def columns(self) -> tuple[str, ...]:
-        return EPISODE_COLUMNS + (CAUSAL_COLUMNS if self.causal else ())
-
-    def _write_config(self) -> None:
-        saved = {
-            "run_name": self.run_dir.name,
-            "train": to_dict(self.config),
-            "scenario_path": str(self.scenario.path),
-            "scenario_overrides": self.scenario_overrides,
-            "scenario": {k: asdict(getattr(self.scenario, k)) for k in ("env", "ego", "traffic", "reward", "graph")}
-            | {"task": self.scenario.task, "net_file": str(self.scenario.net_file)},
-            "versions": {"cgrl_sumo": __version__, "torch": torch.__version__, "python": platform.python_version()},
-        }
-        tmp = self.run_dir / "config.json.tmp"
-        tmp.write_text(json.dumps(saved, indent=2, default=str))
-        os.replace(tmp, self.run_dir / "config.json")
-
-    def _truncate_log(self) -> None:
-        """Drops CSV rows after the checkpoint: the resumed run writes them again."""
-        path = self.run_dir / "episodes.csv"
-        if not path.is_file():
-            with open(path, "w", newline="") as f:
-                csv.writer(f).writerow(self.columns)
-            return
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-        # Keep each episode before the checkpoint once, from whole rows only: a kill -9 can
-        # leave a last row cut short (its episode number too).
-        kept, seen = [rows[0]], set()
-        for row in rows[1:]:
-            if len(row) != len(rows[0]) or not row[0].isdigit():
-                continue
-            episode = int(row[0])
-            if episode < self.episode and episode not in seen:
-                seen.add(episode)
-                kept.append(row)
-        with open(path.with_name("episodes.csv.tmp"), "w", newline="") as f:
-            csv.writer(f).writerows(kept)
-        os.replace(path.with_name("episodes.csv.tmp"), path)
+        return columns_of(self.config)
 
     def save_checkpoint(self) -> None:
-        _atomic_torch_save(
+        save_checkpoint(
             {"learner": self.learner.state_dict(), "episode": self.episode, "wall_time": self.wall_time,
              "run_name": self.run_dir.name, "version": __version__},
-            self.run_dir / CHECKPOINT,
+            self.run_dir,
         )
 
     # ------------------------------------------------------------------ loop
@@ -235,7 +134,7 @@ class Trainer:
         env = make_env(backend=config.run.backend, scenario=self.scenario)
         bar = _progress_bar(config.run.episodes, self.episode, self.progress, self.run_dir.name)
         recent_crashes: deque[bool] = deque(maxlen=100)
-        log = open(self.run_dir / "episodes.csv", "a", newline="")
+        log = open(self.run_dir / LOG, "a", newline="")
         writer = csv.writer(log)
         try:
             while self.episode < config.run.episodes:
@@ -268,23 +167,21 @@ class Trainer:
 
     def _run_episode(self, env) -> dict[str, Any]:
         learner = self.learner
-        obs, _ = env.reset(seed=train_episode_seed(self.config.run.seed, self.episode))
-        total, speeds, losses, td_losses, done = 0.0, [], [], [], False
+        total, speeds, losses, td_losses = 0.0, [], [], []
         causal_sums: dict[str, list[float]] = {k: [] for k in CAUSAL_COLUMNS}
-        epsilon = learner.epsilon()
-        while not done:
-            epsilon = learner.epsilon()
-            action = learner.act(obs)
-            next_obs, reward, terminated, truncated, info = env.step(action)
-            stats = learner.observe(obs, action, reward, next_obs, terminated)
+        epsilon, info = learner.epsilon(), {}
+        seed = train_episode_seed(self.config.run.seed, self.episode)
+        for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng):
+            epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
+            stats = learner.observe(step.obs, step.action, step.reward, step.next_obs, step.terminated)
             if stats is not None:
                 losses.append(stats.loss)
                 td_losses.append(stats.td_loss)
                 for k, v in stats.causal.items():
                     causal_sums[k].append(v)
-            total += reward
-            speeds.append(info["speed"])
-            obs, done = next_obs, terminated or truncated
+            total += step.reward
+            speeds.append(step.info["speed"])
+            info = step.info
         row = {
             "episode": self.episode, "return": round(total, 4), "length": len(speeds),
             "crashed": int(info["crashed"]), "arrived": int(info["arrived"]),

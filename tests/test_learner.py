@@ -8,7 +8,7 @@ from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
 from cgrl_sumo.learner import DQNLearner, ReplayBatch
 from cgrl_sumo.models import MODEL_PRESETS, MODELS
 from cgrl_sumo.nn.qnetwork import QNetwork, QOutputs
-from cgrl_sumo.train import make_train_config
+from cgrl_sumo.runs import make_train_config
 
 N = 15
 

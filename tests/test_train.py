@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from cgrl_sumo.models import MODELS
-from cgrl_sumo.train import Trainer, make_train_config
+from cgrl_sumo.runs import make_train_config
+from cgrl_sumo.train import Trainer
 
 
 def make(tmp_path, episodes, model="gcn-d3qn", **run):
@@ -156,7 +157,7 @@ def test_kill_9_during_a_checkpoint_write_keeps_the_previous_one(tmp_path, cli):
     import sys
     import time
 
-    from cgrl_sumo.train import load_checkpoint
+    from cgrl_sumo.runs import load_checkpoint
 
     out = tmp_path / "runs"
     run_dir = out / "sumo__right__gcn-dqn__s0"
@@ -178,3 +179,20 @@ def test_kill_9_during_a_checkpoint_write_keeps_the_previous_one(tmp_path, cli):
     cli("train", "--resume", str(run_dir), "--no-progress", check=True)
     episodes = [int(r["episode"]) for r in csv.DictReader(open(run_dir / "episodes.csv"))]
     assert episodes == list(range(40))
+
+
+def test_truncation_is_not_stored_as_termination(tmp_path):
+    """Episodes cut by the duration bootstrap (terminated 0 in the buffer); arrivals do not."""
+    config = make(tmp_path, 3)
+    trainer = Trainer.create(config, {"traffic__hv_count": 0, "env__duration": 2.0}, progress=False)
+    trainer.run()  # 2 s is too short to reach the exit: every episode is truncated
+    buffer = trainer.learner.buffer
+    assert buffer.size == 6 and buffer.terminated[: buffer.size].sum() == 0
+    full = Trainer.create(make(tmp_path / "long", 3), {"traffic__hv_count": 0}, progress=False)
+    full.run()  # 13 s on the empty junction: an episode ends by arrival (terminated) or by time (not)
+    buffer, start = full.learner.buffer, 0
+    for row in csv.DictReader(open(full.run_dir / "episodes.csv")):
+        end = start + int(row["length"])
+        assert list(buffer.terminated[start:end]) == [0.0] * (end - start - 1) + [float(row["arrived"] == "1")]
+        start = end
+    assert start == buffer.size

@@ -7,7 +7,7 @@ from cgrl_sumo.causal.objective import causal_objective
 from cgrl_sumo.causal.vgae import CausalVGAE, vgae_loss
 from cgrl_sumo.config import CausalConfig
 from cgrl_sumo.learner import DQNLearner
-from cgrl_sumo.train import make_train_config
+from cgrl_sumo.runs import make_train_config
 
 N = 15
 

@@ -81,7 +81,7 @@ def test_unknown_edges_rejected_for_highway(tmp_path):
 
     bad = replace(scenario, ego=replace(scenario.ego, origin="AJ"))
     with pytest.raises(InputError, match="highway backend"):
-        cgrl_sumo.env.make_backend("highway", bad)
+        cgrl_sumo.backends.make_backend("highway", bad)
 
 
 def test_cli_compare_json(cli):

@@ -1,0 +1,59 @@
+"""Config dataclasses: value parsing, nested partial overrides, validation naming the field."""
+
+import pytest
+
+from cgrl_sumo.config import ConfigError, EnvConfig, LearnerConfig, ModelConfig, TrafficConfig, TrainConfig, build, override, to_dict
+from cgrl_sumo.runs import make_train_config, model_name, run_name
+from cgrl_sumo.scenario import load_scenario
+
+
+@pytest.mark.parametrize("text,value", [("true", True), ("False", False), ("1", True), ("0", False)])
+def test_bools_parse_from_text(text, value):
+    assert build(ModelConfig, {"dueling": text}).dueling is value
+
+
+def test_bad_bool_int_and_tuple_name_the_field():
+    with pytest.raises(ConfigError, match="dueling: must be true or false"):
+        build(ModelConfig, {"dueling": "yes please"})
+    with pytest.raises(ConfigError, match="hidden: cannot read '6.5' as int"):
+        build(ModelConfig, {"hidden": "6.5"})
+    with pytest.raises(ConfigError, match="x_range: needs 2 values, got 3"):
+        build(EnvConfig, {"x_range": "-1 0 1"})
+    with pytest.raises(ConfigError, match="no_such: unknown field"):
+        build(ModelConfig, {"no_such": 1})
+
+
+def test_tuples_parse_from_space_separated_text_and_lists():
+    assert build(EnvConfig, {"x_range": "-50 50"}).x_range == (-50.0, 50.0)
+    assert build(TrafficConfig, {"arm_rates": "w_in=0.2 e_in=0.3"}).rate_overrides == {"w_in": 0.2, "e_in": 0.3}
+    assert build(EnvConfig, {"y_range": [-10, 10]}).y_range == (-10.0, 10.0)
+    assert int(build(LearnerConfig, {"batch_size": 32.0}).batch_size) == 32  # a whole float is an int
+
+
+def test_nested_partial_overrides_keep_every_other_default():
+    config = override(TrainConfig(), {"learner.lr": "3e-4", "model.heads": 2, "causal.beta": 0.5})
+    assert config.learner.lr == 3e-4 and config.learner.gamma == LearnerConfig().gamma  # untouched sibling
+    assert config.model.heads == 2 and config.model.hidden == ModelConfig().hidden
+    assert config.causal.beta == 0.5 and config.run == TrainConfig().run
+    again = build(TrainConfig, to_dict(config))  # config.json round trip
+    assert again == config
+    with pytest.raises(ConfigError, match=r"learner\.gamma"):
+        override(TrainConfig(), {"learner.gamma": 2})
+
+
+def test_scenario_overrides_name_section_and_field():
+    scenario = load_scenario("left")
+    with pytest.raises(ConfigError) as error:
+        scenario.with_overrides(traffic__main_rate=-1)
+    assert error.value.field == "traffic.main_rate"
+
+
+def test_run_name_comes_from_the_resolved_config():
+    scenario = load_scenario("left")
+    assert run_name(make_train_config("cgrl", {}), scenario) == "sumo__left__cgrl__s0"
+    plain = make_train_config("cgrl", {"seed": 4}, {"model.causal": "false"})
+    assert model_name(plain) == "gcn-gat-d3qn" and run_name(plain, scenario) == "sumo__left__gcn-gat-d3qn__s4"
+    odd = make_train_config("gcn-d3qn", {"preset": "table2"}, {"model.dueling": "false"})
+    assert run_name(odd, scenario) == "sumo__left__gcn-double-dqn-table2__s0"
+    custom = make_train_config("gat-d3qn", {}, {"learner.double": "false"})
+    assert model_name(custom) == "gat-dueling-dqn"
