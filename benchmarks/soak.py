@@ -61,8 +61,10 @@ def main() -> None:
     wall = time.perf_counter() - start
     fds_end = len(os.listdir("/proc/self/fd"))
     children_open = children()
+    own_folder = env.backend._dir  # the routes file's folder, removed by close()
     env.close()
-    leaked = sorted(set(glob.glob(pattern)) - temp_before)
+    # other processes (a sweep, tests) may create folders meanwhile: only ours counts as a leak
+    leaked = sorted(p for p in set(glob.glob(pattern)) - temp_before if p == str(own_folder))
     print(json.dumps({
         "resets": args.resets, "wall_s": round(wall, 1), "resets_per_s": round(args.resets / wall, 1),
         # after the first tenth (allocator and SUMO caches warm) to the end
@@ -70,7 +72,7 @@ def main() -> None:
         "rss_mb_end": round(rss[-1][1], 1), "rss_growth_mb": round(rss[-1][1] - rss[0][1], 1),
         "rss_growth_after_10pct_mb": round(rss[-1][1] - rss[2][1], 1) if len(rss) > 2 else None,
         "open_fds_start": fds_start, "open_fds_end": fds_end, "child_processes": children_open,
-        "temp_folders_leaked": leaked, "rss_curve": rss,
+        "temp_folders_leaked": leaked, "own_temp_folder_removed": not own_folder.exists(), "rss_curve": rss,
     }, indent=1))
 
 
