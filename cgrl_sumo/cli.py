@@ -286,6 +286,28 @@ def cmd_plot(args) -> int:
 
 
 def cmd_inspect(args) -> int:
+    if args.relevance:
+        from pathlib import Path
+
+        from cgrl_sumo.relevance import plot_roc, public, relevance, write_report
+
+        report = relevance(Path(args.run_dir), episodes=args.episodes, seed=args.seed)
+        out = Path(args.out) if args.out else Path(args.run_dir) / "relevance.png"
+        if out.suffix != ".png":
+            raise InputError(f"--out {out}: must be a .png path (the JSON goes beside it)")
+        plot_roc(report, out)
+        write_report(report, out.with_suffix(".json"))
+        if args.json:
+            _print_json(public(report))
+        else:
+            print(f"{report['model']}: {report['hv_rows']} HV rows over {report['episodes']} episodes, "
+                  f"{report['relevant_rows']} relevant (SUMO), {report['relevant_adjacent_pct']:.1f} % of them adjacent to the ego")
+            for name, auc in report["auc"].items():
+                print(f"  AUC {name:>16}: {auc:.3f} (adjacent rows only: {report['auc_adjacent'][name]:.3f})")
+            if "a_c_mean" in report:
+                print(f"  A_c over present edges: mean {report['a_c_mean']:.3f}, std {report['a_c_std']:.3f}")
+            print(f"wrote {out} and {out.with_suffix('.json')}")
+        return 0
     from cgrl_sumo.diagnostics import inspect_state
 
     print(f"wrote {inspect_state(args.run_dir, args.episode_seed, args.step, args.out)}")
@@ -402,7 +424,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir")
     p.add_argument("--episode-seed", type=int, default=0, help="env seed of the episode to play")
     p.add_argument("--step", type=int, default=2, help="decisions to play (greedy) before drawing")
-    p.add_argument("--out", default=None, help="PNG path (default: RUN_DIR/inspect_seed<S>_step<K>.png)")
+    p.add_argument("--out", default=None, help="PNG path (default: RUN_DIR/inspect_seed<S>_step<K>.png, or RUN_DIR/relevance.png)")
+    p.add_argument("--relevance", action="store_true",
+                   help="ROC AUC of A_c, GATv2 attention and inverse distance against SUMO's relevant HVs (leader, junction foes)")
+    p.add_argument("--episodes", type=int, default=200, help="with --relevance: held-out episodes (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="with --relevance: evaluation seed")
+    p.add_argument("--json", action="store_true", help="with --relevance: print the report as JSON")
     p.set_defaults(func=cmd_inspect)
     return parser
 

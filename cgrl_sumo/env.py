@@ -30,7 +30,10 @@ class IntersectionEnv(gym.Env):
     Observation: ``Dict(features=Box(-1, 1, (N, 7)), adjacency=Box(0, 1, (N, N)))``.
     Actions: ``Discrete(3)``: 0 constant, 1 accelerate, 2 decelerate (paper eq. 3).
     ``info``: ``reward_terms`` (collision, high_speed, on_road, task), ``speed``,
-    ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``.
+    ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``; on the SUMO backend
+    also ``relevant`` (N,) bool: which observation rows are HVs that SUMO says constrain the
+    ego (its leader, its junction foes). ``relevant`` is privileged ground truth for
+    analysis (``inspect --relevance``), never part of the observation.
     """
 
     metadata = {"render_modes": []}
@@ -65,7 +68,9 @@ class IntersectionEnv(gym.Env):
         self._decisions = 0
         vehicles = self.backend.vehicles()
         self._speed = float(vehicles.speed[0])
-        return self._observe(vehicles), {"speed": self._speed, "time": 0.0}
+        obs = self._observe(vehicles)
+        info = {"speed": self._speed, "time": 0.0}
+        return obs, self._add_relevance(info)
 
     def step(self, action):
         target = self._ladder.apply(int(action), self._speed)
@@ -87,11 +92,22 @@ class IntersectionEnv(gym.Env):
             "crossing_time": None if math.isnan(flags.crossing_time) else flags.crossing_time,
             "target_speed": target,
         }
-        return self._observe(self.backend.vehicles()), reward, terminated, truncated, info
+        obs = self._observe(self.backend.vehicles())
+        return obs, reward, terminated, truncated, self._add_relevance(info)
 
     def _observe(self, vehicles) -> dict[str, np.ndarray]:
         graph = build_graph(vehicles, self.scenario.graph, self.scenario.env)
+        self._row_ids = [vehicles.ids[i] for i in graph.rows]  # the vehicle behind each present row
         return {"features": graph.features, "adjacency": graph.adjacency}
+
+    def _add_relevance(self, info: dict) -> dict:
+        relevant_ids = getattr(self.backend, "relevant_ids", None)
+        if relevant_ids is not None:
+            ids = relevant_ids()
+            relevant = np.zeros(self.scenario.graph.rows, dtype=bool)
+            relevant[1 : len(self._row_ids)] = [vid in ids for vid in self._row_ids[1:]]
+            info["relevant"] = relevant
+        return info
 
     def close(self):
         self.backend.close()

@@ -49,20 +49,21 @@ class Step(NamedTuple):
     next_obs: dict
     terminated: bool  # collision or arrival
     truncated: bool  # the episode's duration ran out (not a termination: bootstrapped)
-    info: dict
+    info: dict  # of next_obs
+    obs_info: dict  # of obs (reset's info for the first step)
 
 
 def episode_steps(env, policy: Policy, seed: int, rng: np.random.Generator) -> Iterator[Step]:
     """The one episode loop of the package (train, evaluate, simulate, bench, inspect):
     reset with ``seed``, then one :class:`Step` per decision until termination or
     truncation. The policy is asked lazily, so a learner may update between two steps."""
-    obs, _ = env.reset(seed=seed)
+    obs, obs_info = env.reset(seed=seed)
     done = False
     while not done:
         action = policy(obs, rng)
         next_obs, reward, terminated, truncated, info = env.step(action)
-        yield Step(obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info)
-        obs, done = next_obs, terminated or truncated
+        yield Step(obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info, obs_info)
+        obs, obs_info, done = next_obs, info, terminated or truncated
 
 
 def run_episode(env, policy: Policy, seed: int, rng: np.random.Generator) -> EpisodeResult:

@@ -46,6 +46,7 @@ SUMO_DRIVER_SPEED_MODE = 31
 SUMO_DRIVER = {"carFollowModel": "Krauss", "sigma": "0", "impatience": "0", "jmTimegapMinor": "1",
                "jmIgnoreFoeProb": "0", "jmCrossingGap": "10", "jmDriveAfterYellowTime": "0"}
 EGO_DRIVERS = ("agent", "sumo")
+RELEVANCE_DISTANCE = 40.0  # [m] look-ahead of the ground truth "which HVs constrain the ego"
 _active_libsumo: "SumoBackend | None" = None
 
 
@@ -293,6 +294,23 @@ class SumoBackend:
         if results.get(EGO):
             self._last_ego = results[EGO]
         return Vehicles.from_rows(ids, rows)
+
+    def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
+        """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of
+        the observation): its leader on its lane and route (``getLeader``) and the foes on
+        links that conflict with its upcoming junction links (``getJunctionFoes``), both
+        within ``distance`` metres."""
+        if not self._ego_in or not self._ego_state:
+            return set()
+        v = self.sumo.vehicle
+        relevant = set()
+        leader = v.getLeader(EGO, distance)
+        if leader and leader[0]:
+            relevant.add(leader[0])
+        for foe in v.getJunctionFoes(EGO, distance):
+            relevant.add(foe[0] if isinstance(foe, tuple) else foe.foeId)
+        relevant.discard(EGO)
+        return relevant
 
     def simulate_raw(self, steps: int) -> None:
         """Steps the simulation with nothing around it (the baseline of ``bench env``)."""

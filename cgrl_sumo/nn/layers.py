@@ -190,6 +190,8 @@ class DenseGATv2Conv(nn.Module):
         self.lin_r = nn.Linear(in_channels, heads * out_channels)
         self.att = nn.Parameter(torch.empty(heads, out_channels))
         self.bias = nn.Parameter(torch.empty(heads * out_channels))
+        self.keep_attention = False  # set True to keep the last forward's attention (B, H, N, N)
+        self.last_attention: Tensor | None = None
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
@@ -218,6 +220,8 @@ class DenseGATv2Conv(nn.Module):
         attention = weight / total.index_select(0, pairs.target)  # (E, H), sums to 1 over each target's pairs
         dense = attention.new_zeros((B * N, N, H)).index_put((pairs.target, pairs.source % N), attention)
         dense = dense.view(B, N, N, H).permute(0, 3, 1, 2)  # (B, H, N_i, N_j)
+        if self.keep_attention:  # for inspection (inspect --relevance), off in training
+            self.last_attention = dense.detach()
         values = x_l.view(B, N, H, C).transpose(1, 2)  # (B, H, N_j, C)
         out = (dense @ values).transpose(1, 2).reshape(B, N, H * C) + self.bias  # heads concatenated
         return out * node_weights(mask, out.dtype)
