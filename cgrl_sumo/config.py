@@ -182,17 +182,29 @@ class RewardConfig:
         _require(x1 > x0, "speed_range", f"needs x0 < x1, got {x0} {x1}")
 
 
+GRAPH_RULES = ("paper", "radius")
+
+
 @dataclass(frozen=True)
 class GraphConfig:
-    """Observation graph: node count and the edge thresholds (paper IV-A)."""
+    """Observation graph: node count and the edge rule (paper IV-A).
+
+    ``rule="paper"``: e_ij iff |x_i - x_j| < dx and |y_i - y_j| < dy (a box that, on a
+    north-south approach, misses most crossing traffic on the east-west road: 34 % of
+    SUMO's junction foes within 40 m were adjacent to the ego). ``rule="radius"``: e_ij iff
+    the centres are closer than ``radius``, which sees crossing traffic from every arm.
+    """
 
     rows: int = 15  # N: ego + nearest N-1 vehicles
-    dx: float = 10.0  # [m] edge iff |x_i - x_j| < dx ...
+    rule: str = "paper"  # one of GRAPH_RULES
+    dx: float = 10.0  # [m] paper rule: edge iff |x_i - x_j| < dx ...
     dy: float = 30.0  # [m] ... and |y_i - y_j| < dy
+    radius: float = 30.0  # [m] radius rule: edge iff the distance is below it
 
     def __post_init__(self) -> None:
         _require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
-        _positive(self, "dx", "dy")
+        _require(self.rule in GRAPH_RULES, "rule", f"must be one of {GRAPH_RULES}, got {self.rule!r}")
+        _positive(self, "dx", "dy", "radius")
 
 
 # --------------------------------------------------------------------------- learning

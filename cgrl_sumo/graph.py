@@ -4,7 +4,8 @@
 nearest vehicles by Euclidean distance, absent rows all zero. x, y, vx, vy are mapped
 linearly to [-1, 1] from highway-env's Kinematics default ranges and clipped.
 ``adjacency`` e_ij = 1 iff i != j, both present, |x_i - x_j| < dx and |y_i - y_j| < dy,
-in unnormalised metres; symmetric with a zero diagonal (layers add self-loops).
+in unnormalised metres (``GraphConfig.rule="paper"``), or their distance is below
+``radius`` (``rule="radius"``); symmetric with a zero diagonal (layers add self-loops).
 """
 
 from __future__ import annotations
@@ -50,7 +51,10 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig) -> Graph
     features[:n, 5] = np.cos(vehicles.heading[rows])
     features[:n, 6] = np.sin(vehicles.heading[rows])
 
-    close = (np.abs(x[:, None] - x[None, :]) < graph.dx) & (np.abs(y[:, None] - y[None, :]) < graph.dy)  # (n, n)
+    if graph.rule == "radius":
+        close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
+    else:  # the paper's box
+        close = (np.abs(x[:, None] - x[None, :]) < graph.dx) & (np.abs(y[:, None] - y[None, :]) < graph.dy)  # (n, n)
     np.fill_diagonal(close, False)
     adjacency = np.zeros((N, N), dtype=np.float32)
     adjacency[:n, :n] = close

@@ -63,3 +63,20 @@ def test_normalisation_and_heading():
     assert ego[3] == pytest.approx(0, abs=1e-6) and ego[4] == pytest.approx(0.5)  # north at 10 m/s
     assert ego[5] == pytest.approx(0, abs=1e-6) and ego[6] == pytest.approx(1)
     assert far[1] == 1 and far[3] == -1  # clipped
+
+
+def test_radius_rule_sees_crossing_traffic_the_paper_box_misses():
+    # the ego 12 m south of the centre heading north; an HV 20 m west on the main road, one far east
+    scene = vehicles([(2, -12, 9, np.pi / 2), (-20, -2, 8, 0.0), (45, 2, 8, np.pi), (2, -30, 8, np.pi / 2)])
+    paper = build_graph(scene, GraphConfig(), ENV)
+    radius = build_graph(scene, GraphConfig(rule="radius", radius=30.0), ENV)
+    west = list(paper.rows).index(1)
+    east = list(paper.rows).index(2)
+    behind = list(paper.rows).index(3)
+    assert paper.adjacency[0, west] == 0  # |dx| = 22 m >= 10 m: the box misses the crossing HV
+    assert radius.adjacency[0, west] == 1 and radius.adjacency[west, 0] == 1  # 24 m away
+    assert radius.adjacency[0, east] == 0  # 44 m away
+    assert paper.adjacency[0, behind] == 1 and radius.adjacency[0, behind] == 1
+    assert (radius.adjacency == radius.adjacency.T).all() and not radius.adjacency.diagonal().any()
+    with pytest.raises(ValueError, match="rule"):
+        GraphConfig(rule="knn")
