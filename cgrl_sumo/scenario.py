@@ -287,7 +287,8 @@ def read_net(net_file: Path, junction: str) -> NetInfo:
     entries = tuple(sorted({entry for entry, _ in routes}))
     if not entries:
         raise InputError(f"{net_file}: net: junction {junction!r} connects no incoming edge to an outgoing one")
-    arms = [e for e in incoming + outgoing]
+    arm_ids = {e.getID() for e in incoming + outgoing}
+    arms = [e for e in net.getEdges(withInternal=False) if e.getID() in arm_ids]  # the net's order: it fixes the RNG's
     top = max(net.getEdge(e).getPriority() for e in entries)
     x, y = node.getCoord()[:2]
     return NetInfo(

@@ -5,6 +5,7 @@ import json
 import pytest
 
 
+@pytest.mark.slow
 def test_help_for_every_command(cli):
     top = cli("--help", check=True).stdout
     for command in ("build-net", "simulate", "bench", "train", "evaluate", "plot", "inspect", "compare", "sweep"):
@@ -30,6 +31,7 @@ def test_bench_env_json(cli):
     assert result["env_steps_per_s"] > 0 and result["raw_sim_steps_per_s"] > 0
 
 
+@pytest.mark.slow
 def test_bench_learner_json(cli):
     result = json.loads(cli("bench", "learner", "--models", "gcn-dqn", "cgrl", "--repeats", "2", "--batch-size", "8", "--json", check=True).stdout)
     assert set(result["update_ms"]) == {"gcn-dqn", "cgrl"} and all(v > 0 for v in result["update_ms"].values())
@@ -37,6 +39,7 @@ def test_bench_learner_json(cli):
     assert result["torch_threads"] == 1 and result["batch_size"] == 8
 
 
+@pytest.mark.slow
 def test_demand_sweep_writes_rows_and_figure(cli, tmp_path):
     figure = tmp_path / "demand.png"
     done = cli("simulate", "--demand-sweep", "0.05", "0.2", "--policies", "constant", "gap", "--episodes", "3",

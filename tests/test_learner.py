@@ -111,6 +111,7 @@ def test_epsilon_schedule():
     assert DQNLearner(ModelConfig(encoder="gcn"), table2, CausalConfig(), N).epsilon() == 0.1  # Table II: constant
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["gcn-dqn", "gcn-gat-d3qn", "cgrl"])
 def test_fits_a_fixed_batch(name):
     """On a fixed small replay batch the TD loss falls at least 10x (target held fixed)."""

@@ -54,6 +54,7 @@ def test_td_loss_gradient_reaches_the_vgae_through_the_causal_adjacency():
     assert all(p.grad is None for p in q.vgae.gcn_logvar.parameters())
 
 
+@pytest.mark.slow
 def test_inspect_relevance_cli(tmp_path, cli):
     out = tmp_path / "runs"
     cli("train", "--model", "cgrl", "--episodes", "2", "--scenario", "left", "--out", str(out), "--no-progress",

@@ -62,6 +62,7 @@ def test_three_hundred_mutants_load_or_give_one_line(tmp_path):
     assert errors > 150  # most mutants are broken; the loader said so each time
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(4))
 def test_mutants_through_the_cli_exit_2_without_traceback(tmp_path, cli, seed):
     rng = random.Random(seed)

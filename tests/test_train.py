@@ -50,6 +50,7 @@ def test_run_folder_is_self_describing(tmp_path):
     assert state["episode"] == 2 and state["learner"]["buffer"]["size"] == trainer.learner.env_steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODELS)
 def test_cli_train_and_evaluate_every_model(tmp_path, cli, model):
     out = tmp_path / "runs"
@@ -63,6 +64,7 @@ def test_cli_train_and_evaluate_every_model(tmp_path, cli, model):
     assert (run_dir / "evaluation" / "sumo__seed0__n3.json").is_file()
 
 
+@pytest.mark.slow
 def test_cli_plot(tmp_path, cli):
     out = tmp_path / "runs"
     cli("train", "--model", "gcn-dqn", "--episodes", "3", "--out", str(out), "--no-progress", "--set", "learner.learning_starts=1",
@@ -73,6 +75,7 @@ def test_cli_plot(tmp_path, cli):
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
+@pytest.mark.slow
 def test_bad_input_exits_2_and_loses_nothing(tmp_path, cli):
     out = tmp_path / "runs"
     done = cli("train", "--model", "gcn-dqm", "--out", str(out))
@@ -95,6 +98,7 @@ def test_bad_input_exits_2_and_loses_nothing(tmp_path, cli):
     assert done.returncode == 2 and "config.json" in done.stderr
 
 
+@pytest.mark.slow
 def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
     import signal
     import subprocess
@@ -125,6 +129,7 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
     assert episodes == list(range(done + 2))
 
 
+@pytest.mark.slow
 def test_train_ends_with_metrics_and_next_commands(tmp_path, cli):
     out = tmp_path / "runs"
     done = cli("train", "--model", "gcn-dqn", "--episodes", "4", "--scenario", "right", "--out", str(out), "--no-progress",
@@ -136,6 +141,7 @@ def test_train_ends_with_metrics_and_next_commands(tmp_path, cli):
     assert f"cgrl-sumo evaluate {run_dir} --episodes 2000" in done.stdout and f"cgrl-sumo plot {run_dir}" in done.stdout
 
 
+@pytest.mark.slow
 def test_table2_preset_is_one_flag_away_and_recorded(tmp_path, cli):
     out = tmp_path / "runs"
     cli("train", "--model", "gcn-dqn", "--preset", "table2", "--episodes", "1", "--scenario", "right", "--out", str(out),

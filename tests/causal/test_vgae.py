@@ -1,5 +1,6 @@
 """The causal VGAE, the causal adjacency, and the CGRL objective on degenerate batches."""
 
+import pytest
 import numpy as np
 import torch
 
@@ -63,6 +64,7 @@ def train_vgae(f, a, steps, lr, sample):
     return vgae, losses
 
 
+@pytest.mark.slow
 def test_reconstruction_loss_falls_on_fixed_graphs():
     _, losses = train_vgae(*graphs(32, seed=1), steps=200, lr=1e-2, sample=False)
     assert losses[-1] < 0.7 * losses[0]
@@ -91,6 +93,7 @@ def test_gradients_finite_on_degenerate_batches():
     _cgrl_gradients_finite(f, a, torch.tensor([0]))  # B = 1
 
 
+@pytest.mark.slow
 def test_cli_inspect_writes_png_and_rejects_non_causal_runs(tmp_path, cli):
     out = tmp_path / "runs"
     for model in ("cgrl", "gcn-dqn"):
@@ -103,6 +106,7 @@ def test_cli_inspect_writes_png_and_rejects_non_causal_runs(tmp_path, cli):
     assert done.returncode == 2 and "cgrl" in done.stderr and "Traceback" not in done.stderr
 
 
+@pytest.mark.slow
 def test_vgae_alone_learns_a_selective_causal_adjacency():
     """Trained on its ELBO only, the posterior does not collapse: A_c moves away from 0.5 A."""
     f, a = graphs(64, seed=2)

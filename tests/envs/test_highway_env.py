@@ -64,6 +64,7 @@ def test_parity_on_an_empty_intersection(make, task):
         assert s["arrival_pct"] == h["arrival_pct"] and s["collision_pct"] == h["collision_pct"] == 0
 
 
+@pytest.mark.slow
 def test_traffic_and_collisions_on_highway(make):
     env = make(backend="highway", scenario="left", traffic__demand="keep")  # the saturated stress setting
     summary = summarize(run_episodes(env, make_policy("accelerate"), list(range(8))))
@@ -99,6 +100,7 @@ def test_cli_compare_table(cli):
     assert "sumo" in out and "highway" in out and "crossing time" in out
 
 
+@pytest.mark.slow
 def test_train_on_highway_every_model_and_cross_evaluate(tmp_path, cli):
     from cgrl_sumo.models import MODELS
 

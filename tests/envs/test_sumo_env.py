@@ -97,7 +97,7 @@ def test_decelerate_stops_the_ego_without_crash(make):
 
 def test_hvs_on_minor_arms_yield(make):
     """HVs approaching on the minor arms slow for the main road; main-road HVs do not."""
-    env = make(scenario="left")
+    env = make(scenario="left", traffic__main_rate=0.25, traffic__minor_rate=0.25, traffic__arm_rates="")
     backend = env.backend
     minor, main = [], []
     for seed in range(6):
@@ -172,7 +172,7 @@ def test_traci_path_gives_the_libsumo_trajectory(make):
     assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(expected, got))
 
 
-def _trajectory(env, seed=3):
+def _features_trajectory(env, seed=3):
     obs, _ = env.reset(seed=seed)
     features = [obs["features"].copy()]
     for action in (0, 1, 2, 0, 0, 1, 0):
@@ -189,11 +189,11 @@ def test_reset_with_a_seed_ignores_what_the_env_did_before(make, backend, demand
     import warnings
 
     env = make(backend=backend, scenario="left", traffic__demand=demand)
-    fresh = _trajectory(env)
+    fresh = _features_trajectory(env)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         check_env(env, skip_render_check=True)
     env.reset(seed=11)
     env.step(1)  # leave it mid-episode
-    again = _trajectory(env)
+    again = _features_trajectory(env)
     assert len(again) == len(fresh) and all(np.array_equal(a, b) for a, b in zip(fresh, again))
