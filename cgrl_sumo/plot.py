@@ -71,12 +71,13 @@ def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
         raise InputError(f"{sweep_dir / 'sweep.json'}: sweep: cannot be read ({error})") from None
     runs: dict[tuple[str, str], list[pd.DataFrame]] = {}
     for config_path in sorted((sweep_dir / "runs").glob("*/config.json")):
+        if not (config_path.parent / "result.json").is_file():  # finished cells only: curves of equal length
+            continue
         saved = json.loads(config_path.read_text())
         key = (saved["scenario"]["task"], saved["train"]["run"]["model"])
-        if (config_path.parent / "episodes.csv").is_file():
-            runs.setdefault(key, []).append(read_log(config_path.parent))
+        runs.setdefault(key, []).append(read_log(config_path.parent))
     if not runs:
-        raise InputError(f"{sweep_dir}: sweep: no run has an episodes.csv yet")
+        raise InputError(f"{sweep_dir}: sweep: no cell has finished yet")
     tasks = [t for t in ("left", "straight", "right") if any(k[0] == t for k in runs)] + sorted(
         {k[0] for k in runs} - {"left", "straight", "right"})
     models = [m for m in grid["models"] if any(k[1] == m for k in runs)]
@@ -96,7 +97,9 @@ def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
                 ax = axes[row, column]
                 line, = ax.plot(episodes, np.nanmean(values, axis=0), label=model, lw=1.2)
                 ax.fill_between(episodes, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.15)
-        axes[0, column].set(title=f"{task} ({len(grid['seeds'])} seeds)", xlabel="episode",
+        counts = [len(runs[(task, m)]) for m in models if (task, m) in runs]
+        seeds = f"{min(counts)}" if min(counts) == max(counts) else f"{min(counts)}-{max(counts)}"
+        axes[0, column].set(title=f"{task} ({seeds} of {len(grid['seeds'])} seeds per model)", xlabel="episode",
                             ylabel=f"episode reward (mean of {window})")
         axes[1, column].set(xlabel="episode", ylabel=f"TD loss (mean of {window})")
         if any(np.nanmax(line.get_ydata(), initial=0) > 0 for line in axes[1, column].get_lines()):

@@ -377,6 +377,8 @@ def table3_markdown(rows: list[dict], spec: SweepSpec) -> str:
             values = [stats[(m, task, key)][0] for m in models if (m, task, key) in stats]
             if values:
                 best[(task, key)] = pick(values)
+    finished = sum(1 for r in rows if r["kind"] == "model")
+    expected = len(spec.models) * len(spec.tasks) * len(spec.seeds)
     header = "| model | " + " | ".join(f"{task} {label}" for task in tasks for _, label, _ in metrics) + " |"
     rule = "| --- |" + " --- |" * (len(tasks) * len(metrics))
     lines = [
@@ -385,6 +387,8 @@ def table3_markdown(rows: list[dict], spec: SweepSpec) -> str:
         f"{spec.episodes} training episodes per cell, {spec.eval_episodes} held-out test episodes, "
         f"seeds {', '.join(map(str, spec.seeds))}, learner preset `{spec.preset}`"
         + (f", settings {' '.join(spec.settings)}" if spec.settings else "")
+        + f". {finished} of {expected} learner cells finished"
+        + ("" if finished == expected else " (an entry without +- is one seed; rerun the same command to finish the rest)")
         + ". Mean +- 95% CI over seeds (Student t); best learner per column in bold; "
         "reference drivers below the rule (one run on the same held-out seeds).",
         "",
