@@ -56,6 +56,8 @@ def plot_demand(rows: list[dict], out: str | Path, calibrated: float | None = No
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from cgrl_sumo.plot import save_figure
+
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.4), squeeze=False, sharex=True)
     for column, task in enumerate(tasks):
@@ -77,9 +79,4 @@ def plot_demand(rows: list[dict], out: str | Path, calibrated: float | None = No
     axes[0, 0].legend(title="policy", fontsize=8)
     if calibrated is not None:
         axes[1, 0].text(calibrated, 4, " calibrated", fontsize=8)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=110)

@@ -9,6 +9,18 @@ import pandas as pd
 from cgrl_sumo.errors import InputError
 
 
+def save_figure(fig, out: str | Path, dpi: int = 110) -> Path:
+    """Lays out, writes (creating the folder) and closes a matplotlib figure."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
 def read_log(run_dir: Path) -> pd.DataFrame:
     path = Path(run_dir) / "episodes.csv"
     if not path.is_file():
@@ -45,18 +57,14 @@ def plot_runs(run_dirs: list[Path], out: Path, window: int = 50) -> Path:
         ax.grid(alpha=0.3)
     ax_reward.legend(fontsize=7)
     ax_loss.legend(fontsize=7)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=120)
 
 
 def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
     """The paper's Fig. 3 for a sweep: per task, training reward and TD loss of every model,
     the mean over seeds as a line and the min-max over seeds as a band."""
     import json
+    import warnings
 
     import matplotlib
 
@@ -95,8 +103,11 @@ def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
                 ])  # (seeds, episodes)
                 episodes = np.arange(length)
                 ax = axes[row, column]
-                line, = ax.plot(episodes, np.nanmean(values, axis=0), label=model, lw=1.2)
-                ax.fill_between(episodes, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.15)
+                with warnings.catch_warnings():  # episodes before the first update have no loss (all NaN)
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    mean, low, high = np.nanmean(values, axis=0), np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+                line, = ax.plot(episodes, mean, label=model, lw=1.2)
+                ax.fill_between(episodes, low, high, color=line.get_color(), alpha=0.15)
         counts = [len(runs[(task, m)]) for m in models if (task, m) in runs]
         seeds = f"{min(counts)}" if min(counts) == max(counts) else f"{min(counts)}-{max(counts)}"
         axes[0, column].set(title=f"{task} ({seeds} of {len(grid['seeds'])} seeds per model)", xlabel="episode",
@@ -107,9 +118,4 @@ def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
         for ax in axes[:, column]:
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=110)

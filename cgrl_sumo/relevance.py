@@ -122,6 +122,8 @@ def plot_roc(report: dict, out: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from cgrl_sumo.plot import save_figure
+
     fig, ax = plt.subplots(figsize=(5, 5))
     for name, (values, labels) in report["_curves"].items():
         order = np.argsort(-values, kind="mergesort")
@@ -134,12 +136,7 @@ def plot_roc(report: dict, out: Path) -> Path:
            title=f"{report['model']}: relevant HVs (SUMO's leader and junction foes)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=110)
 
 
 def public(report: dict) -> dict:
