@@ -444,6 +444,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except KeyboardInterrupt:  # Ctrl-C: whatever was running saved what it could and said so
+        return 130
     except ConfigError as error:  # a --set/--hv-count value (scenario files raise InputError with their path)
         print(f"cgrl-sumo: error: --set {error}", file=sys.stderr)
         return error.exit_code

@@ -127,3 +127,21 @@ def test_sweep_joins_a_cluster_started_with_ray_start(tmp_path):
     finally:
         os.killpg(head.pid, signal.SIGTERM)  # --block: ray start stops the processes it started
         head.wait(timeout=60)
+
+
+@pytest.mark.slow
+def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path):
+    out = tmp_path / "sweep"
+    command = [sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(out), *TINY, "--episodes", "40",
+               "--eval-episodes", "5", "--checkpoint-every", "5", "--workers", "1"]
+    log = out / "runs" / "sumo__right__gcn-dqn__s0" / "episodes.csv"
+    driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and not (log.is_file() and len(_csv_episodes(log.parent)) >= 12):
+        time.sleep(0.2)
+    driver.send_signal(signal.SIGINT)
+    _, stderr = driver.communicate(timeout=120)
+    assert driver.returncode == 130 and "Traceback" not in stderr and "resumes from its checkpoint" in stderr
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert _csv_episodes(log.parent) == list(range(40))
