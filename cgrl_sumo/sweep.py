@@ -119,6 +119,20 @@ def cells_of(spec: SweepSpec) -> list[Cell]:
     return cells
 
 
+def finished_row(cell: Cell, spec: SweepSpec, out: Path) -> dict | None:
+    """A finished cell's results row, read on the driver (so a rerun submits nothing for it)."""
+    if cell.policy:
+        path = out / "references" / f"{cell.name}.json"
+    else:
+        from cgrl_sumo.runs import make_train_config, run_name, scenario_of
+
+        settings, scenario_overrides = _settings_of(spec)
+        run = {"backend": spec.backend, "scenario": cell.task, "seed": cell.seed, "preset": spec.preset}
+        config = make_train_config(cell.model, run, settings)
+        path = out / "runs" / run_name(config, scenario_of(config, scenario_overrides)) / RESULT
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
 def _settings_of(spec: SweepSpec) -> tuple[dict, dict]:
     from cgrl_sumo.cli import split_settings
 
@@ -269,15 +283,19 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     cells = cells_of(spec)
     import ray
 
+    finished = {cell: finished_row(cell, spec, out) for cell in cells}
+    done = [row for row in finished.values() if row is not None]
+    todo = [cell for cell, row in finished.items() if row is None]
     cpus = _connect(address, workers)
     _write_grid(spec, out)
     remote_cell = ray.remote(num_cpus=1, max_calls=1, max_retries=max_retries)(run_cell)
     start = time.perf_counter()
-    pending = {remote_cell.remote(cell, spec, str(out)): cell for cell in cells}
-    done: list[dict] = []
+    pending = {remote_cell.remote(cell, spec, str(out)): cell for cell in todo}
     failed: list[tuple[Cell, str]] = []
     durations: list[float] = []
     last_print = 0.0
+    if progress and done:
+        print(f"sweep: {len(done)} of {len(cells)} cells finished before, {len(todo)} to run", file=sys.stderr, flush=True)
     try:
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=5.0)
