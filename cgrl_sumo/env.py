@@ -30,20 +30,22 @@ class IntersectionEnv(gym.Env):
     Observation: ``Dict(features=Box(-1, 1, (N, 7)), adjacency=Box(0, 1, (N, N)))``.
     Actions: ``Discrete(3)``: 0 constant, 1 accelerate, 2 decelerate (paper eq. 3).
     ``info``: ``reward_terms`` (collision, high_speed, on_road, task), ``speed``,
-    ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``; on the SUMO backend
-    also ``relevant`` (N,) bool: which observation rows are HVs that SUMO says constrain the
-    ego (its leader, its junction foes). ``relevant`` is privileged ground truth for
-    analysis (``inspect --relevance``), never part of the observation.
+    ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``; with
+    ``relevance=True`` on the SUMO backend also ``relevant`` (N,) bool: which observation
+    rows are HVs that SUMO says constrain the ego (its leader, its junction foes).
+    ``relevant`` is privileged ground truth for analysis (``inspect --relevance``), never part
+    of the observation; it is off by default to keep two TraCI queries out of every step.
     """
 
     metadata = {"render_modes": []}
 
     def __init__(self, scenario: Scenario, backend="sumo", gui: bool = False, seed: int | None = None,
-                 ego_driver: str = "agent"):
+                 ego_driver: str = "agent", relevance: bool = False):
         """``backend`` is a name (``sumo``, ``highway``) or a backend object built on ``scenario``."""
         self.scenario = scenario
         self.backend = make_backend(backend, scenario, gui=gui, ego_driver=ego_driver) if isinstance(backend, str) else backend
         self.backend_name = self.backend.name
+        self.relevance = relevance
         N = scenario.graph.rows
         self.observation_space = spaces.Dict(
             {
@@ -101,7 +103,7 @@ class IntersectionEnv(gym.Env):
         return {"features": graph.features, "adjacency": graph.adjacency}
 
     def _add_relevance(self, info: dict) -> dict:
-        relevant_ids = getattr(self.backend, "relevant_ids", None)
+        relevant_ids = getattr(self.backend, "relevant_ids", None) if self.relevance else None
         if relevant_ids is not None:
             ids = relevant_ids()
             relevant = np.zeros(self.scenario.graph.rows, dtype=bool)
@@ -119,16 +121,18 @@ def make_env(
     seed: int | None = None,
     gui: bool = False,
     ego_driver: str = "agent",
+    relevance: bool = False,
     **overrides: Any,
 ) -> IntersectionEnv:
     """The intersection env on a backend and scenario (bundled task name or XML path).
 
     ``overrides`` replace scenario fields by name (``hv_count=0``, ``duration=20``) or by
     ``section__field`` (``traffic__hv_count=0``); ``seed`` seeds the first reset;
-    ``ego_driver="sumo"`` lets SUMO's own driver move the ego (the ``sumo`` reference).
+    ``ego_driver="sumo"`` lets SUMO's own driver move the ego (the ``sumo`` reference);
+    ``relevance=True`` adds ``info["relevant"]`` on the SUMO backend.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     if overrides:
         scenario = scenario.with_overrides(**overrides)
-    return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed, ego_driver=ego_driver)
+    return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed, ego_driver=ego_driver, relevance=relevance)

@@ -61,7 +61,7 @@ def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
     gat_layers = [layer for name in ("gat_a", "gat_b") if (layer := getattr(q.encoder, name, None)) is not None]
     for layer in gat_layers:
         layer.keep_attention = True
-    env = make_env(backend="sumo", scenario=run_scenario(saved))
+    env = make_env(backend="sumo", scenario=run_scenario(saved), relevance=True)
     scores: dict[str, list[float]] = {k: [] for k in SCORES}
     labels, adjacent, edge_weights = [], [], []
     policy, rng = greedy_policy(q), np.random.default_rng(seed)

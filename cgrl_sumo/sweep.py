@@ -249,8 +249,7 @@ def _reachable(address: str) -> None:
             return
         raise InputError(f"--address {address}: expected HOST:PORT of a Ray head node (or auto)")
     try:
-        with socket.create_connection((host, int(port)), timeout=3.0):
-            pass
+        socket.create_connection((host, int(port)), timeout=3.0).close()
     except OSError as error:
         raise InputError(f"--address {address}: no Ray head node answers there ({error.strerror or error})") from None
 

@@ -23,7 +23,7 @@ def test_roc_auc_against_hand_counts():
 
 
 def test_relevant_rows_are_present_hvs_that_constrain_the_ego(make):
-    env = make(scenario="left", traffic__main_rate=0.3, traffic__minor_rate=0.15)
+    env = make(scenario="left", relevance=True, traffic__main_rate=0.3, traffic__minor_rate=0.15)
     found = hvs = 0
     for seed in range(8):
         for step in episode_steps(env, make_policy("decelerate"), seed, None):
@@ -32,7 +32,12 @@ def test_relevant_rows_are_present_hvs_that_constrain_the_ego(make):
             assert relevant.shape == (15,) and not relevant[0] and not (relevant & ~present).any()
             found, hvs = found + int(relevant.sum()), hvs + int(present[1:].sum())
     assert 0.05 < found / hvs < 0.8  # it selects: some HVs constrain the ego, most do not
-    with_highway = make(backend="highway", scenario="left")
+    env.close()
+    plain = make(scenario="left")
+    _, info = plain.reset(seed=0)
+    assert "relevant" not in info  # opt-in: not computed on every training step
+    plain.close()
+    with_highway = make(backend="highway", scenario="left", relevance=True)
     _, info = with_highway.reset(seed=0)
     assert "relevant" not in info  # SUMO only: privileged ground truth
 
