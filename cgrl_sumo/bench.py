@@ -14,14 +14,15 @@ from cgrl_sumo.policies import make_policy
 from cgrl_sumo.rollout import episode_steps, train_episode_seed
 
 
-def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, seed: int = 0) -> dict:
+def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, seed: int = 0,
+              overrides: dict | None = None) -> dict:
     """Env decision steps/s under a random policy, beside raw stepping of the same episodes.
 
     The raw pass restarts the same simulations (same seeds, so the same traffic) and runs
     as many simulator steps with no observation, graph, reward or ego control around
-    them. Both passes include the resets.
+    them. Both passes include the resets. ``overrides`` are scenario fields (``--set``).
     """
-    env = make_env(backend=backend, scenario=scenario)
+    env = make_env(backend=backend, scenario=scenario, **(overrides or {}))
     policy, rng = make_policy("random"), np.random.default_rng(seed)
     episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
     done_steps, episode = 0, 0

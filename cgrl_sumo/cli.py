@@ -173,7 +173,8 @@ def cmd_bench(args) -> int:
     from cgrl_sumo import bench
 
     if args.what == "env":
-        result = bench.bench_env(backend=args.backend, scenario=args.scenario, steps=args.steps, seed=args.seed)
+        result = bench.bench_env(backend=args.backend, scenario=args.scenario, steps=args.steps, seed=args.seed,
+                                 overrides=_overrides(args))
         if args.json:
             _print_json(result)
         else:
