@@ -99,7 +99,8 @@ class IntersectionEnv(gym.Env):
 
     def _observe(self, vehicles) -> dict[str, np.ndarray]:
         graph = build_graph(vehicles, self.scenario.graph, self.scenario.env)
-        self._row_ids = [vehicles.ids[i] for i in graph.rows]  # the vehicle behind each present row
+        if self.relevance:  # the vehicle behind each present row, for info["relevant"] only
+            self._row_ids = [vehicles.ids[i] for i in graph.rows]
         return {"features": graph.features, "adjacency": graph.adjacency}
 
     def _add_relevance(self, info: dict) -> dict:

@@ -20,8 +20,8 @@ centre as in the SUMO net; highway-env's own road has 100 m arms and an 11 m bou
 the ego's route, depart position and speed, arrival position, clearance and the action
 ladder. What differs: turns follow highway-env's circular arcs (radii 6 m and 10 m), not
 SUMO's internal lanes; HVs yield through highway-env's priority regulation, not SUMO's
-junction model; highway-env has no insertion queue, so a missing HV enters at the first
-simulation frame at which its arm entry has room. Warned once: a user's own net is not read (only
+junction model; highway-env has no insertion queue, so an arrival of the shared demand
+(:mod:`cgrl_sumo.demand`) waits in ``_pending`` until its arm entry has room. Warned once: a user's own net is not read (only
 its arm length and lane width are), and ``speed_dev`` is ignored.
 """
 

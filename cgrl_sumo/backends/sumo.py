@@ -87,6 +87,7 @@ class SumoBackend:
         if not self.traci:
             _active_libsumo = self
         self.demand = Demand(scenario.traffic, scenario.net)
+        self._centre = scenario.net.centre  # read once: vehicles() runs every decision
         self._ego_vars = (
             self.tc.VAR_POSITION,
             self.tc.VAR_ANGLE,
@@ -282,7 +283,7 @@ class SumoBackend:
         ego_values = results.get(EGO) or self._last_ego
         ordered = [(EGO, ego_values)] + [(vid, v) for vid, v in results.items() if vid != EGO]
         half_ego, half_hv = self.scenario.ego.length / 2, self.scenario.traffic.length / 2
-        cx, cy = self.scenario.net.centre  # the common frame is centred on the junction
+        cx, cy = self._centre  # the common frame is centred on the junction
         for vid, values in ordered:
             x, y = values[tc.VAR_POSITION]
             x, y = x - cx, y - cy
