@@ -211,6 +211,7 @@ class GraphConfig:
 
 
 ENCODERS = ("gcn", "gat", "gcn-gat")
+MASKS = ("paper", "gate")  # CausalConfig.mask
 
 
 @dataclass(frozen=True)
@@ -243,9 +244,21 @@ class CausalConfig:
     causal_fraction: float = 0.5  # share of the latent that is z_causal
     vgae_hidden: int = 32  # width of the VGAE's first GCN layer
     beta: float = 1.0  # weight of the whole causal objective beside the TD loss (the paper adds it unweighted)
+    lambda_info: float = 1.0  # weight of the information terms -I(Z_c; A* | Z_s) + I(Z_c; Z_s) (the paper: 1)
     lambda_vgae: float = 1.0  # lambda_1: weight of the VGAE's negative ELBO
-    lambda_sparsity: float = 0.1  # lambda_2: weight of ||A_c||_1 / ||A||_1 (a gentle push: 1.0 empties A_c)
+    lambda_sparsity: float = 0.1  # lambda_2: weight of ||A_c||_1 / ||A||_1 (a gentle push: 1.0 empties A_c); paper mask only
     alpha: float = 1.01  # order of the matrix-based Renyi entropy
+    # How A_c is decoded from Z_c (docs/RESULTS.md, "The causal mask"):
+    # - "paper": sigma(Z_c Z_c^T) * A (eq. 27). Measured to collapse to 0.5 A: Z_c Z_c^T -> 0.
+    # - "gate": a stochastic edge gate in the manner of GSAT (Miao et al., ICML 2022): an MLP
+    #   on the layer-normalised [z_c,i | z_c,j] gives p_ij, so its scale is its own and not
+    #   ||Z_c||'s; training samples a relaxed Bernoulli(p_ij) (binary concrete), evaluation
+    #   uses p_ij; the regulariser is KL(Bernoulli(p) || Bernoulli(gate_prior)) per edge.
+    mask: str = "paper"
+    gate_prior: float = 0.7  # r: the gate's prior keep-probability (GSAT's default r = 0.7)
+    lambda_gate: float = 1.0  # weight of the gate's KL(Bernoulli(p) || Bernoulli(r)) (GSAT's 1); in place of lambda_2
+    gate_temperature: float = 1.0  # binary-concrete temperature of the training samples
+    gate_hidden: int = 32  # width of the gate MLP
 
     def __post_init__(self) -> None:
         _require(self.latent >= 2, "latent", "must be >= 2")
@@ -253,8 +266,12 @@ class CausalConfig:
         n_causal = int(round(self.latent * self.causal_fraction))
         _require(0 < n_causal < self.latent, "causal_fraction", "leaves an empty z_causal or z_spurious")
         _require(self.vgae_hidden >= 1, "vgae_hidden", "must be >= 1")
-        _non_negative(self, "beta", "lambda_vgae", "lambda_sparsity")
+        _non_negative(self, "beta", "lambda_info", "lambda_vgae", "lambda_sparsity", "lambda_gate")
         _require(self.alpha > 0 and self.alpha != 1.0, "alpha", "must be > 0 and != 1")
+        _require(self.mask in MASKS, "mask", f"must be one of {MASKS}, got {self.mask!r}")
+        _require(0.0 < self.gate_prior < 1.0, "gate_prior", "must be in (0, 1)")
+        _positive(self, "gate_temperature")
+        _require(self.gate_hidden >= 1, "gate_hidden", "must be >= 1")
 
     @property
     def causal_dim(self) -> int:

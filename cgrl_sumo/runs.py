@@ -33,7 +33,7 @@ EPISODE_COLUMNS = (
     "episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss",
     "epsilon", "steps", "updates", "wall_time",
 )
-CAUSAL_COLUMNS = ("mi", "cmi", "sparsity", "vgae")
+CAUSAL_COLUMNS = ("mi", "cmi", "sparsity", "vgae", "spread")
 CHECKPOINT = "checkpoint.pt"
 CONFIG = "config.json"
 LOG = "episodes.csv"
@@ -155,7 +155,9 @@ def truncate_log(run_dir: Path, columns: tuple[str, ...], episodes: int) -> None
         return
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
-    kept, seen = [rows[0] if rows else list(columns)], set()
+    if rows and rows[0] != list(columns):
+        raise InputError(f"{path}: columns: {','.join(rows[0])} differ from this version's {','.join(columns)} (start a new run)")
+    kept, seen = [list(columns)], set()
     for row in rows[1:]:
         if len(row) != len(kept[0]) or not row[0].isdigit():
             continue

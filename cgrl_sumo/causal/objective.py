@@ -1,33 +1,54 @@
 """CGRL's causal objective (paper eq. 29), added to the TD loss with weight beta:
 
-    -I(Z_c; A* | Z_s) + I(Z_c; Z_s) + lambda_1 L_VGAE + lambda_2 ||A_c||_1 / ||A||_1
+    lambda_info (-I(Z_c; A* | Z_s) + I(Z_c; Z_s)) + lambda_1 L_VGAE + R(A_c)
 
-with one sample per graph (Z_c and Z_s mean-pooled over present vehicles) and A* the
-online network's greedy action, one-hot (a delta kernel over action labels), no gradient.
+with lambda_info = 1 in the paper, and R the mask's regulariser: the paper's
+lambda_2 ||A_c||_1 / ||A||_1 (``mask="paper"``) or, for the ``gate`` mask, GSAT's
+information constraint lambda_gate * mean over observed edges of
+KL(Bernoulli(p_ij) || Bernoulli(r)). Z_c and Z_s are mean-pooled over present vehicles
+(one sample per graph) and A* is the online network's greedy action (a delta kernel over
+action labels, no gradient).
 """
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor
 
 from cgrl_sumo.causal.renyi import entropy_of_gram, gram_matrix
-from cgrl_sumo.causal.vgae import CausalOutputs, vgae_loss
+from cgrl_sumo.causal.vgae import CausalOutputs, bernoulli_kl, vgae_loss
 from cgrl_sumo.config import CausalConfig
 from cgrl_sumo.nn.layers import masked_mean
 
 
-def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalConfig) -> tuple[Tensor, dict[str, float]]:
-    """The bracket of eq. 29 and its terms (mi, cmi, sparsity, vgae) as floats for the log."""
-    alpha = config.alpha
+def information_terms(out: CausalOutputs, greedy_actions: Tensor, alpha: float) -> tuple[Tensor, Tensor]:
+    """I(Z_c; Z_s) (eq. 22) and I(Z_c; A* | Z_s) (eq. 26) of the batch, in bits (float64 scalars)."""
     z_causal = masked_mean(out.z_causal, out.mask)  # (B, Lc)
     z_spurious = masked_mean(out.z_spurious, out.mask)  # (B, Ls)
     k_c, k_s, k_a = gram_matrix(z_causal), gram_matrix(z_spurious), gram_matrix(greedy_actions.detach())
     s_s = entropy_of_gram(k_s, alpha=alpha)
     s_cs = entropy_of_gram(k_c, k_s, alpha=alpha)
-    mi = entropy_of_gram(k_c, alpha=alpha) + s_s - s_cs  # I(Z_c; Z_s), eq. 22
-    cmi = s_cs + entropy_of_gram(k_a, k_s, alpha=alpha) - s_s - entropy_of_gram(k_c, k_a, k_s, alpha=alpha)  # eq. 26
+    mi = entropy_of_gram(k_c, alpha=alpha) + s_s - s_cs
+    cmi = s_cs + entropy_of_gram(k_a, k_s, alpha=alpha) - s_s - entropy_of_gram(k_c, k_a, k_s, alpha=alpha)
+    return mi, cmi
+
+
+def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalConfig) -> tuple[Tensor, dict[str, float]]:
+    """The bracket of eq. 29 and its terms as floats for the log: mi, cmi, sparsity
+    (||A_c||_1 / ||A||_1), vgae, and spread (the std of p_ij over observed edges: 0 when the
+    mask is uniform, as the collapsed paper mask is)."""
+    with torch.set_grad_enabled(torch.is_grad_enabled() and config.lambda_info > 0):  # logged only when weighted 0
+        mi, cmi = information_terms(out, greedy_actions, config.alpha)
     reconstruction = vgae_loss(out)
+    edges = out.adjacency > 0
     sparsity = out.causal_adjacency.sum() / out.adjacency.sum().clamp(min=1.0)
-    total = -cmi.float() + mi.float() + config.lambda_vgae * reconstruction + config.lambda_sparsity * sparsity
-    terms = {"mi": mi.item(), "cmi": cmi.item(), "sparsity": sparsity.item(), "vgae": reconstruction.item()}
+    if config.mask == "gate":
+        kl = bernoulli_kl(out.edge_probability[edges], config.gate_prior).mean() if edges.any() else sparsity * 0.0
+        regulariser = config.lambda_gate * kl
+    else:
+        regulariser = config.lambda_sparsity * sparsity
+    total = config.lambda_info * (mi.float() - cmi.float()) + config.lambda_vgae * reconstruction + regulariser
+    probability = out.edge_probability.detach()[edges]
+    spread = probability.std().item() if probability.numel() > 1 else 0.0
+    terms = {"mi": mi.item(), "cmi": cmi.item(), "sparsity": sparsity.item(), "vgae": reconstruction.item(), "spread": spread}
     return total, terms
