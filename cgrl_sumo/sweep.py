@@ -352,7 +352,7 @@ def collect(out: Path) -> list[dict]:
     return rows
 
 
-def _mean_ci(values: list[float]) -> tuple[float, float]:
+def mean_ci(values: list[float]) -> tuple[float, float]:
     n = len(values)
     mean = sum(values) / n
     if n < 2:
@@ -386,7 +386,7 @@ def table3_markdown(rows: list[dict], spec: SweepSpec) -> str:
             mine = [r for r in rows if r["kind"] == "model" and r["model"] == model and r["task"] == task]
             for key, _, _ in metrics:
                 if mine:
-                    mean, ci = _mean_ci([float(r[key]) for r in mine])
+                    mean, ci = mean_ci([float(r[key]) for r in mine])
                     stats[(model, task, key)] = (mean, ci, len(mine))
     best = {}
     for task in tasks:

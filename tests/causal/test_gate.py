@@ -5,38 +5,17 @@ import pytest
 import torch
 
 from cgrl_sumo.causal.objective import causal_objective
+from cgrl_sumo.causal.probe import probe_mask, star_task
 from cgrl_sumo.causal.vgae import CausalVGAE, bernoulli_kl
 from cgrl_sumo.config import CausalConfig, ConfigError, ModelConfig
 from cgrl_sumo.nn.qnetwork import QNetwork
-from cgrl_sumo.relevance import roc_auc
-
-N = 15
-
-
-def star_graphs(B, rng):
-    """The constructed task: the ego (row 0) is linked to every present HV; an HV matters
-    when its heading feature (column 5) is positive, and the return is the sum of the
-    relevant HVs' vx (column 3). The others' vx is noise of the same size."""
-    features = np.zeros((B, N, 7), np.float32)
-    adjacency = np.zeros((B, N, N), np.float32)
-    relevant = np.zeros((B, N), bool)
-    target = np.zeros(B, np.float32)
-    for b in range(B):
-        n = int(rng.integers(4, N + 1))
-        features[b, :n, 0] = 1
-        features[b, 1:n, 1:] = rng.uniform(-1, 1, (n - 1, 6))
-        features[b, 0, 5] = 1
-        relevant[b, 1:n] = features[b, 1:n, 5] > 0
-        target[b] = (features[b, 1:n, 3] * relevant[b, 1:n]).sum()
-        adjacency[b, 0, 1:n] = adjacency[b, 1:n, 0] = 1
-    return torch.from_numpy(features), torch.from_numpy(adjacency), relevant, torch.from_numpy(target)
 
 
 def test_gates_start_at_the_prior_sample_in_training_and_are_deterministic_in_evaluation():
     torch.manual_seed(0)
     config = CausalConfig(mask="gate", gate_prior=0.7)
     vgae = CausalVGAE(7, config)
-    f, a, _, _ = star_graphs(8, np.random.default_rng(0))
+    f, a, _, _ = star_task(8, np.random.default_rng(0))
     mask = f[..., 0] > 0.5
     evaluation = vgae(f, a, mask, sample=False)
     assert torch.allclose(evaluation.edge_probability, torch.full_like(a, 0.7))
@@ -53,7 +32,7 @@ def test_gate_regulariser_is_the_kl_to_the_prior():
     kl = bernoulli_kl(p, 0.7)
     expected = p * torch.log(p / 0.7) + (1 - p) * torch.log((1 - p) / 0.3)
     assert kl[0].abs() < 1e-6 and torch.allclose(kl, expected) and (kl[1:] > 0.1).all()
-    f, a, _, _ = star_graphs(8, np.random.default_rng(1))
+    f, a, _, _ = star_task(8, np.random.default_rng(1))
     vgae = CausalVGAE(7, CausalConfig(mask="gate"))
     out = vgae(f, a, f[..., 0] > 0.5, sample=False)
     actions = torch.zeros(8, dtype=torch.long)
@@ -66,7 +45,7 @@ def test_gate_regulariser_is_the_kl_to_the_prior():
 def test_td_loss_gradient_reaches_the_gate():
     torch.manual_seed(0)
     q = QNetwork(ModelConfig(causal=True), CausalConfig(mask="gate"))
-    f, a, _, y = star_graphs(8, np.random.default_rng(2))
+    f, a, _, y = star_task(8, np.random.default_rng(2))
     optimiser = torch.optim.SGD(q.parameters(), lr=0.1)
     for step in range(2):
         optimiser.zero_grad()
@@ -87,26 +66,8 @@ def test_unknown_mask_is_a_config_error():
 
 @pytest.mark.slow
 def test_gate_ranks_the_neighbours_that_matter_on_a_constructed_task():
-    """Trained on the return of the constructed task (plus the causal objective without its
-    information terms), A_c[ego, j] separates the HVs that enter the return from the others
-    that do not, though both kinds look alike except for one feature."""
-    torch.manual_seed(0)
-    rng = np.random.default_rng(0)
-    config = CausalConfig(mask="gate", lambda_info=0.0)
-    q = QNetwork(ModelConfig(causal=True), config)
-    optimiser = torch.optim.Adam(q.parameters(), lr=1e-3)
-    for _ in range(300):
-        f, a, _, y = star_graphs(64, rng)
-        out = q.forward_with_causal(f, a)
-        objective, _ = causal_objective(out.causal, out.q.detach().argmax(1), config)
-        loss = (out.q[:, 0] - y).pow(2).mean() + objective
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
-    q.eval()
-    f, a, relevant, _ = star_graphs(256, np.random.default_rng(99))
-    with torch.no_grad():
-        ego_row = q.forward_with_causal(f, a).causal.causal_adjacency[:, 0].numpy()  # A_c[ego, j]
-    hvs = a[:, 0].numpy() > 0
-    assert roc_auc(ego_row[hvs], relevant[hvs]) > 0.85
-    assert ego_row[hvs & relevant].mean() - ego_row[hvs & ~relevant].mean() > 0.05
+    """Trained on the star task's return (plus the causal objective without its
+    information terms), A_c[ego, j] separates the HVs that enter the return from the ones
+    that do not, though the two kinds differ in one feature only."""
+    report = probe_mask(CausalConfig(mask="gate", lambda_info=0.0), steps=300, seed=0)
+    assert report["auc"] > 0.85 and report["gap"] > 0.05
