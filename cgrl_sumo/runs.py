@@ -155,12 +155,14 @@ def truncate_log(run_dir: Path, columns: tuple[str, ...], episodes: int) -> None
         return
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
-    if rows and rows[0] != list(columns):
-        raise InputError(f"{path}: columns: {','.join(rows[0])} differ from this version's {','.join(columns)} (start a new run)")
+    header = rows[0] if rows else list(columns)
+    if header != list(columns)[: len(header)]:
+        raise InputError(f"{path}: columns: {','.join(header)} differ from this version's {','.join(columns)} (start a new run)")
     kept, seen = [list(columns)], set()
     for row in rows[1:]:
-        if len(row) != len(kept[0]) or not row[0].isdigit():
+        if len(row) != len(header) or not row[0].isdigit():
             continue
+        row = row + [""] * (len(columns) - len(header))  # a log from a version with fewer columns: new ones empty
         episode = int(row[0])
         if episode < episodes and episode not in seen:
             seen.add(episode)

@@ -44,10 +44,29 @@ def test_run_folder_is_self_describing(tmp_path):
     assert saved["train"]["run"]["seed"] == 3 and saved["train"]["model"]["causal"] is True
     assert saved["scenario"]["traffic"]["hv_count"] == 15 and "torch" in saved["versions"]
     header = next(csv.reader(open(trainer.run_dir / "episodes.csv")))
-    for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss", "epsilon", "steps", "wall_time", "mi", "cmi", "sparsity", "vgae"):
+    for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss", "epsilon", "steps", "wall_time", "mi", "cmi", "sparsity", "vgae", "spread"):
         assert column in header
     state = torch.load(trainer.run_dir / "checkpoint.pt", weights_only=False)
     assert state["episode"] == 2 and state["learner"]["buffer"]["size"] == trainer.learner.env_steps
+
+
+def test_resume_of_a_log_with_fewer_or_other_columns(tmp_path, cli):
+    trainer = Trainer.create(make(tmp_path, 2, model="cgrl"), progress=False)
+    trainer.run()
+    log = trainer.run_dir / "episodes.csv"
+    rows = list(csv.reader(open(log)))
+    with open(log, "w", newline="") as f:  # the log of a version before the "spread" column
+        csv.writer(f).writerows([row[:-1] for row in rows])
+    resumed = Trainer.resume(trainer.run_dir, episodes=3, progress=False)
+    resumed.run()
+    again = list(csv.DictReader(open(log)))
+    assert [r["episode"] for r in again] == ["0", "1", "2"] and again[0]["spread"] == "" and again[2]["spread"] != ""
+    foreign = [["episode", "score"]] + [[r["episode"], "1"] for r in again]
+    with open(log, "w", newline="") as f:
+        csv.writer(f).writerows(foreign)
+    done = cli("train", "--resume", str(trainer.run_dir), "--episodes", "4", "--no-progress")
+    assert done.returncode == 2 and "episodes.csv: columns" in done.stderr and "Traceback" not in done.stderr
+    assert list(csv.reader(open(log))) == foreign  # nothing rewritten
 
 
 @pytest.mark.slow
