@@ -42,16 +42,16 @@ def main() -> None:
             config = CausalConfig(mask=mask, **overrides)
             reports = [probe_mask(config, beta=beta, steps=args.steps, seed=seed) for seed in args.seeds]
             row = {"mask": mask, "objective": objective, "seeds": args.seeds}
-            for key in ("auc", "a_c_std", "a_c_mean", "mse"):
+            for key in ("auc", "a_c_std", "a_c_mean", "mse", "z_c_norm", "z_c_spread"):
                 values = np.array([r[key] for r in reports])
                 row[key], row[key + "_sd"] = float(values.mean()), float(values.std())
             rows.append(row)
             print(f"{mask} / {objective}: AUC {row['auc']:.3f}, A_c std {row['a_c_std']:.3f}, mean {row['a_c_mean']:.3f}", flush=True)
     print(f"\n{len(args.seeds)} seeds, {args.steps} steps of batch 64, {time.perf_counter() - start:.0f} s\n")
-    print("| mask | objective | AUC A_c[ego, j] | A_c std | A_c mean | fit MSE |")
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| mask | objective | AUC A_c[ego, j] | A_c std | A_c mean | fit MSE | mean ||z_c|| | std of z_c across vehicles |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
-        print(f"| {r['mask']} | {r['objective']} | {r['auc']:.3f} +- {r['auc_sd']:.3f} | {r['a_c_std']:.3f} | {r['a_c_mean']:.3f} | {r['mse']:.3f} |")
+        print(f"| {r['mask']} | {r['objective']} | {r['auc']:.3f} +- {r['auc_sd']:.3f} | {r['a_c_std']:.3f} | {r['a_c_mean']:.3f} | {r['mse']:.3f} | {r['z_c_norm']:.3f} | {r['z_c_spread']:.3f} |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)

@@ -43,7 +43,8 @@ def star_task(batch: int, rng: np.random.Generator) -> tuple[Tensor, Tensor, np.
 def probe_mask(config: CausalConfig, beta: float = 1.0, steps: int = 300, seed: int = 0, lr: float = 1e-3) -> dict[str, float]:
     """Trains on the star task and scores A_c on 256 fresh graphs: AUC of A_c[ego, j]
     for relevant vs other HVs, the gap of their means, the spread (std) and mean of A_c
-    over observed edges, and the fit's MSE."""
+    over observed edges, the fit's MSE, and the causal latent's mean norm and spread across
+    vehicles (both near 0 when Z_c has collapsed)."""
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     q = QNetwork(ModelConfig(causal=True), config)
@@ -65,10 +66,14 @@ def probe_mask(config: CausalConfig, beta: float = 1.0, steps: int = 300, seed: 
     ego_row = out.causal.causal_adjacency[:, 0].numpy()  # (B, 15) A_c[ego, j]
     hvs = adjacency[:, 0].numpy() > 0
     edges = out.causal.causal_adjacency.numpy()[adjacency.numpy() > 0]
+    present = features[..., 0] > 0.5
+    z_causal = out.causal.z_causal[present]  # (nodes, Lc)
     return {
         "auc": roc_auc(ego_row[hvs], relevant[hvs]),
         "gap": float(ego_row[hvs & relevant].mean() - ego_row[hvs & ~relevant].mean()),
         "a_c_std": float(edges.std()),
         "a_c_mean": float(edges.mean()),
         "mse": float((out.q[:, 0] - target).pow(2).mean()),
+        "z_c_norm": float(z_causal.norm(dim=1).mean()),  # how far the causal latent is from 0
+        "z_c_spread": float(z_causal.std(0).mean()),  # how much it varies across vehicles
     }
