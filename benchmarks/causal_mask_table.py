@@ -31,6 +31,11 @@ def _avg(values: list[float], digits: int) -> str:
     return f"{sum(values) / len(values):.{digits}f}" if values else "-"
 
 
+def _std(values: list[float]) -> str:
+    """A spread that may be 1e-7 (a collapsed mask) or 0.2: two significant digits."""
+    return f"{sum(values) / len(values):.2g}" if values else "-"
+
+
 def rows_of(label: str, sweep: Path, model: str) -> list[str]:
     lines = []
     for task in TASKS:
@@ -51,7 +56,7 @@ def rows_of(label: str, sweep: Path, model: str) -> list[str]:
             + (f"{_avg(a_c, 2)} ({_avg(auc('a_c', 'auc_adjacent'), 2)})" if a_c else "-") + " | "
             + f"{_avg(auc('attention'), 2)} ({_avg(auc('attention', 'auc_adjacent'), 2)}) | "
             + f"{_avg(auc('inverse_distance'), 2)} | "
-            + (f"{_avg([r['a_c_mean'] for r in reports if 'a_c_mean' in r], 3)} / {_avg([r['a_c_std'] for r in reports if 'a_c_std' in r], 3)}"
+            + (f"{_avg([r['a_c_mean'] for r in reports if 'a_c_mean' in r], 3)} / {_std([r['a_c_std'] for r in reports if 'a_c_std' in r])}"
                if a_c else "-")
             + f" | {_avg([r['relevant_adjacent_pct'] for r in reports], 1)} | {len(reports)} |"
         )
