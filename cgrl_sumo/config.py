@@ -244,7 +244,9 @@ class CausalConfig:
     causal_fraction: float = 0.5  # share of the latent that is z_causal
     vgae_hidden: int = 32  # width of the VGAE's first GCN layer
     beta: float = 1.0  # weight of the whole causal objective beside the TD loss (the paper adds it unweighted)
-    lambda_info: float = 1.0  # weight of the information terms -I(Z_c; A* | Z_s) + I(Z_c; Z_s) (the paper: 1)
+    # weight of the information terms -I(Z_c; A* | Z_s) + I(Z_c; Z_s): the paper's 1 makes Z_c
+    # the same for every vehicle, so no mask can select (docs/RESULTS.md); 0 by default
+    lambda_info: float = 0.0
     lambda_vgae: float = 1.0  # lambda_1: weight of the VGAE's negative ELBO
     lambda_sparsity: float = 0.1  # lambda_2: weight of ||A_c||_1 / ||A||_1 (a gentle push: 1.0 empties A_c); paper mask only
     alpha: float = 1.01  # order of the matrix-based Renyi entropy
@@ -254,7 +256,9 @@ class CausalConfig:
     #   on the layer-normalised [z_c,i | z_c,j] gives p_ij, so its scale is its own and not
     #   ||Z_c||'s; training samples a relaxed Bernoulli(p_ij) (binary concrete), evaluation
     #   uses p_ij; the regulariser is KL(Bernoulli(p) || Bernoulli(gate_prior)) per edge.
-    mask: str = "paper"
+    # The default, "gate" with lambda_info 0, measured best (docs/RESULTS.md); the paper's
+    # CGRL is mask="paper", lambda_info=1 (runs written before this option read as that).
+    mask: str = "gate"
     gate_prior: float = 0.7  # r: the gate's prior keep-probability (GSAT's default r = 0.7)
     lambda_gate: float = 1.0  # weight of the gate's KL(Bernoulli(p) || Bernoulli(r)) (GSAT's 1); in place of lambda_2
     gate_temperature: float = 1.0  # binary-concrete temperature of the training samples

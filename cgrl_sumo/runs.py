@@ -97,6 +97,11 @@ def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenari
     os.replace(tmp, run_dir / CONFIG)
 
 
+# Fields added after runs were written with the behaviour they now make optional: a
+# config.json without them reads as the version that wrote it, not as today's default.
+LEGACY_FIELDS = {"causal": {"mask": "paper", "lambda_info": 1.0}}
+
+
 def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:
     """The TrainConfig and the whole config.json of a run folder."""
     path = Path(run_dir) / CONFIG
@@ -104,7 +109,11 @@ def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:
         raise InputError(f"{path}: run folder: config.json not found (not a cgrl-sumo run)")
     try:
         saved = json.loads(path.read_text())
-        config = build(TrainConfig, saved["train"])
+        train = dict(saved["train"])
+        for section, fields in LEGACY_FIELDS.items():
+            if isinstance(train.get(section), dict):
+                train[section] = fields | train[section]
+        config = build(TrainConfig, train)
     except (json.JSONDecodeError, KeyError, TypeError) as error:
         raise InputError(f"{path}: config: cannot be read ({error})") from None
     except InputError as error:

@@ -42,9 +42,10 @@ def test_relevant_rows_are_present_hvs_that_constrain_the_ego(make):
     assert "relevant" not in info  # SUMO only: privileged ground truth
 
 
-def test_td_loss_gradient_reaches_the_vgae_through_the_causal_adjacency():
+def test_td_loss_gradient_reaches_the_vgae_through_the_paper_causal_adjacency():
+    # (the gate's own version: tests/causal/test_gate.py)
     torch.manual_seed(0)
-    q = QNetwork(ModelConfig(causal=True), CausalConfig())
+    q = QNetwork(ModelConfig(causal=True), CausalConfig(mask="paper"))
     features = torch.zeros(4, 15, 7)
     features[:, :6, 0] = 1
     features[:, :6, 1:] = torch.randn(4, 6, 6) * 0.3

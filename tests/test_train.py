@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from cgrl_sumo.models import MODELS
-from cgrl_sumo.runs import make_train_config
+from cgrl_sumo.config import CausalConfig
+from cgrl_sumo.runs import make_train_config, read_run_config
 from cgrl_sumo.train import Trainer
 
 
@@ -34,6 +35,22 @@ def test_resume_matches_an_uninterrupted_run(tmp_path):
     ra, rb = rows(straight), rows(resumed)
     assert [r["episode"] for r in rb] == ["0", "1", "2", "3"]
     assert [r["return"] for r in ra] == [r["return"] for r in rb]
+
+
+def test_a_config_written_before_the_mask_option_reads_as_the_paper_mask(tmp_path, cli):
+    trainer = Trainer.create(make_train_config(
+        "cgrl", {"episodes": 2, "out": str(tmp_path), "scenario": "right"},
+        {"learner.learning_starts": 8, "learner.batch_size": 8, "causal.mask": "paper", "causal.lambda_info": 1.0}), progress=False)
+    trainer.run()
+    path = trainer.run_dir / "config.json"
+    saved = json.loads(path.read_text())
+    del saved["train"]["causal"]["mask"], saved["train"]["causal"]["lambda_info"]
+    path.write_text(json.dumps(saved))
+    config, _ = read_run_config(trainer.run_dir)
+    assert (config.causal.mask, config.causal.lambda_info) == ("paper", 1.0)
+    assert CausalConfig().mask == "gate"  # today's default differs: the saved run keeps its own
+    done = cli("evaluate", str(trainer.run_dir), "--episodes", "2", "--json")
+    assert done.returncode == 0, done.stderr  # its checkpoint (no gate weights) loads
 
 
 def test_run_folder_is_self_describing(tmp_path):

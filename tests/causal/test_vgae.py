@@ -33,7 +33,7 @@ def graphs(B, seed=0, counts=None):
 
 def test_causal_adjacency_is_a_filter_of_observed_edges():
     torch.manual_seed(0)
-    vgae = CausalVGAE(7, CausalConfig())
+    vgae = CausalVGAE(7, CausalConfig(mask="paper"))
     f, a = graphs(16)
     mask = f[..., 0] > 0.5
     out = vgae(f, a, mask)
@@ -51,7 +51,7 @@ def test_causal_adjacency_is_a_filter_of_observed_edges():
 def train_vgae(f, a, steps, lr, sample):
     """A fresh VGAE fitted to its ELBO alone; returns it and the loss history."""
     torch.manual_seed(0)
-    vgae = CausalVGAE(7, CausalConfig())
+    vgae = CausalVGAE(7, CausalConfig(mask="paper"))
     mask = f[..., 0] > 0.5
     optimizer = torch.optim.Adam(vgae.parameters(), lr=lr)
     losses = []
@@ -70,8 +70,8 @@ def test_reconstruction_loss_falls_on_fixed_graphs():
     assert losses[-1] < 0.7 * losses[0]
 
 
-def _cgrl_gradients_finite(features, adjacency, actions):
-    config = make_train_config("cgrl", {})
+def _cgrl_gradients_finite(features, adjacency, actions, overrides):
+    config = make_train_config("cgrl", {}, overrides)
     learner = DQNLearner(config.model, config.learner, config.causal, N, seed=0)
     q, causal = learner.q_online.forward_with_causal(features, adjacency)
     objective, terms = causal_objective(causal, actions, config.causal)
@@ -82,15 +82,16 @@ def _cgrl_gradients_finite(features, adjacency, actions):
     assert grads and all(torch.isfinite(g_).all() for g_ in grads)
 
 
-def test_gradients_finite_on_degenerate_batches():
+@pytest.mark.parametrize("overrides", [{}, {"causal.mask": "paper", "causal.lambda_info": 1.0}], ids=["default", "paper"])
+def test_gradients_finite_on_degenerate_batches(overrides):
     f, a = graphs(8, counts=[1] * 8)  # one vehicle, no edge
-    _cgrl_gradients_finite(f, a, torch.zeros(8, dtype=torch.long))
+    _cgrl_gradients_finite(f, a, torch.zeros(8, dtype=torch.long), overrides)
     f, a = graphs(1)
-    _cgrl_gradients_finite(f.repeat(8, 1, 1), a.repeat(8, 1, 1), torch.ones(8, dtype=torch.long))  # identical graphs
+    _cgrl_gradients_finite(f.repeat(8, 1, 1), a.repeat(8, 1, 1), torch.ones(8, dtype=torch.long), overrides)  # identical graphs
     f, a = graphs(2)
-    _cgrl_gradients_finite(f, a, torch.tensor([2, 2]))  # B = 2, one action
+    _cgrl_gradients_finite(f, a, torch.tensor([2, 2]), overrides)  # B = 2, one action
     f, a = graphs(1)
-    _cgrl_gradients_finite(f, a, torch.tensor([0]))  # B = 1
+    _cgrl_gradients_finite(f, a, torch.tensor([0]), overrides)  # B = 1
 
 
 @pytest.mark.slow
