@@ -28,6 +28,7 @@ import csv
 import json
 import math
 import os
+import signal
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -274,6 +275,10 @@ def _connect(address: str | None, workers: int | None) -> int:
     return int(ray.cluster_resources().get("CPU", 1))
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, workers: int | None = None,
               max_retries: int = 3, progress: bool = True) -> Path:
     """Runs every unfinished cell on Ray, then writes results.csv and table3.md."""
@@ -286,6 +291,9 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     done = [row for row in finished.values() if row is not None]
     todo = [cell for cell, row in finished.items() if row is None]
     cpus = _connect(address, workers)
+    # after ray.init, which installs a SIGTERM handler that dumps a stack and exits: a batch
+    # scheduler's SIGTERM (Slurm, kill) takes the Ctrl-C path instead, every cell resumable
+    signal.signal(signal.SIGTERM, _interrupt)
     _write_grid(spec, out)
     remote_cell = ray.remote(num_cpus=1, max_calls=1, max_retries=max_retries)(run_cell)
     start = time.perf_counter()
@@ -312,6 +320,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
                 last_print = now
                 _print_progress(len(done), len(pending), len(failed), len(cells), cpus, durations, now - start)
     except KeyboardInterrupt:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         print(f"\ninterrupted: {len(done)} of {len(cells)} cells finished; every other cell resumes from its "
               f"checkpoint when the same command runs again", file=sys.stderr)
         ray.shutdown()

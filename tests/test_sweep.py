@@ -130,7 +130,8 @@ def test_sweep_joins_a_cluster_started_with_ray_start(tmp_path):
 
 
 @pytest.mark.slow
-def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path, signum):
     out = tmp_path / "sweep"
     command = [sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(out), *TINY, "--episodes", "40",
                "--eval-episodes", "5", "--checkpoint-every", "5", "--workers", "1"]
@@ -139,7 +140,7 @@ def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path):
     deadline = time.time() + 300
     while time.time() < deadline and not (log.is_file() and len(_csv_episodes(log.parent)) >= 12):
         time.sleep(0.2)
-    driver.send_signal(signal.SIGINT)
+    driver.send_signal(signum)
     _, stderr = driver.communicate(timeout=120)
     assert driver.returncode == 130 and "Traceback" not in stderr and "resumes from its checkpoint" in stderr
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
