@@ -68,7 +68,7 @@ def main() -> None:
           "| AUC 1/distance | A_c mean / std | relevant HVs adjacent % | relevance runs |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for spec in sys.argv[1:]:
-        label, _, rest = spec.partition("=")
+        label, _, rest = spec.rpartition("=")  # labels may hold "=", paths do not
         sweep, _, model = rest.rpartition(":")
         for line in rows_of(label, Path(sweep), model):
             print(line)
