@@ -96,7 +96,7 @@ class CausalVGAE(nn.Module):
 
     def __repr__(self) -> str:
         c = self.config
-        return f"{self.__class__.__name__}(hidden={c.vgae_hidden}, latent={c.latent}, causal={c.causal_dim})"
+        return f"{self.__class__.__name__}(hidden={c.vgae_hidden}, latent={c.latent}, causal={c.causal_dim}, mask={c.mask})"
 
 
 class EdgeGate(nn.Module):
@@ -127,6 +127,8 @@ class EdgeGate(nn.Module):
         self.target = nn.Linear(causal_dim, hidden)
         self.source = nn.Linear(causal_dim, hidden, bias=False)
         self.out = nn.Linear(hidden, 1)
+        # reset by CausalVGAE.reset_parameters, its only owner (once, so the seeds of the
+        # published runs draw the same weights)
 
     def reset_parameters(self) -> None:
         for layer in (self.target, self.source, self.out):
@@ -139,6 +141,9 @@ class EdgeGate(nn.Module):
         z = self.norm(z_causal)  # (B, N, Lc)
         pair = torch.relu(self.target(z).unsqueeze(2) + self.source(z).unsqueeze(1))  # (B, N_i, N_j, H)
         return self.out(pair).squeeze(-1)  # (B, N, N)
+
+    def __repr__(self) -> str:
+        return f"{self.__class__.__name__}({self.target.in_features}, hidden={self.target.out_features}, prior={self.prior})"
 
 
 def relaxed_bernoulli(logits: Tensor, temperature: float) -> Tensor:
