@@ -47,8 +47,12 @@ def rows_of(label: str, sweep: Path, model: str) -> list[str]:
                 reports.append(json.loads((run / "relevance.json").read_text()))
         if not results:
             continue
-        metric = lambda key: [float(r[key]) for r in results]  # noqa: E731
-        auc = lambda score, key="auc": [r[key][score] for r in reports if r.get(key, {}).get(score) is not None]  # noqa: E731
+        def metric(key: str) -> list[float]:
+            return [float(r[key]) for r in results]
+
+        def auc(score: str, key: str = "auc") -> list[float]:
+            return [r[key][score] for r in reports if r.get(key, {}).get(score) is not None]
+
         a_c = auc("a_c")
         lines.append(
             f"| {label} | {task} | {len(results)} | {_fmt(metric('collision_pct'), 1)} | {_avg(metric('arrival_pct'), 1)} | "

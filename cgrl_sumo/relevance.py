@@ -39,15 +39,9 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
     if positives == 0 or negatives == 0:
         return float("nan")
     order = np.argsort(scores, kind="mergesort")
+    _, first, counts = np.unique(scores[order], return_index=True, return_counts=True)  # runs of ties
     ranks = np.empty(len(scores))
-    sorted_scores = scores[order]
-    start = 0
-    while start < len(scores):  # average rank over each run of ties
-        end = start
-        while end + 1 < len(scores) and sorted_scores[end + 1] == sorted_scores[start]:
-            end += 1
-        ranks[order[start : end + 1]] = (start + end) / 2 + 1
-        start = end + 1
+    ranks[order] = np.repeat(first + (counts + 1) / 2, counts)  # each tie's average 1-based rank
     return float((ranks[labels].sum() - positives * (positives + 1) / 2) / (positives * negatives))
 
 
@@ -79,9 +73,7 @@ def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
                 a = obs["adjacency"]
                 if out.causal is not None:
                     a_c = out.causal.causal_adjacency[0].numpy()
-                    nodes = obs["features"][:, 0] > 0.5
-                    edges = (a > 0) & nodes[:, None] & nodes[None, :]
-                    edge_weights += list(a_c[edges])
+                    edge_weights += list(a_c[a > 0])  # A links present rows only
                     scores["a_c"] += list(a_c[0, present])
                 if gat_layers:
                     attention = np.mean([layer.last_attention[0, :, 0, :].mean(0).numpy() for layer in gat_layers], axis=0)

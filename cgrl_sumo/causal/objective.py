@@ -12,7 +12,6 @@ action labels, no gradient).
 
 from __future__ import annotations
 
-import torch
 from torch import Tensor
 
 from cgrl_sumo.causal.renyi import entropy_of_gram, gram_matrix
@@ -34,11 +33,16 @@ def information_terms(out: CausalOutputs, greedy_actions: Tensor, alpha: float) 
 
 
 def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalConfig) -> tuple[Tensor, dict[str, float]]:
-    """The bracket of eq. 29 and its terms as floats for the log: mi, cmi, sparsity
-    (||A_c||_1 / ||A||_1), vgae, and spread (the std of p_ij over observed edges: 0 when the
-    mask is uniform, as the collapsed paper mask is)."""
-    with torch.set_grad_enabled(torch.is_grad_enabled() and config.lambda_info > 0):  # logged only when weighted 0
+    """The bracket of eq. 29 and its terms as floats for the log: mi and cmi (only when
+    lambda_info > 0: five eigendecompositions, ~2 ms of a ~38 ms update, are not spent on a
+    log), sparsity (||A_c||_1 / ||A||_1), vgae, and spread (the std of p_ij over observed
+    edges: 0 when the mask is uniform, as the collapsed paper mask is)."""
+    terms: dict[str, float] = {}
+    total = out.mu.new_zeros(())
+    if config.lambda_info > 0:
         mi, cmi = information_terms(out, greedy_actions, config.alpha)
+        total = total + config.lambda_info * (mi.float() - cmi.float())
+        terms |= {"mi": mi.item(), "cmi": cmi.item()}
     reconstruction = vgae_loss(out)
     edges = out.adjacency > 0
     sparsity = out.causal_adjacency.sum() / out.adjacency.sum().clamp(min=1.0)
@@ -47,8 +51,8 @@ def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalC
         regulariser = config.lambda_gate * kl
     else:
         regulariser = config.lambda_sparsity * sparsity
-    total = config.lambda_info * (mi.float() - cmi.float()) + config.lambda_vgae * reconstruction + regulariser
+    total = total + config.lambda_vgae * reconstruction + regulariser
     probability = out.edge_probability.detach()[edges]
     spread = probability.std().item() if probability.numel() > 1 else 0.0
-    terms = {"mi": mi.item(), "cmi": cmi.item(), "sparsity": sparsity.item(), "vgae": reconstruction.item(), "spread": spread}
+    terms |= {"sparsity": sparsity.item(), "vgae": reconstruction.item(), "spread": spread}
     return total, terms

@@ -94,6 +94,17 @@ def test_gradients_finite_on_degenerate_batches(overrides):
     _cgrl_gradients_finite(f, a, torch.tensor([0]), overrides)  # B = 1
 
 
+def test_information_terms_are_computed_only_when_weighted():
+    f, a = graphs(8, seed=3)
+    actions = torch.arange(8) % 3
+    for lambda_info, logged in ((0.0, False), (1.0, True)):
+        config = make_train_config("cgrl", {}, {"causal.lambda_info": lambda_info})
+        learner = DQNLearner(config.model, config.learner, config.causal, N, seed=0)
+        _, causal = learner.q_online.forward_with_causal(f, a)
+        _, terms = causal_objective(causal, actions, config.causal)
+        assert ("mi" in terms and "cmi" in terms) == logged and {"sparsity", "vgae", "spread"} <= set(terms)
+
+
 @pytest.mark.slow
 def test_cli_inspect_writes_png_and_rejects_non_causal_runs(tmp_path, cli):
     out = tmp_path / "runs"
