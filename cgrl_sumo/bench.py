@@ -69,7 +69,7 @@ def _synthetic_transitions(learner, count: int, rows: int, seed: int = 0) -> Non
         adjacency = (upper | upper.T).astype(np.float32)
         adjacency[n:], adjacency[:, n:] = 0, 0
         obs = {"features": features, "adjacency": adjacency}
-        learner.buffer.add(obs, int(rng.integers(3)), float(rng.normal()), obs, bool(rng.random() < 0.1))
+        learner.buffer.add(obs, int(rng.integers(3)), float(rng.normal()), obs, bool(rng.random() < 0.1), learner.config.gamma)
 
 
 def _time_updates(learner, batch_size: int, repeats: int) -> float:

@@ -212,6 +212,7 @@ class GraphConfig:
 
 ENCODERS = ("gcn", "gat", "gcn-gat")
 MASKS = ("paper", "gate")  # CausalConfig.mask
+READOUTS = ("mean", "ego-mean")  # ModelConfig.readout
 
 
 @dataclass(frozen=True)
@@ -226,8 +227,12 @@ class ModelConfig:
     fc_hidden: int = 128  # width of the two fully connected layers
     gcnii_alpha: float = 0.1  # GCNII initial-residual fraction alpha
     gcnii_lambda: float = 0.5  # GCNII identity-mapping strength: beta_l = log(lambda/l + 1)
+    # Graph embedding fed to the FC layers: "mean" pools the present nodes (paper eq. 13);
+    # "ego-mean" concatenates the ego's own node (row 0) to that mean.
+    readout: str = "mean"
 
     def __post_init__(self) -> None:
+        _require(self.readout in READOUTS, "readout", f"must be one of {READOUTS}, got {self.readout!r}")
         _require(self.encoder in ENCODERS, "encoder", f"must be one of {ENCODERS}, got {self.encoder!r}")
         _require(self.hidden >= 1 and self.fc_hidden >= 1, "hidden", "must be >= 1")
         _require(self.heads >= 1 and self.hidden % self.heads == 0, "heads", "must divide hidden")
@@ -298,15 +303,21 @@ class LearnerConfig:
     target_update: int = 500  # [gradient updates] hard target sync period (Table II: 5000, i.e. at most one sync)
     learning_starts: int = 200  # [env steps] before the first update
     train_frequency: int = 1  # [env steps] between two updates
+    gradient_steps: int = 1  # updates each time one is due (replay ratio)
+    # Added to a collision step's reward in the replay only: the learner trains on r_c = -2 - 18
+    # = -20; logged and evaluated returns stay the scenario's (paper eq. 5). Table II: 0.
+    collision_penalty: float = -18.0
+    n_step: int = 3  # n-step TD target: r_t + ... + gamma^(n-1) r_(t+n-1) + gamma^n Q(s_(t+n)) (Table II: 1)
     max_grad_norm: float = 10.0  # gradient clipping (0 disables)
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
         for name in ("epsilon", "epsilon_start"):
             _require(0.0 <= getattr(self, name) <= 1.0, name, "must be in [0, 1]")
-        for name in ("buffer_size", "batch_size", "target_update", "train_frequency", "epsilon_decay_steps"):
+        for name in ("buffer_size", "batch_size", "target_update", "train_frequency", "epsilon_decay_steps", "gradient_steps", "n_step"):
             _require(getattr(self, name) >= 1, name, "must be >= 1")
         _require(self.learning_starts >= 0, "learning_starts", "must be >= 0")
+        _require(self.collision_penalty <= 0.0, "collision_penalty", f"must be <= 0 (a penalty), got {self.collision_penalty}")
         _positive(self, "lr")
         _non_negative(self, "max_grad_norm")
 

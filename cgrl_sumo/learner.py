@@ -7,6 +7,7 @@ changes the maths.
 
 from __future__ import annotations
 
+from collections import deque
 from typing import NamedTuple
 
 import numpy as np
@@ -28,6 +29,7 @@ class ReplayBatch(NamedTuple):
     next_features: Tensor  # (B, N, F)
     next_adjacency: Tensor  # (B, N, N)
     terminated: Tensor  # (B,) 1.0 on collision/arrival; truncation is not termination
+    discount: Tensor  # (B,) gamma^k, k the number of rewards summed in ``rewards`` (n-step)
 
 
 class ReplayBuffer:
@@ -46,11 +48,14 @@ class ReplayBuffer:
         self.next_features = np.zeros((capacity, N, F_), dtype=np.float32)
         self.next_adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
         self.terminated = np.zeros(capacity, dtype=np.float32)
+        self.discount = np.zeros(capacity, dtype=np.float32)
 
-    def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool) -> None:
+    def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float) -> None:
+        """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them."""
         i = self.position
         self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
+        self.discount[i] = discount
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -69,18 +74,20 @@ class ReplayBuffer:
             next_features=t(self.next_features[index]),
             next_adjacency=t(self.next_adjacency[index]).float(),
             terminated=t(self.terminated[index]),
+            discount=t(self.discount[index]),
         )
 
-    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated")
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount")
 
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
         return {"size": self.size, "position": self.position} | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS}
 
-    def load_state_dict(self, state: dict) -> None:
+    def load_state_dict(self, state: dict, gamma: float) -> None:
+        """``gamma`` fills the discounts of a buffer saved before they were stored (1-step)."""
         self.size, self.position = int(state["size"]), int(state["position"])
         for k in self.ARRAYS:
-            getattr(self, k)[: self.size] = state[k]
+            getattr(self, k)[: self.size] = state[k] if k in state else gamma
 
 
 class UpdateStats(NamedTuple):
@@ -101,6 +108,7 @@ class DQNLearner:
         self.q_target.eval()
         self.optimizer = torch.optim.Adam(self.q_online.parameters(), lr=learner.lr, fused=True)  # 4x faster step on CPU
         self.buffer = ReplayBuffer(learner.buffer_size, rows)
+        self.pending: deque = deque()  # the episode's last n_step transitions, not yet in the buffer
         self.rng = np.random.default_rng(seed)  # exploration and replay sampling
         self.env_steps = 0
         self.updates = 0
@@ -124,14 +132,32 @@ class DQNLearner:
             return int(self.rng.integers(3))
         return self.greedy(obs)
 
-    def observe(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool) -> UpdateStats | None:
-        """Stores a transition and runs an update when one is due."""
-        self.buffer.add(obs, action, reward, next_obs, terminated)
+    def observe(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool,
+                truncated: bool = False) -> UpdateStats | None:
+        """Stores a transition and runs the updates when they are due (the last one's stats)."""
+        self._store(obs, action, reward, next_obs, terminated, truncated)
         self.env_steps += 1
         c = self.config
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
             return None
-        return self.update(self.buffer.sample(c.batch_size, self.rng))
+        for _ in range(c.gradient_steps):
+            stats = self.update(self.buffer.sample(c.batch_size, self.rng))
+        return stats
+
+    def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool) -> None:
+        """n-step: a transition enters the buffer once n rewards follow it or its episode ends,
+        with their discounted sum, the state n steps on and gamma^k for the k summed."""
+        n, gamma = self.config.n_step, self.config.gamma
+        self.pending.append((obs, action, reward))
+        done = terminated or truncated
+        while self.pending and (len(self.pending) == n or done):
+            first_obs, first_action, _ = self.pending[0]
+            rewards = [r for _, _, r in self.pending]
+            ret = sum(r * gamma**k for k, r in enumerate(rewards))
+            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma ** len(rewards))
+            self.pending.popleft()
+            if not done:
+                break
 
     def update(self, batch: ReplayBatch) -> UpdateStats:
         c = self.config
@@ -145,7 +171,7 @@ class DQNLearner:
             else:  # DQN: max over the target network
                 next_action = next_q_target.argmax(1, keepdim=True)
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
-            td_target = batch.rewards + c.gamma * (1.0 - batch.terminated) * next_q  # eq. 16
+            td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
 
         q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency)  # (B, A), CGRL's terms or None
         q_taken = q.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
@@ -186,7 +212,7 @@ class DQNLearner:
         self.q_online.load_state_dict(state["q_online"])
         self.q_target.load_state_dict(state["q_target"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self.buffer.load_state_dict(state["buffer"])
+        self.buffer.load_state_dict(state["buffer"], self.config.gamma)
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         self.env_steps, self.updates = int(state["env_steps"]), int(state["updates"])

@@ -23,7 +23,8 @@ MODELS = tuple(MODEL_PRESETS)
 # that of the random network (docs/RESULTS.md).
 LEARNER_PRESETS_VALUES: dict[str, dict[str, dict]] = {
     "default": {},
-    "table2": {"learner": {"target_update": 5000, "lr": 1e-4, "epsilon": 0.1, "epsilon_start": 0.1, "epsilon_decay_steps": 1}},
+    "table2": {"learner": {"target_update": 5000, "lr": 1e-4, "epsilon": 0.1, "epsilon_start": 0.1, "epsilon_decay_steps": 1,
+                           "n_step": 1, "collision_penalty": 0.0}},
 }
 LEARNER_PRESETS = tuple(LEARNER_PRESETS_VALUES)
 

@@ -99,7 +99,11 @@ def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenari
 
 # Fields added after runs were written with the behaviour they now make optional: a
 # config.json without them reads as the version that wrote it, not as today's default.
-LEGACY_FIELDS = {"causal": {"mask": "paper", "lambda_info": 1.0}}
+LEGACY_FIELDS = {
+    "causal": {"mask": "paper", "lambda_info": 1.0},
+    "model": {"readout": "mean"},
+    "learner": {"n_step": 1, "gradient_steps": 1, "collision_penalty": 0.0},
+}
 
 
 def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:

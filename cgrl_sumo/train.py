@@ -170,10 +170,12 @@ class Trainer:
         total, speeds, losses, td_losses = 0.0, [], [], []
         causal_sums: dict[str, list[float]] = {k: [] for k in CAUSAL_COLUMNS}
         epsilon, info = learner.epsilon(), {}
+        penalty = self.config.learner.collision_penalty
         seed = train_episode_seed(self.config.run.seed, self.episode)
         for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng):
             epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
-            stats = learner.observe(step.obs, step.action, step.reward, step.next_obs, step.terminated)
+            trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises
+            stats = learner.observe(step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated)
             if stats is not None:
                 losses.append(stats.loss)
                 td_losses.append(stats.td_loss)

@@ -45,7 +45,7 @@ def test_double_vs_plain_dqn_target():
     target = torch.tensor([[1.0, 5.0, 3.0]])
     features = torch.zeros(1, N, 7)
     batch = ReplayBatch(features, torch.zeros(1, N, N), torch.tensor([0]), torch.tensor([1.0]), features,
-                        torch.zeros(1, N, N), torch.tensor([0.0]))
+                        torch.zeros(1, N, N), torch.tensor([0.0]), torch.tensor([0.95]))
     for double, expected in [(True, 1 + 0.95 * 3), (False, 1 + 0.95 * 5)]:
         learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(double=double), CausalConfig(), N)
         learner.q_online, learner.q_target = FixedQ(online), FixedQ(target)
@@ -90,13 +90,49 @@ def test_target_sync_schedule():
     learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(target_update=3, lr=1e-2), CausalConfig(), N)
     rng = np.random.default_rng(0)
     for _ in range(80):
-        learner.buffer.add(graph(4, rng), 1, 1.0, graph(4, rng), False)
+        learner.buffer.add(graph(4, rng), 1, 1.0, graph(4, rng), False, 0.95)
     same = lambda: all(torch.equal(p, q) for p, q in zip(learner.q_online.parameters(), learner.q_target.parameters()))
     history = []
     for _ in range(7):
         learner.update(learner.buffer.sample(16, rng))
         history.append(same())
     assert history == [False, False, True, False, False, True, False]
+
+
+@pytest.mark.parametrize("terminated", [True, False])
+def test_n_step_transitions(terminated):
+    """n = 3: each stored transition sums the next three rewards (fewer at the episode's end),
+    bootstraps from the state three steps on with gamma^3, and only the episode's real end
+    (not a truncation) is stored as termination; 1-step stores gamma."""
+    gamma = 0.9
+    learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(n_step=3, gamma=gamma, learning_starts=10**6), CausalConfig(), N)
+    rng = np.random.default_rng(0)
+    states = [graph(4, rng) for _ in range(6)]
+    for t in range(5):
+        end = t == 4
+        learner.observe(states[t], t % 3, float(t + 1), states[t + 1], end and terminated, end and not terminated)
+    buffer = learner.buffer
+    assert buffer.size == 5 and not learner.pending
+    expected = [1 + 2 * gamma + 3 * gamma**2, 2 + 3 * gamma + 4 * gamma**2, 3 + 4 * gamma + 5 * gamma**2, 4 + 5 * gamma, 5.0]
+    np.testing.assert_allclose(buffer.rewards[:5], expected, rtol=1e-6)
+    np.testing.assert_allclose(buffer.discount[:5], [gamma**3] * 3 + [gamma**2, gamma], rtol=1e-6)
+    for i, later in enumerate([3, 4, 5, 5, 5]):
+        np.testing.assert_array_equal(buffer.features[i], states[i]["features"])
+        np.testing.assert_array_equal(buffer.next_features[i], states[later]["features"])
+    np.testing.assert_array_equal(buffer.actions[:5], [0, 1, 2, 0, 1])
+    assert buffer.terminated[:5].tolist() == [0, 0, float(terminated), float(terminated), float(terminated)]
+    one_step = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(n_step=1, gamma=gamma, learning_starts=10**6), CausalConfig(), N)
+    one_step.observe(states[0], 2, 3.0, states[1], False)
+    assert one_step.buffer.size == 1 and one_step.buffer.rewards[0] == 3.0
+    assert one_step.buffer.discount[0] == pytest.approx(gamma)
+
+
+def test_gradient_steps_per_env_step():
+    learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(gradient_steps=3, n_step=1, learning_starts=0, batch_size=4), CausalConfig(), N)
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        learner.observe(graph(4, rng), 0, 1.0, graph(4, rng), False)
+    assert learner.updates == 3 * 3  # updates from the 4th step (a batch in the buffer) on
 
 
 def test_epsilon_schedule():
@@ -119,7 +155,7 @@ def test_fits_a_fixed_batch(name):
     learner = DQNLearner(config.model, config.learner, config.causal, N, seed=0)
     rng = np.random.default_rng(0)
     for k in range(32):
-        learner.buffer.add(graph(3 + k % 10, rng), k % 3, float(rng.normal()), graph(5, rng), bool(k % 4 == 0))
+        learner.buffer.add(graph(3 + k % 10, rng), k % 3, float(rng.normal()), graph(5, rng), bool(k % 4 == 0), 0.95)
     batch = learner.buffer.batch(np.arange(32))
     first = learner.update(batch).td_loss
     for _ in range(300):
@@ -136,8 +172,8 @@ def test_presets_are_independent_flags():
     assert make_train_config("cgrl", {}).model.causal and not make_train_config("gcn-gat-d3qn", {}).model.causal
     table2 = make_train_config("cgrl", {"preset": "table2"}, {"model.hidden": 32})  # Table II, then the settings
     assert (table2.learner.gamma, table2.learner.buffer_size, table2.learner.batch_size, table2.learner.lr,
-            table2.learner.epsilon, table2.learner.epsilon_start, table2.learner.target_update) == (
-        0.95, 100_000, 64, 1e-4, 0.1, 0.1, 5000)
+            table2.learner.epsilon, table2.learner.epsilon_start, table2.learner.target_update,
+            table2.learner.n_step, table2.learner.collision_penalty) == (0.95, 100_000, 64, 1e-4, 0.1, 0.1, 5000, 1, 0.0)
     assert table2.run.preset == "table2" and table2.model.causal and table2.model.hidden == 32
     defaults = LearnerConfig()  # learns in 1000 episodes: Table II's gamma, buffer and batch, faster sync
     assert (defaults.gamma, defaults.buffer_size, defaults.batch_size, defaults.lr, defaults.target_update) == (

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from cgrl_sumo.models import MODELS
-from cgrl_sumo.config import CausalConfig
+from cgrl_sumo.config import CausalConfig, LearnerConfig
 from cgrl_sumo.runs import make_train_config, read_run_config
 from cgrl_sumo.train import Trainer
 
@@ -45,12 +45,24 @@ def test_a_config_written_before_the_mask_option_reads_as_the_paper_mask(tmp_pat
     path = trainer.run_dir / "config.json"
     saved = json.loads(path.read_text())
     del saved["train"]["causal"]["mask"], saved["train"]["causal"]["lambda_info"]
+    for field in ("n_step", "gradient_steps", "collision_penalty"):
+        del saved["train"]["learner"][field]
+    del saved["train"]["model"]["readout"]
     path.write_text(json.dumps(saved))
     config, _ = read_run_config(trainer.run_dir)
     assert (config.causal.mask, config.causal.lambda_info) == ("paper", 1.0)
+    assert (config.learner.n_step, config.learner.collision_penalty, config.model.readout) == (1, 0.0, "mean")
     assert CausalConfig().mask == "gate"  # today's default differs: the saved run keeps its own
+    assert (LearnerConfig().n_step, LearnerConfig().collision_penalty) == (3, -18.0)
     done = cli("evaluate", str(trainer.run_dir), "--episodes", "2", "--json")
     assert done.returncode == 0, done.stderr  # its checkpoint (no gate weights) loads
+    checkpoint = trainer.run_dir / "checkpoint.pt"
+    state = torch.load(checkpoint, weights_only=False)
+    del state["learner"]["buffer"]["discount"]  # a replay buffer saved before n-step
+    torch.save(state, checkpoint)
+    done = cli("train", "--resume", str(trainer.run_dir), "--episodes", "3", "--no-progress")
+    assert done.returncode == 0, done.stderr
+    assert len(list(csv.DictReader(open(trainer.run_dir / "episodes.csv")))) == 3
 
 
 def test_run_folder_is_self_describing(tmp_path):
@@ -232,9 +244,10 @@ def test_truncation_is_not_stored_as_termination(tmp_path):
     assert buffer.size == 6 and buffer.terminated[: buffer.size].sum() == 0
     full = Trainer.create(make(tmp_path / "long", 3), {"traffic__hv_count": 0}, progress=False)
     full.run()  # 13 s on the empty junction: an episode ends by arrival (terminated) or by time (not)
-    buffer, start = full.learner.buffer, 0
+    buffer, start, n = full.learner.buffer, 0, full.config.learner.n_step
     for row in csv.DictReader(open(full.run_dir / "episodes.csv")):
         end = start + int(row["length"])
-        assert list(buffer.terminated[start:end]) == [0.0] * (end - start - 1) + [float(row["arrived"] == "1")]
+        last = min(n, end - start)  # the n-step windows that reach the episode's end do not bootstrap on arrival
+        assert list(buffer.terminated[start:end]) == [0.0] * (end - start - last) + [float(row["arrived"] == "1")] * last
         start = end
     assert start == buffer.size

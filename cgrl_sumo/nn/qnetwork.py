@@ -82,14 +82,15 @@ class QOutputs(NamedTuple):
 class QHead(nn.Module):
     """Two fully connected layers with ReLU, then a plain or dueling head (paper eq. 14).
 
-    Shapes: graph embedding (B, hidden) -> Q (B, n_actions)
+    Shapes: graph embedding (B, hidden), or (B, 2 hidden) with the ego-mean readout -> Q (B, n_actions)
     """
 
     def __init__(self, config: ModelConfig, n_actions: int = 3):
         super().__init__()
         self.dueling = config.dueling
         F_ = config.fc_hidden
-        self.fc = nn.Sequential(nn.Linear(config.hidden, F_), nn.ReLU(), nn.Linear(F_, F_), nn.ReLU())
+        width = config.hidden * (2 if config.readout == "ego-mean" else 1)
+        self.fc = nn.Sequential(nn.Linear(width, F_), nn.ReLU(), nn.Linear(F_, F_), nn.ReLU())
         if config.dueling:
             self.value, self.advantage = nn.Linear(F_, 1), nn.Linear(F_, n_actions)
         else:
@@ -134,5 +135,8 @@ class QNetwork(nn.Module):
             causal = self.vgae(features, adjacency, mask, sample=self.training)
             adjacency = causal.causal_adjacency
         nodes = self.encoder(features, adjacency, mask)  # (B, N, H)
-        q = self.head(masked_mean(nodes, mask))  # (B, A)
+        embedding = masked_mean(nodes, mask)  # (B, H)
+        if self.config.readout == "ego-mean":
+            embedding = torch.cat([nodes[:, 0], embedding], dim=1)  # (B, 2H): row 0 is the ego
+        q = self.head(embedding)  # (B, A)
         return QOutputs(q, causal)
