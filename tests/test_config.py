@@ -41,6 +41,17 @@ def test_nested_partial_overrides_keep_every_other_default():
         override(TrainConfig(), {"learner.gamma": 2})
 
 
+@pytest.mark.parametrize("setting,message", [
+    ({"learner.n_step": 0}, r"learner\.n_step: must be >= 1"),
+    ({"learner.gradient_steps": 0}, r"learner\.gradient_steps: must be >= 1"),
+    ({"learner.collision_penalty": 5}, r"learner\.collision_penalty: must be <= 0"),
+    ({"model.readout": "max"}, r"model\.readout: must be one of"),
+])
+def test_learner_options_name_the_field(setting, message):
+    with pytest.raises(ConfigError, match=message):
+        override(TrainConfig(), setting)
+
+
 def test_scenario_overrides_name_section_and_field():
     scenario = load_scenario("left")
     with pytest.raises(ConfigError) as error:

@@ -86,6 +86,20 @@ def test_padding_rows_change_nothing(name):
     assert torch.allclose(net(f, a), net(noisy, a), atol=1e-6)
 
 
+@pytest.mark.parametrize("readout", ["mean", "ego-mean"])
+def test_readout_sees_the_ego_row_only_when_asked(readout):
+    """The mean readout is blind to which present row is the ego (a relabelling of rows 0
+    and 1 leaves Q unchanged); ego-mean concatenates row 0's embedding, so it is not."""
+    torch.manual_seed(0)
+    net = QNetwork(ModelConfig(encoder="gcn-gat", readout=readout)).eval()
+    rng = np.random.default_rng(2)
+    g = graph(6, rng)
+    f, a = torch.from_numpy(g["features"])[None], torch.from_numpy(g["adjacency"])[None]
+    order = torch.tensor([1, 0] + list(range(2, N)))
+    swapped = net(f[:, order], a[:, order][:, :, order])
+    assert torch.allclose(net(f, a), swapped, atol=1e-5) == (readout == "mean")
+
+
 def test_target_sync_schedule():
     learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(target_update=3, lr=1e-2), CausalConfig(), N)
     rng = np.random.default_rng(0)
