@@ -133,8 +133,9 @@ class DQNLearner:
         return self.greedy(obs)
 
     def observe(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool,
-                truncated: bool = False) -> UpdateStats | None:
-        """Stores a transition and runs the updates when they are due (the last one's stats)."""
+                truncated: bool) -> UpdateStats | None:
+        """Stores a transition and runs the updates when they are due (the last one's stats).
+        ``truncated`` ends the episode too: its pending n-step transitions enter the buffer."""
         self._store(obs, action, reward, next_obs, terminated, truncated)
         self.env_steps += 1
         c = self.config

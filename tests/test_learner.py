@@ -136,7 +136,7 @@ def test_n_step_transitions(terminated):
     np.testing.assert_array_equal(buffer.actions[:5], [0, 1, 2, 0, 1])
     assert buffer.terminated[:5].tolist() == [0, 0, float(terminated), float(terminated), float(terminated)]
     one_step = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(n_step=1, gamma=gamma, learning_starts=10**6), CausalConfig(), N)
-    one_step.observe(states[0], 2, 3.0, states[1], False)
+    one_step.observe(states[0], 2, 3.0, states[1], False, False)
     assert one_step.buffer.size == 1 and one_step.buffer.rewards[0] == 3.0
     assert one_step.buffer.discount[0] == pytest.approx(gamma)
 
@@ -145,7 +145,7 @@ def test_gradient_steps_per_env_step():
     learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(gradient_steps=3, n_step=1, learning_starts=0, batch_size=4), CausalConfig(), N)
     rng = np.random.default_rng(0)
     for _ in range(6):
-        learner.observe(graph(4, rng), 0, 1.0, graph(4, rng), False)
+        learner.observe(graph(4, rng), 0, 1.0, graph(4, rng), False, False)
     assert learner.updates == 3 * 3  # updates from the 4th step (a batch in the buffer) on
 
 
