@@ -1,7 +1,20 @@
+import signal
 import subprocess
 import sys
 
 import pytest
+
+
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture
+def interruptible():
+    """``preexec_fn`` for a CLI subprocess the test will Ctrl-C: a shell's background job
+    (``cmd &`` in a CI script) starts with SIGINT ignored, Python keeps an ignored SIGINT
+    ignored, and the test would measure the shell instead of the CLI."""
+    return _default_sigint
 
 
 def run_cli(*args: str, check: bool = False, timeout: float = 600) -> subprocess.CompletedProcess:

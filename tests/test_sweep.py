@@ -131,12 +131,12 @@ def test_sweep_joins_a_cluster_started_with_ray_start(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
-def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path, signum):
+def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path, signum, interruptible):
     out = tmp_path / "sweep"
     command = [sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(out), *TINY, "--episodes", "40",
                "--eval-episodes", "5", "--checkpoint-every", "5", "--workers", "1"]
     log = out / "runs" / "sumo__right__gcn-dqn__s0" / "episodes.csv"
-    driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
     deadline = time.time() + 300
     while time.time() < deadline and not (log.is_file() and len(_csv_episodes(log.parent)) >= 12):
         time.sleep(0.2)

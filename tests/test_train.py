@@ -147,7 +147,7 @@ def test_bad_input_exits_2_and_loses_nothing(tmp_path, cli):
 
 
 @pytest.mark.slow
-def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
+def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path, interruptible):
     import signal
     import subprocess
     import sys
@@ -157,7 +157,7 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path):
     process = subprocess.Popen(
         [sys.executable, "-m", "cgrl_sumo.cli", "train", "--model", "gcn-dqn", "--episodes", "100000", "--out", str(out),
          "--checkpoint-every", "100000", "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible,
     )
     log = out / "sumo__left__gcn-dqn__s0" / "episodes.csv"
     deadline = time.time() + 120
