@@ -147,16 +147,16 @@ class DQNLearner:
 
     def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool) -> None:
         """n-step: a transition enters the buffer once n rewards follow it or its episode ends,
-        with their discounted sum, the state n steps on and gamma^k for the k summed."""
+        with their discounted sum, the state n steps on and gamma^k for the k summed. The
+        pending observations are held by reference (the env builds fresh arrays each step)."""
         n, gamma = self.config.n_step, self.config.gamma
         self.pending.append((obs, action, reward))
         done = terminated or truncated
         while self.pending and (len(self.pending) == n or done):
-            first_obs, first_action, _ = self.pending[0]
-            rewards = [r for _, _, r in self.pending]
-            ret = sum(r * gamma**k for k, r in enumerate(rewards))
-            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma ** len(rewards))
-            self.pending.popleft()
+            k = len(self.pending)  # rewards summed: n, or fewer at the episode's end
+            ret = sum(r * gamma**i for i, (_, _, r) in enumerate(self.pending))
+            first_obs, first_action, _ = self.pending.popleft()
+            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma**k)
             if not done:
                 break
 

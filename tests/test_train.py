@@ -251,3 +251,19 @@ def test_truncation_is_not_stored_as_termination(tmp_path):
         assert list(buffer.terminated[start:end]) == [0.0] * (end - start - last) + [float(row["arrived"] == "1")] * last
         start = end
     assert start == buffer.size
+
+
+def test_the_collision_penalty_enters_the_replay_not_the_log(tmp_path):
+    """1-step, so each decision is one buffer row: per episode the stored rewards sum to the
+    logged return (the scenario's reward) plus the penalty once if the episode collided."""
+    config = make_train_config("gcn-d3qn", {"episodes": 12, "out": str(tmp_path), "scenario": "left"},
+                               {"learner.n_step": 1, "learner.collision_penalty": -18, "learner.learning_starts": 10**6})
+    trainer = Trainer.create(config, {"traffic__demand": "keep"}, progress=False)  # saturated: collisions are common
+    trainer.run()
+    rows, buffer, start = list(csv.DictReader(open(trainer.run_dir / "episodes.csv"))), trainer.learner.buffer, 0
+    for row in rows:
+        end = start + int(row["length"])
+        expected = float(row["return"]) - 18.0 * int(row["crashed"])
+        assert buffer.rewards[start:end].sum() == pytest.approx(expected, abs=1e-3)
+        start = end
+    assert start == buffer.size and any(row["crashed"] == "1" for row in rows)  # the penalty was exercised
