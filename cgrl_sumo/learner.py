@@ -105,7 +105,7 @@ class DQNLearner:
         self.q_online = QNetwork(model, causal)
         self.q_target = QNetwork(model, causal)
         self.q_target.load_state_dict(self.q_online.state_dict())
-        self.q_target.eval()
+        self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
         self.optimizer = torch.optim.Adam(self.q_online.parameters(), lr=learner.lr, fused=True)  # 4x faster step on CPU
         self.buffer = ReplayBuffer(learner.buffer_size, rows)
         self.pending: deque = deque()  # the episode's last n_step transitions, not yet in the buffer
@@ -114,16 +114,17 @@ class DQNLearner:
         self.updates = 0
 
     def epsilon(self) -> float:
-        """Linear schedule from epsilon_start to epsilon (constant 0.1 by default, Table II)."""
+        """Linear schedule from epsilon_start to epsilon over epsilon_decay_steps env steps (default 1.0 -> 0.05;
+        Table II: constant 0.1)."""
         c = self.config
         fraction = min(self.env_steps / c.epsilon_decay_steps, 1.0)
         return c.epsilon_start + fraction * (c.epsilon - c.epsilon_start)
 
-    @torch.no_grad()
     def greedy(self, obs: dict) -> int:
-        self.q_online.eval()
-        q = self.q_online(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None])
-        self.q_online.train()
+        """The online network's argmax for one observation: no autograd, no sampling, no
+        module mode flips; the arrays are read in place (a batch of one is a view)."""
+        with torch.inference_mode():
+            q = self.q_online(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None], sample=False)
         return int(q.argmax(1).item())
 
     def act(self, obs: dict) -> int:
@@ -162,19 +163,18 @@ class DQNLearner:
 
     def update(self, batch: ReplayBatch) -> UpdateStats:
         c = self.config
-        self.q_online.train()
+        B = batch.actions.shape[0]
         with torch.no_grad():
-            next_q_target = self.q_target(batch.next_features, batch.next_adjacency)  # (B, A)
+            next_q_target = self.q_target(batch.next_features, batch.next_adjacency, sample=False)  # (B, A)
             if c.double:  # Double DQN: the online network picks, the target evaluates
-                self.q_online.eval()
-                next_action = self.q_online(batch.next_features, batch.next_adjacency).argmax(1, keepdim=True)
-                self.q_online.train()
+                next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
             else:  # DQN: max over the target network
                 next_action = next_q_target.argmax(1, keepdim=True)
+        q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True)  # (B, A), CGRL's terms or None
+        with torch.no_grad():
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
 
-        q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency)  # (B, A), CGRL's terms or None
         q_taken = q.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
         td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
         loss, causal_terms = td_loss, {}

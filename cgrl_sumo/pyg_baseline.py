@@ -40,10 +40,11 @@ class PyGQNetwork(nn.Module):
             self.gat_a, self.gat_b = GATv2Conv(H, H // heads, heads), GATv2Conv(H, H // heads, heads)
         self.head = QHead(config, n_actions)
 
-    def forward(self, features: Tensor, adjacency: Tensor) -> Tensor:
+    def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
         return self.forward_with_causal(features, adjacency).q
 
-    def forward_with_causal(self, features: Tensor, adjacency: Tensor) -> QOutputs:
+    def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> QOutputs:
+        """``sample`` is accepted for the learner's calls and unused (no causal module)."""
         x, edge_index, batch = dense_to_sparse(features, adjacency)
         x = self.project(x)
         kind = self.config.encoder

@@ -31,10 +31,10 @@ class FixedQ(torch.nn.Module):
         self.table = table
         self.dummy = torch.nn.Parameter(torch.zeros(()))
 
-    def forward(self, features, adjacency):
+    def forward(self, features, adjacency, sample=None):
         return self.forward_with_causal(features, adjacency).q
 
-    def forward_with_causal(self, features, adjacency):
+    def forward_with_causal(self, features, adjacency, sample=None):
         q = self.table[features[:, 0, 1].long()] + self.dummy
         return QOutputs(q, None)
 

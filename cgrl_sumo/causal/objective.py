@@ -12,6 +12,7 @@ action labels, no gradient).
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor
 
 from cgrl_sumo.causal.renyi import entropy_of_gram, gram_matrix
@@ -44,15 +45,19 @@ def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalC
         total = total + config.lambda_info * (mi.float() - cmi.float())
         terms |= {"mi": mi.item(), "cmi": cmi.item()}
     reconstruction = vgae_loss(out)
-    edges = out.adjacency > 0
+    edges = (out.adjacency > 0).to(out.mu.dtype)  # (B, N, N) 1 on observed edges
+    n_edges = edges.sum()
     sparsity = out.causal_adjacency.sum() / out.adjacency.sum().clamp(min=1.0)
     if config.mask == "gate":
-        kl = bernoulli_kl(out.edge_probability[edges], config.gate_prior).mean() if edges.any() else sparsity * 0.0
+        kl = (bernoulli_kl(out.edge_probability, config.gate_prior) * edges).sum() / n_edges.clamp(min=1.0)
         regulariser = config.lambda_gate * kl
     else:
         regulariser = config.lambda_sparsity * sparsity
     total = total + config.lambda_vgae * reconstruction + regulariser
-    probability = out.edge_probability.detach()[edges]
-    spread = probability.std().item() if probability.numel() > 1 else 0.0
+    with torch.no_grad():  # std of p_ij over observed edges (unbiased), by masked sums
+        probability = out.edge_probability
+        mean = (probability * edges).sum() / n_edges.clamp(min=1.0)
+        variance = (((probability - mean) * edges) ** 2).sum() / (n_edges - 1.0).clamp(min=1.0)
+        spread = variance.sqrt().item() if n_edges.item() > 1 else 0.0
     terms |= {"sparsity": sparsity.item(), "vgae": reconstruction.item(), "spread": spread}
     return total, terms

@@ -11,7 +11,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from cgrl_sumo.config import CausalConfig
-from cgrl_sumo.nn.layers import DenseGCNConv, normalized_adjacency
+from cgrl_sumo.nn.layers import DenseGCNConv, gcn_propagate, normalized_adjacency
 
 
 class CausalOutputs(NamedTuple):
@@ -26,6 +26,10 @@ class CausalOutputs(NamedTuple):
     causal_adjacency: Tensor  # (B, N, N) A_c
     adjacency: Tensor  # (B, N, N) the observed A
     mask: Tensor  # (B, N)
+
+    def head(self, count: int) -> "CausalOutputs":
+        """The outputs of the batch's first ``count`` graphs."""
+        return CausalOutputs(*(field[:count] for field in self))
 
 
 class CausalVGAE(nn.Module):
@@ -75,13 +79,24 @@ class CausalVGAE(nn.Module):
         if self.gate is not None:
             self.gate.reset_parameters()
 
-    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor, sample: bool = True) -> CausalOutputs:
+    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor, sample: bool | int = True) -> CausalOutputs:
+        """``sample``: True draws the training samples for every graph, False for none (the
+        posterior mean and p_ij), an int k for the first k graphs of the batch only."""
+        B = features.shape[0]
+        sampled = B if sample is True else int(sample)  # graphs 0 .. sampled-1 draw samples
         norm = normalized_adjacency(adjacency)  # (B, N, N)
-        hidden = torch.relu(self.gcn(features, norm, mask))  # (B, N, Hv)
-        mu = self.gcn_mu(hidden, norm, mask)  # (B, N, L)
-        logvar = self.gcn_logvar(hidden, norm, mask).clamp(-10.0, 10.0)
-        weights = mask.unsqueeze(-1).to(mu.dtype)
-        z_sample = (mu + torch.randn_like(mu) * torch.exp(0.5 * logvar) if sample else mu) * weights
+        hidden = torch.relu(self.gcn(features, norm))  # (B, N, Hv); absent rows read nothing
+        L = self.config.latent
+        # mu and log sigma^2 as one propagation of the stacked weights (their GCNs share Ã and H)
+        weight = torch.cat([self.gcn_mu.weight, self.gcn_logvar.weight])
+        bias = torch.cat([self.gcn_mu.bias, self.gcn_logvar.bias])
+        weights = mask.unsqueeze(-1).to(features.dtype)  # (B, N, 1)
+        both = gcn_propagate(hidden, norm, weight, bias, weights)  # (B, N, 2L)
+        mu, logvar = both[..., :L], both[..., L:].clamp(-10.0, 10.0)
+        z_sample = mu
+        if sampled:
+            noise = torch.randn_like(mu[:sampled]) * torch.exp(0.5 * logvar[:sampled])
+            z_sample = torch.cat([mu[:sampled] + noise * weights[:sampled], mu[sampled:]]) if sampled < B else mu + noise * weights
         Lc = self.config.causal_dim
         z_causal, z_spurious = mu[..., :Lc], mu[..., Lc:]  # (B, N, Lc), (B, N, L - Lc); zero on absent nodes
         if self.gate is None:
@@ -90,7 +105,10 @@ class CausalVGAE(nn.Module):
         else:
             logits = self.gate(z_causal)  # (B, N, N)
             probability = torch.sigmoid(logits)
-            kept = relaxed_bernoulli(logits, self.config.gate_temperature) if sample else probability
+            kept = probability
+            if sampled:
+                relaxed = relaxed_bernoulli(logits[:sampled], self.config.gate_temperature)
+                kept = torch.cat([relaxed, probability[sampled:]]) if sampled < B else relaxed
         causal_adjacency = kept * adjacency  # observed edges only
         return CausalOutputs(z_causal, z_spurious, z_sample, mu, logvar, probability, causal_adjacency, adjacency, mask)
 
@@ -169,15 +187,14 @@ def vgae_loss(out: CausalOutputs) -> Tensor:
     z = out.z_sample  # (B, N, L)
     B, N, _ = z.shape
     present = out.mask.unsqueeze(-1) & out.mask.unsqueeze(-2)  # (B, N, N)
-    pairs = present & ~torch.eye(N, dtype=torch.bool, device=z.device)
-    logits = (z @ z.transpose(1, 2))[pairs]
-    target = out.adjacency[pairs]
+    pairs = (present & ~torch.eye(N, dtype=torch.bool, device=z.device)).to(z.dtype)  # 1 on pairs of present vehicles
+    count = pairs.sum()
+    target = out.adjacency * pairs
     positives = target.sum()
-    negatives = target.numel() - positives
-    pos_weight = (negatives / positives.clamp(min=1.0)).clamp(min=1.0).detach()
-    reconstruction = (
-        F.binary_cross_entropy_with_logits(logits, target, pos_weight=pos_weight) if logits.numel() else z.sum() * 0.0
-    )
+    pos_weight = ((count - positives) / positives.clamp(min=1.0)).clamp(min=1.0).detach()
+    # the mean over pairs of present vehicles, as a weighted sum over all N^2 (no boolean indexing)
+    bce = F.binary_cross_entropy_with_logits(z @ z.transpose(1, 2), target, pos_weight=pos_weight, reduction="none")
+    reconstruction = (bce * pairs).sum() / count.clamp(min=1.0)
     # KL per graph as the VGAE reference normalises it: (1 / n) * mean over the graph's n
     # nodes. Without the 1 / n the KL outweighs the reconstruction and the posterior
     # collapses to the prior (mu -> 0, A_c -> 0.5 A), which a first CGRL run showed.

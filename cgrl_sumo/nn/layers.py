@@ -7,8 +7,14 @@ passing by 3-10x at this size (see ``cgrl-sumo bench learner``); each layer is c
 numerically against its PyTorch Geometric counterpart in ``tests/nn/``.
 
 Conventions: adjacencies carry no self-loops (layers add them); absent nodes have no
-edges, so present nodes never read from them; outputs of absent nodes are zeroed. Masks
-are (B, N) bool or, precomputed once per forward, (B, N, 1) float (:func:`node_weights`).
+edges, so present nodes never read from them; a layer given a mask zeroes the outputs of
+absent nodes. Masks are (B, N) bool or, precomputed once per forward, (B, N, 1) float
+(:func:`node_weights`); ``mask=None`` skips the zeroing, which a stack of layers needs only
+once, at its end, since no present node reads an absent one.
+
+Speed: a learner update runs a few thousand small ops, so each layer is written in as few
+as the maths allows (fused products, ``baddbmm`` for residuals, one softmax per
+attention layer); ``cgrl-sumo bench learner`` measures it.
 """
 
 from __future__ import annotations
@@ -48,7 +54,7 @@ def masked_mean(x: Tensor, mask: Tensor) -> Tensor:
     Shapes: x (B, N, F), mask (B, N) -> (B, F). A graph with no present node gives 0.
     """
     weights = node_weights(mask, x.dtype)  # (B, N, 1)
-    return (x * weights).sum(1) / weights.sum(1).clamp(min=1.0)
+    return (weights.transpose(1, 2) @ x).squeeze(1) / weights.sum(1).clamp(min=1.0)
 
 
 class DenseGCNConv(nn.Module):
@@ -67,7 +73,7 @@ class DenseGCNConv(nn.Module):
 
     Shapes:
         x (B, N, F), norm_adjacency (B, N, N) from :func:`normalized_adjacency`,
-        mask (B, N) -> (B, N, F')
+        mask (B, N) or None -> (B, N, F')
     """
 
     def __init__(self, in_channels: int, out_channels: int, bias: bool = True):
@@ -82,14 +88,22 @@ class DenseGCNConv(nn.Module):
         if self.bias is not None:
             nn.init.zeros_(self.bias)
 
-    def forward(self, x: Tensor, norm_adjacency: Tensor, mask: Tensor) -> Tensor:
-        out = norm_adjacency @ (x @ self.weight.T)  # (B, N, F')
-        if self.bias is not None:
-            out = out + self.bias
-        return out * node_weights(mask, out.dtype)
+    def forward(self, x: Tensor, norm_adjacency: Tensor, mask: Tensor | None = None) -> Tensor:
+        return gcn_propagate(x, norm_adjacency, self.weight, self.bias, mask)
 
     def __repr__(self) -> str:
         return f"{self.__class__.__name__}({self.in_channels}, {self.out_channels})"
+
+
+def gcn_propagate(x: Tensor, norm_adjacency: Tensor, weight: Tensor, bias: Tensor | None, mask: Tensor | None) -> Tensor:
+    """Ã X W^T + b in two ops (one mm, one baddbmm); :class:`DenseGCNConv`'s maths, for
+    layers that stack several weights into one product (the VGAE's mu and log sigma^2).
+
+    Shapes: x (B, N, F), norm_adjacency (B, N, N), weight (F', F), bias (F',) -> (B, N, F')
+    """
+    projected = x @ weight.T  # (B, N, F')
+    out = norm_adjacency @ projected if bias is None else torch.baddbmm(bias, norm_adjacency, projected)
+    return out if mask is None else out * node_weights(mask, out.dtype)
 
 
 class DenseGCN2Conv(nn.Module):
@@ -101,7 +115,9 @@ class DenseGCN2Conv(nn.Module):
         \qquad \beta_l = \log(\lambda / l + 1)
 
     Matches ``torch_geometric.nn.GCN2Conv(channels, alpha, theta=lambda, layer=l,
-    shared_weights=True)`` (``weight1`` -> ``weight``; no bias, as there).
+    shared_weights=True)`` (``weight1`` -> ``weight``; no bias, as there). The identity
+    mapping is folded into one matrix, (1 - beta) I + beta W, so the layer is one baddbmm
+    and one mm.
 
     Args:
         channels: width of x and of the initial features x0.
@@ -110,7 +126,7 @@ class DenseGCN2Conv(nn.Module):
         layer: depth l of this layer (1-based).
 
     Shapes:
-        x (B, N, C), x0 (B, N, C), norm_adjacency (B, N, N), mask (B, N) -> (B, N, C)
+        x (B, N, C), x0 (B, N, C), norm_adjacency (B, N, N), mask (B, N) or None -> (B, N, C)
     """
 
     def __init__(self, channels: int, alpha: float, theta: float, layer: int):
@@ -118,15 +134,18 @@ class DenseGCN2Conv(nn.Module):
         self.channels, self.alpha, self.theta, self.layer = channels, alpha, theta, layer
         self.beta = math.log(theta / layer + 1.0)
         self.weight = nn.Parameter(torch.empty(channels, channels))
+        # (1 - beta) I, cast with the module (.double()) but not in its state_dict
+        self.register_buffer("kept_identity", (1.0 - self.beta) * torch.eye(channels), persistent=False)
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
         nn.init.xavier_uniform_(self.weight)
 
-    def forward(self, x: Tensor, x0: Tensor, norm_adjacency: Tensor, mask: Tensor) -> Tensor:
-        h = (1.0 - self.alpha) * (norm_adjacency @ x) + self.alpha * x0  # (B, N, C)
-        out = (1.0 - self.beta) * h + self.beta * (h @ self.weight)
-        return out * node_weights(mask, out.dtype)
+    def forward(self, x: Tensor, x0: Tensor, norm_adjacency: Tensor, mask: Tensor | None = None) -> Tensor:
+        h = torch.baddbmm(x0, norm_adjacency, x, beta=self.alpha, alpha=1.0 - self.alpha)  # (1-a) Ã x + a x0
+        mapping = torch.add(self.kept_identity, self.weight, alpha=self.beta)  # (1 - beta) I + beta W
+        out = h @ mapping  # (B, N, C)
+        return out if mask is None else out * node_weights(mask, out.dtype)
 
     def __repr__(self) -> str:
         return f"{self.__class__.__name__}({self.channels}, alpha={self.alpha}, beta={self.beta:.3f})"
@@ -134,25 +153,39 @@ class DenseGCN2Conv(nn.Module):
 
 class AttentionPairs(NamedTuple):
     """The (target i, source j) pairs attention is computed on: edges plus a self-loop on
-    every node (absent ones too, so no softmax row is empty), flattened over the batch
-    (index b * N + node)."""
+    every node (absent ones too, so no softmax row is empty), flattened over the batch."""
 
     target: Tensor  # (E,) b * N + i
     source: Tensor  # (E,) b * N + j
-    log_weight: Tensor  # (E,) log w_ij (0 for binary edges and self-loops)
+    slot: Tensor  # (E, heads) ((b * heads + h) * N + i) * W + j: the pair's place in a (B, heads, N, W) tensor
+    log_weight: Tensor | None  # (E,) log w_ij; None for a binary adjacency (every weight 1)
 
 
-def attention_pairs(adjacency: Tensor, mask: Tensor | None = None) -> AttentionPairs:
-    """Pairs of :class:`DenseGATv2Conv`, computed once per batch and shared by its layers.
+def attention_pairs(adjacency: Tensor, weighted: bool = True, heads: int = 4) -> AttentionPairs:
+    """Pairs of :class:`DenseGATv2Conv` with ``heads`` heads, computed once per batch and
+    shared by its layers. ``weighted=False`` promises a binary adjacency and skips the
+    log-weights.
 
-    Shapes: adjacency (B, N, N) binary or weighted (mask unused: every node has its loop).
+    Shapes: adjacency (B, N, N) binary or weighted.
     """
     B, N, _ = adjacency.shape
     eye = torch.eye(N, dtype=torch.bool, device=adjacency.device)
-    weights = adjacency.masked_fill(eye, 1.0)  # self-loops of weight 1
-    b, i, j = (weights > 0).nonzero(as_tuple=True)
-    log_weight = torch.log(weights[b, i, j].clamp(min=1e-12))
-    return AttentionPairs(b * N + i, b * N + j, log_weight)
+    weights = adjacency.masked_fill(eye, 1.0).reshape(-1)  # self-loops of weight 1
+    slot = (weights > 0).nonzero().squeeze(1)  # (E,)
+    target = slot // N
+    source = target - target % N + slot % N
+    log_weight = torch.log(weights.index_select(0, slot).clamp(min=1e-12)) if weighted else None
+    W = logit_width(N)
+    per_head = torch.arange(heads, device=slot.device) * (N * W)  # (heads,)
+    slot = ((slot // (N * N)) * (heads * N * W) + target % N * W + slot % N).unsqueeze(1) + per_head  # (E, heads)
+    return AttentionPairs(target, source, slot, log_weight)
+
+
+def logit_width(nodes: int) -> int:
+    """Row width of the attention logits: N rounded up to a multiple of 16 (the columns
+    past N stay -inf). torch 2.13's CPU softmax over a last axis of 15 took 16x the time of
+    one of 16 (1.9 ms against 0.13 ms on a (128, 4, 15, *) tensor, measured here)."""
+    return -(-nodes // 16) * 16
 
 
 class DenseGATv2Conv(nn.Module):
@@ -178,7 +211,7 @@ class DenseGATv2Conv(nn.Module):
         negative_slope: LeakyReLU slope (0.2 as PyG).
 
     Shapes:
-        x (B, N, F), adjacency (B, N, N) without self-loops, mask (B, N) -> (B, N, M*C);
+        x (B, N, F), adjacency (B, N, N) without self-loops, mask (B, N) or None -> (B, N, M*C);
         ``pairs`` from :func:`attention_pairs` (computed from adjacency when not given)
     """
 
@@ -201,36 +234,34 @@ class DenseGATv2Conv(nn.Module):
         nn.init.xavier_uniform_(self.att)
         nn.init.zeros_(self.bias)
 
-    def forward(self, x: Tensor, adjacency: Tensor, mask: Tensor, pairs: "AttentionPairs | None" = None) -> Tensor:
+    def forward(self, x: Tensor, adjacency: Tensor, mask: Tensor | None = None, pairs: AttentionPairs | None = None) -> Tensor:
         B, N, _ = x.shape
         H, C = self.heads, self.out_channels
-        pairs = pairs if pairs is not None else attention_pairs(adjacency, mask)
-        x_l = self.lin_l(x).view(B * N, H, C)  # sources j
-        x_r = self.lin_r(x).view(B * N, H, C)  # targets i
+        pairs = pairs if pairs is not None else attention_pairs(adjacency, heads=H)
+        if pairs.slot.shape[1] != H:
+            raise ValueError(f"attention pairs were computed for {pairs.slot.shape[1]} heads, the layer has {H}")
+        # W_l x and W_r x as one product (B*N, 2HC): sources j | targets i
+        both = F.linear(x.reshape(B * N, -1), torch.cat([self.lin_l.weight, self.lin_r.weight]),
+                        torch.cat([self.lin_l.bias, self.lin_r.bias]))
+        x_l, x_r = both[:, : H * C], both[:, H * C :]
         # Scores only on the ~40 (i, j) pairs a graph has, not all N^2 = 225: at this size
-        # the pairwise LeakyReLU dominates the cost, so it runs on pairs only; the softmax
-        # runs per target over its pairs, and the aggregation is a dense batched matmul.
-        # index_select: several times faster than x[index] on CPU
-        pair = F.leaky_relu(x_r.index_select(0, pairs.target) + x_l.index_select(0, pairs.source), self.negative_slope)  # (E, H, C)
-        scores = pair.view(-1, H * C) @ self._att_blocks() + pairs.log_weight.unsqueeze(-1)  # (E, H)
-        target = pairs.target.unsqueeze(-1).expand(-1, H)  # (E, H)
-        peak = scores.new_full((B * N, H), -1e30).scatter_reduce(0, target, scores.detach(), "amax")  # (B*N, H)
-        weight = (scores - peak.index_select(0, pairs.target)).exp()  # (E, H)
-        total = scores.new_zeros((B * N, H)).index_add(0, pairs.target, weight)
-        attention = weight / total.index_select(0, pairs.target)  # (E, H), sums to 1 over each target's pairs
-        dense = attention.new_zeros((B * N, N, H)).index_put((pairs.target, pairs.source % N), attention)
-        dense = dense.view(B, N, N, H).permute(0, 3, 1, 2)  # (B, H, N_i, N_j)
+        # the pairwise LeakyReLU dominates the cost, so it runs on pairs only; they are
+        # scattered into a dense (B, H, N_i, N_j) logit tensor (-inf off the graph) for one
+        # softmax over sources (the contiguous last axis) and a batched matmul.
+        pair = F.leaky_relu(x_r.index_select(0, pairs.target) + x_l.index_select(0, pairs.source), self.negative_slope)  # (E, HC)
+        # e_h = <att_h, pair_h> as a product and a sum, not a matmul: E changes every batch,
+        # and a BLAS product of a new shape (E, 4) x (4, 64) in the backward took up to 4 ms
+        scores = (pair.view(-1, H, C) * self.att).sum(-1)  # (E, H)
+        if pairs.log_weight is not None:
+            scores = scores + pairs.log_weight.unsqueeze(-1)
+        W = logit_width(N)
+        logits = scores.new_full((B * H * N * W,), float("-inf")).index_put((pairs.slot.view(-1),), scores.view(-1))
+        attention = torch.softmax(logits.view(B, H, N, W), dim=-1)[..., :N]  # (B, H, N_i, N_j)
         if self.keep_attention:  # for inspection (inspect --relevance), off in training
-            self.last_attention = dense.detach()
-        values = x_l.view(B, N, H, C).transpose(1, 2)  # (B, H, N_j, C)
-        out = (dense @ values).transpose(1, 2).reshape(B, N, H * C) + self.bias  # heads concatenated
-        return out * node_weights(mask, out.dtype)
-
-    def _att_blocks(self) -> Tensor:
-        """att as an (H*C, H) block-diagonal matrix: e_h = <att_h, pair_h> as one matmul."""
-        H, C = self.heads, self.out_channels
-        eye = torch.eye(H, dtype=self.att.dtype, device=self.att.device)
-        return (self.att.unsqueeze(-1) * eye.unsqueeze(1)).reshape(H * C, H)
+            self.last_attention = attention.detach()
+        values = x_l.reshape(B, N, H, C).transpose(1, 2)  # (B, H, N_j, C)
+        out = (attention @ values).transpose(1, 2).reshape(B, N, H * C) + self.bias  # heads concatenated
+        return out if mask is None else out * node_weights(mask, out.dtype)
 
     def __repr__(self) -> str:
         return f"{self.__class__.__name__}({self.in_channels}, {self.out_channels}, heads={self.heads})"

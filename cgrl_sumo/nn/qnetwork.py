@@ -18,7 +18,6 @@ from cgrl_sumo.nn.layers import (
     DenseGCNConv,
     attention_pairs,
     masked_mean,
-    node_weights,
     normalized_adjacency,
 )
 
@@ -38,7 +37,7 @@ class GraphEncoder(nn.Module):
 
     def __init__(self, config: ModelConfig, in_features: int = 7):
         super().__init__()
-        self.kind = config.encoder
+        self.kind, self.heads = config.encoder, config.heads
         H, heads = config.hidden, config.heads
         self.project = nn.Linear(in_features, H)
         self.norm_a = nn.LayerNorm(H)
@@ -53,23 +52,25 @@ class GraphEncoder(nn.Module):
         if self.kind == "gcn-gat":
             self.norm_b = nn.LayerNorm(H)
 
-    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor) -> Tensor:
-        m = node_weights(mask, features.dtype)  # (B, N, 1), converted once for every layer
-        x = self.project(features) * m  # (B, N, H)
+    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor, weighted: bool = True) -> Tensor:
+        """``weighted=False`` promises a binary adjacency (the observed A): GATv2 then skips
+        the log-weights of its logits. Only the last layer zeroes absent nodes: no present
+        node reads an absent one, so the layers in between need not."""
+        x = self.project(features)  # (B, N, H)
         if self.kind == "gcn":
             norm = normalized_adjacency(adjacency)
-            x = self.norm_a(torch.relu(self.conv_a(x, norm, m))) * m
-            return self.conv_b(x, norm, m)
-        pairs = attention_pairs(adjacency)  # shared by both GATv2 layers
+            x = self.norm_a(torch.relu(self.conv_a(x, norm)))
+            return self.conv_b(x, norm, mask)
+        pairs = attention_pairs(adjacency, weighted, self.heads)  # shared by both GATv2 layers
         if self.kind == "gat":
-            x = self.norm_a(torch.relu(self.gat_a(x, adjacency, m, pairs))) * m
-            return self.gat_b(x, adjacency, m, pairs)
+            x = self.norm_a(torch.relu(self.gat_a(x, adjacency, pairs=pairs)))
+            return self.gat_b(x, adjacency, mask, pairs)
         norm = normalized_adjacency(adjacency)
         x0 = x
-        x = self.norm_a(torch.relu(self.conv_a(x, x0, norm, m))) * m
-        x = self.conv_b(x, x0, norm, m)
-        x = self.norm_b(torch.relu(self.gat_a(x, adjacency, m, pairs))) * m
-        return self.gat_b(x, adjacency, m, pairs)
+        x = self.norm_a(torch.relu(self.conv_a(x, x0, norm)))
+        x = self.conv_b(x, x0, norm)
+        x = self.norm_b(torch.relu(self.gat_a(x, adjacency, pairs=pairs)))
+        return self.gat_b(x, adjacency, mask, pairs)
 
 
 class QOutputs(NamedTuple):
@@ -125,16 +126,19 @@ class QNetwork(nn.Module):
         self.encoder = GraphEncoder(config, in_features)
         self.head = QHead(config, n_actions)
 
-    def forward(self, features: Tensor, adjacency: Tensor) -> Tensor:
-        return self.forward_with_causal(features, adjacency).q
+    def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
+        return self.forward_with_causal(features, adjacency, sample).q
 
-    def forward_with_causal(self, features: Tensor, adjacency: Tensor) -> QOutputs:
+    def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> QOutputs:
+        """``sample``: whether CGRL's VGAE draws its training samples (the reparameterised Z
+        and the gate's relaxed Bernoulli), True for every graph, an int k for the first k of
+        the batch only (the learner's [s; s'] batch samples s alone); None: in training mode."""
         mask = features[..., 0] > 0.5  # (B, N) presence column
         causal = None
         if self.vgae is not None:
-            causal = self.vgae(features, adjacency, mask, sample=self.training)
+            causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample)
             adjacency = causal.causal_adjacency
-        nodes = self.encoder(features, adjacency, mask)  # (B, N, H)
+        nodes = self.encoder(features, adjacency, mask, weighted=self.vgae is not None)  # (B, N, H)
         embedding = masked_mean(nodes, mask)  # (B, H)
         if self.config.readout == "ego-mean":
             embedding = torch.cat([nodes[:, 0], embedding], dim=1)  # (B, 2H): row 0 is the ego

@@ -114,7 +114,9 @@ def test_gatv2_weighted_edges_enter_as_attention_prior():
     assert torch.isfinite(w.grad).all() and w.grad[0, 0, 1] != 0
     # weight 1 everywhere equals the binary graph
     binary = (w.detach() > 0).double()
-    assert torch.allclose(layer(x, binary, mask), layer(x, binary.clone(), mask, attention_pairs(binary)))
+    assert torch.allclose(layer(x, binary, mask), layer(x, binary.clone(), mask, attention_pairs(binary, heads=1)))
+    with pytest.raises(ValueError, match="heads"):
+        layer(x, binary, mask, attention_pairs(binary, heads=2))
 
 
 def test_padding_changes_nothing():

@@ -1,0 +1,236 @@
+"""Dense batched graph layers for small padded graphs.
+
+Graphs here have at most 15 nodes, so one batch of B graphs is a dense ``(B, N, F)``
+feature tensor, a ``(B, N, N)`` adjacency (binary, or weighted for CGRL's causal
+adjacency) and a ``(B, N)`` presence mask. Dense batched matmuls beat sparse message
+passing by 3-10x at this size (see ``cgrl-sumo bench learner``); each layer is checked
+numerically against its PyTorch Geometric counterpart in ``tests/nn/``.
+
+Conventions: adjacencies carry no self-loops (layers add them); absent nodes have no
+edges, so present nodes never read from them; outputs of absent nodes are zeroed. Masks
+are (B, N) bool or, precomputed once per forward, (B, N, 1) float (:func:`node_weights`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+
+def normalized_adjacency(adjacency: Tensor) -> Tensor:
+    """Ã = D^-1/2 (A + I) D^-1/2 with D_ii = sum_j (A + I)_ij (Kipf & Welling, eq. 2).
+
+    Works for weighted A (PyG's ``gcn_norm`` with ``edge_weight``). Every node gets its
+    self-loop, absent ones too, so no degree is zero.
+
+    Shapes: adjacency (B, N, N) -> (B, N, N).
+    """
+    N = adjacency.shape[-1]
+    eye = torch.eye(N, dtype=adjacency.dtype, device=adjacency.device)
+    a_hat = adjacency + eye  # (B, N, N)
+    d_inv_sqrt = a_hat.sum(-1).rsqrt()  # (B, N)
+    return d_inv_sqrt.unsqueeze(-1) * a_hat * d_inv_sqrt.unsqueeze(-2)
+
+
+def node_weights(mask: Tensor, dtype: torch.dtype) -> Tensor:
+    """A presence mask as float weights: (B, N) bool -> (B, N, 1). A (B, N, 1) float mask
+    passes through, so a network converts it once and hands it to every layer."""
+    return mask if mask.dim() == 3 else mask.unsqueeze(-1).to(dtype)
+
+
+def masked_mean(x: Tensor, mask: Tensor) -> Tensor:
+    """Mean over present nodes (paper eq. 13, restricted to the graph's vehicles).
+
+    Shapes: x (B, N, F), mask (B, N) -> (B, F). A graph with no present node gives 0.
+    """
+    weights = node_weights(mask, x.dtype)  # (B, N, 1)
+    return (x * weights).sum(1) / weights.sum(1).clamp(min=1.0)
+
+
+class DenseGCNConv(nn.Module):
+    r"""Graph convolution of `Kipf & Welling (2017) <https://arxiv.org/abs/1609.02907>`_,
+    batched and dense.
+
+    .. math::
+        X' = \tilde{A} X W^\top + b, \qquad \tilde{A} = D^{-1/2}(A + I)D^{-1/2}
+
+    Matches ``torch_geometric.nn.GCNConv`` (``lin.weight`` -> ``weight``, ``bias``).
+
+    Args:
+        in_channels: input width F.
+        out_channels: output width F'.
+        bias: learn the additive bias b (default True).
+
+    Shapes:
+        x (B, N, F), norm_adjacency (B, N, N) from :func:`normalized_adjacency`,
+        mask (B, N) -> (B, N, F')
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, bias: bool = True):
+        super().__init__()
+        self.in_channels, self.out_channels = in_channels, out_channels
+        self.weight = nn.Parameter(torch.empty(out_channels, in_channels))
+        self.bias = nn.Parameter(torch.empty(out_channels)) if bias else None
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        nn.init.xavier_uniform_(self.weight)
+        if self.bias is not None:
+            nn.init.zeros_(self.bias)
+
+    def forward(self, x: Tensor, norm_adjacency: Tensor, mask: Tensor) -> Tensor:
+        out = norm_adjacency @ (x @ self.weight.T)  # (B, N, F')
+        if self.bias is not None:
+            out = out + self.bias
+        return out * node_weights(mask, out.dtype)
+
+    def __repr__(self) -> str:
+        return f"{self.__class__.__name__}({self.in_channels}, {self.out_channels})"
+
+
+class DenseGCN2Conv(nn.Module):
+    r"""GCNII layer of `Chen et al. (2020) <https://arxiv.org/abs/2007.02133>`_ (paper eq. 9),
+    batched and dense.
+
+    .. math::
+        X' = \big((1-\alpha)\tilde{A}X + \alpha X^{(0)}\big)\big((1-\beta_l) I + \beta_l W\big),
+        \qquad \beta_l = \log(\lambda / l + 1)
+
+    Matches ``torch_geometric.nn.GCN2Conv(channels, alpha, theta=lambda, layer=l,
+    shared_weights=True)`` (``weight1`` -> ``weight``; no bias, as there).
+
+    Args:
+        channels: width of x and of the initial features x0.
+        alpha: initial-residual fraction alpha.
+        theta: lambda of the identity mapping.
+        layer: depth l of this layer (1-based).
+
+    Shapes:
+        x (B, N, C), x0 (B, N, C), norm_adjacency (B, N, N), mask (B, N) -> (B, N, C)
+    """
+
+    def __init__(self, channels: int, alpha: float, theta: float, layer: int):
+        super().__init__()
+        self.channels, self.alpha, self.theta, self.layer = channels, alpha, theta, layer
+        self.beta = math.log(theta / layer + 1.0)
+        self.weight = nn.Parameter(torch.empty(channels, channels))
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        nn.init.xavier_uniform_(self.weight)
+
+    def forward(self, x: Tensor, x0: Tensor, norm_adjacency: Tensor, mask: Tensor) -> Tensor:
+        h = (1.0 - self.alpha) * (norm_adjacency @ x) + self.alpha * x0  # (B, N, C)
+        out = (1.0 - self.beta) * h + self.beta * (h @ self.weight)
+        return out * node_weights(mask, out.dtype)
+
+    def __repr__(self) -> str:
+        return f"{self.__class__.__name__}({self.channels}, alpha={self.alpha}, beta={self.beta:.3f})"
+
+
+class AttentionPairs(NamedTuple):
+    """The (target i, source j) pairs attention is computed on: edges plus a self-loop on
+    every node (absent ones too, so no softmax row is empty), flattened over the batch
+    (index b * N + node)."""
+
+    target: Tensor  # (E,) b * N + i
+    source: Tensor  # (E,) b * N + j
+    log_weight: Tensor  # (E,) log w_ij (0 for binary edges and self-loops)
+
+
+def attention_pairs(adjacency: Tensor, mask: Tensor | None = None) -> AttentionPairs:
+    """Pairs of :class:`DenseGATv2Conv`, computed once per batch and shared by its layers.
+
+    Shapes: adjacency (B, N, N) binary or weighted (mask unused: every node has its loop).
+    """
+    B, N, _ = adjacency.shape
+    eye = torch.eye(N, dtype=torch.bool, device=adjacency.device)
+    weights = adjacency.masked_fill(eye, 1.0)  # self-loops of weight 1
+    b, i, j = (weights > 0).nonzero(as_tuple=True)
+    log_weight = torch.log(weights[b, i, j].clamp(min=1e-12))
+    return AttentionPairs(b * N + i, b * N + j, log_weight)
+
+
+class DenseGATv2Conv(nn.Module):
+    r"""GATv2 attention of `Brody et al. (2022) <https://arxiv.org/abs/2105.14491>`_
+    (paper eq. 10-12), batched and dense, heads concatenated.
+
+    .. math::
+        e_{ij} = a^\top \mathrm{LeakyReLU}(W_r x_i + W_l x_j), \quad
+        \alpha_{ij} = \frac{w_{ij} \exp e_{ij}}{\sum_{k \in N(i) \cup \{i\}} w_{ik} \exp e_{ik}}, \quad
+        x'_i = \Big\Vert_{m=1}^{M} \sum_j \alpha^{(m)}_{ij} W^{(m)}_l x_j + b
+
+    With a binary adjacency (w_ij = 1 on edges and self-loops) this is exactly
+    ``torch_geometric.nn.GATv2Conv(in, out, heads, concat=True)`` (``lin_l``, ``lin_r``,
+    ``att``, ``bias`` copy across). With CGRL's weighted causal adjacency the weights
+    enter as a prior on the attention, ``log w_ij`` added to the logits: an edge of
+    weight 0 is absent, weights rescale attention smoothly and get gradients; the
+    self-loop keeps weight 1.
+
+    Args:
+        in_channels: input width F.
+        out_channels: width per head C.
+        heads: number of heads M; the output is M * C wide.
+        negative_slope: LeakyReLU slope (0.2 as PyG).
+
+    Shapes:
+        x (B, N, F), adjacency (B, N, N) without self-loops, mask (B, N) -> (B, N, M*C);
+        ``pairs`` from :func:`attention_pairs` (computed from adjacency when not given)
+    """
+
+    def __init__(self, in_channels: int, out_channels: int, heads: int = 1, negative_slope: float = 0.2):
+        super().__init__()
+        self.in_channels, self.out_channels, self.heads = in_channels, out_channels, heads
+        self.negative_slope = negative_slope
+        self.lin_l = nn.Linear(in_channels, heads * out_channels)
+        self.lin_r = nn.Linear(in_channels, heads * out_channels)
+        self.att = nn.Parameter(torch.empty(heads, out_channels))
+        self.bias = nn.Parameter(torch.empty(heads * out_channels))
+        self.keep_attention = False  # set True to keep the last forward's attention (B, H, N, N)
+        self.last_attention: Tensor | None = None
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        for lin in (self.lin_l, self.lin_r):
+            nn.init.xavier_uniform_(lin.weight)
+            nn.init.zeros_(lin.bias)
+        nn.init.xavier_uniform_(self.att)
+        nn.init.zeros_(self.bias)
+
+    def forward(self, x: Tensor, adjacency: Tensor, mask: Tensor, pairs: "AttentionPairs | None" = None) -> Tensor:
+        B, N, _ = x.shape
+        H, C = self.heads, self.out_channels
+        pairs = pairs if pairs is not None else attention_pairs(adjacency, mask)
+        x_l = self.lin_l(x).view(B * N, H, C)  # sources j
+        x_r = self.lin_r(x).view(B * N, H, C)  # targets i
+        # Scores only on the ~40 (i, j) pairs a graph has, not all N^2 = 225: at this size
+        # the pairwise LeakyReLU dominates the cost, so it runs on pairs only; the softmax
+        # runs per target over its pairs, and the aggregation is a dense batched matmul.
+        # index_select: several times faster than x[index] on CPU
+        pair = F.leaky_relu(x_r.index_select(0, pairs.target) + x_l.index_select(0, pairs.source), self.negative_slope)  # (E, H, C)
+        scores = pair.view(-1, H * C) @ self._att_blocks() + pairs.log_weight.unsqueeze(-1)  # (E, H)
+        target = pairs.target.unsqueeze(-1).expand(-1, H)  # (E, H)
+        peak = scores.new_full((B * N, H), -1e30).scatter_reduce(0, target, scores.detach(), "amax")  # (B*N, H)
+        weight = (scores - peak.index_select(0, pairs.target)).exp()  # (E, H)
+        total = scores.new_zeros((B * N, H)).index_add(0, pairs.target, weight)
+        attention = weight / total.index_select(0, pairs.target)  # (E, H), sums to 1 over each target's pairs
+        dense = attention.new_zeros((B * N, N, H)).index_put((pairs.target, pairs.source % N), attention)
+        dense = dense.view(B, N, N, H).permute(0, 3, 1, 2)  # (B, H, N_i, N_j)
+        if self.keep_attention:  # for inspection (inspect --relevance), off in training
+            self.last_attention = dense.detach()
+        values = x_l.view(B, N, H, C).transpose(1, 2)  # (B, H, N_j, C)
+        out = (dense @ values).transpose(1, 2).reshape(B, N, H * C) + self.bias  # heads concatenated
+        return out * node_weights(mask, out.dtype)
+
+    def _att_blocks(self) -> Tensor:
+        """att as an (H*C, H) block-diagonal matrix: e_h = <att_h, pair_h> as one matmul."""
+        H, C = self.heads, self.out_channels
+        eye = torch.eye(H, dtype=self.att.dtype, device=self.att.device)
+        return (self.att.unsqueeze(-1) * eye.unsqueeze(1)).reshape(H * C, H)
+
+    def __repr__(self) -> str:
+        return f"{self.__class__.__name__}({self.in_channels}, {self.out_channels}, heads={self.heads})"
