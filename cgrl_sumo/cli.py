@@ -318,6 +318,57 @@ def cmd_inspect(args) -> int:
 # --------------------------------------------------------------------------- parser
 
 
+def cmd_render(args) -> int:
+    """One episode as frames: a scripted policy on a scenario, or a run's greedy policy."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from cgrl_sumo.env import make_env
+    from cgrl_sumo.policies import make_policy
+    from cgrl_sumo.render import record_episode, write_animation
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".gif", ".png", ".mp4"):
+        raise InputError(f"--out {args.out}: must end in .gif, .png (the last frame) or .mp4")
+    if not out.parent.is_dir():
+        raise InputError(f"--out {args.out}: folder {out.parent} does not exist")
+    edge_weights = None
+    if args.run:
+        import torch
+
+        from cgrl_sumo.evaluate import greedy_policy, load_policy
+        from cgrl_sumo.runs import run_scenario
+
+        if args.policy:
+            raise InputError("--policy: give a run folder or --policy, not both")
+        q, config, saved, _ = load_policy(Path(args.run))
+        scenario = run_scenario(saved).with_overrides(**_overrides(args))
+        backend, policy, label = args.backend or config.run.backend, greedy_policy(q), f"{Path(args.run).name} (greedy)"
+        if q.vgae is not None:  # draw CGRL's A_c row of the ego
+            def edge_weights(obs):
+                with torch.inference_mode():
+                    out_ = q.forward_with_causal(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None])
+                return out_.causal.causal_adjacency[0, 0].numpy()
+    else:
+        from cgrl_sumo.scenario import load_scenario
+
+        policy_name = args.policy or "constant"
+        scenario = load_scenario(args.scenario).with_overrides(**_overrides(args))
+        backend, label = args.backend or "sumo", f"{policy_name} on {args.scenario}"
+        policy = make_policy(policy_name, scenario, backend)
+    env = make_env(backend=backend, scenario=scenario, render_mode="rgb_array",
+                   ego_driver="sumo" if (not args.run and args.policy == "sumo") else "agent")
+    try:
+        frames, info = record_episode(env, policy, args.episode_seed, np.random.default_rng(args.episode_seed), edge_weights)
+    finally:
+        env.close()
+    write_animation(frames, out)
+    outcome = "collision" if info.get("crashed") else "arrived" if info.get("arrived") else "time out"
+    print(f"{label}, episode seed {args.episode_seed}: {len(frames)} frames, {outcome}; wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cgrl-sumo",
@@ -350,6 +401,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gui", action="store_true", help="watch it in sumo-gui (TraCI)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("render", help="one episode as a GIF (or .mp4, or the last frame as .png): a policy on a scenario, or a run's greedy policy")
+    p.add_argument("run", nargs="?", default=None, help="a run folder (its greedy policy and scenario); omit for --policy")
+    p.add_argument("--scenario", default="left", help="without a run: bundled task or scenario XML (default: left)")
+    p.add_argument("--backend", default=None, help="sumo or highway (default: the run's, or sumo)")
+    p.add_argument("--policy", default=None, help=f"without a run: {', '.join(POLICIES)} (default: constant)")
+    p.add_argument("--episode-seed", type=int, default=0, help="the episode's seed (reset(seed=...))")
+    p.add_argument("--hv-count", type=int, default=None, help="override the HV count")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="scenario overrides (repeatable)")
+    p.add_argument("--out", required=True, help="output .gif, .mp4 or .png")
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("compare", help="the same scripted policy on SUMO and highway-env, side by side")
     _scenario_args(p, backend=False)

@@ -20,16 +20,23 @@ NETCONVERT_OPTIONS = (
 )
 
 
-def netconvert_binary() -> str:
-    found = shutil.which("netconvert")
+def sumo_binary(name: str) -> str:
+    """A SUMO program (``sumo``, ``sumo-gui``, ``netconvert``): from PATH, else from inside
+    the installed eclipse-sumo package, so a venv that is not activated (an IDE, a scheduler
+    running ``.venv/bin/python``) finds the same binaries as an activated one."""
+    found = shutil.which(name)
     if found:
         return found
     spec = importlib.util.find_spec("sumo")  # the eclipse-sumo wheel ships the binaries inside the package
     if spec is not None and spec.origin:
-        candidate = Path(spec.origin).parent / "bin" / "netconvert"
+        candidate = Path(spec.origin).parent / "bin" / name
         if candidate.is_file():
             return str(candidate)
-    raise InputError("netconvert: not found (pip install eclipse-sumo)")
+    raise InputError(f"{name}: not found on PATH or in the eclipse-sumo package (pip install eclipse-sumo)")
+
+
+def netconvert_binary() -> str:
+    return sumo_binary("netconvert")
 
 
 def build_net(prefix: Path = NETWORK_DIR / "intersection", output: Path | None = None) -> Path:

@@ -184,3 +184,36 @@ def truncate_log(run_dir: Path, columns: tuple[str, ...], episodes: int) -> None
     with open(tmp, "w", newline="") as f:
         csv.writer(f).writerows(kept)
     os.replace(tmp, path)
+
+
+LOCK = ".lock"
+
+
+class FolderLock:
+    """One writer per folder: an exclusive ``flock`` on ``<folder>/.lock``, taken before
+    anything in the folder is read for writing and held while the process works in it. The
+    OS drops it when the process ends, however it ends, so a killed run still resumes. The
+    file holds the holder's pid, for the message a second writer gets."""
+
+    def __init__(self, folder: Path, what: str = "run folder"):
+        import fcntl
+
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.folder / LOCK, "a+")
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._file.seek(0)
+            holder = self._file.read().strip() or "?"
+            self._file.close()
+            raise InputError(f"{self.folder}: {what}: in use by process {holder} (one writer per folder; "
+                             "wait for it to finish or stop it)") from None
+        self._file.seek(0)
+        self._file.truncate()
+        self._file.write(f"{os.getpid()}\n")
+        self._file.flush()
+
+    def release(self) -> None:
+        if not self._file.closed:
+            self._file.close()  # closing the descriptor drops the flock

@@ -284,6 +284,9 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     """Runs every unfinished cell on Ray, then writes results.csv and table3.md."""
     out = Path(out).resolve()
     _check_grid(spec, out)
+    from cgrl_sumo.runs import FolderLock
+
+    lock = FolderLock(out, "sweep folder")  # one driver per --out, held until this process ends
     cells = cells_of(spec)
     import ray
 
@@ -337,6 +340,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     if progress:
         print(f"sweep: {len(done)} cells done, {len(failed)} failed in {wall / 60:.1f} min; "
               f"wrote {out / 'results.csv'} and {out / 'table3.md'}", file=sys.stderr)
+    lock.release()
     if failed:
         raise InputError(f"{out}: sweep: {len(failed)} cell(s) failed (rerun the same command to retry them)")
     return out

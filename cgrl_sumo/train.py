@@ -24,10 +24,13 @@ from cgrl_sumo.env import make_env
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.learner import DQNLearner
 from cgrl_sumo.rollout import episode_steps, train_episode_seed
+from cgrl_sumo.tensorboard import EventWriter
 from cgrl_sumo.runs import (
     CAUSAL_COLUMNS,
     CHECKPOINT,
+    CONFIG,
     LOG,
+    FolderLock,
     columns_of,
     load_checkpoint,
     read_run_config,
@@ -53,7 +56,7 @@ class Trainer:
         self.learner = DQNLearner(config.model, config.learner, config.causal, self.scenario.graph.rows, seed=config.run.seed)
         self.episode = 0  # completed episodes
         self.wall_time = 0.0  # [s] training time over every attempt (kept in the checkpoint)
-        self.causal = config.model.causal
+        self.lock: FolderLock | None = None  # held from create/resume to the end of run()
 
     # ------------------------------------------------------------------ folder
 
@@ -61,10 +64,14 @@ class Trainer:
     def create(cls, config: TrainConfig, scenario_overrides: dict | None = None, progress: bool = True) -> "Trainer":
         scenario = scenario_of(config, scenario_overrides or {})
         run_dir = Path(config.run.out) / run_name(config, scenario)
-        if (run_dir / "config.json").exists():
+        if (run_dir / CONFIG).exists():
             raise InputError(f"{run_dir}: run folder: exists already; resume it with --resume {run_dir} or pick another --seed/--out")
         trainer = cls(config, run_dir, scenario_overrides, progress)
-        run_dir.mkdir(parents=True, exist_ok=True)
+        lock = FolderLock(run_dir)  # atomic: of two trains started together, one gets it
+        if (run_dir / CONFIG).exists():  # created by a writer that finished between the two checks
+            lock.release()
+            raise InputError(f"{run_dir}: run folder: exists already; resume it with --resume {run_dir} or pick another --seed/--out")
+        trainer.lock = lock
         write_config(run_dir, config, trainer.scenario, trainer.scenario_overrides)
         start_log(run_dir, trainer.columns)
         return trainer
@@ -73,13 +80,20 @@ class Trainer:
     def resume(cls, run_dir: Path, episodes: int | None = None, progress: bool = True) -> "Trainer":
         run_dir = Path(run_dir)
         config, saved = read_run_config(run_dir)
-        state = load_checkpoint(run_dir / CHECKPOINT)
+        lock = FolderLock(run_dir)  # before the checkpoint is read: a live writer may be replacing it
+        try:
+            state = load_checkpoint(run_dir / CHECKPOINT)
+        except InputError:
+            lock.release()
+            raise
         if episodes is not None:
             config = override(config, {"run.episodes": episodes})
         trainer = cls(config, run_dir, saved.get("scenario_overrides", {}), progress)
+        trainer.lock = lock
         try:
             trainer.learner.load_state_dict(state["learner"])
         except (KeyError, RuntimeError, ValueError) as error:
+            lock.release()
             raise InputError(f"{run_dir / CHECKPOINT}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
         trainer.episode, trainer.wall_time = int(state["episode"]), float(state.get("wall_time", 0.0))
         truncate_log(run_dir, trainer.columns, trainer.episode)
@@ -95,8 +109,9 @@ class Trainer:
         run_dir = Path(config.run.out) / run_name(config, scenario)
         if (run_dir / CHECKPOINT).is_file():
             return cls.resume(run_dir, progress=progress)
-        if (run_dir / "config.json").exists():
-            (run_dir / "config.json").unlink()  # killed before its first checkpoint
+        if (run_dir / CONFIG).exists():
+            FolderLock(run_dir).release()  # not while another writer holds it
+            (run_dir / CONFIG).unlink()  # killed before its first checkpoint
         return cls.create(config, scenario_overrides, progress)
 
     @property
@@ -134,8 +149,10 @@ class Trainer:
         env = make_env(backend=config.run.backend, scenario=self.scenario)
         bar = _progress_bar(config.run.episodes, self.episode, self.progress, self.run_dir.name)
         recent_crashes: deque[bool] = deque(maxlen=100)
+        recent_arrivals: deque[bool] = deque(maxlen=100)
         log = open(self.run_dir / LOG, "a", newline="")
         writer = csv.writer(log)
+        board = EventWriter(self.run_dir)  # TensorBoard scalars beside episodes.csv
         try:
             while self.episode < config.run.episodes:
                 start, updates_before = time.perf_counter(), learner.updates
@@ -147,6 +164,10 @@ class Trainer:
                 writer.writerow([row[c] for c in self.columns])
                 log.flush()
                 recent_crashes.append(bool(row["crashed"]))
+                recent_arrivals.append(bool(row["arrived"]))
+                board.add_scalars(self.episode, _board_scalars(row, recent_crashes, recent_arrivals,
+                                                               (learner.updates - updates_before) / elapsed))
+                board.flush()
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(
@@ -160,9 +181,12 @@ class Trainer:
             print(f"\ninterrupted: checkpoint saved after {self.episode} episodes; resume with --resume {self.run_dir}")
         finally:
             log.close()
+            board.close()
             env.close()
             if bar is not None:
                 bar.close()
+            if self.lock is not None:
+                self.lock.release()
         return self.run_dir
 
     def _run_episode(self, env) -> dict[str, Any]:
@@ -195,6 +219,25 @@ class Trainer:
         for k, values in causal_sums.items():
             row[k] = round(float(np.mean(values)), 6) if values else ""
         return row
+
+
+def _board_scalars(row: dict, crashes: deque, arrivals: deque, updates_per_s: float) -> dict[str, float | None]:
+    """The TensorBoard scalars of one episode (step: episodes done)."""
+    number = lambda value: None if value == "" else float(value)
+    scalars = {
+        "train/return": float(row["return"]),
+        "train/collision_pct_last100": 100 * float(np.mean(crashes)),
+        "train/arrival_pct_last100": 100 * float(np.mean(arrivals)),
+        "train/td_loss": number(row["mean_td_loss"]),
+        "train/loss": number(row["mean_loss"]),
+        "train/epsilon": float(row["epsilon"]),
+        "train/updates_per_s": updates_per_s,
+        "train/mean_speed": float(row["mean_speed"]),
+    }
+    if "sparsity" in row:  # CGRL: ||A_c|| / ||A|| (the mean gate) and the spread of p_ij
+        scalars |= {"causal/ac_mean": number(row["sparsity"]), "causal/ac_spread": number(row["spread"]),
+                    "causal/vgae": number(row["vgae"]), "causal/mi": number(row["mi"]), "causal/cmi": number(row["cmi"])}
+    return scalars
 
 
 def _progress_bar(total: int, initial: int, enabled: bool, name: str):

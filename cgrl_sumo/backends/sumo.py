@@ -158,7 +158,9 @@ class SumoBackend:
 
     def _load(self, seed: int) -> None:
         if not self._started:
-            binary = "sumo-gui" if self.gui else "sumo"
+            from cgrl_sumo.network import sumo_binary
+
+            binary = sumo_binary("sumo-gui" if self.gui else "sumo")
             try:
                 # traci prints "Retrying in 1 seconds" while sumo-gui starts: keep stdout for results
                 with contextlib.redirect_stdout(sys.stderr):
