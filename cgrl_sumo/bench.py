@@ -123,3 +123,26 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
         "speedup_over_pyg": {k: pyg_update_ms[k] / update_ms[k] for k in pyg_update_ms},
         "pyg": pyg,
     }
+
+
+def bench_render(backend: str = "sumo", scenario: str = "left", frames: int = 300, seed: int = 0) -> dict:
+    """``render()`` frames/s (rgb_array) on the states of random-policy episodes, and the env's
+    decision steps/s with and without a render mode (the frames themselves not drawn)."""
+    rates = {}
+    for mode in (None, "rgb_array"):
+        env = make_env(backend=backend, scenario=scenario, render_mode=mode)
+        policy, rng = make_policy("random"), np.random.default_rng(seed)
+        steps, episode, start = 0, 0, time.perf_counter()
+        while steps < frames:
+            steps += sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, episode), rng))
+            episode += 1
+        rates[mode] = steps / (time.perf_counter() - start)
+        if mode == "rgb_array":
+            env.render()  # the road is drawn once, on the first frame
+            start = time.perf_counter()
+            for _ in range(frames):
+                frame = env.render()
+            render_fps = frames / (time.perf_counter() - start)
+        env.close()
+    return {"backend": backend, "scenario": scenario, "frame_shape": list(frame.shape), "render_fps": render_fps,
+            "env_steps_per_s_render_none": rates[None], "env_steps_per_s_rgb_array": rates["rgb_array"]}

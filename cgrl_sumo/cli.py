@@ -185,6 +185,15 @@ def cmd_bench(args) -> int:
                 f"env cost / raw cost = {result['env_over_raw']:.2f}"
             )
         return 0
+    if args.what == "render":
+        result = bench.bench_render(backend=args.backend, scenario=args.scenario, frames=args.steps // 5, seed=args.seed)
+        if args.json:
+            _print_json(result)
+        else:
+            print(f"render: {result['render_fps']:.0f} frames/s of {tuple(result['frame_shape'])}; env "
+                  f"{result['env_steps_per_s_render_none']:.0f} decision steps/s with render_mode=None, "
+                  f"{result['env_steps_per_s_rgb_array']:.0f} with rgb_array (frames not drawn)")
+        return 0
     result = bench.bench_learner(models=args.models, batch_size=args.batch_size, repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads)
     if args.json:
         _print_json(result)
@@ -421,8 +430,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser("bench", help="benchmarks: 'env' (decision steps/s vs raw SUMO) or 'learner' (update ms per model)")
-    p.add_argument("what", choices=["env", "learner"])
+    p = sub.add_parser("bench", help="benchmarks: 'env' (decision steps/s vs raw SUMO), 'learner' (update ms per model), "
+                                     "'render' (frames/s)")
+    p.add_argument("what", choices=["env", "learner", "render"])
     _scenario_args(p)
     p.add_argument("--steps", type=int, default=2000, help="env: decision steps to time (default 2000)")
     p.add_argument("--seed", type=int, default=0)

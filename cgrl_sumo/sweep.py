@@ -229,7 +229,7 @@ def _check_grid(spec: SweepSpec, out: Path) -> None:
             raise InputError(f"{path}: grid: this folder holds a different sweep (differs in {', '.join(differs)}); "
                              "use another --out or the same arguments")
         return
-    if out.exists() and any(out.iterdir()):
+    if out.exists() and any(p.name != ".lock" for p in out.iterdir()):  # a driver's lock file is not content
         raise InputError(f"{out}: --out: folder is not empty and holds no sweep.json; pick a new folder")
 
 
@@ -284,9 +284,6 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     """Runs every unfinished cell on Ray, then writes results.csv and table3.md."""
     out = Path(out).resolve()
     _check_grid(spec, out)
-    from cgrl_sumo.runs import FolderLock
-
-    lock = FolderLock(out, "sweep folder")  # one driver per --out, held until this process ends
     cells = cells_of(spec)
     import ray
 
@@ -294,6 +291,13 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     done = [row for row in finished.values() if row is not None]
     todo = [cell for cell, row in finished.items() if row is None]
     cpus = _connect(address, workers)
+    from cgrl_sumo.runs import FolderLock
+
+    try:  # one driver per --out, held until this process ends (taken once Ray is up: a bad --address writes nothing)
+        lock = FolderLock(out, "sweep folder")
+    except InputError:
+        ray.shutdown()
+        raise
     # after ray.init, which installs a SIGTERM handler that dumps a stack and exits: a batch
     # scheduler's SIGTERM (Slurm, kill) takes the Ctrl-C path instead, every cell resumable
     signal.signal(signal.SIGTERM, _interrupt)

@@ -74,10 +74,13 @@ class EventWriter:
     """Appends scalars to a new event file in ``folder`` (one per writer, as TensorBoard's own
     writers do: a resumed run adds a file beside the earlier ones)."""
 
+    _count = 0
+
     def __init__(self, folder: Path | str):
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        name = f"events.out.tfevents.{int(time.time())}.{socket.gethostname()}.{os.getpid()}.cgrl"
+        EventWriter._count += 1  # two writers of one process in one second get two files
+        name = f"events.out.tfevents.{int(time.time())}.{socket.gethostname()}.{os.getpid()}.{EventWriter._count}"
         self.path = folder / name
         self._file = open(self.path, "ab")
         self._write(_event(time.time(), 0, _field(3, b"brain.Event:2")))

@@ -57,7 +57,8 @@ def test_td_loss_gradient_reaches_the_vgae_through_the_paper_causal_adjacency():
     # the log-variance head only the ELBO's
     for layer in (q.vgae.gcn, q.vgae.gcn_mu):
         assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in layer.parameters())
-    assert all(p.grad is None for p in q.vgae.gcn_logvar.parameters())
+    # (mu and log sigma^2 propagate as one stacked product, so the head's gradient is zero, not None)
+    assert all(p.grad is None or not p.grad.any() for p in q.vgae.gcn_logvar.parameters())
 
 
 @pytest.mark.slow
