@@ -257,3 +257,16 @@ def test_evaluation_uses_the_trained_weights(tmp_path, monkeypatch):
         q = net(torch.rand(4, 15, 7), torch.zeros(4, 15, 15))
     assert torch.allclose(q, torch.tensor([[0.0, 5.0, 0.0]]).expand(4, 3))
     assert actions and set(actions) == {1}  # accelerate at every decision: the checkpoint's policy
+
+
+def test_render_cli(tmp_path, cli):
+    done = cli("render", "--policy", "gap", "--scenario", "left", "--episode-seed", "6", "--out", str(tmp_path / "ep.gif"))
+    assert done.returncode == 0, done.stderr
+    from PIL import Image
+
+    gif = Image.open(tmp_path / "ep.gif")
+    assert gif.n_frames >= 3 and gif.size == (480, 480)
+    for args, words in ((["--policy", "nope"], ["--policy", "nope"]), ([str(tmp_path / "missing")], ["missing", "config.json"])):
+        bad = cli("render", *args, "--out", str(tmp_path / "bad.gif"))
+        assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and all(w in bad.stderr for w in words), bad.stderr
+        assert not (tmp_path / "bad.gif").exists()
