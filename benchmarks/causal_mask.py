@@ -1,5 +1,5 @@
 """Which part of CGRL's objective makes its causal mask collapse, on the constructed star
-task of :mod:`cgrl_sumo.causal.probe` (only some neighbours enter the return).
+task of :mod:`cgrl_sumo.learn.causal.probe` (only some neighbours enter the return).
 
     python benchmarks/causal_mask.py [--seeds 0 1 2] [--steps 300] [--json out.json]
 
@@ -18,8 +18,8 @@ import time
 import numpy as np
 import torch
 
-from cgrl_sumo.causal.probe import probe_mask
 from cgrl_sumo.config import CausalConfig
+from cgrl_sumo.learn.causal.probe import probe_mask
 
 OBJECTIVES = {  # name: (beta, CausalConfig overrides)
     "fit only (beta 0)": (0.0, {}),
@@ -51,7 +51,8 @@ def main() -> None:
     print("| mask | objective | AUC A_c[ego, j] | A_c std | A_c mean | fit MSE | mean ||z_c|| | std of z_c across vehicles |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for r in rows:
-        print(f"| {r['mask']} | {r['objective']} | {r['auc']:.3f} +- {r['auc_sd']:.3f} | {r['a_c_std']:.3f} | {r['a_c_mean']:.3f} | {r['mse']:.3f} | {r['z_c_norm']:.3f} | {r['z_c_spread']:.3f} |")
+        print(f"| {r['mask']} | {r['objective']} | {r['auc']:.3f} +- {r['auc_sd']:.3f} | {r['a_c_std']:.3f} | {r['a_c_mean']:.3f} "
+              f"| {r['mse']:.3f} | {r['z_c_norm']:.3f} | {r['z_c_spread']:.3f} |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)

@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from cgrl_sumo.sweep import mean_ci
+from cgrl_sumo.stats import mean_ci
 
 TASKS = ("left", "straight", "right")
 
@@ -47,10 +47,10 @@ def rows_of(label: str, sweep: Path, model: str) -> list[str]:
                 reports.append(json.loads((run / "relevance.json").read_text()))
         if not results:
             continue
-        def metric(key: str) -> list[float]:
+        def metric(key: str, results=results) -> list[float]:
             return [float(r[key]) for r in results]
 
-        def auc(score: str, key: str = "auc") -> list[float]:
+        def auc(score: str, key: str = "auc", reports=reports) -> list[float]:
             return [r[key][score] for r in reports if r.get(key, {}).get(score) is not None]
 
         a_c = auc("a_c")

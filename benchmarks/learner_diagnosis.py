@@ -29,20 +29,20 @@ import numpy as np
 import torch
 
 from cgrl_sumo.config import ModelConfig
-from cgrl_sumo.control import DECELERATE
-from cgrl_sumo.env import make_env
-from cgrl_sumo.evaluate import load_policy
-from cgrl_sumo.nn.qnetwork import QNetwork
-from cgrl_sumo.policies import GapAcceptance
-from cgrl_sumo.relevance import roc_auc
-from cgrl_sumo.rollout import (
+from cgrl_sumo.learn.evaluate import load_policy
+from cgrl_sumo.learn.qnetwork import QNetwork
+from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.policies import GapAcceptance
+from cgrl_sumo.mdp.rollout import (
     episode_steps,
     eval_episode_seed,
     run_episodes,
     summarize,
     train_episode_seed,
 )
-from cgrl_sumo.scenario import load_scenario
+from cgrl_sumo.sim.control import DECELERATE
+from cgrl_sumo.sim.scenario import load_scenario
+from cgrl_sumo.stats import roc_auc
 
 PROBE_SEED = 7  # training-seed stream of the probe's episodes (no run trains on seed 7's stream here)
 

@@ -12,7 +12,9 @@ import argparse
 import json
 from pathlib import Path
 
-from cgrl_sumo.sweep import TASK_ORDER, collect, mean_ci
+from cgrl_sumo.experiments.sweep import collect
+from cgrl_sumo.sim.scenario import TASKS as TASK_ORDER
+from cgrl_sumo.stats import mean_ci
 
 
 def main() -> None:
@@ -25,7 +27,7 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for item in args.sweeps:
         label, _, folder = item.partition("=")
-        rows = [r for r in collect(Path(folder)) if r["kind"] == "model"]
+        rows = [r.to_json() for r in collect(Path(folder)) if r.kind == "model"]
         for model in sorted({r["model"] for r in rows}, key=lambda m: (m != "gcn-gat-d3qn", m)):
             for task in TASK_ORDER:
                 mine = [r for r in rows if r["model"] == model and r["task"] == task]

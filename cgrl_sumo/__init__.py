@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import gymnasium
 
-from cgrl_sumo.env import ENV_ID, IntersectionEnv, make_env
+from cgrl_sumo.mdp.env import ENV_ID, IntersectionEnv, make_env
+from cgrl_sumo.version import __version__
 
-__version__ = "0.1.0"
 __all__ = ["ENV_ID", "IntersectionEnv", "make_env", "__version__"]
 
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="cgrl_sumo.env:make_env", disable_env_checker=True)
+    gymnasium.register(id=ENV_ID, entry_point="cgrl_sumo.mdp.env:make_env", disable_env_checker=True)

@@ -12,10 +12,10 @@ import math
 import sys
 import warnings
 
+from cgrl_sumo.config import RunConfig, split_settings
 from cgrl_sumo.errors import ConfigError, InputError
-from cgrl_sumo.config import RunConfig
-from cgrl_sumo.models import LEARNER_PRESETS, MODELS
-from cgrl_sumo.policies import POLICIES
+from cgrl_sumo.learn.presets import LEARNER_PRESETS, MODELS
+from cgrl_sumo.mdp.policies import POLICIES
 
 
 def _print_json(obj) -> None:
@@ -43,26 +43,6 @@ def _scenario_args(parser: argparse.ArgumentParser, backend: bool = True) -> Non
                              "and for train also run, model, learner, causal (repeatable)")
 
 
-SCENARIO_SECTIONS = ("env", "ego", "traffic", "reward", "graph")
-TRAIN_SECTIONS = ("run", "model", "learner", "causal")
-
-
-def split_settings(pairs: list[str], train: bool = False) -> tuple[dict, dict]:
-    """``SECTION.FIELD=VALUE`` pairs split into train settings and scenario overrides."""
-    settings, scenario = {}, {}
-    sections = SCENARIO_SECTIONS + (TRAIN_SECTIONS if train else ())
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        section, dot, name = key.strip().partition(".")
-        if not sep or not dot or section not in sections or not name:
-            raise InputError(f"--set {pair}: expected SECTION.FIELD=VALUE (sections: {', '.join(sections)})")
-        if section in SCENARIO_SECTIONS:
-            scenario[f"{section}__{name}"] = value.strip()
-        else:
-            settings[key.strip()] = value.strip()
-    return settings, scenario
-
-
 def _settings(args, train: bool = False) -> tuple[dict, dict]:
     """``--set`` pairs (and ``--hv-count``) split into train settings and scenario overrides."""
     settings, scenario = split_settings(args.set, train)
@@ -81,8 +61,8 @@ def _overrides(args) -> dict:
 def cmd_build_net(args) -> int:
     from pathlib import Path
 
-    from cgrl_sumo.network import build_net
-    from cgrl_sumo.scenario import NETWORK_DIR
+    from cgrl_sumo.sim.network import build_net
+    from cgrl_sumo.sim.scenario import NETWORK_DIR
 
     output = args.output
     installed = any(part.endswith("-packages") for part in NETWORK_DIR.parts)
@@ -108,11 +88,11 @@ def _metrics_table(summary: dict) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from cgrl_sumo.calibration import demand_sweep, plot_demand, simulate_policy
+    from cgrl_sumo.experiments.calibration import demand_sweep, plot_demand, simulate_policy
 
     overrides = _overrides(args)
     if args.demand_sweep:
-        from cgrl_sumo.scenario import load_scenario
+        from cgrl_sumo.sim.scenario import load_scenario
 
         for scenario in args.tasks or [args.scenario]:
             load_scenario(scenario).with_overrides(**overrides)  # bad input fails before any run
@@ -148,7 +128,7 @@ def cmd_simulate(args) -> int:
 def cmd_compare(args) -> int:
     import pandas as pd
 
-    from cgrl_sumo.calibration import simulate_policy
+    from cgrl_sumo.experiments.calibration import simulate_policy
 
     keys = ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "avg_length", "episodes", "crossing_time", "steps_per_s")
     results = {}
@@ -170,7 +150,7 @@ def cmd_compare(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from cgrl_sumo import bench
+    from cgrl_sumo.experiments import bench
 
     if args.what == "env":
         result = bench.bench_env(backend=args.backend, scenario=args.scenario, steps=args.steps, seed=args.seed,
@@ -207,8 +187,8 @@ def cmd_bench(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from cgrl_sumo.runs import make_train_config
-    from cgrl_sumo.train import Trainer
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.learn.train import Trainer
 
     if args.resume:
         trainer = Trainer.resume(args.resume, episodes=args.episodes, progress=not args.no_progress)
@@ -240,7 +220,7 @@ def cmd_train(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from cgrl_sumo.sweep import SweepSpec, run_sweep
+    from cgrl_sumo.experiments.sweep import SweepSpec, run_sweep
 
     spec = SweepSpec(
         models=tuple(args.models), tasks=tuple(args.tasks), seeds=tuple(args.seeds), backend=args.backend,
@@ -249,8 +229,8 @@ def cmd_sweep(args) -> int:
     )
     settings, scenario_overrides = split_settings(list(spec.settings), train=True)  # bad --set fails before Ray starts
     from cgrl_sumo.config import ConfigError
-    from cgrl_sumo.scenario import load_scenario
-    from cgrl_sumo.runs import make_train_config
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.sim.scenario import load_scenario
 
     try:
         for task in spec.tasks:
@@ -264,7 +244,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from cgrl_sumo.evaluate import evaluate
+    from cgrl_sumo.learn.evaluate import evaluate
 
     report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress)
     if args.json:
@@ -282,12 +262,12 @@ def cmd_evaluate(args) -> int:
 def cmd_plot(args) -> int:
     from pathlib import Path
 
-    from cgrl_sumo.plot import plot_runs
+    from cgrl_sumo.experiments.plot import plot_runs
 
     first = Path(args.run_dirs[0])
     out = Path(args.out) if args.out else first / "curves.png"
     if (first / "sweep.json").is_file():  # a sweep folder: the paper's Fig. 3
-        from cgrl_sumo.plot import plot_sweep
+        from cgrl_sumo.experiments.plot import plot_sweep
 
         print(f"wrote {plot_sweep(first, out, window=args.window)}")
         return 0
@@ -299,7 +279,7 @@ def cmd_inspect(args) -> int:
     if args.relevance:
         from pathlib import Path
 
-        from cgrl_sumo.relevance import plot_roc, public, relevance, write_report
+        from cgrl_sumo.experiments.relevance import plot_roc, public, relevance, write_report
 
         report = relevance(Path(args.run_dir), episodes=args.episodes, seed=args.seed)
         out = Path(args.out) if args.out else Path(args.run_dir) / "relevance.png"
@@ -318,7 +298,7 @@ def cmd_inspect(args) -> int:
                 print(f"  A_c over present edges: mean {report['a_c_mean']:.3f}, std {report['a_c_std']:.3f}")
             print(f"wrote {out} and {out.with_suffix('.json')}")
         return 0
-    from cgrl_sumo.diagnostics import inspect_state
+    from cgrl_sumo.experiments.inspect import inspect_state
 
     print(f"wrote {inspect_state(args.run_dir, args.episode_seed, args.step, args.out)}")
     return 0
@@ -333,9 +313,9 @@ def cmd_render(args) -> int:
 
     import numpy as np
 
-    from cgrl_sumo.env import make_env
-    from cgrl_sumo.policies import make_policy
-    from cgrl_sumo.render import record_episode, write_animation
+    from cgrl_sumo.mdp.env import make_env
+    from cgrl_sumo.mdp.policies import make_policy
+    from cgrl_sumo.mdp.render import record_episode, write_animation
 
     out = Path(args.out)
     if out.suffix.lower() not in (".gif", ".png", ".mp4"):
@@ -346,8 +326,8 @@ def cmd_render(args) -> int:
     if args.run:
         import torch
 
-        from cgrl_sumo.evaluate import greedy_policy, load_policy
-        from cgrl_sumo.runs import run_scenario
+        from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
+        from cgrl_sumo.learn.runs import run_scenario
 
         if args.policy:
             raise InputError("--policy: give a run folder or --policy, not both")
@@ -360,7 +340,7 @@ def cmd_render(args) -> int:
                     out_ = q.forward_with_causal(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None])
                 return out_.causal.causal_adjacency[0, 0].numpy()
     else:
-        from cgrl_sumo.scenario import load_scenario
+        from cgrl_sumo.sim.scenario import load_scenario
 
         policy_name = args.policy or "constant"
         scenario = load_scenario(args.scenario).with_overrides(**_overrides(args))
@@ -448,17 +428,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train", help=f"train a model (default: {run.model}) on a scenario; resumable")
     _scenario_args(p)
     p.add_argument("--model", default=run.model, help=f"{', '.join(MODELS)} (default: {run.model})")
-    p.add_argument("--episodes", type=int, default=None, help=f"training episodes (default {run.episodes}, as the paper; with --resume: extend to this many)")
+    p.add_argument("--episodes", type=int, default=None,
+                   help=f"training episodes (default {run.episodes}, as the paper; with --resume: extend to this many)")
     p.add_argument("--seed", type=int, default=run.seed, help="master seed, 0-499 (evaluation seeds are disjoint)")
     p.add_argument("--out", default=run.out, help=f"parent folder of run folders (default: {run.out})")
-    p.add_argument("--checkpoint-every", type=int, default=run.checkpoint_every, help=f"episodes between checkpoints (default {run.checkpoint_every})")
+    p.add_argument("--checkpoint-every", type=int, default=run.checkpoint_every,
+                   help=f"episodes between checkpoints (default {run.checkpoint_every})")
     p.add_argument("--preset", default=run.preset, choices=LEARNER_PRESETS,
                    help="learner preset: default (learns in 1000 episodes, see README) or table2 (the paper's Table II as written)")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run where it stopped (--episodes may extend it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
-    from cgrl_sumo.sweep import SweepSpec
+    from cgrl_sumo.experiments.sweep import SweepSpec
 
     grid = SweepSpec.__dataclass_fields__  # the sweep's defaults are its dataclass's
     p = sub.add_parser("sweep", help="the paper's Table III: models x tasks x seeds, each trained and evaluated, on Ray; resumable")

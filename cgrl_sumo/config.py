@@ -328,8 +328,8 @@ class RunConfig:
 
     backend: str = "sumo"  # simulator backend
     scenario: str = "left"  # bundled task name or path to a scenario XML
-    model: str = "cgrl"  # model preset name (cgrl_sumo.models.MODEL_PRESETS)
-    preset: str = "default"  # learner preset name (cgrl_sumo.models.LEARNER_PRESETS): default or table2
+    model: str = "cgrl"  # model preset name (cgrl_sumo.learn.presets.MODEL_PRESETS)
+    preset: str = "default"  # learner preset name (cgrl_sumo.learn.presets.LEARNER_PRESETS): default or table2
     episodes: int = 1000  # training episodes (paper: 1000)
     seed: int = 0  # master seed; env seeds and torch seeds derive from it
     checkpoint_every: int = 100  # [episodes] between checkpoints
@@ -352,6 +352,32 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     learner: LearnerConfig = field(default_factory=LearnerConfig)
     causal: CausalConfig = field(default_factory=CausalConfig)
+
+
+# Sections by name: the scenario XML's elements, and what ``train --set`` adds to them.
+SCENARIO_SECTIONS: dict[str, type] = {
+    "env": EnvConfig, "ego": EgoConfig, "traffic": TrafficConfig, "reward": RewardConfig, "graph": GraphConfig,
+}
+TRAIN_SECTIONS = tuple(f.name for f in dataclasses.fields(TrainConfig))  # run, model, learner, causal
+
+
+def split_settings(pairs: list[str], train: bool = False) -> tuple[dict, dict]:
+    """``SECTION.FIELD=VALUE`` pairs split into train settings (``learner.lr``) and scenario
+    overrides (``traffic__main_rate``); a pair naming no known section is an InputError."""
+    from cgrl_sumo.errors import InputError
+
+    settings, scenario = {}, {}
+    sections = tuple(SCENARIO_SECTIONS) + (TRAIN_SECTIONS if train else ())
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot or section not in sections or not name:
+            raise InputError(f"--set {pair}: expected SECTION.FIELD=VALUE (sections: {', '.join(sections)})")
+        if section in SCENARIO_SECTIONS:
+            scenario[f"{section}__{name}"] = value.strip()
+        else:
+            settings[key.strip()] = value.strip()
+    return settings, scenario
 
 
 # --------------------------------------------------------------------------- building

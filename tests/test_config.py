@@ -3,8 +3,8 @@
 import pytest
 
 from cgrl_sumo.config import ConfigError, EnvConfig, LearnerConfig, ModelConfig, TrafficConfig, TrainConfig, build, override, to_dict
-from cgrl_sumo.runs import make_train_config, model_name, run_name
-from cgrl_sumo.scenario import load_scenario
+from cgrl_sumo.learn.runs import make_train_config, model_name, run_name
+from cgrl_sumo.sim.scenario import load_scenario
 
 
 @pytest.mark.parametrize("text,value", [("true", True), ("False", False), ("1", True), ("0", False)])

@@ -3,7 +3,7 @@
 import pytest
 
 from cgrl_sumo.config import EgoConfig
-from cgrl_sumo.control import ACCELERATE, CONSTANT, DECELERATE, SpeedLadder, next_speed
+from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE, SpeedLadder, next_speed
 
 
 def test_ladder_moves_one_rung_from_the_current_speed():

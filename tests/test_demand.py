@@ -1,11 +1,11 @@
-"""The demand model (cgrl_sumo/demand.py): SUMO flow semantics, the cap, steady-state placement."""
+"""The demand model (cgrl_sumo/sim/demand.py): SUMO flow semantics, the cap, steady-state placement."""
 
 import numpy as np
 import pytest
 
 from cgrl_sumo.config import TrafficConfig
-from cgrl_sumo.demand import Demand
-from cgrl_sumo.scenario import load_scenario
+from cgrl_sumo.sim.demand import Demand, entry_rate
+from cgrl_sumo.sim.scenario import load_scenario
 
 NET = load_scenario("left").net
 DT = 0.1
@@ -13,9 +13,9 @@ DT = 0.1
 
 def test_main_and_minor_entries_come_from_edge_priorities():
     assert set(NET.main_entries) == {"e_in", "w_in"}
-    assert NET.entry_rate("w_in", TrafficConfig(main_rate=0.3, minor_rate=0.1)) == 0.3
-    assert NET.entry_rate("n_in", TrafficConfig(main_rate=0.3, minor_rate=0.1)) == 0.1
-    assert NET.entry_rate("s_in", TrafficConfig(arm_rates=("s_in=0",))) == 0.0
+    assert entry_rate(NET, "w_in", TrafficConfig(main_rate=0.3, minor_rate=0.1)) == 0.3
+    assert entry_rate(NET, "n_in", TrafficConfig(main_rate=0.3, minor_rate=0.1)) == 0.1
+    assert entry_rate(NET, "s_in", TrafficConfig(arm_rates=("s_in=0",))) == 0.0
 
 
 def test_arrivals_follow_the_rates_per_arm_and_never_u_turn():

@@ -1,7 +1,6 @@
 """The env with the tools people already use: frames, RecordVideo, Stable-Baselines3,
 TensorBoard, gymnasium's seeding contract; one writer per run folder; evaluation's weights."""
 
-import json
 import os
 import subprocess
 import sys
@@ -13,8 +12,8 @@ import numpy as np
 import pytest
 
 import cgrl_sumo
-from cgrl_sumo.runs import make_train_config
-from cgrl_sumo.train import Trainer
+from cgrl_sumo.learn.runs import make_train_config
+from cgrl_sumo.learn.train import Trainer
 
 
 @pytest.mark.parametrize("backend", ["sumo", "highway"])
@@ -124,12 +123,12 @@ def test_sumo_binaries_without_the_venv_on_path(tmp_path):
     path = os.pathsep.join(p for p in os.environ.get("PATH", "").split(os.pathsep) if p and Path(p) != Path(bin_dir))
     code = """
 import shutil
-from cgrl_sumo.network import sumo_binary
+from cgrl_sumo.sim.network import sumo_binary
 assert shutil.which("sumo") is None, shutil.which("sumo")
 for name in ("sumo", "sumo-gui", "netconvert"):
     print(sumo_binary(name))
-from cgrl_sumo.backends.sumo import SumoBackend
-from cgrl_sumo.scenario import load_scenario
+from cgrl_sumo.sim.backends.sumo import SumoBackend
+from cgrl_sumo.sim.scenario import load_scenario
 backend = SumoBackend(load_scenario("left"), traci=True)
 backend.reset(7)
 backend.advance(9.0)
@@ -208,7 +207,7 @@ def test_resume_while_training_and_after_kill_9(tmp_path, cli):
 
 def test_two_sweep_drivers_on_one_out(tmp_path):
     from cgrl_sumo.errors import InputError
-    from cgrl_sumo.runs import FolderLock
+    from cgrl_sumo.learn.runs import FolderLock
 
     holder = FolderLock(tmp_path / "sweep", "sweep folder")  # a driver holding --out
     code = f"""
@@ -232,7 +231,7 @@ def test_evaluation_uses_the_trained_weights(tmp_path, monkeypatch):
     no initialisation draws, so dropping the state-dict load fails this test."""
     import torch
 
-    from cgrl_sumo import evaluate as evaluation
+    from cgrl_sumo.learn import evaluate as evaluation
 
     config = make_train_config("gcn-dqn", {"scenario": "right", "episodes": 3, "out": str(tmp_path)})
     trainer = Trainer.create(config, progress=False)

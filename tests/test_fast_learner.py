@@ -6,12 +6,12 @@ and state dicts (so checkpoints) written by either load into the other."""
 import numpy as np
 import pytest
 import torch
-
-from cgrl_sumo.learner import DQNLearner
-from cgrl_sumo.policies import make_policy
-from cgrl_sumo.rollout import episode_steps
-from cgrl_sumo.runs import make_train_config
 from reference_impl.learner import DQNLearner as ReferenceLearner
+
+from cgrl_sumo.learn.learner import DQNLearner
+from cgrl_sumo.learn.runs import make_train_config
+from cgrl_sumo.mdp.policies import make_policy
+from cgrl_sumo.mdp.rollout import episode_steps
 
 N = 15
 SETTINGS = {"learner.batch_size": 32, "learner.learning_starts": 32, "learner.target_update": 10}
@@ -84,7 +84,7 @@ def test_each_update_is_the_reference_update(transitions, name):
         # so weights are compared through them); clipping is in both, after these
         for (k, p), q in zip(fast.q_online.named_parameters(), reference.q_online.parameters()):
             scale = q.grad.abs().max().item()
-            torch.testing.assert_close(p.grad, q.grad, rtol=1e-3, atol=1e-3 * scale + 1e-8, msg=lambda m: f"{k}: {m}")
+            torch.testing.assert_close(p.grad, q.grad, rtol=1e-3, atol=1e-3 * scale + 1e-8, msg=lambda m, k=k: f"{k}: {m}")
         checked.append(theirs.td_loss)
         return theirs
 

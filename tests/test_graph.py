@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from cgrl_sumo.config import EnvConfig, GraphConfig
-from cgrl_sumo.graph import build_graph
-from cgrl_sumo.vehicles import Vehicles
+from cgrl_sumo.mdp.graph import build_graph
+from cgrl_sumo.sim.vehicles import Vehicles
 
 ENV, GRAPH = EnvConfig(), GraphConfig()
 

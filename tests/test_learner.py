@@ -5,10 +5,10 @@ import pytest
 import torch
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
-from cgrl_sumo.learner import DQNLearner, ReplayBatch
-from cgrl_sumo.models import MODEL_PRESETS, MODELS
-from cgrl_sumo.nn.qnetwork import QNetwork, QOutputs
-from cgrl_sumo.runs import make_train_config
+from cgrl_sumo.learn.learner import DQNLearner, ReplayBatch
+from cgrl_sumo.learn.presets import MODEL_PRESETS, MODELS
+from cgrl_sumo.learn.qnetwork import QNetwork, QOutputs
+from cgrl_sumo.learn.runs import make_train_config
 
 N = 15
 
@@ -65,7 +65,7 @@ def test_dueling_aggregation():
     q = net(f, a)
     with torch.no_grad():
         mask = f[..., 0] > 0.5
-        from cgrl_sumo.nn.layers import masked_mean
+        from cgrl_sumo.learn.nn.layers import masked_mean
 
         latent = net.head.fc(masked_mean(net.encoder(f, a, mask), mask))
         v, adv = net.head.value(latent), net.head.advantage(latent)

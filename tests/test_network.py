@@ -4,8 +4,8 @@ import math
 
 import sumolib
 
-from cgrl_sumo.network import build_net
-from cgrl_sumo.scenario import NETWORK_DIR
+from cgrl_sumo.sim.network import build_net
+from cgrl_sumo.sim.scenario import NETWORK_DIR
 
 NET = NETWORK_DIR / "intersection.net.xml"
 

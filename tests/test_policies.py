@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.policies import GapAcceptance, make_policy
-from cgrl_sumo.rollout import eval_episode_seed, run_episodes, summarize
-from cgrl_sumo.scenario import load_scenario
+from cgrl_sumo.mdp.policies import GapAcceptance, make_policy
+from cgrl_sumo.mdp.rollout import eval_episode_seed, run_episodes, summarize
+from cgrl_sumo.sim.scenario import load_scenario
 
 SEEDS = [eval_episode_seed(0, i) for i in range(60)]
 

@@ -7,10 +7,10 @@ import pytest
 import torch
 
 from cgrl_sumo.config import CausalConfig, ModelConfig
-from cgrl_sumo.nn.qnetwork import QNetwork
-from cgrl_sumo.relevance import roc_auc
-from cgrl_sumo.rollout import episode_steps
-from cgrl_sumo.policies import make_policy
+from cgrl_sumo.learn.qnetwork import QNetwork
+from cgrl_sumo.mdp.policies import make_policy
+from cgrl_sumo.mdp.rollout import episode_steps
+from cgrl_sumo.stats import roc_auc
 
 
 def test_roc_auc_against_hand_counts():

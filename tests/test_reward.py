@@ -3,7 +3,7 @@
 import pytest
 
 from cgrl_sumo.config import RewardConfig
-from cgrl_sumo.reward import reward_terms, total_reward
+from cgrl_sumo.mdp.reward import reward_terms, total_reward
 
 CFG = RewardConfig()
 

@@ -5,7 +5,7 @@ import pytest
 
 from cgrl_sumo.config import EgoConfig, TrafficConfig
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.scenario import SCENARIO_DIR, load_scenario
+from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
 
 
 @pytest.mark.parametrize("task,destination", [("left", "w_out"), ("straight", "n_out"), ("right", "e_out")])
@@ -48,7 +48,8 @@ BAD = [
     ("duration", lambda t: t.replace('duration="13.0"', 'duration="0"'), ["<env>", "duration", "> 0"]),
     ("negative duration", lambda t: t.replace('duration="13.0"', 'duration="-3"'), ["<env>", "duration"]),
     ("not a number", lambda t: t.replace('tau="1.5"', 'tau="fast"'), ["<traffic>", "tau", "fast"]),
-    ("too many HVs kept", lambda t: t.replace('hv_count="15" demand="flow"', 'hv_count="500" demand="keep"'), ["<traffic>", "hv_count", "do not fit"]),
+    ("too many HVs kept", lambda t: t.replace('hv_count="15" demand="flow"', 'hv_count="500" demand="keep"'),
+     ["<traffic>", "hv_count", "do not fit"]),
     ("negative demand", lambda t: t.replace('main_rate="0.1"', 'main_rate="-0.1"'), ["<traffic>", "main_rate", ">= 0"]),
     ("negative cap", lambda t: t.replace('hv_count="15"', 'hv_count="-1"'), ["<traffic>", "hv_count", ">= 0"]),
     ("unknown demand", lambda t: t.replace('demand="flow"', 'demand="rush"'), ["<traffic>", "demand", "rush"]),

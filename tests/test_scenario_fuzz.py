@@ -7,7 +7,7 @@ import re
 import pytest
 
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.scenario import NETWORK_DIR, SCENARIO_DIR, load_scenario
+from cgrl_sumo.sim.scenario import NETWORK_DIR, SCENARIO_DIR, load_scenario
 
 BASE = (SCENARIO_DIR / "left.xml").read_text().replace("../networks/", f"{NETWORK_DIR}/")
 ATTRIBUTE = re.compile(r'\s(\w+)="([^"]*)"')

@@ -12,14 +12,26 @@ import time
 
 import pytest
 
-from cgrl_sumo.sweep import SweepSpec, table3_markdown
+from cgrl_sumo.experiments.sweep import ResultRow, SweepSpec, table3_markdown
 
 TINY = ["--models", "gcn-dqn", "--tasks", "right", "--seeds", "0", "--no-references", "--no-progress"]
 
 
 def _row(model, task, seed, cr, ar=6.0, av=8.0, kind="model"):
-    return {"kind": kind, "model": model, "task": task, "seed": seed, "collision_pct": cr, "arrival_pct": 100 - cr,
-            "avg_reward": ar, "avg_speed": av}
+    """A result row as a cell's JSON held it before the typed row (a reference's policy under
+    "model", its seed ""): read through ResultRow.from_json, as collect() reads old sweeps."""
+    return ResultRow.from_json({"kind": kind, "model": model, "task": task, "seed": seed, "backend": "sumo", "collision_pct": cr,
+                                "arrival_pct": 100 - cr, "avg_reward": ar, "avg_speed": av, "crossing_time": None,
+                                "train_episodes": 10, "eval_episodes": 10, "wall_time": 1.0})
+
+
+def test_a_result_row_reads_both_layouts():
+    reference = _row("constant", "left", "", 30.0, kind="reference")
+    assert (reference.policy, reference.model, reference.seed, reference.label) == ("constant", "", None, "constant")
+    assert ResultRow.from_json(reference.to_json()) == reference
+    assert reference.csv_row()["model"] == "constant" and reference.csv_row()["seed"] == ""
+    learner = _row("cgrl", "left", 2, 10.0)
+    assert (learner.model, learner.policy, learner.seed) == ("cgrl", "", 2)
 
 
 def test_table3_means_over_seeds_with_t_intervals_and_bold_best():

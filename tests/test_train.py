@@ -6,10 +6,10 @@ import json
 import pytest
 import torch
 
-from cgrl_sumo.models import MODELS
 from cgrl_sumo.config import CausalConfig, LearnerConfig
-from cgrl_sumo.runs import make_train_config, read_run_config
-from cgrl_sumo.train import Trainer
+from cgrl_sumo.learn.presets import MODELS
+from cgrl_sumo.learn.runs import make_train_config, read_run_config
+from cgrl_sumo.learn.train import Trainer
 
 
 def make(tmp_path, episodes, model="gcn-d3qn", **run):
@@ -73,7 +73,8 @@ def test_run_folder_is_self_describing(tmp_path):
     assert saved["train"]["run"]["seed"] == 3 and saved["train"]["model"]["causal"] is True
     assert saved["scenario"]["traffic"]["hv_count"] == 15 and "torch" in saved["versions"]
     header = next(csv.reader(open(trainer.run_dir / "episodes.csv")))
-    for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss", "epsilon", "steps", "wall_time", "mi", "cmi", "sparsity", "vgae", "spread"):
+    for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss", "epsilon", "steps",
+                   "wall_time", "mi", "cmi", "sparsity", "vgae", "spread"):
         assert column in header
     state = torch.load(trainer.run_dir / "checkpoint.pt", weights_only=False)
     assert state["episode"] == 2 and state["learner"]["buffer"]["size"] == trainer.learner.env_steps
@@ -211,7 +212,7 @@ def test_kill_9_during_a_checkpoint_write_keeps_the_previous_one(tmp_path, cli):
     import sys
     import time
 
-    from cgrl_sumo.runs import load_checkpoint
+    from cgrl_sumo.learn.runs import load_checkpoint
 
     out = tmp_path / "runs"
     run_dir = out / "sumo__right__gcn-dqn__s0"

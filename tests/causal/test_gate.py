@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import torch
 
-from cgrl_sumo.causal.objective import causal_objective
-from cgrl_sumo.causal.probe import probe_mask, star_task
-from cgrl_sumo.causal.vgae import CausalVGAE, bernoulli_kl
 from cgrl_sumo.config import CausalConfig, ConfigError, ModelConfig
-from cgrl_sumo.nn.qnetwork import QNetwork
+from cgrl_sumo.learn.causal.objective import causal_objective
+from cgrl_sumo.learn.causal.probe import probe_mask, star_task
+from cgrl_sumo.learn.causal.vgae import CausalVGAE, bernoulli_kl
+from cgrl_sumo.learn.qnetwork import QNetwork
 
 
 def test_gates_start_at_the_prior_sample_in_training_and_are_deterministic_in_evaluation():
@@ -47,7 +47,7 @@ def test_td_loss_gradient_reaches_the_gate():
     q = QNetwork(ModelConfig(causal=True), CausalConfig(mask="gate"))
     f, a, _, y = star_task(8, np.random.default_rng(2))
     optimiser = torch.optim.SGD(q.parameters(), lr=0.1)
-    for step in range(2):
+    for _ in range(2):
         optimiser.zero_grad()
         (q(f, a)[:, 0] - y).pow(2).mean().backward()
         assert q.vgae.gate.out.weight.grad.abs().sum() > 0

@@ -1,16 +1,14 @@
-"""Matrix-based Renyi estimators against known answers (cgrl_sumo.causal)."""
+"""Matrix-based Renyi estimators against known answers (cgrl_sumo.learn.causal)."""
 
 import math
 
 import pytest
 import torch
 
-from cgrl_sumo.causal import (
-    renyi_conditional_mutual_information as cmi,
-    renyi_entropy as entropy,
-    renyi_joint_entropy as joint,
-    renyi_mutual_information as mi,
-)
+from cgrl_sumo.learn.causal import renyi_conditional_mutual_information as cmi
+from cgrl_sumo.learn.causal import renyi_entropy as entropy
+from cgrl_sumo.learn.causal import renyi_joint_entropy as joint
+from cgrl_sumo.learn.causal import renyi_mutual_information as mi
 
 g = torch.Generator().manual_seed(0)
 

@@ -1,14 +1,14 @@
 """The causal VGAE, the causal adjacency, and the CGRL objective on degenerate batches."""
 
-import pytest
 import numpy as np
+import pytest
 import torch
 
-from cgrl_sumo.causal.objective import causal_objective
-from cgrl_sumo.causal.vgae import CausalVGAE, vgae_loss
 from cgrl_sumo.config import CausalConfig
-from cgrl_sumo.learner import DQNLearner
-from cgrl_sumo.runs import make_train_config
+from cgrl_sumo.learn.causal.objective import causal_objective
+from cgrl_sumo.learn.causal.vgae import CausalVGAE, vgae_loss
+from cgrl_sumo.learn.learner import DQNLearner
+from cgrl_sumo.learn.runs import make_train_config
 
 N = 15
 

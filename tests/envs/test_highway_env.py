@@ -8,8 +8,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import cgrl_sumo
-from cgrl_sumo.policies import make_policy
-from cgrl_sumo.rollout import run_episodes, summarize
+from cgrl_sumo.mdp.policies import make_policy
+from cgrl_sumo.mdp.rollout import run_episodes, summarize
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -75,14 +75,14 @@ def test_traffic_and_collisions_on_highway(make):
 
 def test_unknown_edges_rejected_for_highway(tmp_path):
     from cgrl_sumo.errors import InputError
-    from cgrl_sumo.scenario import load_scenario
+    from cgrl_sumo.sim.scenario import load_scenario
 
     scenario = load_scenario("left")
     from dataclasses import replace
 
     bad = replace(scenario, ego=replace(scenario.ego, origin="AJ"))
     with pytest.raises(InputError, match="highway backend"):
-        cgrl_sumo.backends.make_backend("highway", bad)
+        cgrl_sumo.sim.backends.make_backend("highway", bad)
 
 
 def test_cli_compare_json(cli):
@@ -102,7 +102,7 @@ def test_cli_compare_table(cli):
 
 @pytest.mark.slow
 def test_train_on_highway_every_model_and_cross_evaluate(tmp_path, cli):
-    from cgrl_sumo.models import MODELS
+    from cgrl_sumo.learn.presets import MODELS
 
     out = tmp_path / "runs"
     for model in MODELS:
@@ -124,8 +124,8 @@ def test_unhonoured_fields_warn_once(tmp_path):
     import shutil
     import warnings
 
-    from cgrl_sumo.backends import highway
-    from cgrl_sumo.scenario import NETWORK_DIR, SCENARIO_DIR
+    from cgrl_sumo.sim.backends import highway
+    from cgrl_sumo.sim.scenario import NETWORK_DIR, SCENARIO_DIR
 
     shutil.copy(NETWORK_DIR / "intersection.net.xml", tmp_path / "copy.net.xml")
     text = (SCENARIO_DIR / "right.xml").read_text().replace("../networks/intersection.net.xml", "copy.net.xml")

@@ -8,9 +8,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import cgrl_sumo
-from cgrl_sumo.network import build_net
-from cgrl_sumo.policies import make_policy
-from cgrl_sumo.rollout import run_episodes, summarize
+from cgrl_sumo.mdp.policies import make_policy
+from cgrl_sumo.mdp.rollout import run_episodes, summarize
+from cgrl_sumo.sim.network import build_net
 
 
 def test_check_env_passes(make):
@@ -157,8 +157,8 @@ def test_users_own_scenario_and_net(tmp_path, make):
 
 def test_traci_path_gives_the_libsumo_trajectory(make):
     """``--gui`` runs through TraCI; headless TraCI must reproduce libsumo exactly."""
-    from cgrl_sumo.backends.sumo import SumoBackend
-    from cgrl_sumo.env import IntersectionEnv
+    from cgrl_sumo.mdp.env import IntersectionEnv
+    from cgrl_sumo.sim.backends.sumo import SumoBackend
 
     libsumo_env = make(scenario="left")
     actions = [1, 2, 0, 1, 1, 2, 0, 0, 1, 1, 1, 1, 1]

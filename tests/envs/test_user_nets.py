@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.network import netconvert_binary
-from cgrl_sumo.policies import make_policy
-from cgrl_sumo.rollout import run_episodes
-from cgrl_sumo.scenario import SCENARIO_DIR, load_scenario
+from cgrl_sumo.mdp.policies import make_policy
+from cgrl_sumo.mdp.rollout import run_episodes
+from cgrl_sumo.sim.network import netconvert_binary
+from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
 
 ARMS = {"n": (0, 1), "s": (0, -1), "e": (1, 0), "w": (-1, 0)}
 

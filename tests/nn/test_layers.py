@@ -4,7 +4,7 @@ import pytest
 import torch
 from torch_geometric.nn import GATv2Conv, GCN2Conv, GCNConv
 
-from cgrl_sumo.nn.layers import (
+from cgrl_sumo.learn.nn.layers import (
     DenseGATv2Conv,
     DenseGCN2Conv,
     DenseGCNConv,
@@ -129,7 +129,7 @@ def test_padding_changes_nothing():
     garbage = x + torch.randn_like(x) * (~mask).unsqueeze(-1)
     for layer in (DenseGCNConv(F_, 4), DenseGATv2Conv(F_, 2, heads=2)):
         layer = layer.double()
-        norm = lambda a: normalized_adjacency(a) if isinstance(layer, DenseGCNConv) else a
+        norm = lambda a, layer=layer: normalized_adjacency(a) if isinstance(layer, DenseGCNConv) else a
         ref = layer(x, norm(adjacency), mask)
         assert torch.allclose(layer(x_big, norm(a_big), m_big)[:, :N], ref)
         assert torch.allclose(layer(garbage, norm(adjacency), mask), ref)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from torch import Tensor
 
-from cgrl_sumo.causal.renyi import entropy_of_gram, gram_matrix
+from cgrl_sumo.learn.causal.renyi import entropy_of_gram, gram_matrix
 from reference_impl.vgae import CausalOutputs, bernoulli_kl, vgae_loss
 from cgrl_sumo.config import CausalConfig
 from reference_impl.layers import masked_mean

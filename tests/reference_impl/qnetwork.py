@@ -1,6 +1,6 @@
 """The graph Q-network: encoder (GCN, GAT or GCN-GAT), masked mean pooling, two FC layers,
 plain or dueling head (paper IV-B, V-B2). CGRL is the GCN-GAT network whose encoder runs
-on the causal adjacency of :class:`~cgrl_sumo.causal.vgae.CausalVGAE`.
+on the causal adjacency of :class:`~cgrl_sumo.learn.causal.vgae.CausalVGAE`.
 """
 
 from __future__ import annotations

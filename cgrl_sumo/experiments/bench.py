@@ -1,0 +1,148 @@
+"""Benchmarks anyone can rerun: ``cgrl-sumo bench env`` and ``cgrl-sumo bench learner``.
+
+Speed is measured here, never asserted in tests.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.policies import make_policy
+from cgrl_sumo.mdp.rollout import episode_steps, train_episode_seed
+
+
+def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, seed: int = 0,
+              overrides: dict | None = None) -> dict:
+    """Env decision steps/s under a random policy, beside raw stepping of the same episodes.
+
+    The raw pass restarts the same simulations (same seeds, so the same traffic) and runs
+    as many simulator steps with no observation, graph, reward or ego control around
+    them. Both passes include the resets. ``overrides`` are scenario fields (``--set``).
+    """
+    env = make_env(backend=backend, scenario=scenario, **(overrides or {}))
+    policy, rng = make_policy("random"), np.random.default_rng(seed)
+    episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
+    done_steps, episode = 0, 0
+    start = time.perf_counter()
+    while done_steps < steps:
+        length = sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, episode), rng))
+        episodes.append((env.backend_seed, length))
+        done_steps += length
+        episode += 1
+    env_time = time.perf_counter() - start
+
+    substeps = env.scenario.env.substeps
+    backend_sim = env.backend
+    start = time.perf_counter()
+    for backend_seed, length in episodes:
+        backend_sim.reset(backend_seed)
+        backend_sim.simulate_raw(length * substeps)
+    raw_time = time.perf_counter() - start
+    env.close()
+    sim_steps = done_steps * substeps
+    return {
+        "backend": backend,
+        "scenario": scenario,
+        "decision_steps": done_steps,
+        "episodes": len(episodes),
+        "env_steps_per_s": done_steps / env_time,
+        "raw_sim_steps_per_s": sim_steps / raw_time,
+        "raw_decision_steps_per_s": done_steps / raw_time,
+        "sim_steps_per_decision": substeps,
+        "env_over_raw": env_time / raw_time,
+    }
+
+
+def _synthetic_transitions(learner, count: int, rows: int, seed: int = 0) -> None:
+    """Fills the replay buffer with graphs shaped like the intersection's observations
+    (8-15 present vehicles, about 30 directed edges each)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        features = np.zeros((rows, 7), dtype=np.float32)
+        n = int(rng.integers(8, rows + 1))
+        features[:n] = rng.uniform(-1, 1, (n, 7))
+        features[:n, 0] = 1.0
+        upper = np.triu(rng.random((rows, rows)) < 0.15, 1)
+        adjacency = (upper | upper.T).astype(np.float32)
+        adjacency[n:], adjacency[:, n:] = 0, 0
+        obs = {"features": features, "adjacency": adjacency}
+        learner.buffer.add(obs, int(rng.integers(3)), float(rng.normal()), obs, bool(rng.random() < 0.1), learner.config.gamma)
+
+
+def _time_updates(learner, batch_size: int, repeats: int) -> float:
+    """Mean ms of sample + update (forward, backward, Adam step, target sync check)."""
+    for _ in range(5):  # warm-up
+        learner.update(learner.buffer.sample(batch_size, learner.rng))
+    start = time.perf_counter()
+    for _ in range(repeats):
+        learner.update(learner.buffer.sample(batch_size, learner.rng))
+    return (time.perf_counter() - start) / repeats * 1e3
+
+
+def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats: int = 50, pyg: bool = True, threads: int | None = None) -> dict:
+    """ms per learner update for each model, on the trainer's thread count, beside the
+    same architecture built from PyTorch Geometric's sparse layers (dev dependency)."""
+    import torch
+
+    from cgrl_sumo.config import RunConfig
+    from cgrl_sumo.learn.learner import DQNLearner
+    from cgrl_sumo.learn.presets import MODELS
+    from cgrl_sumo.learn.runs import make_train_config
+
+    threads = threads or RunConfig().torch_threads
+    torch.set_num_threads(threads)
+    models = models or list(MODELS)
+    import importlib.util
+    import warnings
+
+    if pyg and importlib.util.find_spec("torch_geometric") is None:  # a plain install has no dev extra
+        warnings.warn("PyTorch Geometric is not installed (pip install 'cgrl-sumo[dev]'): timing the dense layers only", stacklevel=2)
+        pyg = False
+    update_ms, pyg_update_ms = {}, {}
+    for name in models:
+        config = make_train_config(name, {}, {"learner.batch_size": batch_size})
+        learner = DQNLearner(config.model, config.learner, config.causal, rows=15, seed=0)
+        _synthetic_transitions(learner, 1000, 15)
+        update_ms[name] = _time_updates(learner, batch_size, repeats)
+        if pyg and not config.model.causal:
+            from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
+
+            learner.q_online = PyGQNetwork(config.model)
+            learner.q_target = PyGQNetwork(config.model)
+            learner.q_target.load_state_dict(learner.q_online.state_dict())
+            learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr, fused=True)
+            pyg_update_ms[name] = _time_updates(learner, batch_size, max(10, repeats // 3))
+    return {
+        "batch_size": batch_size,
+        "torch_threads": threads,
+        "update_ms": update_ms,
+        "pyg_update_ms": pyg_update_ms,
+        "speedup_over_pyg": {k: pyg_update_ms[k] / update_ms[k] for k in pyg_update_ms},
+        "pyg": pyg,
+    }
+
+
+def bench_render(backend: str = "sumo", scenario: str = "left", frames: int = 300, seed: int = 0) -> dict:
+    """``render()`` frames/s (rgb_array) on the states of random-policy episodes, and the env's
+    decision steps/s with and without a render mode (the frames themselves not drawn)."""
+    rates = {}
+    for mode in (None, "rgb_array"):
+        env = make_env(backend=backend, scenario=scenario, render_mode=mode)
+        policy, rng = make_policy("random"), np.random.default_rng(seed)
+        steps, episode, start = 0, 0, time.perf_counter()
+        while steps < frames:
+            steps += sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, episode), rng))
+            episode += 1
+        rates[mode] = steps / (time.perf_counter() - start)
+        if mode == "rgb_array":
+            env.render()  # the road is drawn once, on the first frame
+            start = time.perf_counter()
+            for _ in range(frames):
+                frame = env.render()
+            render_fps = frames / (time.perf_counter() - start)
+        env.close()
+    return {"backend": backend, "scenario": scenario, "frame_shape": list(frame.shape), "render_fps": render_fps,
+            "env_steps_per_s_render_none": rates[None], "env_steps_per_s_rgb_array": rates["rgb_array"]}

@@ -1,0 +1,178 @@
+"""The sweep's driver: starts or joins a Ray cluster, submits every unfinished cell as one
+task (one CPU, a fresh worker per cell, retries on worker death), reports progress, and
+writes results.csv and table3.md."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.experiments.sweep.cell import finished_row, run_cell
+from cgrl_sumo.experiments.sweep.results import ResultRow, write_results
+from cgrl_sumo.experiments.sweep.spec import Cell, SweepSpec, cells_of
+from cgrl_sumo.files import write_json
+
+
+def _check_grid(spec: SweepSpec, out: Path) -> None:
+    """sweep.json: written on the first run; a rerun must describe the same grid."""
+    path = out / "sweep.json"
+    grid = spec.to_json()
+    if path.is_file():
+        try:
+            saved = json.loads(path.read_text())["grid"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            raise InputError(f"{path}: sweep.json: cannot be read (not a cgrl-sumo sweep folder?)") from None
+        if saved != grid:
+            differs = sorted(k for k in set(saved) | set(grid) if saved.get(k) != grid.get(k))
+            raise InputError(f"{path}: grid: this folder holds a different sweep (differs in {', '.join(differs)}); "
+                             "use another --out or the same arguments")
+        return
+    if out.exists() and any(p.name != ".lock" for p in out.iterdir()):  # a driver's lock file is not content
+        raise InputError(f"{out}: --out: folder is not empty and holds no sweep.json; pick a new folder")
+
+
+def _write_grid(spec: SweepSpec, out: Path) -> None:
+    path = out / "sweep.json"
+    if not path.is_file():
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(path, {"grid": spec.to_json(), "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
+
+
+def _reachable(address: str) -> None:
+    """A closed or unknown host:port is one clear line now, not minutes of Ray retries."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        if address == "auto":
+            return
+        raise InputError(f"--address {address}: expected HOST:PORT of a Ray head node (or auto)")
+    try:
+        socket.create_connection((host, int(port)), timeout=3.0).close()
+    except OSError as error:
+        raise InputError(f"--address {address}: no Ray head node answers there ({error.strerror or error})") from None
+
+
+def _connect(address: str | None, workers: int | None) -> int:
+    """Starts (or joins) the Ray cluster; returns the number of CPUs it offers."""
+    import ray
+
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address:
+        _reachable(address)
+    try:
+        if address:
+            ray.init(address=address, log_to_driver=False, logging_level="ERROR")
+        else:
+            # "local": always a new cluster of our own, never one that another `ray start` left running
+            ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
+                     log_to_driver=False, logging_level="ERROR")
+    except Exception as error:  # ray raises ConnectionError, RuntimeError or its own types
+        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise InputError(f"--address {address}: cannot join the Ray cluster ({first})") from None
+    return int(ray.cluster_resources().get("CPU", 1))
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, workers: int | None = None,
+              max_retries: int = 3, progress: bool = True) -> Path:
+    """Runs every unfinished cell on Ray, then writes results.csv and table3.md."""
+    out = Path(out).resolve()
+    _check_grid(spec, out)
+    cells = cells_of(spec)
+    import ray
+
+    finished = {cell: finished_row(cell, spec, out) for cell in cells}
+    done = [row for row in finished.values() if row is not None]
+    todo = [cell for cell, row in finished.items() if row is None]
+    cpus = _connect(address, workers)
+    from cgrl_sumo.learn.runs import FolderLock
+
+    try:  # one driver per --out, held until this process ends (taken once Ray is up: a bad --address writes nothing)
+        lock = FolderLock(out, "sweep folder")
+    except InputError:
+        ray.shutdown()
+        raise
+    # after ray.init, which installs a SIGTERM handler that dumps a stack and exits: a batch
+    # scheduler's SIGTERM (Slurm, kill) takes the Ctrl-C path instead, every cell resumable
+    signal.signal(signal.SIGTERM, _interrupt)
+    _write_grid(spec, out)
+    if progress and done:
+        print(f"sweep: {len(done)} of {len(cells)} cells finished before, {len(todo)} to run", file=sys.stderr, flush=True)
+    start = time.perf_counter()
+    failed = _run_cells(todo, spec, out, done, len(cells), cpus, max_retries, progress)
+    wall = time.perf_counter() - start
+    write_results(out, spec)
+    saved = json.loads((out / "sweep.json").read_text())
+    saved.setdefault("runs", []).append({"finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "wall_time_s": round(wall, 1),
+                                         "cpus": cpus, "cells": len(cells), "failed": len(failed)})
+    write_json(out / "sweep.json", saved)
+    for cell, reason in failed:
+        print(f"cgrl-sumo: cell {cell.name} failed: {reason}", file=sys.stderr)
+    if progress:
+        print(f"sweep: {len(done)} cells done, {len(failed)} failed in {wall / 60:.1f} min; "
+              f"wrote {out / 'results.csv'} and {out / 'table3.md'}", file=sys.stderr)
+    lock.release()
+    if failed:
+        raise InputError(f"{out}: sweep: {len(failed)} cell(s) failed (rerun the same command to retry them)")
+    return out
+
+
+def _run_cells(todo: list[Cell], spec: SweepSpec, out: Path, done: list[ResultRow], total: int, cpus: int,
+               max_retries: int, progress: bool) -> list[tuple[Cell, str]]:
+    """Submits the cells as Ray tasks and waits for them all (rows appended to ``done``);
+    returns the cells that failed after their retries, with the reason. Ctrl-C (or SIGTERM)
+    shuts Ray down and re-raises: every cell resumes from its checkpoint on a rerun."""
+    import ray
+
+    remote_cell = ray.remote(num_cpus=1, max_calls=1, max_retries=max_retries)(run_cell)
+    start = time.perf_counter()
+    pending = {remote_cell.remote(cell, spec, str(out)): cell for cell in todo}
+    failed: list[tuple[Cell, str]] = []
+    durations: list[float] = []
+    last_print = 0.0
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=5.0)
+            for ref in ready:
+                cell = pending.pop(ref)
+                try:
+                    row = ray.get(ref)
+                    done.append(row)
+                    if row.wall_time:
+                        durations.append(float(row.wall_time))
+                except Exception as error:  # a cell that failed after its retries
+                    failed.append((cell, str(error).strip().splitlines()[-1] if str(error).strip() else type(error).__name__))
+            now = time.perf_counter()
+            if progress and (ready or now - last_print > 30):
+                last_print = now
+                _print_progress(len(done), len(pending), len(failed), total, cpus, durations, now - start)
+    except KeyboardInterrupt:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        print(f"\ninterrupted: {len(done)} of {total} cells finished; every other cell resumes from its "
+              f"checkpoint when the same command runs again", file=sys.stderr)
+        ray.shutdown()
+        raise
+    ray.shutdown()
+    return failed
+
+
+def _print_progress(done: int, pending: int, failed: int, total: int, cpus: int, durations: list[float], elapsed: float) -> None:
+    running = min(pending, cpus)
+    eta = ""
+    if durations and pending:
+        mean = sum(durations) / len(durations)
+        eta = f", ETA {math.ceil(pending / cpus) * mean / 60:.0f} min (mean cell {mean:.0f} s)"
+    print(f"sweep: {done}/{total} done, {running} running, {pending - running} queued, {failed} failed, "
+          f"{elapsed / 60:.1f} min{eta}", file=sys.stderr, flush=True)
+
+

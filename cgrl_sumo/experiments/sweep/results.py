@@ -1,0 +1,196 @@
+"""A cell's typed result row, results.csv, and table3.md with the paper's numbers beside."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from cgrl_sumo.experiments.sweep.spec import REFERENCES, SweepSpec
+from cgrl_sumo.files import write_text
+from cgrl_sumo.sim.scenario import TASKS
+from cgrl_sumo.stats import mean_ci
+
+RESULT = "result.json"
+RESULT_COLUMNS = (
+    "kind", "model", "task", "seed", "backend", "collision_pct", "arrival_pct", "avg_reward", "avg_speed",
+    "crossing_time", "train_episodes", "eval_episodes", "wall_time",
+)
+# Table III of the paper (highway-env): C.R. %, A.R., A.V. m/s per task.
+PAPER_TABLE3 = {
+    "gcn-dqn": ((27.40, 4.79, 7.71), (15.45, 5.48, 7.69), (12.40, 5.86, 8.60)),
+    "gcn-double-dqn": ((24.65, 4.96, 7.72), (18.40, 5.27, 7.75), (12.05, 6.05, 8.45)),
+    "gcn-dueling-dqn": ((23.25, 5.05, 7.70), (16.60, 5.39, 7.71), (9.80, 6.74, 8.37)),
+    "gcn-d3qn": ((22.35, 5.13, 7.76), (14.20, 5.56, 7.73), (9.20, 6.98, 8.41)),
+    "gat-d3qn": ((19.40, 5.25, 7.74), (17.00, 5.35, 7.78), (11.35, 6.21, 8.28)),
+    "gcn-gat-d3qn": ((20.15, 5.36, 7.87), (14.45, 5.64, 7.85), (10.25, 6.46, 8.31)),
+    "cgrl": ((13.50, 5.96, 7.81), (11.35, 6.12, 7.84), (7.00, 7.42, 8.46)),
+}
+
+
+@dataclass(frozen=True)
+class ResultRow:
+    """One finished cell: a learner (``model``, ``seed``) or a reference driver (``policy``)
+    on a task, evaluated on the held-out seeds. Saved as the cell's JSON; results.csv keeps
+    the earlier layout (a reference's policy under ``model``, its seed empty)."""
+
+    kind: str  # "model" or "reference"
+    task: str
+    backend: str
+    collision_pct: float
+    arrival_pct: float
+    avg_reward: float
+    avg_speed: float
+    crossing_time: float | None  # [s] None when no episode crossed
+    train_episodes: int
+    eval_episodes: int
+    wall_time: float  # [s] training over every attempt plus the evaluation
+    model: str = ""  # the learner's preset; "" for a reference
+    policy: str = ""  # the reference driver; "" for a learner
+    seed: int | None = None  # None for a reference
+    run_dir: str = ""
+
+    @property
+    def label(self) -> str:
+        """The table row's name: the model, or the reference's policy."""
+        return self.model or self.policy
+
+    @classmethod
+    def from_json(cls, data: dict) -> ResultRow:
+        """A cell's JSON, also as written before the typed row (a reference's policy under
+        ``model``, its seed ``""``)."""
+        data = dict(data)
+        if data.get("kind") == "reference" and not data.get("policy"):
+            data["policy"], data["model"] = data.get("model", ""), ""
+        if data.get("seed") in ("", None):
+            data["seed"] = None
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in names})
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+    def csv_row(self) -> dict:
+        return {**asdict(self), "model": self.label, "seed": "" if self.seed is None else self.seed}
+
+
+def collect(out: Path) -> list[ResultRow]:
+    """Every finished cell of a sweep folder."""
+    paths = sorted((out / "runs").glob(f"*/{RESULT}")) + sorted((out / "references").glob("*.json"))
+    return [ResultRow.from_json(json.loads(p.read_text())) for p in paths]
+
+
+def write_results(out: Path, spec: SweepSpec) -> None:
+    rows = collect(out)
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=RESULT_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for row in sorted(rows, key=lambda r: (r.kind, r.label, r.task, str(r.seed))):
+        writer.writerow(row.csv_row())
+    write_text(out / "results.csv", text.getvalue())
+    write_text(out / "table3.md", table3_markdown(rows, spec))
+
+
+METRICS = (("collision_pct", "C.R. %", min), ("avg_reward", "A.R.", max), ("avg_speed", "A.V. m/s", max))
+
+
+def _digits(key: str) -> int:
+    return 1 if key == "collision_pct" else 2
+
+
+def table3_markdown(rows: list[ResultRow], spec: SweepSpec) -> str:
+    """Rows the models (and references), column groups the tasks: C.R. % / A.R. / A.V.; then
+    arrival rates and the paper's own Table III."""
+    tasks = [t for t in TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(TASKS))
+    learners = [r for r in rows if r.kind == "model"]
+    models = [m for m in spec.models if any(r.model == m for r in learners)]
+    references = sorted({r.policy for r in rows if r.kind == "reference"},
+                        key=lambda p: REFERENCES.index(p) if p in REFERENCES else 99)
+    lines = _table3_header(spec, tasks, finished=len(learners))
+    lines += _learner_lines(learners, models, tasks)
+    lines += _reference_lines([r for r in rows if r.kind == "reference"], references, tasks)
+    lines += _arrival_lines(rows, models + references, tasks)
+    lines += _paper_lines()
+    return "\n".join(lines) + "\n"
+
+
+def _table3_header(spec: SweepSpec, tasks: list[str], finished: int) -> list[str]:
+    expected = len(spec.models) * len(spec.tasks) * len(spec.seeds)
+    return [
+        f"# Table III on the {spec.backend} backend",
+        "",
+        f"{spec.episodes} training episodes per cell, {spec.eval_episodes} held-out test episodes, "
+        f"seeds {', '.join(map(str, spec.seeds))}, learner preset `{spec.preset}`"
+        + (f", settings {' '.join(spec.settings)}" if spec.settings else "")
+        + f". {finished} of {expected} learner cells finished"
+        + ("" if finished == expected else " (an entry without +- is one seed; rerun the same command to finish the rest)")
+        + ". Mean +- 95% CI over seeds (Student t); best learner per column in bold; "
+        "reference drivers below the rule (one run on the same held-out seeds).",
+        "",
+        "| model | " + " | ".join(f"{task} {label}" for task in tasks for _, label, _ in METRICS) + " |",
+        "| --- |" + " --- |" * (len(tasks) * len(METRICS)),
+    ]
+
+
+def _learner_lines(learners: list[ResultRow], models: list[str], tasks: list[str]) -> list[str]:
+    stats: dict[tuple[str, str, str], tuple[float, float, int]] = {}
+    for model in models:
+        for task in tasks:
+            mine = [r for r in learners if r.model == model and r.task == task]
+            for key, _, _ in METRICS:
+                if mine:
+                    mean, ci = mean_ci([float(getattr(r, key)) for r in mine])
+                    stats[(model, task, key)] = (mean, ci, len(mine))
+    best = {}
+    for task in tasks:
+        for key, _, pick in METRICS:
+            values = [stats[(m, task, key)][0] for m in models if (m, task, key) in stats]
+            if values:
+                best[(task, key)] = pick(values)
+    lines = []
+    for model in models:
+        cells = []
+        for task in tasks:
+            for key, _, _ in METRICS:
+                if (model, task, key) not in stats:
+                    cells.append("-")
+                    continue
+                mean, ci, n = stats[(model, task, key)]
+                text = f"{mean:.{_digits(key)}f}" + (f" +- {ci:.{_digits(key)}f}" if n > 1 else "")
+                cells.append(f"**{text}**" if abs(mean - best[(task, key)]) < 1e-9 else text)
+        lines.append(f"| {model} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _reference_lines(references: list[ResultRow], policies: list[str], tasks: list[str]) -> list[str]:
+    lines = []
+    for policy in policies:
+        cells = []
+        for task in tasks:
+            mine = [r for r in references if r.policy == policy and r.task == task]
+            cells += [f"{float(getattr(mine[0], key)):.{_digits(key)}f}" if mine else "-" for key, _, _ in METRICS]
+        lines.append(f"| *{policy}* (reference) | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _arrival_lines(rows: list[ResultRow], labels: list[str], tasks: list[str]) -> list[str]:
+    lines = ["", "Arrival rate % (mean over seeds), which the paper does not report:", "",
+             "| model | " + " | ".join(tasks) + " |", "| --- |" + " --- |" * len(tasks)]
+    for label in labels:
+        cells = []
+        for task in tasks:
+            mine = [float(r.arrival_pct) for r in rows if r.label == label and r.task == task]
+            cells.append(f"{sum(mine) / len(mine):.1f}" if mine else "-")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _paper_lines() -> list[str]:
+    lines = ["", "The paper's Table III (highway-env, its own traffic; not the same task), for comparison:", "",
+             "| model | " + " | ".join(f"{task} {label}" for task in TASKS for _, label, _ in METRICS) + " |",
+             "| --- |" + " --- |" * 9]
+    for model, groups in PAPER_TABLE3.items():
+        lines.append(f"| {model} | " + " | ".join(f"{v:.2f}" for group in groups for v in group) + " |")
+    return lines

@@ -1,0 +1,84 @@
+"""Greedy evaluation of a trained run on seeds disjoint from training (paper V-B3)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.learn.qnetwork import QNetwork
+from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario
+from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
+
+
+def load_policy(run_dir: Path):
+    """The run's online Q-network in eval mode, its TrainConfig and config.json."""
+    config, saved = read_run_config(run_dir)
+    state = load_checkpoint(Path(run_dir) / CHECKPOINT)
+    q = QNetwork(config.model, config.causal)
+    try:
+        q.load_state_dict(state["learner"]["q_online"])
+    except (KeyError, RuntimeError) as error:
+        raise InputError(f"{Path(run_dir) / CHECKPOINT}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
+    q.eval()
+    return q, config, saved, int(state["episode"])
+
+
+def greedy_policy(q):
+    @torch.no_grad()
+    def policy(obs, rng):
+        return int(q(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None]).argmax(1))
+
+    return policy
+
+
+def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True) -> dict:
+    """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/."""
+    run_dir = Path(run_dir)
+    q, config, saved, trained = load_policy(run_dir)
+    torch.set_num_threads(config.run.torch_threads)
+    backend = backend or config.run.backend
+    scenario = run_scenario(saved)
+    env = make_env(backend=backend, scenario=scenario)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, desc=f"evaluate {run_dir.name} on {backend}", unit="ep", dynamic_ncols=True)
+    crashes = []
+
+    def tick(result):
+        crashes.append(result.crashed)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(cr=f"{100 * np.mean(crashes):.1f}%")
+
+    try:
+        results = run_episodes(env, greedy_policy(q), [eval_episode_seed(seed, i) for i in range(episodes)], tick)
+    finally:
+        env.close()
+        if bar is not None:
+            bar.close()
+    s = summarize(results)
+    report = {k: s[k] for k in METRIC_KEYS} | {
+        "episodes": episodes,
+        "model": config.run.model,
+        "scenario": saved["scenario"]["task"],
+        "backend": backend,
+        "trained_on": config.run.backend,
+        "trained_episodes": trained,
+        "eval_seed": seed,
+    }
+    out = run_dir / "evaluation"
+    out.mkdir(exist_ok=True)
+    path = out / f"{backend}__seed{seed}__n{episodes}.json"
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps({k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in report.items()}, indent=2))
+    os.replace(tmp, path)
+    report["saved_to"] = str(path)
+    return report

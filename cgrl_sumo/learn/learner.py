@@ -1,0 +1,218 @@
+"""Replay buffer and the (Double, Dueling) DQN learner (paper IV-C, Table II).
+
+The update reads top to bottom in :meth:`DQNLearner.update`: TD target, loss, step,
+target sync. Double-DQN and CGRL's causal objective are flags at the one place each
+changes the maths.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import NamedTuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
+from cgrl_sumo.learn.qnetwork import QNetwork
+
+
+class ReplayBatch(NamedTuple):
+    """One sampled mini-batch (SB3's ReplayBufferSamples, for graphs)."""
+
+    features: Tensor  # (B, N, F)
+    adjacency: Tensor  # (B, N, N)
+    actions: Tensor  # (B,) int64
+    rewards: Tensor  # (B,)
+    next_features: Tensor  # (B, N, F)
+    next_adjacency: Tensor  # (B, N, N)
+    terminated: Tensor  # (B,) 1.0 on collision/arrival; truncation is not termination
+    discount: Tensor  # (B,) gamma^k, k the number of rewards summed in ``rewards`` (n-step)
+
+
+class ReplayBuffer:
+    """Circular buffer of graph transitions in preallocated numpy arrays.
+
+    Adjacencies are binary and stored as uint8 (the observed A; CGRL computes A_c from it).
+    """
+
+    def __init__(self, capacity: int, rows: int, n_features: int = 7):
+        self.capacity, self.size, self.position = capacity, 0, 0
+        N, F_ = rows, n_features
+        self.features = np.zeros((capacity, N, F_), dtype=np.float32)
+        self.adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
+        self.actions = np.zeros(capacity, dtype=np.int64)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.next_features = np.zeros((capacity, N, F_), dtype=np.float32)
+        self.next_adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
+        self.terminated = np.zeros(capacity, dtype=np.float32)
+        self.discount = np.zeros(capacity, dtype=np.float32)
+
+    def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float) -> None:
+        """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them."""
+        i = self.position
+        self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
+        self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
+        self.discount[i] = discount
+        self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
+        self.position = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> ReplayBatch:
+        index = rng.integers(0, self.size, batch_size)
+        return self.batch(index)
+
+    def batch(self, index: np.ndarray) -> ReplayBatch:
+        t = torch.from_numpy
+        return ReplayBatch(
+            features=t(self.features[index]),
+            adjacency=t(self.adjacency[index]).float(),
+            actions=t(self.actions[index]),
+            rewards=t(self.rewards[index]),
+            next_features=t(self.next_features[index]),
+            next_adjacency=t(self.next_adjacency[index]).float(),
+            terminated=t(self.terminated[index]),
+            discount=t(self.discount[index]),
+        )
+
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount")
+
+    def state_dict(self) -> dict:
+        """The filled part only, so a checkpoint is as small as the data."""
+        return {"size": self.size, "position": self.position} | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS}
+
+    def load_state_dict(self, state: dict, gamma: float) -> None:
+        """``gamma`` fills the discounts of a buffer saved before they were stored (1-step)."""
+        self.size, self.position = int(state["size"]), int(state["position"])
+        for k in self.ARRAYS:
+            getattr(self, k)[: self.size] = state[k] if k in state else gamma
+
+
+class UpdateStats(NamedTuple):
+    loss: float  # total loss
+    td_loss: float
+    causal: dict[str, float]  # CGRL terms (empty for the baselines)
+
+
+class DQNLearner:
+    """Online and target Q-networks, Adam, and the update of paper eq. 15-17."""
+
+    def __init__(self, model: ModelConfig, learner: LearnerConfig, causal: CausalConfig, rows: int, seed: int = 0):
+        torch.manual_seed(seed)
+        self.config, self.causal_config = learner, causal
+        self.q_online = QNetwork(model, causal)
+        self.q_target = QNetwork(model, causal)
+        self.q_target.load_state_dict(self.q_online.state_dict())
+        self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
+        self.optimizer = torch.optim.Adam(self.q_online.parameters(), lr=learner.lr, fused=True)  # 4x faster step on CPU
+        self.buffer = ReplayBuffer(learner.buffer_size, rows)
+        self.pending: deque = deque()  # the episode's last n_step transitions, not yet in the buffer
+        self.rng = np.random.default_rng(seed)  # exploration and replay sampling
+        self.env_steps = 0
+        self.updates = 0
+
+    def epsilon(self) -> float:
+        """Linear schedule from epsilon_start to epsilon over epsilon_decay_steps env steps (default 1.0 -> 0.05;
+        Table II: constant 0.1)."""
+        c = self.config
+        fraction = min(self.env_steps / c.epsilon_decay_steps, 1.0)
+        return c.epsilon_start + fraction * (c.epsilon - c.epsilon_start)
+
+    def greedy(self, obs: dict) -> int:
+        """The online network's argmax for one observation: no autograd, no sampling, no
+        module mode flips; the arrays are read in place (a batch of one is a view)."""
+        with torch.inference_mode():
+            q = self.q_online(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None], sample=False)
+        return int(q.argmax(1).item())
+
+    def act(self, obs: dict) -> int:
+        """epsilon-greedy on the online network."""
+        if self.rng.random() < self.epsilon():
+            return int(self.rng.integers(3))
+        return self.greedy(obs)
+
+    def observe(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool,
+                truncated: bool) -> UpdateStats | None:
+        """Stores a transition and runs the updates when they are due (the last one's stats).
+        ``truncated`` ends the episode too: its pending n-step transitions enter the buffer."""
+        self._store(obs, action, reward, next_obs, terminated, truncated)
+        self.env_steps += 1
+        c = self.config
+        if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
+            return None
+        for _ in range(c.gradient_steps):
+            stats = self.update(self.buffer.sample(c.batch_size, self.rng))
+        return stats
+
+    def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool) -> None:
+        """n-step: a transition enters the buffer once n rewards follow it or its episode ends,
+        with their discounted sum, the state n steps on and gamma^k for the k summed. The
+        pending observations are held by reference (the env builds fresh arrays each step)."""
+        n, gamma = self.config.n_step, self.config.gamma
+        self.pending.append((obs, action, reward))
+        done = terminated or truncated
+        while self.pending and (len(self.pending) == n or done):
+            k = len(self.pending)  # rewards summed: n, or fewer at the episode's end
+            ret = sum(r * gamma**i for i, (_, _, r) in enumerate(self.pending))
+            first_obs, first_action, _ = self.pending.popleft()
+            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma**k)
+            if not done:
+                break
+
+    def update(self, batch: ReplayBatch) -> UpdateStats:
+        c = self.config
+        with torch.no_grad():
+            next_q_target = self.q_target(batch.next_features, batch.next_adjacency, sample=False)  # (B, A)
+            if c.double:  # Double DQN: the online network picks, the target evaluates
+                next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
+            else:  # DQN: max over the target network
+                next_action = next_q_target.argmax(1, keepdim=True)
+        q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True)  # (B, A), CGRL's terms or None
+        with torch.no_grad():
+            next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
+            td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
+
+        q_taken = q.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
+        td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
+        loss, causal_terms = td_loss, {}
+        if causal is not None:  # CGRL: paper eq. 29, A* = the online network's greedy action
+            from cgrl_sumo.learn.causal.objective import causal_objective
+
+            objective, causal_terms = causal_objective(causal, q.detach().argmax(1), self.causal_config)
+            loss = td_loss + self.causal_config.beta * objective
+
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if c.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.q_online.parameters(), c.max_grad_norm)
+        self.optimizer.step()
+
+        self.updates += 1
+        if self.updates % c.target_update == 0:  # hard sync (Table II: every 5000)
+            self.q_target.load_state_dict(self.q_online.state_dict())
+        return UpdateStats(loss.item(), td_loss.item(), causal_terms)
+
+    # ------------------------------------------------------------------ checkpoints
+
+    def state_dict(self) -> dict:
+        return {
+            "q_online": self.q_online.state_dict(),
+            "q_target": self.q_target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "env_steps": self.env_steps,
+            "updates": self.updates,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.q_online.load_state_dict(state["q_online"])
+        self.q_target.load_state_dict(state["q_target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.buffer.load_state_dict(state["buffer"], self.config.gamma)
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.env_steps, self.updates = int(state["env_steps"]), int(state["updates"])

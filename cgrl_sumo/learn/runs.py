@@ -1,0 +1,220 @@
+"""Run folders: everything that is written to or read from one, in one place.
+
+A run folder ``<out>/<backend>__<task>__<model>__s<seed>`` holds::
+
+    config.json       the full resolved config (run, model, learner, causal), the scenario's
+                      path, overrides and resolved values, the package and torch versions
+    episodes.csv      one row per training episode (EPISODE_COLUMNS, CGRL adds CAUSAL_COLUMNS)
+    checkpoint.pt     model, target, optimizer, replay buffer, RNG states, counters;
+                      written atomically (a kill -9 mid-write leaves the previous one)
+    evaluation/       results of ``cgrl-sumo evaluate``
+
+The trainer (:mod:`cgrl_sumo.learn.train`) keeps only the training loop; evaluation, inspection
+and the sweep read runs through this module.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from cgrl_sumo.config import TrainConfig, build, override, to_dict
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.learn.presets import MODEL_PRESETS, learner_preset, preset
+from cgrl_sumo.sim.scenario import Scenario, load_scenario
+from cgrl_sumo.version import __version__
+
+EPISODE_COLUMNS = (
+    "episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss",
+    "epsilon", "steps", "updates", "wall_time",
+)
+CAUSAL_COLUMNS = ("mi", "cmi", "sparsity", "vgae", "spread")
+CHECKPOINT = "checkpoint.pt"
+CONFIG = "config.json"
+LOG = "episodes.csv"
+
+
+def make_train_config(model: str, run: dict[str, Any], settings: dict[str, Any] | None = None) -> TrainConfig:
+    """The learner preset, the model preset, the run fields, then ``section.field=value`` settings."""
+    values: dict[str, Any] = {f"run.{k}": v for k, v in run.items()} | {"run.model": model}
+    for chosen in (learner_preset(run.get("preset", "default")), preset(model)):
+        for section, fields in chosen.items():
+            values |= {f"{section}.{k}": v for k, v in fields.items()}
+    values |= settings or {}
+    return override(TrainConfig(), values)
+
+
+def model_name(config: TrainConfig) -> str:
+    """The model the resolved flags describe: a preset name when they match one (so a
+    ``cgrl`` preset with ``model.causal=false`` is named ``gcn-gat-d3qn``), else the flags."""
+    flags = (config.model.encoder, config.model.dueling, config.learner.double, config.model.causal)
+    for name, fields in MODEL_PRESETS.items():
+        model, learner = fields["model"], fields["learner"]
+        if (model["encoder"], model["dueling"], learner["double"], model.get("causal", False)) == flags:
+            return name
+    encoder, dueling, double, causal = flags
+    head = "d3qn" if dueling and double else "dueling-dqn" if dueling else "double-dqn" if double else "dqn"
+    return f"{encoder}{'-causal' if causal else ''}-{head}"
+
+
+def run_name(config: TrainConfig, scenario: Scenario) -> str:
+    """``<backend>__<task>__<model>[-<preset>]__s<seed>``, from the resolved config."""
+    r = config.run
+    model = model_name(config) + ("" if r.preset == "default" else f"-{r.preset}")
+    return f"{r.backend}__{scenario.task}__{model}__s{r.seed}"
+
+
+def scenario_of(config: TrainConfig, scenario_overrides: dict) -> Scenario:
+    scenario = load_scenario(config.run.scenario)
+    return scenario.with_overrides(**scenario_overrides) if scenario_overrides else scenario
+
+
+def run_scenario(saved: dict) -> Scenario:
+    """The scenario a run was trained on (its file and overrides, from config.json)."""
+    scenario = load_scenario(saved["scenario_path"])
+    overrides = saved.get("scenario_overrides") or {}
+    return scenario.with_overrides(**overrides) if overrides else scenario
+
+
+def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenario_overrides: dict) -> None:
+    import torch
+
+    saved = {
+        "run_name": run_dir.name,
+        "train": to_dict(config),
+        "scenario_path": str(scenario.path),
+        "scenario_overrides": scenario_overrides,
+        "scenario": {k: asdict(getattr(scenario, k)) for k in ("env", "ego", "traffic", "reward", "graph")}
+        | {"task": scenario.task, "net_file": str(scenario.net_file), "junction": scenario.junction},
+        "versions": {"cgrl_sumo": __version__, "torch": torch.__version__, "python": platform.python_version()},
+    }
+    tmp = run_dir / (CONFIG + ".tmp")
+    tmp.write_text(json.dumps(saved, indent=2, default=str))
+    os.replace(tmp, run_dir / CONFIG)
+
+
+# Fields added after runs were written with the behaviour they now make optional: a
+# config.json without them reads as the version that wrote it, not as today's default.
+LEGACY_FIELDS = {
+    "causal": {"mask": "paper", "lambda_info": 1.0},
+    "model": {"readout": "mean"},
+    "learner": {"n_step": 1, "gradient_steps": 1, "collision_penalty": 0.0},
+}
+
+
+def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:
+    """The TrainConfig and the whole config.json of a run folder."""
+    path = Path(run_dir) / CONFIG
+    if not path.is_file():
+        raise InputError(f"{path}: run folder: config.json not found (not a cgrl-sumo run)")
+    try:
+        saved = json.loads(path.read_text())
+        train = dict(saved["train"])
+        for section, fields in LEGACY_FIELDS.items():
+            if isinstance(train.get(section), dict):
+                train[section] = fields | train[section]
+        config = build(TrainConfig, train)
+    except (json.JSONDecodeError, KeyError, TypeError) as error:
+        raise InputError(f"{path}: config: cannot be read ({error})") from None
+    except InputError as error:
+        raise InputError(f"{path}: {error}") from None
+    return config, saved
+
+
+def save_checkpoint(state: dict, run_dir: Path) -> None:
+    """Atomic: written beside, then renamed over the previous checkpoint."""
+    import torch
+
+    path = Path(run_dir) / CHECKPOINT
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: Path) -> dict:
+    """Reads a checkpoint; a missing or corrupt file is an InputError naming it."""
+    import torch
+
+    if not path.is_file():
+        raise InputError(f"{path}: checkpoint: not found")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as error:
+        raise InputError(f"{path}: checkpoint: cannot be read ({type(error).__name__})") from None
+    if not isinstance(state, dict) or "learner" not in state or "episode" not in state:
+        raise InputError(f"{path}: checkpoint: missing fields 'learner'/'episode' (not a cgrl-sumo checkpoint)")
+    return state
+
+
+def columns_of(config: TrainConfig) -> tuple[str, ...]:
+    return EPISODE_COLUMNS + (CAUSAL_COLUMNS if config.model.causal else ())
+
+
+def start_log(run_dir: Path, columns: tuple[str, ...]) -> None:
+    with open(Path(run_dir) / LOG, "w", newline="") as f:
+        csv.writer(f).writerow(columns)
+
+
+def truncate_log(run_dir: Path, columns: tuple[str, ...], episodes: int) -> None:
+    """Keeps each episode before ``episodes`` once, from whole rows only (a kill -9 can leave
+    the last row cut short, its episode number too): the resumed run writes the rest again."""
+    path = Path(run_dir) / LOG
+    if not path.is_file():
+        start_log(run_dir, columns)
+        return
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header = rows[0] if rows else list(columns)
+    if header != list(columns)[: len(header)]:
+        raise InputError(f"{path}: columns: {','.join(header)} differ from this version's {','.join(columns)} (start a new run)")
+    kept, seen = [list(columns)], set()
+    for row in rows[1:]:
+        if len(row) != len(header) or not row[0].isdigit():
+            continue
+        row = row + [""] * (len(columns) - len(header))  # a log from a version with fewer columns: new ones empty
+        episode = int(row[0])
+        if episode < episodes and episode not in seen:
+            seen.add(episode)
+            kept.append(row)
+    tmp = path.with_name(LOG + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        csv.writer(f).writerows(kept)
+    os.replace(tmp, path)
+
+
+LOCK = ".lock"
+
+
+class FolderLock:
+    """One writer per folder: an exclusive ``flock`` on ``<folder>/.lock``, taken before
+    anything in the folder is read for writing and held while the process works in it. The
+    OS drops it when the process ends, however it ends, so a killed run still resumes. The
+    file holds the holder's pid, for the message a second writer gets."""
+
+    def __init__(self, folder: Path, what: str = "run folder"):
+        import fcntl
+
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.folder / LOCK, "a+")
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._file.seek(0)
+            holder = self._file.read().strip() or "?"
+            self._file.close()
+            raise InputError(f"{self.folder}: {what}: in use by process {holder} (one writer per folder; "
+                             "wait for it to finish or stop it)") from None
+        self._file.seek(0)
+        self._file.truncate()
+        self._file.write(f"{os.getpid()}\n")
+        self._file.flush()
+
+    def release(self) -> None:
+        if not self._file.closed:
+            self._file.close()  # closing the descriptor drops the flock

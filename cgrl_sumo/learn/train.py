@@ -1,0 +1,248 @@
+"""Training runs: the loop that fills a run folder (:mod:`cgrl_sumo.learn.runs` reads and writes it).
+
+Training episode i uses env seed ``seed * 1_000_000 + i``, so a resumed run replays the
+same episodes. Resuming from a checkpoint taken at an episode boundary continues exactly
+as an uninterrupted run; after Ctrl-C, the interrupted episode's transitions stay in the
+buffer and that episode is run again from its seed.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from cgrl_sumo.config import TrainConfig, override
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.learn.learner import DQNLearner
+from cgrl_sumo.learn.runs import (
+    CAUSAL_COLUMNS,
+    CHECKPOINT,
+    CONFIG,
+    LOG,
+    FolderLock,
+    columns_of,
+    load_checkpoint,
+    read_run_config,
+    run_name,
+    save_checkpoint,
+    scenario_of,
+    start_log,
+    truncate_log,
+    write_config,
+)
+from cgrl_sumo.learn.tensorboard import EventWriter
+from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.rollout import episode_steps, train_episode_seed
+from cgrl_sumo.sim.backends import check_backend
+from cgrl_sumo.version import __version__
+
+
+class Trainer:
+    """Runs (or resumes) one training run in its folder."""
+
+    def __init__(self, config: TrainConfig, run_dir: Path, scenario_overrides: dict | None = None, progress: bool = True):
+        self.config, self.run_dir, self.progress = config, Path(run_dir), progress
+        self.scenario_overrides = scenario_overrides or {}
+        check_backend(config.run.backend)
+        self.scenario = scenario_of(config, self.scenario_overrides)
+        torch.set_num_threads(config.run.torch_threads)
+        self.learner = DQNLearner(config.model, config.learner, config.causal, self.scenario.graph.rows, seed=config.run.seed)
+        self.episode = 0  # completed episodes
+        self.wall_time = 0.0  # [s] training time over every attempt (kept in the checkpoint)
+        self.lock: FolderLock | None = None  # held from create/resume to the end of run()
+
+    # ------------------------------------------------------------------ folder
+
+    @classmethod
+    def create(cls, config: TrainConfig, scenario_overrides: dict | None = None, progress: bool = True) -> Trainer:
+        scenario = scenario_of(config, scenario_overrides or {})
+        run_dir = Path(config.run.out) / run_name(config, scenario)
+        if (run_dir / CONFIG).exists():
+            raise InputError(f"{run_dir}: run folder: exists already; resume it with --resume {run_dir} or pick another --seed/--out")
+        trainer = cls(config, run_dir, scenario_overrides, progress)
+        lock = FolderLock(run_dir)  # atomic: of two trains started together, one gets it
+        if (run_dir / CONFIG).exists():  # created by a writer that finished between the two checks
+            lock.release()
+            raise InputError(f"{run_dir}: run folder: exists already; resume it with --resume {run_dir} or pick another --seed/--out")
+        trainer.lock = lock
+        write_config(run_dir, config, trainer.scenario, trainer.scenario_overrides)
+        start_log(run_dir, trainer.columns)
+        return trainer
+
+    @classmethod
+    def resume(cls, run_dir: Path, episodes: int | None = None, progress: bool = True) -> Trainer:
+        run_dir = Path(run_dir)
+        config, saved = read_run_config(run_dir)
+        lock = FolderLock(run_dir)  # before the checkpoint is read: a live writer may be replacing it
+        try:
+            state = load_checkpoint(run_dir / CHECKPOINT)
+        except InputError:
+            lock.release()
+            raise
+        if episodes is not None:
+            config = override(config, {"run.episodes": episodes})
+        trainer = cls(config, run_dir, saved.get("scenario_overrides", {}), progress)
+        trainer.lock = lock
+        try:
+            trainer.learner.load_state_dict(state["learner"])
+        except (KeyError, RuntimeError, ValueError) as error:
+            lock.release()
+            raise InputError(f"{run_dir / CHECKPOINT}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
+        trainer.episode, trainer.wall_time = int(state["episode"]), float(state.get("wall_time", 0.0))
+        truncate_log(run_dir, trainer.columns, trainer.episode)
+        if episodes is not None:
+            write_config(run_dir, trainer.config, trainer.scenario, trainer.scenario_overrides)
+        return trainer
+
+    @classmethod
+    def open(cls, config: TrainConfig, scenario_overrides: dict | None = None, progress: bool = True) -> Trainer:
+        """Creates the run, or resumes it from its checkpoint when its folder exists (a sweep's
+        cell that was killed or rerun). A folder with no checkpoint yet starts afresh."""
+        scenario = scenario_of(config, scenario_overrides or {})
+        run_dir = Path(config.run.out) / run_name(config, scenario)
+        if (run_dir / CHECKPOINT).is_file():
+            return cls.resume(run_dir, progress=progress)
+        if (run_dir / CONFIG).exists():
+            FolderLock(run_dir).release()  # not while another writer holds it
+            (run_dir / CONFIG).unlink()  # killed before its first checkpoint
+        return cls.create(config, scenario_overrides, progress)
+
+    @property
+    def done(self) -> bool:
+        return self.episode >= self.config.run.episodes
+
+    def summary(self, last: int = 100) -> dict[str, float]:
+        """C.R. %, arrival %, A.R. and A.V. of the last ``last`` training episodes."""
+        import pandas as pd
+
+        log = pd.read_csv(self.run_dir / LOG).tail(last)
+        return {
+            "episodes": int(len(log)),
+            "collision_pct": 100 * float(log["crashed"].mean()),
+            "arrival_pct": 100 * float(log["arrived"].mean()),
+            "avg_reward": float(log["return"].mean()),
+            "avg_speed": float(log["mean_speed"].mean()),
+        }
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return columns_of(self.config)
+
+    def save_checkpoint(self) -> None:
+        save_checkpoint(
+            {"learner": self.learner.state_dict(), "episode": self.episode, "wall_time": self.wall_time,
+             "run_name": self.run_dir.name, "version": __version__},
+            self.run_dir,
+        )
+
+    # ------------------------------------------------------------------ loop
+
+    def run(self) -> Path:
+        config, learner = self.config, self.learner
+        env = make_env(backend=config.run.backend, scenario=self.scenario)
+        bar = _progress_bar(config.run.episodes, self.episode, self.progress, self.run_dir.name)
+        recent_crashes: deque[bool] = deque(maxlen=100)
+        recent_arrivals: deque[bool] = deque(maxlen=100)
+        log = open(self.run_dir / LOG, "a", newline="")
+        writer = csv.writer(log)
+        board = EventWriter(self.run_dir)  # TensorBoard scalars beside episodes.csv
+        try:
+            while self.episode < config.run.episodes:
+                start, updates_before = time.perf_counter(), learner.updates
+                row = self._run_episode(env)
+                elapsed = time.perf_counter() - start
+                self.wall_time += elapsed
+                self.episode += 1
+                row["wall_time"] = round(self.wall_time, 3)
+                writer.writerow([row[c] for c in self.columns])
+                log.flush()
+                recent_crashes.append(bool(row["crashed"]))
+                recent_arrivals.append(bool(row["arrived"]))
+                board.add_scalars(self.episode, _board_scalars(row, recent_crashes, recent_arrivals,
+                                                               (learner.updates - updates_before) / elapsed))
+                board.flush()
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(
+                        ret=f"{row['return']:.2f}", cr=f"{100 * np.mean(recent_crashes):.0f}%",
+                        eps=f"{row['epsilon']:.2f}", upd_s=f"{(learner.updates - updates_before) / elapsed:.0f}",
+                    )
+                if self.episode % config.run.checkpoint_every == 0 or self.episode == config.run.episodes:
+                    self.save_checkpoint()
+        except KeyboardInterrupt:
+            self.save_checkpoint()
+            print(f"\ninterrupted: checkpoint saved after {self.episode} episodes; resume with --resume {self.run_dir}")
+        finally:
+            log.close()
+            board.close()
+            env.close()
+            if bar is not None:
+                bar.close()
+            if self.lock is not None:
+                self.lock.release()
+        return self.run_dir
+
+    def _run_episode(self, env) -> dict[str, Any]:
+        learner = self.learner
+        total, speeds, losses, td_losses = 0.0, [], [], []
+        causal_sums: dict[str, list[float]] = {k: [] for k in CAUSAL_COLUMNS}
+        epsilon, info = learner.epsilon(), {}
+        penalty = self.config.learner.collision_penalty
+        seed = train_episode_seed(self.config.run.seed, self.episode)
+        for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng):
+            epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
+            trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises
+            stats = learner.observe(step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated)
+            if stats is not None:
+                losses.append(stats.loss)
+                td_losses.append(stats.td_loss)
+                for k, v in stats.causal.items():
+                    causal_sums[k].append(v)
+            total += step.reward
+            speeds.append(step.info["speed"])
+            info = step.info
+        row = {
+            "episode": self.episode, "return": round(total, 4), "length": len(speeds),
+            "crashed": int(info["crashed"]), "arrived": int(info["arrived"]),
+            "mean_speed": round(float(np.mean(speeds)), 4),
+            "mean_loss": round(float(np.mean(losses)), 6) if losses else "",
+            "mean_td_loss": round(float(np.mean(td_losses)), 6) if td_losses else "",
+            "epsilon": round(epsilon, 4), "steps": learner.env_steps, "updates": learner.updates,
+        }
+        for k, values in causal_sums.items():
+            row[k] = round(float(np.mean(values)), 6) if values else ""
+        return row
+
+
+def _board_scalars(row: dict, crashes: deque, arrivals: deque, updates_per_s: float) -> dict[str, float | None]:
+    """The TensorBoard scalars of one episode (step: episodes done)."""
+    number = lambda value: None if value == "" else float(value)
+    scalars = {
+        "train/return": float(row["return"]),
+        "train/collision_pct_last100": 100 * float(np.mean(crashes)),
+        "train/arrival_pct_last100": 100 * float(np.mean(arrivals)),
+        "train/td_loss": number(row["mean_td_loss"]),
+        "train/loss": number(row["mean_loss"]),
+        "train/epsilon": float(row["epsilon"]),
+        "train/updates_per_s": updates_per_s,
+        "train/mean_speed": float(row["mean_speed"]),
+    }
+    if "sparsity" in row:  # CGRL: ||A_c|| / ||A|| (the mean gate) and the spread of p_ij
+        scalars |= {"causal/ac_mean": number(row["sparsity"]), "causal/ac_spread": number(row["spread"]),
+                    "causal/vgae": number(row["vgae"]), "causal/mi": number(row["mi"]), "causal/cmi": number(row["cmi"])}
+    return scalars
+
+
+def _progress_bar(total: int, initial: int, enabled: bool, name: str):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=name, unit="ep", dynamic_ncols=True)
+

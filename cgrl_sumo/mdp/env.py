@@ -1,0 +1,210 @@
+"""The intersection MDP (SPEC section 5), one implementation for every backend.
+
+A backend supplies raw vehicle states and the ego's flags; this module turns them into the
+Dict observation (:mod:`cgrl_sumo.mdp.graph`), the paper's reward (:mod:`cgrl_sumo.mdp.reward`),
+termination (collision or arrival) and truncation (episode duration). ``step`` always
+returns the gymnasium 5-tuple.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from cgrl_sumo.mdp.graph import FEATURES, build_graph
+from cgrl_sumo.mdp.render import RENDER_FPS, RENDER_MODES
+from cgrl_sumo.mdp.reward import reward_terms, total_reward
+from cgrl_sumo.sim.backends import BACKENDS, make_backend  # noqa: F401  (BACKENDS re-exported)
+from cgrl_sumo.sim.control import SpeedLadder
+from cgrl_sumo.sim.scenario import Scenario, load_scenario
+
+ENV_ID = "cgrl_sumo/Intersection-v0"
+
+
+class IntersectionEnv(gym.Env):
+    """Cross the unsignalized intersection among human-driven vehicles.
+
+    Observation: ``Dict(features=Box(-1, 1, (N, 7)), adjacency=Box(0, 1, (N, N)))``.
+    Actions: ``Discrete(3)``: 0 constant, 1 accelerate, 2 decelerate (paper eq. 3).
+    ``info``: ``reward_terms`` (collision, high_speed, on_road, task), ``speed``,
+    ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``; with
+    ``relevance=True`` on the SUMO backend also ``relevant`` (N,) bool: which observation
+    rows are HVs that SUMO says constrain the ego (its leader, its junction foes).
+    ``relevant`` is privileged ground truth for analysis (``inspect --relevance``), never part
+    of the observation; it is off by default to keep two TraCI queries out of every step.
+
+    Rendering: ``render_mode="rgb_array"`` makes :meth:`render` return a top-down uint8
+    (H, W, 3) frame of the last state (:mod:`cgrl_sumo.mdp.render`): the net, vehicles as
+    oriented boxes, the ego in red, its graph edges in orange (weights from
+    :attr:`edge_weights` when a caller sets them, e.g. CGRL's A_c row, else the observed A),
+    a caption with the step, action, speed, reward and collision. ``"human"`` shows the same
+    frames in a matplotlib window. With ``render_mode=None`` nothing is drawn or kept.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
+
+    def __init__(self, scenario: Scenario, backend="sumo", gui: bool = False, seed: int | None = None,
+                 ego_driver: str = "agent", relevance: bool = False, render_mode: str | None = None):
+        """``backend`` is a name (``sumo``, ``highway``) or a backend object built on ``scenario``."""
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode: {render_mode!r} is not supported (allowed: None, {', '.join(map(repr, RENDER_MODES))})")
+        self.render_mode = render_mode
+        self.scenario = scenario
+        self.backend = make_backend(backend, scenario, gui=gui, ego_driver=ego_driver) if isinstance(backend, str) else backend
+        self.backend_name = self.backend.name
+        self.relevance = relevance
+        N = scenario.graph.rows
+        self.observation_space = spaces.Dict(
+            {
+                "features": spaces.Box(-1.0, 1.0, (N, len(FEATURES)), dtype=np.float32),
+                "adjacency": spaces.Box(0.0, 1.0, (N, N), dtype=np.float32),
+            }
+        )
+        self.action_space = spaces.Discrete(3)
+        self._initial_seed = seed
+        self.backend_seed: int | None = None
+        self._ladder = SpeedLadder(scenario.ego)
+        self._decisions = 0
+        self._speed = scenario.ego.depart_speed
+        self._renderer = None  # built on the first render()
+        self._last: dict[str, Any] = {}  # what render() draws: vehicles, graph rows, adjacency, caption
+        self.edge_weights: np.ndarray | None = None  # (N,) weights of the ego's edges per row, for render()
+        self._window = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """An explicit ``seed`` wins over the constructor's (which then never applies), so
+        an episode depends on its seed only, not on the resets before it (gymnasium's contract)."""
+        if seed is None:
+            seed = self._initial_seed
+        self._initial_seed = None
+        super().reset(seed=seed)
+        self.backend_seed = int(self.np_random.integers(2**31 - 1))  # SUMO's --seed
+        self.backend.reset(self.backend_seed)
+        self._ladder = SpeedLadder(self.scenario.ego)
+        self._decisions = 0
+        vehicles = self.backend.vehicles()
+        self._speed = float(vehicles.speed[0])
+        obs = self._observe(vehicles)
+        info = {"speed": self._speed, "time": 0.0}
+        if self.render_mode is not None:
+            self._last["caption"] = f"t 0.0 s   speed {self._speed:.1f} m/s"
+            self._last["crashed"] = False
+        return obs, self._add_relevance(info)
+
+    def step(self, action):
+        target = self._ladder.apply(int(action), self._speed)
+        flags = self.backend.advance(target)
+        self._decisions += 1
+        self._speed = flags.speed
+        terms = reward_terms(flags.speed, flags.crashed, flags.arrived, flags.on_road, self.scenario.reward)
+        reward = total_reward(terms, self.scenario.reward)
+        terminated = flags.crashed or flags.arrived
+        truncated = not terminated and self._decisions >= self.scenario.env.max_decisions
+        info: dict[str, Any] = {
+            "reward_terms": terms,
+            "speed": flags.speed,
+            "crashed": flags.crashed,
+            "arrived": flags.arrived,
+            "on_road": flags.on_road,
+            "time": self._decisions * self.scenario.env.decision_interval,
+            # None until the ego reaches its destination edge (NaN would break equality checks).
+            "crossing_time": None if math.isnan(flags.crossing_time) else flags.crossing_time,
+            "target_speed": target,
+        }
+        obs = self._observe(self.backend.vehicles())
+        if self.render_mode is not None:
+            names = ("constant", "accelerate", "decelerate")
+            self._last["caption"] = (f"t {info['time']:.1f} s   action {names[int(action)]}   speed {flags.speed:.1f} m/s   "
+                                     f"reward {reward:+.2f}" + ("   COLLISION" if flags.crashed else "")
+                                     + ("   arrived" if flags.arrived else ""))
+            self._last["crashed"] = flags.crashed
+            if self.render_mode == "human":
+                self.render()
+        return obs, reward, terminated, truncated, self._add_relevance(info)
+
+    def _observe(self, vehicles) -> dict[str, np.ndarray]:
+        graph = build_graph(vehicles, self.scenario.graph, self.scenario.env)
+        if self.relevance:  # the vehicle behind each present row, for info["relevant"] only
+            self._row_ids = [vehicles.ids[i] for i in graph.rows]
+        if self.render_mode is not None:
+            self._last.update(vehicles=vehicles, rows=graph.rows, adjacency=graph.adjacency)
+        return {"features": graph.features, "adjacency": graph.adjacency}
+
+    def render(self):
+        """The last state as a uint8 (H, W, 3) frame (``rgb_array``), or shown in a window
+        (``human``); None without a render mode, as gymnasium's envs do."""
+        if self.render_mode is None:
+            return None
+        if "vehicles" not in self._last:
+            raise RuntimeError("render() before reset()")
+        if self._renderer is None:
+            from cgrl_sumo.mdp.render import FrameRenderer
+
+            self._renderer = FrameRenderer(self.scenario)
+        vehicles, rows = self._last["vehicles"], self._last["rows"]
+        row_weights = self._last["adjacency"][0, : len(rows)] if self.edge_weights is None else self.edge_weights[: len(rows)]
+        edges = np.zeros(len(vehicles.ids))
+        edges[rows] = row_weights
+        frame = self._renderer.frame(vehicles, edges, self._last["crashed"], self._last["caption"])
+        if self.render_mode == "rgb_array":
+            return frame
+        self._show(frame)
+        return None
+
+    def _show(self, frame: np.ndarray) -> None:
+        import matplotlib.pyplot as plt
+
+        if self._window is None:
+            plt.ion()
+            figure, axes = plt.subplots(figsize=(6, 6))
+            axes.set_axis_off()
+            self._window = axes.imshow(frame)
+        else:
+            self._window.set_data(frame)
+        plt.pause(1.0 / RENDER_FPS)
+
+    def _add_relevance(self, info: dict) -> dict:
+        ids = self.backend.relevant_ids() if self.relevance else None
+        if ids is not None:
+            relevant = np.zeros(self.scenario.graph.rows, dtype=bool)
+            relevant[1 : len(self._row_ids)] = [vid in ids for vid in self._row_ids[1:]]
+            info["relevant"] = relevant
+        return info
+
+    def close(self):
+        self.backend.close()
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window.figure)
+            self._window = None
+
+
+def make_env(
+    backend: str = "sumo",
+    scenario: str | Scenario = "left",
+    seed: int | None = None,
+    gui: bool = False,
+    ego_driver: str = "agent",
+    relevance: bool = False,
+    render_mode: str | None = None,
+    **overrides: Any,
+) -> IntersectionEnv:
+    """The intersection env on a backend and scenario (bundled task name or XML path).
+
+    ``overrides`` replace scenario fields by name (``hv_count=0``, ``duration=20``) or by
+    ``section__field`` (``traffic__hv_count=0``); ``seed`` seeds the first reset;
+    ``ego_driver="sumo"`` lets SUMO's own driver move the ego (the ``sumo`` reference);
+    ``relevance=True`` adds ``info["relevant"]`` on the SUMO backend; ``render_mode`` is
+    gymnasium's (``"rgb_array"``, ``"human"`` or None).
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    if overrides:
+        scenario = scenario.with_overrides(**overrides)
+    return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed, ego_driver=ego_driver, relevance=relevance,
+                           render_mode=render_mode)

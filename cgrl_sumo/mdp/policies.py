@@ -1,0 +1,152 @@
+"""Policies that are not learned: scripted baselines and the two reference drivers.
+
+- ``constant``, ``accelerate``, ``decelerate``, ``random``: fixed or uniformly random
+  actions. ``constant`` is the lower reference of every results table: it ignores traffic.
+- ``gap``: a gap-acceptance rule (:class:`GapAcceptance`) that reads only the observation
+  the agent gets (the features of the present rows) and the map (the ego's lane centre
+  line): proof that the observation carries what a safe crossing needs.
+- ``sumo``: SUMO's own junction model drives the ego (``SumoBackend(ego_driver="sumo")``;
+  its parameters are ``backends.sumo.SUMO_DRIVER``). It uses what only the simulator knows
+  (every foe's route and right of way), so it is an upper reference, not a baseline. The
+  actions it is given are ignored; it runs on the SUMO backend only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE, next_speed
+from cgrl_sumo.sim.network import ego_path
+from cgrl_sumo.sim.scenario import Scenario
+
+Policy = Callable[[dict, np.random.Generator], int]
+SCRIPTED_POLICIES = ("constant", "accelerate", "decelerate", "random")
+REFERENCE_POLICIES = ("gap", "sumo")
+POLICIES = SCRIPTED_POLICIES + REFERENCE_POLICIES
+
+
+def ego_driver(policy: str) -> str:
+    """Who drives the ego in the simulator for a policy: the agent's actions, or SUMO."""
+    return "sumo" if policy == "sumo" else "agent"
+
+
+def make_policy(name: str, scenario: Scenario | None = None, backend: str = "sumo") -> Policy:
+    """A policy by name; ``gap`` needs the scenario, ``sumo`` the SUMO backend."""
+    fixed = {"constant": CONSTANT, "accelerate": ACCELERATE, "decelerate": DECELERATE}
+    if name in fixed:
+        action = fixed[name]
+        return lambda obs, rng: action
+    if name == "random":
+        return lambda obs, rng: int(rng.integers(3))
+    if name == "gap":
+        if scenario is None:
+            raise ValueError("the gap policy needs the scenario")
+        return GapAcceptance(scenario)
+    if name == "sumo":
+        if backend != "sumo":
+            raise InputError(f"--policy sumo: SUMO's own driver runs on --backend sumo only, not {backend!r}")
+        return lambda obs, rng: CONSTANT  # ignored: SUMO drives the ego
+    raise InputError(f"--policy: unknown policy {name!r} (known: {', '.join(POLICIES)})")
+
+
+class GapAcceptance:
+    """Go when the gap is big enough, else wait: a rule on the agent's observation.
+
+    At each decision it predicts the next ``horizon`` seconds twice over: the ego driving
+    its lane's centre line while accelerating one rung per decision (the same ladder and
+    speed controller as the env), and every other present vehicle of the observation at
+    constant velocity. If the ego would come within ``safe_distance`` of any of them, it
+    decelerates (waits); otherwise it accelerates. Vehicles behind the ego on its own lane
+    are its followers and are left to brake for it; once the ego's front is past the stop
+    line it commits and accelerates.
+
+    Args:
+        scenario: gives the map (the ego's path), the ladder and the normalisation ranges.
+        horizon: [s] prediction horizon.
+        safe_distance: [m] centre-to-centre distance that counts as a conflict.
+    """
+
+    def __init__(self, scenario: Scenario, horizon: float = 6.0, safe_distance: float = 6.0, dt: float = 0.1):
+        self.scenario, self.horizon, self.safe_distance, self.dt = scenario, horizon, safe_distance, dt
+        path = np.asarray(ego_path(scenario.net_file, scenario.ego.origin, scenario.ego.destination))  # (P, 2)
+        path = path - np.asarray(scenario.net.centre)  # into the observation's frame
+        self.path = path
+        self.arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))))  # (P,)
+        self.stop_line = float(scenario.net.edge_lengths[scenario.ego.origin])  # [m] along the path
+        self.speeds = np.asarray(scenario.ego.target_speeds)
+        self.times = np.arange(1, int(round(horizon / dt)) + 1) * dt  # (T,)
+
+    def _denormalise(self, value: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
+        low, high = bounds
+        return low + (value + 1.0) * (high - low) / 2.0
+
+    def _project(self, x: float, y: float) -> tuple[float, np.ndarray]:
+        """Arc length of a point's projection on the path, and the direction there."""
+        start, segments = self.path[:-1], np.diff(self.path, axis=0)  # (S, 2)
+        lengths2 = (segments**2).sum(axis=1)
+        along = np.clip(((np.array([x, y]) - start) * segments).sum(axis=1) / lengths2, 0.0, 1.0)  # (S,)
+        foot = start + along[:, None] * segments
+        k = int(np.argmin(np.hypot(*(foot - [x, y]).T)))
+        return float(self.arc[k] + along[k] * np.sqrt(lengths2[k])), segments[k]
+
+    def _ego_plan(self, arc0: float, speed: float, actions: tuple[int, ...]) -> np.ndarray:
+        """(T,) arc length of the ego's centre under one action per decision (the last repeats)."""
+        ego, decision = self.scenario.ego, self.scenario.env.decision_interval
+        arcs, s, v, target = [], arc0, speed, speed
+        per_decision = int(round(decision / self.dt))
+        for k, _ in enumerate(self.times):
+            if k % per_decision == 0:
+                action = actions[min(k // per_decision, len(actions) - 1)]
+                rung = int(np.argmin(np.abs(self.speeds - v)))
+                if action == ACCELERATE:
+                    target = float(self.speeds[min(rung + 1, len(self.speeds) - 1)])
+                elif action == DECELERATE:
+                    target = float(self.speeds[max(rung - 1, 0)])
+            v = next_speed(v, target, self.dt, ego)
+            s += v * self.dt
+            arcs.append(s)
+        return np.asarray(arcs)
+
+    def _safe(self, ego_arc: np.ndarray, hv: tuple[np.ndarray, ...], follower: np.ndarray) -> bool:
+        x, y, vx, vy = hv
+        ego_x = np.interp(ego_arc, self.arc, self.path[:, 0])  # (T,)
+        ego_y = np.interp(ego_arc, self.arc, self.path[:, 1])
+        hv_x = x[:, None] + vx[:, None] * self.times[None]  # (H, T)
+        hv_y = y[:, None] + vy[:, None] * self.times[None]
+        gap = np.hypot(hv_x - ego_x[None], hv_y - ego_y[None]).min(axis=1)  # (H,)
+        return not ((gap < self.safe_distance) & ~follower).any()
+
+    def __call__(self, obs: dict, rng: np.random.Generator) -> int:
+        env = self.scenario.env
+        features = obs["features"]
+        present = features[:, 0] > 0.5
+        x = self._denormalise(features[present, 1], env.x_range)
+        y = self._denormalise(features[present, 2], env.y_range)
+        vx = self._denormalise(features[present, 3], env.v_range)
+        vy = self._denormalise(features[present, 4], env.v_range)
+        arc0, segment = self._project(x[0], y[0])
+        if arc0 + self.scenario.ego.length / 2 > self.stop_line:  # committed: clear the junction
+            return ACCELERATE
+        if x.size == 1:
+            return ACCELERATE
+
+        heading = segment / np.linalg.norm(segment)
+        rel = np.stack([x[1:] - x[0], y[1:] - y[0]], axis=1)  # (H, 2)
+        behind = rel @ heading < 0
+        same_lane = np.abs(rel @ np.array([-heading[1], heading[0]])) < 2.0
+        aligned = (np.stack([vx[1:], vy[1:]], axis=1) @ heading) >= 0
+        follower = behind & same_lane & aligned  # left to brake for the ego
+        hv = (x[1:], y[1:], vx[1:], vy[1:])
+        speed = float(np.hypot(vx[0], vy[0]))
+        # Go if the ego can cross now; else keep going one more decision if it can still
+        # stop before the stop line after it (brake late, not at the first sign of traffic).
+        if self._safe(self._ego_plan(arc0, speed, (ACCELERATE,)), hv, follower):
+            return ACCELERATE
+        hold_then_stop = self._ego_plan(arc0, speed, (CONSTANT, DECELERATE))
+        front = hold_then_stop.max() + self.scenario.ego.length / 2
+        if front < self.stop_line - 0.5 and self._safe(hold_then_stop, hv, follower):
+            return CONSTANT
+        return DECELERATE

@@ -1,0 +1,297 @@
+"""The highway-env backend: the only module that imports highway-env.
+
+It runs highway-env 1.12.1's intersection (the simulator of the paper), configured from the
+same scenario XML as SUMO as far as that simulator allows, and hands the MDP the same raw
+states and flags as the SUMO backend: vehicles in the common frame (highway-env's y axis
+points south, so y and headings are mirrored), the ego's crash, arrival and on-road flags.
+The ego is driven by the shared speed controller (:mod:`cgrl_sumo.sim.control`): highway-env's
+own lateral controller steers it along its route, and its acceleration is replaced every
+simulation frame by the one that yields the shared controller's next speed.
+
+Env id: the env subclasses ``ConnectedLaneIntersectionEnv``, the class behind
+``intersection-v2``: its HVs find their leader across connected lanes (the v1.12
+neighbour-search fix), where v0's miss leaders on the next lane and crash into each other
+in the junction, which SUMO's car-following never does.
+
+What is honoured from the scenario: HV count, IDM parameters (Table I), desired speed,
+vehicle lengths and widths, step length (simulation frequency), decision interval (policy
+frequency), duration, the geometry (lane width, 30 m arms, junction boundary 8 m from the
+centre as in the SUMO net; highway-env's own road has 100 m arms and an 11 m boundary),
+the ego's route, depart position and speed, arrival position, clearance and the action
+ladder. What differs: turns follow highway-env's circular arcs (radii 6 m and 10 m), not
+SUMO's internal lanes; HVs yield through highway-env's priority regulation, not SUMO's
+junction model; highway-env has no insertion queue, so an arrival of the shared demand
+(:mod:`cgrl_sumo.sim.demand`) waits in ``_pending`` until its arm entry has room. Warned once: a user's own net is not read (only
+its arm length and lane width are), and ``speed_dev`` is ignored.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+from highway_env.envs.intersection_env import ConnectedLaneIntersectionEnv
+from highway_env.road.lane import CircularLane, LineType, StraightLane
+from highway_env.road.regulation import RegulatedRoad
+from highway_env.road.road import RoadNetwork
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.sim.control import next_speed
+from cgrl_sumo.sim.demand import Demand
+from cgrl_sumo.sim.scenario import NETWORK_DIR, Scenario
+from cgrl_sumo.sim.vehicles import StepFlags, Vehicles
+
+# The bundled net's arms by highway-env corner: 0 south, 1 west, 2 north, 3 east.
+CORNERS = {"s": 0, "w": 1, "n": 2, "e": 3}
+_warned: set[str] = set()
+
+
+def warn_once(message: str) -> None:
+    if message not in _warned:
+        _warned.add(message)
+        warnings.warn(f"highway backend: {message}", stacklevel=3)
+
+
+def _lane_of_edge(edge: str, where: str) -> tuple[str, str, int]:
+    arm, _, direction = edge.partition("_")
+    if arm not in CORNERS or direction not in ("in", "out"):
+        raise InputError(
+            f"{where}: <ego> {edge}: the highway backend knows the bundled four-arm edges only "
+            "(s_in, s_out, w_in, w_out, n_in, n_out, e_in, e_out)"
+        )
+    c = CORNERS[arm]
+    return (f"o{c}", f"ir{c}", 0) if direction == "in" else (f"il{c}", f"o{c}", 0)
+
+
+class _ScenarioIntersection:
+    """Mixin over highway-env's intersection env: scenario-sized arms, scenario traffic."""
+
+    backend: HighwayBackend
+
+    def _make_road(self) -> None:
+        """highway-env's four-way road (same nodes, lanes, priorities and regulation),
+        sized like the SUMO net: lanes of the net's width, the junction boundary at
+        2 lane widths from the centre (SUMO's 8 m; highway-env hard-codes 11 m), arms of
+        the ego origin's length (highway-env: 100 m)."""
+        width, length = self.backend.lane_width, self.backend.arm_length
+        right_radius = 1.5 * width  # boundary = right_radius + width / 2 = 2 widths
+        left_radius = right_radius + width
+        outer = right_radius + width / 2
+        net = RoadNetwork()
+        n, c, s = LineType.NONE, LineType.CONTINUOUS, LineType.STRIPED
+        for corner in range(4):
+            angle = np.radians(90 * corner)
+            priority = 3 if corner % 2 else 1  # east-west is the main road
+            rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+            def at(x, y, rotation=rotation):
+                return rotation @ np.array([x, y])
+
+            net.add_lane(f"o{corner}", f"ir{corner}", StraightLane(
+                at(width / 2, length + outer), at(width / 2, outer), line_types=[s, c], priority=priority, speed_limit=10.0))
+            net.add_lane(f"ir{corner}", f"il{(corner - 1) % 4}", CircularLane(
+                at(outer, outer), right_radius, angle + np.radians(180), angle + np.radians(270),
+                line_types=[n, c], priority=priority, speed_limit=10.0))
+            net.add_lane(f"ir{corner}", f"il{(corner + 1) % 4}", CircularLane(
+                at(-left_radius + width / 2, left_radius - width / 2), left_radius, angle, angle + np.radians(-90),
+                clockwise=False, line_types=[n, n], priority=priority - 1, speed_limit=10.0))
+            net.add_lane(f"ir{corner}", f"il{(corner + 2) % 4}", StraightLane(
+                at(width / 2, outer), at(width / 2, -outer), line_types=[s, n], priority=priority, speed_limit=10.0))
+            net.add_lane(f"il{(corner - 1) % 4}", f"o{(corner - 1) % 4}", StraightLane(
+                rotation @ np.array([outer, width / 2]), rotation @ np.array([length + outer, width / 2]),
+                line_types=[n, c], priority=priority, speed_limit=10.0))
+        self.road = RegulatedRoad(
+            network=net, np_random=self.np_random, record_history=False,
+            neighbour_vehicles_connected_lanes=self.config["neighbour_vehicles_connected_lanes"],
+        )
+
+    def _make_vehicles(self, n_vehicles: int = 10) -> None:
+        self.backend.populate(self)
+
+    def step(self, action):  # the backend advances the road itself
+        raise RuntimeError("cgrl_sumo drives this env through HighwayBackend.advance")
+
+
+class _V2(_ScenarioIntersection, ConnectedLaneIntersectionEnv):
+    """intersection-v2: HVs see leaders across connected lanes (highway-env 1.12)."""
+
+
+class HighwayBackend:
+    """highway-env's intersection behind the backend interface of the SUMO backend."""
+
+    name = "highway"
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        where = str(scenario.path)
+        ego, traffic, env_cfg = scenario.ego, scenario.traffic, scenario.env
+        self.origin_lane = _lane_of_edge(ego.origin, where)
+        self.destination_lane = _lane_of_edge(ego.destination, where)
+        if self.origin_lane[0][0] != "o" or self.destination_lane[0][:2] != "il":
+            raise InputError(f"{where}: <ego> origin: the highway backend drives from an *_in edge to an *_out edge")
+        self.arm_length = scenario.net.edge_lengths[ego.origin]
+        self.lane_width = scenario.net.lane_width
+        if scenario.net_file.parent != NETWORK_DIR:
+            warn_once(f"{scenario.net_file.name} is not read; highway-env builds its own junction with {self.arm_length:.0f} m arms")
+        if traffic.speed_dev:
+            warn_once("traffic speed_dev is ignored; every HV drives the desired speed")
+
+        self.hv_class, self.ego_class = self._vehicle_classes()
+        self.ego = None
+        self.demand = Demand(traffic, scenario.net)
+        self._pending: list[tuple[str, str]] = []
+        self._rng = np.random.default_rng(0)
+        # highway-env resets inside __init__, so the env class must know its backend first.
+        cls = type("ScenarioIntersectionEnv", (_V2,), {"backend": self})
+        self.env = cls(
+            config={
+                "simulation_frequency": int(round(1.0 / env_cfg.step_length)),
+                "policy_frequency": 1.0 / env_cfg.decision_interval,
+                "duration": env_cfg.duration,
+                "destination": self.destination_lane[1],
+                "initial_vehicle_count": traffic.hv_count,
+                "controlled_vehicles": 1,
+                "offroad_terminal": False,
+            }
+        )
+        self._time = 0.0
+        self._crossing_time = math.nan
+        self.closed = False
+
+    def _vehicle_classes(self) -> tuple[type, type]:
+        """The HV class (IDM of paper Table I on highway-env's IDMVehicle: its gap is centre
+        to centre, so the jam distance is s0 + length) and the ego's, sized by the scenario."""
+        traffic, ego = self.scenario.traffic, self.scenario.ego
+        hv_class = type(
+            "ScenarioIDMVehicle",
+            (IDMVehicle,),
+            {
+                "COMFORT_ACC_MAX": traffic.accel,
+                "COMFORT_ACC_MIN": -traffic.decel,
+                "TIME_WANTED": traffic.tau,
+                "DISTANCE_WANTED": traffic.min_gap + traffic.length,
+                "DELTA": traffic.delta,
+                "LENGTH": traffic.length,
+                "WIDTH": traffic.width,
+            },
+        )
+        return hv_class, type("ScenarioEgo", (ControlledVehicle,), {"LENGTH": ego.length, "WIDTH": ego.width})
+
+    # ------------------------------------------------------------------ traffic
+
+    def _add_hv(self, env, lane_index, longitudinal: float, destination: str | None) -> bool:
+        """An HV at a lane position unless that is within one slot of another vehicle."""
+        traffic = self.scenario.traffic
+        vehicle = self.hv_class.make_on_lane(env.road, lane_index, longitudinal=longitudinal, speed=traffic.desired_speed)
+        slot = traffic.length + traffic.min_gap
+        if any(np.linalg.norm(v.position - vehicle.position) < slot for v in env.road.vehicles):
+            return False
+        vehicle.target_speed = traffic.desired_speed
+        vehicle.plan_route_to(destination or lane_index[1])
+        env.road.vehicles.append(vehicle)
+        return True
+
+    def _destination(self, exit_edge: str) -> str:
+        """highway-env's destination node of a SUMO exit edge (``w_out`` -> ``o1``)."""
+        return f"o{CORNERS[exit_edge.partition('_')[0]]}"
+
+    def _clear_departed(self, env) -> None:
+        """Removes HVs whose front reached the end of their exit lane, as SUMO does
+        (highway-env's own ``_clear_vehicles`` assumes 100 m arms)."""
+        def leaving(v) -> bool:
+            return v.lane_index[0].startswith("il") and v.lane.local_coordinates(v.position)[0] + v.LENGTH / 2 >= v.lane.length
+
+        env.road.vehicles = [v for v in env.road.vehicles if v is self.ego or not leaving(v)]
+
+    def _arrivals(self, env) -> None:
+        """The demand's new HVs (:class:`Demand`); highway-env has no insertion queue, so an
+        arrival whose arm entry has no room waits in ``_pending`` and enters when it has."""
+        in_scene = len(env.road.vehicles) - (self.ego is not None) + len(self._pending)
+        self._pending += self.demand.arrivals(self._rng, self.scenario.env.step_length, in_scene)
+        waiting = []
+        for entry, exit in self._pending:
+            if not self._add_hv(env, _lane_of_edge(entry, ""), 0.0, self._destination(exit)):
+                waiting.append((entry, exit))
+        self._pending = waiting
+
+    def populate(self, env) -> None:
+        """Initial traffic (the demand's placements), warm-up, then the ego (as SUMO)."""
+        traffic, ego_cfg = self.scenario.traffic, self.scenario.ego
+        self.ego = None
+        self._pending = []
+        for placement in self.demand.initial(self._rng):
+            # SUMO positions are front bumpers; highway-env's are centres
+            destination = self._destination(placement.exit) if placement.exit else None
+            self._add_hv(env, _lane_of_edge(placement.edge, ""), placement.position - traffic.length / 2, destination)
+        frames = int(round(self.scenario.env.warmup / self.scenario.env.step_length))
+        dt = self.scenario.env.step_length
+        for _ in range(frames):
+            env.road.act()
+            env.road.step(dt)
+            self._clear_departed(env)
+            self._arrivals(env)
+
+        lane = env.road.network.get_lane(self.origin_lane)
+        position = lane.position(ego_cfg.depart_pos - ego_cfg.length / 2, 0.0)  # depart_pos is the front, as SUMO
+        ego = self.ego_class(env.road, position, heading=lane.heading_at(ego_cfg.depart_pos), speed=ego_cfg.depart_speed)
+        ego.plan_route_to(self.destination_lane[1])
+        ego.target_speed = ego_cfg.depart_speed
+        env.road.vehicles = [ego] + [
+            v for v in env.road.vehicles if np.linalg.norm(v.position - ego.position) >= ego_cfg.clearance
+        ]
+        env.controlled_vehicles = [ego]
+        self.ego = ego
+
+    # ------------------------------------------------------------------ episode
+
+    def reset(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._time = 0.0
+        self._crossing_time = math.nan
+        self.env.reset(seed=seed)
+
+    def advance(self, target_speed: float) -> StepFlags:
+        env, ego, scenario = self.env, self.ego, self.scenario
+        dt, ego_cfg = scenario.env.step_length, scenario.ego
+        arrived = False
+        for _ in range(scenario.env.substeps):
+            env.road.act()  # IDM for HVs; the ego's own controller steers along its route
+            ego.action["acceleration"] = (next_speed(ego.speed, target_speed, dt, ego_cfg) - ego.speed) / dt
+            env.road.step(dt)
+            self._clear_departed(env)
+            self._arrivals(env)
+            self._time += dt
+            on_exit = ego.lane_index[:2] == self.destination_lane[:2]
+            if on_exit and math.isnan(self._crossing_time):
+                self._crossing_time = self._time
+            if ego.crashed:
+                break
+            front = ego.lane.local_coordinates(ego.position)[0] + ego_cfg.length / 2  # as SUMO's lane position
+            if on_exit and front >= ego_cfg.arrival_pos:
+                arrived = True
+                break
+        return StepFlags(bool(ego.crashed), arrived, bool(ego.on_road), float(ego.speed), self._crossing_time)
+
+    def vehicles(self) -> Vehicles:
+        """Ego first; highway-env's (x, y south, heading clockwise) mirrored to y north."""
+        others = [v for v in self.env.road.vehicles if v is not self.ego]
+        ordered = [self.ego] + others
+        rows = [(v.position[0], -v.position[1], v.speed, -v.heading) for v in ordered]
+        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows)
+
+    def relevant_ids(self) -> None:
+        """highway-env has no ground truth of who constrains the ego."""
+        return None
+
+    def simulate_raw(self, steps: int) -> None:
+        """Steps the road with nothing around it (the baseline of ``bench env``)."""
+        for _ in range(steps):
+            self.env.road.act()
+            self.env.road.step(self.scenario.env.step_length)
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self.env.close()

@@ -1,0 +1,330 @@
+"""The SUMO backend: the only module that imports libsumo or traci.
+
+It loads the scenario's net, inserts IDM vehicles as the scenario's demand says
+(:mod:`cgrl_sumo.sim.demand`), drives the ego with the shared speed controller
+(:mod:`cgrl_sumo.sim.control`) with SUMO's safety checks off, and reports plain vehicle states
+in the common frame plus the ego's flags. Everything above it (graph, reward, termination)
+is simulator-independent.
+
+``ego_driver="sumo"`` hands the ego to SUMO's own driver instead (the ``sumo`` reference
+policy): speed mode 31 (safe speed, acceleration limits, right of way), Krauss with no
+dawdling, and the junction-model parameters in ``SUMO_DRIVER``. It uses what SUMO knows
+(every foe's route and intention), so it is an upper reference, not a baseline.
+
+libsumo allows one simulation per process: parallel envs are separate processes (a second
+``SumoBackend`` in the same process raises). ``gui=True`` runs the same episode in
+sumo-gui through TraCI instead.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.sim.control import next_speed
+from cgrl_sumo.sim.demand import Demand
+from cgrl_sumo.sim.scenario import Scenario
+from cgrl_sumo.sim.vehicles import StepFlags, Vehicles, sumo_angle_to_heading
+
+EGO = "ego"
+# Speed mode 32: bits 0-4 off (no safe speed, no accel/decel limits, no right of way, no
+# red-light braking) and bit 5 on (disregard right of way inside the junction), so SUMO
+# never brakes for the agent and the ego can collide.
+EGO_SPEED_MODE = 32
+# SUMO's own driver for the ego (ego_driver="sumo"): every check on (bits 0-4).
+SUMO_DRIVER_SPEED_MODE = 31
+# The junction model of the reference driver (SUMO's defaults made explicit, impatience
+# off so it never forces its way): jmTimegapMinor is the gap [s] it needs before a foe on
+# a prioritised link reaches the conflict point; jmIgnoreFoeProb 0 never ignores a foe.
+SUMO_DRIVER = {"carFollowModel": "Krauss", "sigma": "0", "impatience": "0", "jmTimegapMinor": "1",
+               "jmIgnoreFoeProb": "0", "jmCrossingGap": "10", "jmDriveAfterYellowTime": "0"}
+EGO_DRIVERS = ("agent", "sumo")
+RELEVANCE_DISTANCE = 40.0  # [m] look-ahead of the ground truth "which HVs constrain the ego"
+_active_libsumo: SumoBackend | None = None
+
+
+def _sumo_module(traci: bool):
+    if traci:
+        import traci
+
+        return traci
+    import libsumo
+
+    return libsumo
+
+
+class SumoBackend:
+    """One SUMO simulation of a scenario, restarted at every reset with the episode seed."""
+
+    name = "sumo"
+
+    def __init__(self, scenario: Scenario, gui: bool = False, traci: bool = False, ego_driver: str = "agent"):
+        global _active_libsumo
+        if ego_driver not in EGO_DRIVERS:
+            raise InputError(f"ego_driver: unknown driver {ego_driver!r} (known: {', '.join(EGO_DRIVERS)})")
+        self.scenario = scenario
+        self.ego_driver = ego_driver
+        self.gui = gui
+        self.traci = gui or traci  # TraCI over a socket (sumo-gui, or headless sumo with traci=True)
+        self.sumo = _sumo_module(self.traci)
+        self.tc = self.sumo.constants
+        if not self.traci and _active_libsumo is not None and not _active_libsumo.closed:
+            raise RuntimeError(
+                "libsumo runs one simulation per process; close the other env first or use one process per env"
+            )
+        self._dir = Path(tempfile.mkdtemp(prefix="cgrl_sumo_"))
+        self._routes_file = self._dir / "traffic.rou.xml"
+        self._write_routes()
+        self._started = False
+        self.closed = False
+        if not self.traci:
+            _active_libsumo = self
+        self.demand = Demand(scenario.traffic, scenario.net)
+        self._centre = scenario.net.centre  # read once: vehicles() runs every decision
+        self._ego_vars = (
+            self.tc.VAR_POSITION,
+            self.tc.VAR_ANGLE,
+            self.tc.VAR_SPEED,
+            self.tc.VAR_ROAD_ID,
+            self.tc.VAR_LANEPOSITION,
+        )
+        self._hv_vars = (self.tc.VAR_POSITION, self.tc.VAR_ANGLE, self.tc.VAR_SPEED)
+        self._rng = np.random.default_rng(0)
+        self._hv_serial = 0
+        self._time = 0.0
+        self._crossing_time = math.nan
+        self._ego_state: dict = {}
+        self._ego_in = False
+        self._last_ego: dict = {}
+
+    # ------------------------------------------------------------------ set-up
+
+    def _write_routes(self) -> None:
+        traffic, ego = self.scenario.traffic, self.scenario.ego
+        net = self.scenario.net
+        sumo_driver = " ".join(f'{k}="{v}"' for k, v in SUMO_DRIVER.items())
+        routes = "\n".join(
+            [f'    <route id="r_{entry}_{exit}" edges="{entry} {exit}"/>' for entry, exit in net.routes]
+            + [f'    <route id="x_{edge}" edges="{edge}"/>' for edge in net.edge_lengths if edge not in net.entries]
+        )
+        self._routes_file.write_text(
+            f"""<routes>
+    <vType id="hv" vClass="passenger" carFollowModel="IDM" accel="{traffic.accel}" decel="{traffic.decel}"
+           emergencyDecel="{max(9.0, traffic.decel)}" tau="{traffic.tau}" minGap="{traffic.min_gap}"
+           delta="{traffic.delta}" maxSpeed="{traffic.desired_speed}" speedFactor="1" speedDev="{traffic.speed_dev}"
+           length="{traffic.length}" width="{traffic.width}" jmIgnoreJunctionFoeProb="{0 if traffic.brake_in_junction else 1}"/>
+    <vType id="ego" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
+           maxSpeed="{max(ego.target_speeds) + 1.0}" minGap="0" length="{ego.length}" width="{ego.width}"
+           color="1,0,0"/>
+    <vType id="ego_sumo" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
+           maxSpeed="{max(ego.target_speeds)}" minGap="0" length="{ego.length}" width="{ego.width}"
+           color="0,0,1" {sumo_driver}/>
+{routes}
+    <route id="ego_route" edges="{ego.origin} {ego.destination}"/>
+</routes>
+"""
+        )
+
+    def _options(self, seed: int) -> list[str]:
+        env = self.scenario.env
+        options = [
+            "-n", str(self.scenario.net_file),
+            "-r", str(self._routes_file),
+            "--step-length", repr(env.step_length),
+            "--seed", str(seed),
+            # Junction collisions are only registered with this flag (and not on
+            # 'unregulated' junctions); 'warn' keeps the vehicles so the episode can end
+            # cleanly; mingap-factor 0 counts physical contact only, not minGap violations.
+            "--collision.check-junctions", "true",
+            "--collision.action", "warn",
+            "--collision.mingap-factor", "0",
+            "--time-to-teleport", "-1",
+            # The ego must not wait behind HVs queued for the same arm entry.
+            "--eager-insert", "true",
+            "--no-step-log", "true",
+            "--no-warnings", "true",
+            "--duration-log.disable", "true",
+        ]
+        if self.gui:
+            options += ["--start", "true", "--quit-on-end", "true", "--delay", "100"]
+        return options
+
+    def _load(self, seed: int) -> None:
+        if not self._started:
+            from cgrl_sumo.sim.network import sumo_binary
+
+            binary = sumo_binary("sumo-gui" if self.gui else "sumo")
+            try:
+                # traci prints "Retrying in 1 seconds" while sumo-gui starts: keep stdout for results
+                with contextlib.redirect_stdout(sys.stderr):
+                    self.sumo.start([binary] + self._options(seed))
+            except Exception as error:
+                raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
+            self._started = True
+        else:
+            self.sumo.load(self._options(seed))
+
+    # ------------------------------------------------------------------ episode
+
+    def reset(self, seed: int) -> None:
+        """Restarts the simulation: HVs at random places, warm-up, then the ego enters."""
+        s, scenario = self.sumo, self.scenario
+        self._load(seed)
+        self._rng = np.random.default_rng(seed)
+        self._hv_serial = 0
+        self._time = 0.0
+        self._crossing_time = math.nan
+        self._ego_in = False
+        self._place_initial_traffic()
+        warmup_steps = int(round(scenario.env.warmup / scenario.env.step_length))
+        for k in range(warmup_steps):
+            # The last warm-up step adds no HV: one added now would not be pending yet,
+            # and could be inserted at the ego's place together with the ego.
+            self._sim_step(arrivals=k < warmup_steps - 1)
+
+        # As highway-env: HVs too close to where the ego enters are taken away (and replaced
+        # at an arm entry), so an episode does not start inside a collision.
+        ego_x, ego_y = self._ego_entry_point()
+        for vid, values in s.vehicle.getAllSubscriptionResults().items():
+            x, y = values[self.tc.VAR_POSITION]
+            if math.hypot(x - ego_x, y - ego_y) < scenario.ego.clearance:
+                s.vehicle.unsubscribe(vid)  # a removed vehicle left subscribed makes the next step raise
+                s.vehicle.remove(vid)
+        for vid in s.simulation.getPendingVehicles():  # queued HVs could take its place
+            s.vehicle.remove(vid)
+        ego = scenario.ego
+        sumo_drives = self.ego_driver == "sumo"
+        s.vehicle.add(
+            EGO, "ego_route", typeID="ego_sumo" if sumo_drives else "ego", departLane="best",
+            departPos=repr(ego.depart_pos), departSpeed=repr(ego.depart_speed),
+        )
+        s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)
+        s.vehicle.setLaneChangeMode(EGO, 0)
+        self._sim_step(arrivals=False)  # no replacement may take the ego's place
+        if not self._ego_state:
+            raise InputError(
+                f"{scenario.path}: <ego> depart_speed: SUMO refused to insert the ego at {ego.origin} "
+                f"{ego.depart_pos} m with {ego.depart_speed} m/s (too close to the junction to stop?)"
+            )
+        self._time = 0.0
+
+    def _ego_entry_point(self) -> tuple[float, float]:
+        ego = self.scenario.ego
+        x, y = self.sumo.simulation.convert2D(ego.origin, ego.depart_pos, 0)
+        return x, y
+
+    def _place_initial_traffic(self) -> None:
+        """The demand's initial HVs (:meth:`Demand.initial`); an HV on an exit edge just leaves."""
+        for placement in self.demand.initial(self._rng):
+            route = f"r_{placement.edge}_{placement.exit}" if placement.exit else f"x_{placement.edge}"
+            self._add_hv(route, f"{placement.position:.2f}")
+
+    def _add_hv(self, route: str, position: str = "base") -> None:
+        vid = f"hv{self._hv_serial}"
+        self._hv_serial += 1
+        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max")
+
+    def _sim_step(self, arrivals: bool = True) -> None:
+        s = self.sumo
+        s.simulationStep()
+        for vid in s.simulation.getDepartedIDList():
+            s.vehicle.subscribe(vid, self._ego_vars if vid == EGO else self._hv_vars)
+            self._ego_in = self._ego_in or vid == EGO
+        arrived = s.simulation.getArrivedIDList()
+        if arrived:
+            self._ego_in = self._ego_in and EGO not in arrived
+        if arrivals:
+            # New HVs wait at their arm entry until it has room (SUMO's insertion queue);
+            # queued ones count towards the cap.
+            in_scene = s.simulation.getMinExpectedNumber() - self._ego_in
+            for entry, exit in self.demand.arrivals(self._rng, self.scenario.env.step_length, in_scene):
+                self._add_hv(f"r_{entry}_{exit}")
+        # Asking for the results of a vehicle not yet in the net would add an empty entry.
+        self._ego_state = s.vehicle.getSubscriptionResults(EGO) if self._ego_in else {}
+
+    def advance(self, target_speed: float) -> StepFlags:
+        """Runs one decision interval with the ego tracking ``target_speed``."""
+        s, tc, scenario = self.sumo, self.tc, self.scenario
+        dt, ego = scenario.env.step_length, scenario.ego
+        crashed = arrived = False
+        for _ in range(scenario.env.substeps):
+            if self.ego_driver == "agent":
+                speed = self._ego_state[tc.VAR_SPEED]
+                s.vehicle.setSpeed(EGO, next_speed(speed, target_speed, dt, ego))
+            self._sim_step()
+            self._time += dt
+            if not self._ego_state:  # SUMO removed it at the route's end
+                arrived = True
+                break
+            road = self._ego_state[tc.VAR_ROAD_ID]
+            if road == ego.destination and math.isnan(self._crossing_time):
+                self._crossing_time = self._time
+            if EGO in s.simulation.getCollidingVehiclesIDList():
+                crashed = True
+                break
+            if road == ego.destination and self._ego_state[tc.VAR_LANEPOSITION] >= ego.arrival_pos:
+                arrived = True
+                break
+        speed = float(self._ego_state.get(tc.VAR_SPEED, 0.0)) if self._ego_state else 0.0
+        on_road = bool(self._ego_state.get(tc.VAR_ROAD_ID, "")) or arrived
+        return StepFlags(crashed, arrived, on_road, speed, self._crossing_time)
+
+    def vehicles(self) -> Vehicles:
+        """Every vehicle in the scene, ego first, centres in the common frame (origin at the
+        junction's node, x east, y north)."""
+        tc = self.tc
+        results = self.sumo.vehicle.getAllSubscriptionResults()
+        ids, rows = [], []
+        ego_values = results.get(EGO) or self._last_ego
+        ordered = [(EGO, ego_values)] + [(vid, v) for vid, v in results.items() if vid != EGO]
+        half_ego, half_hv = self.scenario.ego.length / 2, self.scenario.traffic.length / 2
+        cx, cy = self._centre  # the common frame is centred on the junction
+        for vid, values in ordered:
+            x, y = values[tc.VAR_POSITION]
+            x, y = x - cx, y - cy
+            heading = sumo_angle_to_heading(values[tc.VAR_ANGLE])
+            half = half_ego if vid == EGO else half_hv
+            # SUMO's position is the front bumper; the common frame uses centres.
+            rows.append((x - half * math.cos(heading), y - half * math.sin(heading), values[tc.VAR_SPEED], heading))
+            ids.append(vid)
+        if results.get(EGO):
+            self._last_ego = results[EGO]
+        return Vehicles.from_rows(ids, rows)
+
+    def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
+        """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of
+        the observation): its leader on its lane and route (``getLeader``) and the foes on
+        links that conflict with its upcoming junction links (``getJunctionFoes``), both
+        within ``distance`` metres."""
+        if not self._ego_in or not self._ego_state:
+            return set()
+        v = self.sumo.vehicle
+        relevant = set()
+        leader = v.getLeader(EGO, distance)
+        if leader and leader[0]:
+            relevant.add(leader[0])
+        for foe in v.getJunctionFoes(EGO, distance):
+            relevant.add(foe[0] if isinstance(foe, tuple) else foe.foeId)
+        relevant.discard(EGO)
+        return relevant
+
+    def simulate_raw(self, steps: int) -> None:
+        """Steps the simulation with nothing around it (the baseline of ``bench env``)."""
+        for _ in range(steps):
+            self.sumo.simulationStep()
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        if self._started:
+            with contextlib.suppress(Exception):  # already closed (the user closed sumo-gui's window)
+                self.sumo.close()
+        shutil.rmtree(self._dir, ignore_errors=True)

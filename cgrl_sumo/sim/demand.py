@@ -1,0 +1,126 @@
+"""Traffic demand, independent of any simulator (SPEC section 4).
+
+Both backends ask this module which HVs enter and where the initial ones stand, so
+``cgrl-sumo compare`` runs the same demand on SUMO and highway-env.
+
+``flow`` (the default): every arm entry is a Bernoulli trial per simulator step with
+probability ``rate * dt``, SUMO's ``<flow probability=...>`` semantics: a Poisson stream
+of ``rate`` veh/s. Each arrival takes a uniformly random exit (no U-turn). Arrivals while
+``hv_count`` HVs are in the scene (queued ones included) are dropped, so ``hv_count`` is a
+cap. The initial HVs are placed in the demand's free-flow steady state: on each entry edge
+a stationary renewal process of density ``rate / v0`` (veh/m; headways one vehicle length
+plus the jam distance plus an exponential, so a Poisson stream that never overlaps), on
+each exit edge the same with the exit's inflow (each entry's rate split evenly over its
+exits); the scenario's warm-up then lets queues form at the minor arms.
+
+``keep``: the stress setting of the first release: ``hv_count`` HVs on random slots of
+every arm, and every HV that leaves replaced at a random arm entry (saturates 30 m arms).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from cgrl_sumo.config import TrafficConfig
+from cgrl_sumo.sim.network import NetInfo
+
+
+def entry_rate(net: NetInfo, entry: str, traffic: TrafficConfig) -> float:
+    """[veh/s] the demand at an entry edge (TrafficConfig main_rate/minor_rate/arm_rates)."""
+    overrides = traffic.rate_overrides
+    if entry in overrides:
+        return overrides[entry]
+    return traffic.main_rate if entry in net.main_entries else traffic.minor_rate
+
+
+class Placement(NamedTuple):
+    edge: str  # the edge the HV starts on
+    position: float  # [m] front bumper along the edge
+    exit: str | None  # its exit edge when it starts on an entry edge; None on an exit edge
+
+
+def edge_slots(edge_length: float, length: float, min_gap: float, jitter: float) -> list[float]:
+    """Front-bumper positions of the HV slots on an edge, ``length + min_gap`` apart.
+
+    ``jitter`` in [0, 1) shifts all slots by a share of the spare room at the edge's end.
+    """
+    slot = length + min_gap
+    if edge_length < length:
+        return []
+    count = int((edge_length - length) // slot) + 1
+    spare = edge_length - length - (count - 1) * slot
+    return [length + k * slot + jitter * spare for k in range(count)]
+
+
+class Demand:
+    """The arrivals and the initial HVs of one scenario's traffic on one net."""
+
+    def __init__(self, traffic: TrafficConfig, net: NetInfo):
+        self.traffic, self.net = traffic, net
+        self.entries = net.entries
+        self.rates = np.array([entry_rate(net, e, traffic) for e in net.entries])  # (E,) [veh/s]
+        self.exits = {e: net.exits_of(e) for e in net.entries}
+
+    def exit_inflow(self, exit: str) -> float:
+        """[veh/s] into an exit edge: each entry's rate split evenly over its exits."""
+        return float(sum(rate / len(self.exits[e]) for e, rate in zip(self.entries, self.rates) if exit in self.exits[e]))
+
+    def random_exit(self, entry: str, rng: np.random.Generator) -> str:
+        exits = self.exits[entry]
+        return exits[int(rng.integers(len(exits)))]
+
+    def arrivals(self, rng: np.random.Generator, dt: float, in_scene: int) -> list[tuple[str, str]]:
+        """(entry, exit) of the HVs that enter during one step of ``dt`` seconds.
+
+        ``in_scene`` counts the HVs already in the scene or waiting to enter.
+        """
+        room = self.traffic.hv_count - in_scene
+        if room <= 0:
+            return []
+        if self.traffic.demand == "keep":
+            picks = rng.integers(len(self.entries), size=room)
+            return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in picks]
+        hits = np.flatnonzero(rng.random(len(self.entries)) < self.rates * dt)  # one trial per arm
+        if hits.size > room:
+            hits = rng.permutation(hits)[:room]
+        return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in hits]
+
+    def initial(self, rng: np.random.Generator) -> list[Placement]:
+        """Where the HVs stand before the warm-up (at most ``hv_count``)."""
+        traffic, net = self.traffic, self.net
+        slot = traffic.length + traffic.min_gap
+        placements: list[Placement] = []
+        if traffic.demand == "keep":
+            slots = [
+                (edge, position)
+                for edge, length in net.edge_lengths.items()
+                for position in edge_slots(length, traffic.length, traffic.min_gap, float(rng.uniform()))
+            ]
+            order = rng.permutation(len(slots))
+            for k in order[: traffic.hv_count]:
+                edge, position = slots[k]
+                exit = self.random_exit(edge, rng) if edge in self.exits else None
+                placements.append(Placement(edge, position, exit))
+            return placements
+        for edge, length in net.edge_lengths.items():
+            rate = float(self.rates[self.entries.index(edge)]) if edge in self.exits else self.exit_inflow(edge)
+            if rate <= 0:
+                continue
+            # Headways slot + Exp(mean - slot) keep the mean v0 / rate and never overlap; the
+            # first front is drawn from the stationary residual of that renewal process.
+            mean_headway = max(traffic.desired_speed / rate, slot + 1e-6)  # [m] between fronts
+            spread = mean_headway - slot
+            if rng.random() < slot / mean_headway:
+                position = traffic.length + rng.uniform(0.0, slot)
+            else:
+                position = traffic.length + slot + rng.exponential(spread)
+            while position <= length:
+                exit = self.random_exit(edge, rng) if edge in self.exits else None
+                placements.append(Placement(edge, float(position), exit))
+                position += slot + rng.exponential(spread)
+        if len(placements) > traffic.hv_count:
+            keep = np.sort(rng.permutation(len(placements))[: traffic.hv_count])
+            placements = [placements[k] for k in keep]
+        return placements

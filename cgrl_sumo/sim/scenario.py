@@ -1,0 +1,209 @@
+"""Scenario XML: loading, validation and the typed :class:`Scenario` it returns.
+
+A scenario file names everything an episode needs (SPEC section 3)::
+
+    <scenario task="left">
+        <net file="../networks/intersection.net.xml"/>   <!-- relative to this file -->
+        <env step_length="0.1" decision_interval="1" duration="13" warmup="3"/>
+        <ego origin="s_in" destination="w_out" depart_pos="5" depart_speed="9" arrival_pos="25"/>
+        <traffic hv_count="15" accel="6" decel="5" tau="1.5" min_gap="5" delta="4"/>
+        <reward collision_reward="-2" speed_range="7 9"/>
+        <graph rows="15" dx="10" dy="30"/>
+    </scenario>
+
+Every attribute is a field of the config dataclass of the same element name
+(:mod:`cgrl_sumo.config`); tuples are written space-separated. Any error raises
+:class:`~cgrl_sumo.errors.InputError` with one line: ``file: <element> field: problem``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from cgrl_sumo.config import (
+    SCENARIO_SECTIONS,
+    EgoConfig,
+    EnvConfig,
+    GraphConfig,
+    RewardConfig,
+    TrafficConfig,
+    build,
+    override,
+)
+from cgrl_sumo.errors import ConfigError, InputError
+from cgrl_sumo.sim.demand import edge_slots
+from cgrl_sumo.sim.network import NETWORK_DIR, NetInfo, bundled_dir, read_net, sumolib_net  # noqa: F401  (NETWORK_DIR, NetInfo re-exported)
+
+TASKS = ("left", "straight", "right")
+
+
+SCENARIO_DIR = bundled_dir("scenarios", "left.xml")
+
+SECTIONS = SCENARIO_SECTIONS  # element name -> config dataclass
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: where the net is, and the config of every concern."""
+
+    path: Path
+    task: str
+    net_file: Path
+    junction: str  # the junction node the ego crosses (the common frame is centred on it)
+    env: EnvConfig
+    ego: EgoConfig
+    traffic: TrafficConfig
+    reward: RewardConfig
+    graph: GraphConfig
+
+    @property
+    def net(self) -> NetInfo:
+        return read_net(self.net_file, self.junction)
+
+    def with_overrides(self, **values: Any) -> Scenario:
+        """A copy with fields replaced: ``hv_count=0`` or ``traffic__hv_count=0``.
+
+        A bare name must belong to exactly one section; the result is validated again.
+        """
+        per_section: dict[str, dict[str, Any]] = {}
+        for key, value in values.items():
+            section, _, name = key.rpartition("__")
+            if not section:
+                owners = [s for s, cls in SECTIONS.items() if name in {f.name for f in dataclasses.fields(cls)}]
+                if len(owners) != 1:
+                    raise ConfigError(key, "unknown field" if not owners else f"ambiguous, use one of {owners}")
+                section = owners[0]
+            if section not in SECTIONS:
+                raise ConfigError(key, f"unknown section {section!r}")
+            per_section.setdefault(section, {})[name] = value
+        replaced = {s: override(getattr(self, s), v, prefix=f"{s}.") for s, v in per_section.items()}
+        scenario = dataclasses.replace(self, **replaced)
+        _check_against_net(scenario, str(self.path))
+        return scenario
+
+
+def resolve_path(name_or_path: str | Path) -> Path:
+    """A bundled task name (``left``) or a path to the user's own scenario XML."""
+    text = str(name_or_path)
+    if text in TASKS:
+        return SCENARIO_DIR / f"{text}.xml"
+    path = Path(text).expanduser()
+    if not path.is_file():
+        raise InputError(f"{text}: scenario: no such file and not a bundled task ({', '.join(TASKS)})")
+    return path.resolve()
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Reads and validates a scenario; raises InputError with one line on any problem."""
+    path = resolve_path(name_or_path)
+    where = str(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, LookupError, UnicodeError, ValueError) as error:  # LookupError: an unknown encoding=
+        raise InputError(f"{where}: malformed XML: {str(error).splitlines()[0] if str(error) else type(error).__name__}") from None
+    if root.tag != "scenario":
+        raise InputError(f"{where}: <{root.tag}>: root element must be <scenario>")
+    unknown = set(root.attrib) - {"task"}
+    if unknown:
+        raise InputError(f"{where}: <scenario> {sorted(unknown)[0]}: unknown attribute (known: task)")
+    task = root.attrib.get("task", path.stem)
+
+    net_file = None
+    junction = None
+    sections: dict[str, Any] = {}
+    for element in root:
+        if not isinstance(element.tag, str):  # comments
+            continue
+        if element.tag == "net":
+            file_attr = element.attrib.get("file")
+            junction = element.attrib.get("junction")
+            extra = set(element.attrib) - {"file", "junction"}
+            if extra:
+                raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file, junction)")
+            if not file_attr:
+                raise InputError(f"{where}: <net> file: missing")
+            net_file = (path.parent / file_attr).resolve()
+            if not net_file.is_file():
+                raise InputError(f"{where}: <net> file: {file_attr} not found (looked at {net_file})")
+            continue
+        if element.tag not in SECTIONS:
+            raise InputError(
+                f"{where}: <{element.tag}>: unknown element (known: net, {', '.join(SECTIONS)})"
+            )
+        if element.tag in sections:
+            raise InputError(f"{where}: <{element.tag}>: given twice")
+        try:
+            sections[element.tag] = build(SECTIONS[element.tag], dict(element.attrib))
+        except ConfigError as error:
+            raise InputError(f"{where}: <{element.tag}> {error.field}: {error.message}") from None
+    if net_file is None:
+        raise InputError(f"{where}: <net>: missing (a scenario must name its net file)")
+    if "ego" not in sections:
+        raise InputError(f"{where}: <ego>: missing (a scenario must name the ego's origin and destination)")
+    scenario = Scenario(
+        path=path,
+        task=task,
+        net_file=net_file,
+        junction=_junction_of(net_file, junction, sections["ego"], where),
+        env=sections.get("env", EnvConfig()),
+        ego=sections["ego"],
+        traffic=sections.get("traffic", TrafficConfig()),
+        reward=sections.get("reward", RewardConfig()),
+        graph=sections.get("graph", GraphConfig()),
+    )
+    _check_against_net(scenario, where)
+    return scenario
+
+
+def _junction_of(net_file: Path, junction: str | None, ego: EgoConfig, where: str) -> str:
+    """The junction named in ``<net junction=...>``, or the one the ego's origin leads to."""
+    net = sumolib_net(net_file)
+    if junction is not None:
+        if not net.hasNode(junction):
+            raise InputError(f"{where}: <net> junction: node {junction!r} is not in {net_file.name}")
+        return junction
+    if not net.hasEdge(ego.origin):
+        raise InputError(f"{where}: <ego> origin: edge {ego.origin!r} is not in {net_file.name}")
+    return net.getEdge(ego.origin).getToNode().getID()
+
+
+def _check_against_net(scenario: Scenario, where: str) -> None:
+    net = scenario.net
+    ego = scenario.ego
+    for name in ("origin", "destination"):
+        edge = getattr(ego, name)
+        if edge not in net.edge_lengths:
+            where_not = f"an arm of junction {net.junction!r}" if sumolib_net(scenario.net_file).hasEdge(edge) else f"in {scenario.net_file.name}"
+            raise InputError(f"{where}: <ego> {name}: edge {edge!r} is not {where_not}")
+    if (ego.origin, ego.destination) not in net.routes:
+        raise InputError(
+            f"{where}: <ego> destination: {ego.destination!r} is not reachable from {ego.origin!r} through "
+            f"junction {net.junction!r} (U-turns excluded)"
+        )
+    if ego.depart_pos >= net.edge_lengths[ego.origin]:
+        raise InputError(f"{where}: <ego> depart_pos: {ego.depart_pos} m is beyond the origin edge ({net.edge_lengths[ego.origin]:.1f} m)")
+    if ego.arrival_pos >= net.edge_lengths[ego.destination] - 1.0:
+        raise InputError(
+            f"{where}: <ego> arrival_pos: must be at least 1 m short of the destination edge's end ({net.edge_lengths[ego.destination]:.1f} m)"
+        )
+    traffic = scenario.traffic
+    for edge in traffic.rate_overrides:
+        if edge not in net.entries:
+            raise InputError(
+                f"{where}: <traffic> arm_rates: {edge!r} is not an arm entry of {scenario.net_file.name} "
+                f"(entries: {', '.join(net.entries)})"
+            )
+
+    slot = traffic.length + traffic.min_gap
+    capacity = sum(len(edge_slots(length, traffic.length, traffic.min_gap, 0.0)) for length in net.edge_lengths.values())
+    if traffic.demand == "keep" and traffic.hv_count > capacity:
+        raise InputError(
+            f"{where}: <traffic> hv_count: {traffic.hv_count} HVs do not fit in {scenario.net_file.name} "
+            f"(room for {capacity} at {slot:.1f} m per vehicle)"
+        )
+
+

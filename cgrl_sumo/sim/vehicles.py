@@ -1,0 +1,48 @@
+"""Plain vehicle states in the common frame: what every backend hands to the MDP.
+
+Common frame (SPEC section 2): origin at the junction centre, x east, y north; heading is
+the angle of travel counter-clockwise from +x; positions are vehicle centres.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Vehicles(NamedTuple):
+    """States of the V vehicles in the scene; row 0 is always the ego."""
+
+    ids: tuple[str, ...]  # (V,)
+    x: np.ndarray  # (V,) [m]
+    y: np.ndarray  # (V,) [m]
+    vx: np.ndarray  # (V,) [m/s]
+    vy: np.ndarray  # (V,) [m/s]
+    heading: np.ndarray  # (V,) [rad] counter-clockwise from +x
+
+    @classmethod
+    def from_rows(cls, ids: list[str], rows: list[tuple[float, float, float, float]]) -> Vehicles:
+        """From (x, y, speed, heading) rows."""
+        array = np.asarray(rows, dtype=np.float64).reshape(-1, 4)  # (V, 4)
+        x, y, speed, heading = array.T
+        return cls(tuple(ids), x, y, speed * np.cos(heading), speed * np.sin(heading), heading)
+
+    @property
+    def speed(self) -> np.ndarray:
+        return np.hypot(self.vx, self.vy)
+
+
+class StepFlags(NamedTuple):
+    """What a backend reports of the ego after advancing one decision interval."""
+
+    crashed: bool  # the ego collided (in the junction or on a lane)
+    arrived: bool  # the ego reached arrival_pos on its destination edge
+    on_road: bool  # the ego is on a drivable lane
+    speed: float  # [m/s] the ego's speed at the end of the interval
+    crossing_time: float  # [s] since the ego entered when it reached its destination edge; nan before
+
+
+def sumo_angle_to_heading(angle_deg: np.ndarray | float) -> np.ndarray | float:
+    """SUMO's angle (degrees, clockwise from north) to heading (radians, ccw from +x)."""
+    return np.radians(90.0 - np.asarray(angle_deg))

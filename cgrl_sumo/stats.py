@@ -1,0 +1,35 @@
+"""Statistics every layer uses: confidence intervals over seeds and ROC AUC. NumPy and the
+standard library only."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# Student-t 97.5% quantiles for n - 1 = 1..10 degrees of freedom (95% CI over seeds).
+T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228)
+
+
+def mean_ci(values: list[float]) -> tuple[float, float]:
+    """The mean and the half-width of its 95% Student-t confidence interval (NaN for one value)."""
+    n = len(values)
+    mean = sum(values) / n
+    if n < 2:
+        return mean, float("nan")
+    std = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
+    t = T_975[n - 2] if n - 2 < len(T_975) else 1.96
+    return mean, t * std / math.sqrt(n)
+
+
+def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Mann-Whitney ROC AUC with average ranks for ties; nan without both classes."""
+    labels = labels.astype(bool)
+    positives, negatives = int(labels.sum()), int((~labels).sum())
+    if positives == 0 or negatives == 0:
+        return float("nan")
+    order = np.argsort(scores, kind="mergesort")
+    _, first, counts = np.unique(scores[order], return_index=True, return_counts=True)  # runs of ties
+    ranks = np.empty(len(scores))
+    ranks[order] = np.repeat(first + (counts + 1) / 2, counts)  # each tie's average 1-based rank
+    return float((ranks[labels].sum() - positives * (positives + 1) / 2) / (positives * negatives))
