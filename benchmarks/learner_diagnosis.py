@@ -115,7 +115,7 @@ def runs(paths: list[str], task: str, episodes: int) -> None:
     print("| run | decision | AUC of -Q(go) | Q(go): collide / not | AUC of -(Q(go) - Q(decelerate)) | greedy decelerates % |")
     print("| --- | --- | --- | --- | --- | --- |")
     for path in paths:
-        q_net = load_policy(Path(path))[0]
+        q_net = load_policy(Path(path)).q
         with torch.no_grad():
             q = q_net(torch.from_numpy(features), torch.from_numpy(adjacency)).numpy()
         go = q[:, :DECELERATE].max(1)  # constant and accelerate both hold 9 m/s at the top rung

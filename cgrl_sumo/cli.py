@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import warnings
 
@@ -20,17 +19,9 @@ from cgrl_sumo.mdp.policies import POLICIES
 
 def _print_json(obj) -> None:
     """One JSON object; NaN and inf (e.g. no crossing observed) become null."""
+    from cgrl_sumo.files import json_clean
 
-    def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, list):
-            return [clean(x) for x in v]
-        return v
-
-    print(json.dumps(clean(obj), indent=2, default=str))
+    print(json.dumps(json_clean(obj), indent=2, default=str))
 
 
 def _scenario_args(parser: argparse.ArgumentParser, backend: bool = True) -> None:
@@ -88,33 +79,11 @@ def _metrics_table(summary: dict) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from cgrl_sumo.experiments.calibration import demand_sweep, plot_demand, simulate_policy
+    from cgrl_sumo.mdp.simulate import simulate_policy
 
     overrides = _overrides(args)
     if args.demand_sweep:
-        from cgrl_sumo.sim.scenario import load_scenario
-
-        for scenario in args.tasks or [args.scenario]:
-            load_scenario(scenario).with_overrides(**overrides)  # bad input fails before any run
-        if args.backend != "sumo" and "sumo" in args.policies:
-            raise InputError(f"--policies sumo: SUMO's own driver runs on --backend sumo only, not {args.backend!r}")
-        if args.figure and not args.figure.endswith(".png"):
-            raise InputError(f"--figure {args.figure}: must be a .png path")
-        rows = []
-        for scenario in args.tasks or [args.scenario]:
-            rows += demand_sweep(scenario, args.demand_sweep, args.policies, args.episodes, args.seed, args.backend,
-                                 overrides, heldout=args.heldout, progress=not args.json)
-        if args.figure:
-            plot_demand(rows, args.figure, calibrated=args.calibrated)
-        if args.json:
-            _print_json(rows)
-        else:
-            for row in rows:
-                print(f"main_rate {row['main_rate']:.3f} minor_rate {row['minor_rate']:.3f}  {row['policy']:>8}: "
-                      f"C.R. {row['collision_pct']:5.1f} %  arrival {row['arrival_pct']:5.1f} %  A.R. {row['avg_reward']:.2f}")
-            if args.figure:
-                print(f"wrote {args.figure}")
-        return 0
+        return _demand_sweep(args, overrides)
     summary = simulate_policy(args.scenario, args.policy, args.episodes, args.seed, args.backend, overrides,
                               heldout=args.heldout, gui=args.gui)
     if args.json:
@@ -125,10 +94,39 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def _demand_sweep(args, overrides: dict) -> int:
+    """``simulate --demand-sweep``: the policies at each main-road rate, a row each."""
+    from cgrl_sumo.experiments.calibration import demand_sweep, plot_demand
+    from cgrl_sumo.sim.scenario import load_scenario
+
+
+    for scenario in args.tasks or [args.scenario]:
+        load_scenario(scenario).with_overrides(**overrides)  # bad input fails before any run
+    if args.backend != "sumo" and "sumo" in args.policies:
+        raise InputError(f"--policies sumo: SUMO's own driver runs on --backend sumo only, not {args.backend!r}")
+    if args.figure and not args.figure.endswith(".png"):
+        raise InputError(f"--figure {args.figure}: must be a .png path")
+    rows = []
+    for scenario in args.tasks or [args.scenario]:
+        rows += demand_sweep(scenario, args.demand_sweep, args.policies, args.episodes, args.seed, args.backend,
+                             overrides, heldout=args.heldout, progress=not args.json)
+    if args.figure:
+        plot_demand(rows, args.figure, calibrated=args.calibrated)
+    if args.json:
+        _print_json(rows)
+    else:
+        for row in rows:
+            print(f"main_rate {row['main_rate']:.3f} minor_rate {row['minor_rate']:.3f}  {row['policy']:>8}: "
+                  f"C.R. {row['collision_pct']:5.1f} %  arrival {row['arrival_pct']:5.1f} %  A.R. {row['avg_reward']:.2f}")
+        if args.figure:
+            print(f"wrote {args.figure}")
+    return 0
+
+
 def cmd_compare(args) -> int:
     import pandas as pd
 
-    from cgrl_sumo.experiments.calibration import simulate_policy
+    from cgrl_sumo.mdp.simulate import simulate_policy
 
     keys = ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "avg_length", "episodes", "crossing_time", "steps_per_s")
     results = {}
@@ -193,16 +191,11 @@ def cmd_train(args) -> int:
     if args.resume:
         trainer = Trainer.resume(args.resume, episodes=args.episodes, progress=not args.no_progress)
     else:
-        from cgrl_sumo.config import ConfigError
-
         episodes = RunConfig().episodes if args.episodes is None else args.episodes
         run = {"backend": args.backend, "scenario": args.scenario, "episodes": episodes, "seed": args.seed,
                "out": args.out, "checkpoint_every": args.checkpoint_every, "preset": args.preset}
         settings, scenario_overrides = _settings(args, train=True)
-        try:
-            config = make_train_config(args.model, run, settings)
-        except ConfigError as error:
-            raise InputError(f"config {error.field}: {error.message}") from None
+        config = make_train_config(args.model, run, settings)  # a bad --set value: ConfigError, printed by main
         trainer = Trainer.create(config, scenario_overrides, progress=not args.no_progress)
     run_dir = trainer.run()
     print(f"run folder: {run_dir} ({trainer.episode}/{trainer.config.run.episodes} episodes)")
@@ -228,16 +221,12 @@ def cmd_sweep(args) -> int:
         references=not args.no_references, checkpoint_every=args.checkpoint_every,
     )
     settings, scenario_overrides = split_settings(list(spec.settings), train=True)  # bad --set fails before Ray starts
-    from cgrl_sumo.config import ConfigError
     from cgrl_sumo.learn.runs import make_train_config
     from cgrl_sumo.sim.scenario import load_scenario
 
-    try:
-        for task in spec.tasks:
-            load_scenario(task).with_overrides(**scenario_overrides)
-        make_train_config(spec.models[0], {"preset": spec.preset}, settings)
-    except ConfigError as error:
-        raise InputError(f"--set {error.field}: {error.message}") from None
+    for task in spec.tasks:
+        load_scenario(task).with_overrides(**scenario_overrides)
+    make_train_config(spec.models[0], {"preset": spec.preset}, settings)
     out = run_sweep(spec, args.out, address=args.address, workers=args.workers, progress=not args.no_progress)
     print((out / "table3.md").read_text())
     return 0
@@ -277,34 +266,71 @@ def cmd_plot(args) -> int:
 
 def cmd_inspect(args) -> int:
     if args.relevance:
-        from pathlib import Path
-
-        from cgrl_sumo.experiments.relevance import plot_roc, public, relevance, write_report
-
-        report = relevance(Path(args.run_dir), episodes=args.episodes, seed=args.seed)
-        out = Path(args.out) if args.out else Path(args.run_dir) / "relevance.png"
-        if out.suffix != ".png":
-            raise InputError(f"--out {out}: must be a .png path (the JSON goes beside it)")
-        plot_roc(report, out)
-        write_report(report, out.with_suffix(".json"))
-        if args.json:
-            _print_json(public(report))
-        else:
-            print(f"{report['model']}: {report['hv_rows']} HV rows over {report['episodes']} episodes, "
-                  f"{report['relevant_rows']} relevant (SUMO), {report['relevant_adjacent_pct']:.1f} % of them adjacent to the ego")
-            for name, auc in report["auc"].items():
-                print(f"  AUC {name:>16}: {auc:.3f} (adjacent rows only: {report['auc_adjacent'][name]:.3f})")
-            if "a_c_mean" in report:
-                print(f"  A_c over present edges: mean {report['a_c_mean']:.3f}, std {report['a_c_std']:.3f}")
-            print(f"wrote {out} and {out.with_suffix('.json')}")
-        return 0
+        return _relevance(args)
     from cgrl_sumo.experiments.inspect import inspect_state
 
     print(f"wrote {inspect_state(args.run_dir, args.episode_seed, args.step, args.out)}")
     return 0
 
 
+def _relevance(args) -> int:
+    """``inspect --relevance``: AUCs of the run's A_c and attention against SUMO's relevant HVs."""
+    from pathlib import Path
+
+    from cgrl_sumo.experiments.relevance import plot_roc, public, relevance, write_report
+
+    report = relevance(Path(args.run_dir), episodes=args.episodes, seed=args.seed)
+    out = Path(args.out) if args.out else Path(args.run_dir) / "relevance.png"
+    if out.suffix != ".png":
+        raise InputError(f"--out {out}: must be a .png path (the JSON goes beside it)")
+    plot_roc(report, out)
+    write_report(report, out.with_suffix(".json"))
+    if args.json:
+        _print_json(public(report))
+    else:
+        print(f"{report['model']}: {report['hv_rows']} HV rows over {report['episodes']} episodes, "
+              f"{report['relevant_rows']} relevant (SUMO), {report['relevant_adjacent_pct']:.1f} % of them adjacent to the ego")
+        for name, auc in report["auc"].items():
+            print(f"  AUC {name:>16}: {auc:.3f} (adjacent rows only: {report['auc_adjacent'][name]:.3f})")
+        if "a_c_mean" in report:
+            print(f"  A_c over present edges: mean {report['a_c_mean']:.3f}, std {report['a_c_std']:.3f}")
+        print(f"wrote {out} and {out.with_suffix('.json')}")
+    return 0
+
+
 # --------------------------------------------------------------------------- parser
+
+
+def _render_source(args):
+    """What ``render`` plays: (scenario, backend, policy, label, edge_weights or None), from a
+    run folder (its greedy policy; CGRL's A_c row drawn) or a named policy on a scenario."""
+    from pathlib import Path
+
+    if not args.run:
+        from cgrl_sumo.mdp.policies import make_policy
+        from cgrl_sumo.sim.scenario import load_scenario
+
+        name = args.policy or "constant"
+        scenario = load_scenario(args.scenario).with_overrides(**_overrides(args))
+        backend = args.backend or "sumo"
+        return scenario, backend, make_policy(name, scenario, backend), f"{name} on {args.scenario}", None
+    import torch
+
+    from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
+    from cgrl_sumo.learn.nn.layers import as_batch
+    from cgrl_sumo.learn.runs import run_scenario
+
+    if args.policy:
+        raise InputError("--policy: give a run folder or --policy, not both")
+    loaded = load_policy(Path(args.run))
+    q = loaded.q
+    edge_weights = None
+    if q.vgae is not None:  # draw CGRL's A_c row of the ego
+        def edge_weights(obs):
+            with torch.inference_mode():
+                return q.forward_with_causal(*as_batch(obs)).causal.causal_adjacency[0, 0].numpy()
+    scenario = run_scenario(loaded.saved).with_overrides(**_overrides(args))
+    return scenario, args.backend or loaded.config.run.backend, greedy_policy(q), f"{Path(args.run).name} (greedy)", edge_weights
 
 
 def cmd_render(args) -> int:
@@ -314,7 +340,6 @@ def cmd_render(args) -> int:
     import numpy as np
 
     from cgrl_sumo.mdp.env import make_env
-    from cgrl_sumo.mdp.policies import make_policy
     from cgrl_sumo.mdp.render import record_episode, write_animation
 
     out = Path(args.out)
@@ -322,30 +347,7 @@ def cmd_render(args) -> int:
         raise InputError(f"--out {args.out}: must end in .gif, .png (the last frame) or .mp4")
     if not out.parent.is_dir():
         raise InputError(f"--out {args.out}: folder {out.parent} does not exist")
-    edge_weights = None
-    if args.run:
-        import torch
-
-        from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
-        from cgrl_sumo.learn.runs import run_scenario
-
-        if args.policy:
-            raise InputError("--policy: give a run folder or --policy, not both")
-        q, config, saved, _ = load_policy(Path(args.run))
-        scenario = run_scenario(saved).with_overrides(**_overrides(args))
-        backend, policy, label = args.backend or config.run.backend, greedy_policy(q), f"{Path(args.run).name} (greedy)"
-        if q.vgae is not None:  # draw CGRL's A_c row of the ego
-            def edge_weights(obs):
-                with torch.inference_mode():
-                    out_ = q.forward_with_causal(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None])
-                return out_.causal.causal_adjacency[0, 0].numpy()
-    else:
-        from cgrl_sumo.sim.scenario import load_scenario
-
-        policy_name = args.policy or "constant"
-        scenario = load_scenario(args.scenario).with_overrides(**_overrides(args))
-        backend, label = args.backend or "sumo", f"{policy_name} on {args.scenario}"
-        policy = make_policy(policy_name, scenario, backend)
+    scenario, backend, policy, label, edge_weights = _render_source(args)
     env = make_env(backend=backend, scenario=scenario, render_mode="rgb_array",
                    ego_driver="sumo" if (not args.run and args.policy == "sumo") else "agent")
     try:
@@ -364,12 +366,27 @@ def build_parser() -> argparse.ArgumentParser:
         description="Causal graph RL (CGRL) for an unsignalized intersection on SUMO (and highway-env).",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _add_build_net(sub)
+    _add_simulate(sub)
+    _add_render(sub)
+    _add_compare(sub)
+    _add_bench(sub)
+    _add_train(sub)
+    _add_sweep(sub)
+    _add_evaluate(sub)
+    _add_plot(sub)
+    _add_inspect(sub)
+    return parser
 
+
+def _add_build_net(sub) -> None:
     p = sub.add_parser("build-net", help="rebuild the bundled net (or yours) from plain-XML sources with netconvert")
     p.add_argument("--prefix", default=None, help="sources PREFIX.nod.xml, PREFIX.edg.xml[, PREFIX.typ.xml] (default: networks/intersection)")
     p.add_argument("--output", default=None, help="output .net.xml (default: PREFIX.net.xml)")
     p.set_defaults(func=cmd_build_net)
 
+
+def _add_simulate(sub) -> None:
     p = sub.add_parser("simulate", help="run a scripted or reference policy and print collision/arrival rates, return, speed")
     _scenario_args(p)
     p.add_argument("--policy", default="constant", choices=POLICIES,
@@ -391,6 +408,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_simulate)
 
+
+def _add_render(sub) -> None:
     p = sub.add_parser("render", help="one episode as a GIF (or .mp4, or the last frame as .png): a policy on a scenario, or a run's greedy policy")
     p.add_argument("run", nargs="?", default=None, help="a run folder (its greedy policy and scenario); omit for --policy")
     p.add_argument("--scenario", default="left", help="without a run: bundled task or scenario XML (default: left)")
@@ -402,6 +421,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output .gif, .mp4 or .png")
     p.set_defaults(func=cmd_render)
 
+
+def _add_compare(sub) -> None:
     p = sub.add_parser("compare", help="the same scripted policy on SUMO and highway-env, side by side")
     _scenario_args(p, backend=False)
     p.add_argument("--policy", default="constant", choices=[p for p in POLICIES if p != "sumo"])
@@ -410,6 +431,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
 
+
+def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: 'env' (decision steps/s vs raw SUMO), 'learner' (update ms per model), "
                                      "'render' (frames/s)")
     p.add_argument("what", choices=["env", "learner", "render"])
@@ -424,6 +447,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 
+
+def _add_train(sub) -> None:
     run = RunConfig()  # the CLI's defaults are the dataclass's
     p = sub.add_parser("train", help=f"train a model (default: {run.model}) on a scenario; resumable")
     _scenario_args(p)
@@ -440,6 +465,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
 
+
+def _add_sweep(sub) -> None:
     from cgrl_sumo.experiments.sweep import SweepSpec
 
     grid = SweepSpec.__dataclass_fields__  # the sweep's defaults are its dataclass's
@@ -460,6 +487,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
+
+def _add_evaluate(sub) -> None:
     p = sub.add_parser("evaluate", help="greedy policy of a run on held-out seeds: C.R., A.R., A.V. with 95%% CIs")
     p.add_argument("run_dir")
     p.add_argument("--episodes", type=int, default=2000, help="test episodes (paper: 2000)")
@@ -469,12 +498,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
+
+def _add_plot(sub) -> None:
     p = sub.add_parser("plot", help="training curves (reward and loss, smoothed) of runs, or of a sweep folder (the paper's Fig. 3), as a PNG")
     p.add_argument("run_dirs", nargs="+")
     p.add_argument("--out", default=None, help="PNG path (default: <first run>/curves.png)")
     p.add_argument("--window", type=int, default=50, help="smoothing window in episodes")
     p.set_defaults(func=cmd_plot)
 
+
+def _add_inspect(sub) -> None:
     p = sub.add_parser("inspect", help="PNG of one state's observed adjacency beside CGRL's causal adjacency")
     p.add_argument("run_dir")
     p.add_argument("--episode-seed", type=int, default=0, help="env seed of the episode to play")
@@ -486,7 +519,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="with --relevance: evaluation seed")
     p.add_argument("--json", action="store_true", help="with --relevance: print the report as JSON")
     p.set_defaults(func=cmd_inspect)
-    return parser
 
 
 def _warn_one_line(message, category, filename, lineno, file=None, line=None) -> None:

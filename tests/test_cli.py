@@ -4,13 +4,23 @@ import json
 
 import pytest
 
+COMMANDS = ("build-net", "simulate", "render", "bench", "train", "evaluate", "plot", "inspect", "compare", "sweep")
 
-@pytest.mark.slow
-def test_help_for_every_command(cli):
+
+@pytest.mark.unit
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_for_every_command(command, capsys):
+    """In-process: the parser alone (the subprocess path is the one test below)."""
+    from cgrl_sumo.cli import build_parser
+
+    with pytest.raises(SystemExit) as done:
+        build_parser().parse_args([command, "--help"])
+    assert done.value.code == 0 and f"usage: cgrl-sumo {command}" in capsys.readouterr().out
+
+
+def test_top_level_help_in_a_subprocess(cli):
     top = cli("--help", check=True).stdout
-    for command in ("build-net", "simulate", "bench", "train", "evaluate", "plot", "inspect", "compare", "sweep"):
-        assert command in top
-        assert "usage" in cli(command, "--help", check=True).stdout
+    assert all(command in top for command in COMMANDS)
 
 
 def test_simulate_json(cli):

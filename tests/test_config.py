@@ -6,6 +6,8 @@ from cgrl_sumo.config import ConfigError, EnvConfig, LearnerConfig, ModelConfig,
 from cgrl_sumo.learn.runs import make_train_config, model_name, run_name
 from cgrl_sumo.sim.scenario import load_scenario
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 
 @pytest.mark.parametrize("text,value", [("true", True), ("False", False), ("1", True), ("0", False)])
 def test_bools_parse_from_text(text, value):

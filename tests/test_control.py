@@ -5,6 +5,8 @@ import pytest
 from cgrl_sumo.config import EgoConfig
 from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE, SpeedLadder, next_speed
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 
 def test_ladder_moves_one_rung_from_the_current_speed():
     ladder = SpeedLadder(EgoConfig(depart_speed=4.5))

@@ -7,6 +7,8 @@ from cgrl_sumo.config import EnvConfig, GraphConfig
 from cgrl_sumo.mdp.graph import build_graph
 from cgrl_sumo.sim.vehicles import Vehicles
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 ENV, GRAPH = EnvConfig(), GraphConfig()
 
 

@@ -10,6 +10,8 @@ from cgrl_sumo.learn.presets import MODEL_PRESETS, MODELS
 from cgrl_sumo.learn.qnetwork import QNetwork, QOutputs
 from cgrl_sumo.learn.runs import make_train_config
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 N = 15
 
 
@@ -52,7 +54,7 @@ def test_double_vs_plain_dqn_target():
         learner.optimizer = torch.optim.SGD(learner.q_online.parameters(), lr=0.0)
         stats = learner.update(batch)
         assert stats.td_loss == pytest.approx((expected - 0.0) ** 2)
-    # terminated transitions do not bootstrap; truncation is not stored as termination
+    # terminated transitions do not bootstrap (truncation: tests/test_train.py::test_truncation_is_not_stored_as_termination)
     learner.update(batch._replace(terminated=torch.tensor([1.0])))
     assert learner.update(batch._replace(terminated=torch.tensor([1.0]))).td_loss == pytest.approx(1.0)
 

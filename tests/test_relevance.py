@@ -68,8 +68,10 @@ def test_inspect_relevance_cli(tmp_path, cli):
         "--set", "learner.learning_starts=4", "--set", "learner.batch_size=4", check=True)
     run_dir = out / "sumo__left__cgrl__s0"
     figure = tmp_path / "rel.png"
-    done = cli("inspect", str(run_dir), "--relevance", "--episodes", "4", "--out", str(figure), "--json", check=True)
+    done = cli("inspect", str(run_dir), "--relevance", "--episodes", "8", "--out", str(figure), "--json", check=True)
     report = json.loads(done.stdout)
     assert set(report["auc"]) == {"a_c", "attention", "inverse_distance"}
+    assert report["relevant_rows"] > 0 and report["relevant_rows"] < report["hv_rows"]  # both classes: AUCs defined
+    assert all(auc is not None and 0.0 <= auc <= 1.0 for auc in report["auc"].values()), report["auc"]
     assert report["hv_rows"] > 0 and 0 <= report["a_c_mean"] <= 1 and report["a_c_std"] >= 0
-    assert figure.stat().st_size > 5_000 and json.loads(figure.with_suffix(".json").read_text())["episodes"] == 4
+    assert figure.stat().st_size > 5_000 and json.loads(figure.with_suffix(".json").read_text())["episodes"] == 8

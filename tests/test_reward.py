@@ -5,6 +5,8 @@ import pytest
 from cgrl_sumo.config import RewardConfig
 from cgrl_sumo.mdp.reward import reward_terms, total_reward
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 CFG = RewardConfig()
 
 

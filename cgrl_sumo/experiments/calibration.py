@@ -1,32 +1,13 @@
-"""Reference and baseline policies on a scenario, and the demand sweep behind the
-calibration of the bundled tasks (``cgrl-sumo simulate [--demand-sweep ...]``)."""
+"""The demand sweep behind the calibration of the bundled tasks (``cgrl-sumo simulate
+--demand-sweep ...``): reference and baseline policies at each main-road rate."""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
-from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.policies import ego_driver, make_policy
-from cgrl_sumo.mdp.rollout import eval_episode_seed, run_episodes, summarize, train_episode_seed
-from cgrl_sumo.sim.scenario import Scenario, load_scenario
-
-
-def simulate_policy(scenario: str | Scenario, policy: str, episodes: int, seed: int = 0, backend: str = "sumo",
-                    overrides: dict | None = None, heldout: bool = False, gui: bool = False) -> dict:
-    """``summarize`` of a policy's episodes; ``heldout`` uses the seeds of ``evaluate --seed``."""
-    if not isinstance(scenario, Scenario):
-        scenario = load_scenario(scenario)
-    if overrides:
-        scenario = scenario.with_overrides(**overrides)
-    chosen = make_policy(policy, scenario, backend)
-    seed_of = eval_episode_seed if heldout else train_episode_seed
-    env = make_env(backend=backend, scenario=scenario, gui=gui, ego_driver=ego_driver(policy))
-    try:
-        results = run_episodes(env, chosen, [seed_of(seed, i) for i in range(episodes)])
-    finally:
-        env.close()
-    return summarize(results)
+from cgrl_sumo.mdp.simulate import simulate_policy
+from cgrl_sumo.sim.scenario import load_scenario
 
 
 def demand_sweep(scenario: str, main_rates: list[float], policies: list[str], episodes: int, seed: int = 0,

@@ -10,15 +10,36 @@ import torch
 
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
+from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.runs import run_scenario
 from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.graph import unscale
 from cgrl_sumo.mdp.rollout import episode_steps
 
 
 def _positions(features: np.ndarray, x_range, y_range) -> np.ndarray:
     """Feature columns x, y back to metres. Shapes: (N, 7) -> (N, 2)."""
-    (x0, x1), (y0, y1) = x_range, y_range
-    return np.stack([(features[:, 1] + 1) / 2 * (x1 - x0) + x0, (features[:, 2] + 1) / 2 * (y1 - y0) + y0], 1)
+    return np.stack([unscale(features[:, 1], x_range), unscale(features[:, 2], y_range)], 1)
+
+
+def _mask_label(config) -> str:
+    """How A_c was decoded, as the figure should say it."""
+    mask = config.causal.mask
+    return "gate(Z_c) * A, GSAT-style edge gate" if mask == "gate" else "sigmoid(Z_c Z_c^T) * A, the paper's mask"
+
+
+def _state_at(q, backend: str, scenario, episode_seed: int, step: int) -> dict:
+    """The observation before decision ``step`` of the greedy policy's episode (or its last)."""
+    env = make_env(backend=backend, scenario=scenario)
+    obs = None
+    try:
+        for k, played in enumerate(episode_steps(env, greedy_policy(q), episode_seed, np.random.default_rng(0))):
+            obs = played.obs  # the state before decision k
+            if k == step or played.terminated or played.truncated:
+                break
+    finally:
+        env.close()
+    return obs
 
 
 def inspect_state(run_dir: Path, episode_seed: int = 0, step: int = 2, out: Path | None = None) -> Path:
@@ -30,20 +51,13 @@ def inspect_state(run_dir: Path, episode_seed: int = 0, step: int = 2, out: Path
     from matplotlib.patches import Rectangle
 
     run_dir = Path(run_dir)
-    q, config, saved, _ = load_policy(run_dir)
+    loaded = load_policy(run_dir)
+    q, config, saved = loaded.q, loaded.config, loaded.saved
     if q.vgae is None:
         raise InputError(f"{run_dir}: model: {config.run.model} has no causal adjacency (inspect needs a cgrl run)")
     scenario = run_scenario(saved)
-    env = make_env(backend=config.run.backend, scenario=scenario)
-    obs = None
-    try:
-        for k, played in enumerate(episode_steps(env, greedy_policy(q), episode_seed, np.random.default_rng(0))):
-            obs = played.obs  # the state before decision k
-            if k == step or played.terminated or played.truncated:
-                break
-    finally:
-        env.close()
-    features, adjacency = torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None]
+    obs = _state_at(q, config.run.backend, scenario, episode_seed, step)
+    features, adjacency = as_batch(obs)
     with torch.no_grad():
         causal = q.vgae(features, adjacency, features[..., 0] > 0.5, sample=False)
     a = adjacency[0].numpy()
@@ -52,7 +66,7 @@ def inspect_state(run_dir: Path, episode_seed: int = 0, step: int = 2, out: Path
     xy = _positions(obs["features"], scenario.env.x_range, scenario.env.y_range)
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 5.2))
-    for ax, matrix, title in ((axes[0], a, "observed adjacency A"), (axes[1], a_c, "causal adjacency A_c = sigmoid(Z_c Z_c^T) * A")):
+    for ax, matrix, title in ((axes[0], a, "observed adjacency A"), (axes[1], a_c, f"causal adjacency A_c ({_mask_label(config)})")):
         width = 2 * scenario.net.lane_width  # one lane each way
         for corner, size in (((-40, -width / 2), (80, width)), ((-width / 2, -40), (width, 80))):
             ax.add_patch(Rectangle(corner, *size, color="0.88", zorder=0))

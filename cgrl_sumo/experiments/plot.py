@@ -7,6 +7,8 @@ from pathlib import Path
 import pandas as pd
 
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.learn.runs import CONFIG, LOG
+from cgrl_sumo.sim.scenario import TASKS
 
 
 def save_figure(fig, out: str | Path, dpi: int = 110) -> Path:
@@ -22,7 +24,7 @@ def save_figure(fig, out: str | Path, dpi: int = 110) -> Path:
 
 
 def read_log(run_dir: Path) -> pd.DataFrame:
-    path = Path(run_dir) / "episodes.csv"
+    path = Path(run_dir) / LOG
     if not path.is_file():
         raise InputError(f"{path}: run folder: episodes.csv not found")
     try:
@@ -60,10 +62,29 @@ def plot_runs(run_dirs: list[Path], out: Path, window: int = 50) -> Path:
     return save_figure(fig, out, dpi=120)
 
 
+def _finished_logs(sweep_dir: Path) -> tuple[dict, dict[tuple[str, str], list[pd.DataFrame]]]:
+    """A sweep's grid and the episode logs of its finished cells by (task, model)."""
+    import json
+
+    try:
+        grid = json.loads((sweep_dir / "sweep.json").read_text())["grid"]
+    except (OSError, json.JSONDecodeError, KeyError) as error:
+        raise InputError(f"{sweep_dir / 'sweep.json'}: sweep: cannot be read ({error})") from None
+    runs: dict[tuple[str, str], list[pd.DataFrame]] = {}
+    for config_path in sorted((sweep_dir / "runs").glob(f"*/{CONFIG}")):
+        if not (config_path.parent / "result.json").is_file():  # finished cells only: curves of equal length
+            continue
+        saved = json.loads(config_path.read_text())
+        key = (saved["scenario"]["task"], saved["train"]["run"]["model"])
+        runs.setdefault(key, []).append(read_log(config_path.parent))
+    if not runs:
+        raise InputError(f"{sweep_dir}: sweep: no cell has finished yet")
+    return grid, runs
+
+
 def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
     """The paper's Fig. 3 for a sweep: per task, training reward and TD loss of every model,
     the mean over seeds as a line and the min-max over seeds as a band."""
-    import json
     import warnings
 
     import matplotlib
@@ -72,22 +93,8 @@ def plot_sweep(sweep_dir: Path, out: Path, window: int = 50) -> Path:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    sweep_dir = Path(sweep_dir)
-    try:
-        grid = json.loads((sweep_dir / "sweep.json").read_text())["grid"]
-    except (OSError, json.JSONDecodeError, KeyError) as error:
-        raise InputError(f"{sweep_dir / 'sweep.json'}: sweep: cannot be read ({error})") from None
-    runs: dict[tuple[str, str], list[pd.DataFrame]] = {}
-    for config_path in sorted((sweep_dir / "runs").glob("*/config.json")):
-        if not (config_path.parent / "result.json").is_file():  # finished cells only: curves of equal length
-            continue
-        saved = json.loads(config_path.read_text())
-        key = (saved["scenario"]["task"], saved["train"]["run"]["model"])
-        runs.setdefault(key, []).append(read_log(config_path.parent))
-    if not runs:
-        raise InputError(f"{sweep_dir}: sweep: no cell has finished yet")
-    tasks = [t for t in ("left", "straight", "right") if any(k[0] == t for k in runs)] + sorted(
-        {k[0] for k in runs} - {"left", "straight", "right"})
+    grid, runs = _finished_logs(Path(sweep_dir))
+    tasks = [t for t in TASKS if any(k[0] == t for k in runs)] + sorted({k[0] for k in runs} - set(TASKS))
     models = [m for m in grid["models"] if any(k[1] == m for k in runs)]
     fig, axes = plt.subplots(2, len(tasks), figsize=(4.6 * len(tasks), 7), squeeze=False)
     for column, task in enumerate(tasks):

@@ -58,5 +58,8 @@ class PyGQNetwork(nn.Module):
             x = self.conv_b(x, x0, edge_index)
             x = self.norm_b(torch.relu(self.gat_a(x, edge_index)))
             x = self.gat_b(x, edge_index)
-        q = self.head(global_mean_pool(x, batch, size=features.shape[0]))
-        return QOutputs(q, None)
+        embedding = global_mean_pool(x, batch, size=features.shape[0])  # (B, H)
+        if self.config.readout == "ego-mean":  # row 0 (the ego, always present) is each graph's first packed node
+            counts = (features[..., 0] > 0.5).sum(1)
+            embedding = torch.cat([x[counts.cumsum(0) - counts], embedding], dim=1)  # (B, 2H)
+        return QOutputs(self.head(embedding), None)

@@ -17,36 +17,69 @@ links to the ego at all, and A_c's mean and spread over present edges.
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.files import json_clean, write_json
+from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.runs import run_scenario
 from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.graph import unscale
 from cgrl_sumo.mdp.rollout import episode_steps, eval_episode_seed
 from cgrl_sumo.stats import roc_auc
 
 SCORES = ("a_c", "attention", "inverse_distance")
 
 
+class _Rows:
+    """What :func:`relevance` collects per HV row of every decision."""
+
+    def __init__(self):
+        self.scores: dict[str, list[float]] = {k: [] for k in SCORES}
+        self.labels: list[bool] = []  # SUMO says the HV constrains the ego
+        self.adjacent: list[bool] = []  # the HV has an edge to the ego in A
+        self.edge_weights: list[float] = []  # A_c on every observed edge
+
+
 def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
     """The relevance report of one run (SUMO backend), as a dict."""
-    from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
+    from cgrl_sumo.learn.evaluate import load_policy
 
-    q, config, saved, trained = load_policy(Path(run_dir))
-    if config.run.backend != "sumo":
-        raise InputError(f"{run_dir}: backend: relevance needs SUMO's ground truth (the run is on {config.run.backend!r})")
+    loaded = load_policy(Path(run_dir))
+    if loaded.config.run.backend != "sumo":
+        raise InputError(f"{run_dir}: backend: relevance needs SUMO's ground truth (the run is on {loaded.config.run.backend!r})")
+    rows = _collect_rows(loaded, episodes, seed)
+    labels, adjacent = np.array(rows.labels, dtype=bool), np.array(rows.adjacent, dtype=bool)
+    report = {
+        "run": str(run_dir), "model": loaded.config.run.model, "trained_episodes": loaded.episode, "episodes": episodes,
+        "eval_seed": seed, "hv_rows": int(labels.size), "relevant_rows": int(labels.sum()),
+        "relevant_adjacent_pct": 100 * float(adjacent[labels].mean()) if labels.any() else float("nan"),
+        "auc": {}, "auc_adjacent": {},
+    }
+    curves = {name: np.array(values) for name, values in rows.scores.items() if len(values) == labels.size}  # the model's scores
+    for name, values in curves.items():
+        report["auc"][name] = roc_auc(values, labels)
+        report["auc_adjacent"][name] = roc_auc(values[adjacent], labels[adjacent])
+    if rows.edge_weights:
+        report["a_c_mean"] = float(np.mean(rows.edge_weights))
+        report["a_c_std"] = float(np.std(rows.edge_weights))
+    report["_curves"] = {name: (values, labels) for name, values in curves.items()}
+    return report
+
+
+def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
+    """Plays the greedy policy on the held-out seeds and scores every HV row of every decision."""
+    from cgrl_sumo.learn.evaluate import greedy_policy
+
+    q = loaded.q
     gat_layers = [layer for name in ("gat_a", "gat_b") if (layer := getattr(q.encoder, name, None)) is not None]
     for layer in gat_layers:
         layer.keep_attention = True
-    env = make_env(backend="sumo", scenario=run_scenario(saved), relevance=True)
-    scores: dict[str, list[float]] = {k: [] for k in SCORES}
-    labels, adjacent, edge_weights = [], [], []
-    policy, rng = greedy_policy(q), np.random.default_rng(seed)
+    env = make_env(backend="sumo", scenario=run_scenario(loaded.saved), relevance=True)
+    rows, policy, rng = _Rows(), greedy_policy(q), np.random.default_rng(seed)
     try:
         for episode in range(episodes):
             for step in episode_steps(env, policy, eval_episode_seed(seed, episode), rng):
@@ -54,46 +87,27 @@ def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
                 present = np.flatnonzero(obs["features"][1:, 0] > 0.5) + 1  # HV rows
                 if present.size == 0:
                     continue
-                features = torch.from_numpy(obs["features"])[None]
-                adjacency = torch.from_numpy(obs["adjacency"])[None]
                 with torch.no_grad():
-                    out = q.forward_with_causal(features, adjacency)
+                    out = q.forward_with_causal(*as_batch(obs))
                 a = obs["adjacency"]
                 if out.causal is not None:
                     a_c = out.causal.causal_adjacency[0].numpy()
-                    edge_weights += list(a_c[a > 0])  # A links present rows only
-                    scores["a_c"] += list(a_c[0, present])
+                    rows.edge_weights += list(a_c[a > 0])  # A links present rows only
+                    rows.scores["a_c"] += list(a_c[0, present])
                 if gat_layers:
                     attention = np.mean([layer.last_attention[0, :, 0, :].mean(0).numpy() for layer in gat_layers], axis=0)
-                    scores["attention"] += list(np.where(a[0, present] > 0, attention[present], 0.0))
-                xy = obs["features"][:, 1:3] * np.array([np.ptp(config_range) / 2 for config_range in (
-                    env.scenario.env.x_range, env.scenario.env.y_range)])  # back to metres (offsets cancel)
+                    rows.scores["attention"] += list(np.where(a[0, present] > 0, attention[present], 0.0))
+                xy = np.stack([unscale(obs["features"][:, 1], env.scenario.env.x_range),
+                               unscale(obs["features"][:, 2], env.scenario.env.y_range)], 1)  # back to metres
                 distance = np.hypot(*(xy[present] - xy[0]).T)
-                scores["inverse_distance"] += list(1.0 / np.maximum(distance, 0.1))
-                labels += list(relevant[present])
-                adjacent += list(a[0, present] > 0)
+                rows.scores["inverse_distance"] += list(1.0 / np.maximum(distance, 0.1))
+                rows.labels += list(relevant[present])
+                rows.adjacent += list(a[0, present] > 0)
     finally:
         env.close()
         for layer in gat_layers:
             layer.keep_attention, layer.last_attention = False, None
-    labels_a, adjacent_a = np.array(labels, dtype=bool), np.array(adjacent, dtype=bool)
-    report = {
-        "run": str(run_dir), "model": config.run.model, "trained_episodes": trained, "episodes": episodes, "eval_seed": seed,
-        "hv_rows": int(labels_a.size), "relevant_rows": int(labels_a.sum()),
-        "relevant_adjacent_pct": 100 * float(adjacent_a[labels_a].mean()) if labels_a.any() else float("nan"),
-        "auc": {}, "auc_adjacent": {},
-    }
-    for name, values in scores.items():
-        if len(values) != labels_a.size:  # the model has no such score
-            continue
-        values_a = np.array(values)
-        report["auc"][name] = roc_auc(values_a, labels_a)
-        report["auc_adjacent"][name] = roc_auc(values_a[adjacent_a], labels_a[adjacent_a])
-    if edge_weights:
-        report["a_c_mean"] = float(np.mean(edge_weights))
-        report["a_c_std"] = float(np.std(edge_weights))
-    report["_curves"] = {name: (np.array(values), labels_a) for name, values in scores.items() if len(values) == labels_a.size}
-    return report
+    return rows
 
 
 def plot_roc(report: dict, out: Path) -> Path:
@@ -120,18 +134,14 @@ def plot_roc(report: dict, out: Path) -> Path:
 
 
 def public(report: dict) -> dict:
-    """The report without its curves, NaN as None (JSON)."""
-    def clean(value):
+    """The report without its curves (keys starting with _), NaN as None (JSON)."""
+    def without_curves(value):
         if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items() if not str(k).startswith("_")}
-        return None if isinstance(value, float) and not math.isfinite(value) else value
+            return {k: without_curves(v) for k, v in value.items() if not str(k).startswith("_")}
+        return value
 
-    return clean(report)
+    return json_clean(without_curves(report))
 
 
 def write_report(report: dict, out_json: Path) -> Path:
-    text = json.dumps(public(report), indent=2)
-    tmp = Path(out_json).with_name(Path(out_json).name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(out_json)
-    return Path(out_json)
+    return write_json(out_json, public(report))

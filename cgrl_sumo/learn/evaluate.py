@@ -2,21 +2,32 @@
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
 
+from cgrl_sumo.config import TrainConfig
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.files import write_json
+from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.qnetwork import QNetwork
 from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
 
 
-def load_policy(run_dir: Path):
+class LoadedPolicy(NamedTuple):
+    """A run's greedy network and what describes it."""
+
+    q: QNetwork  # the online Q-network, in eval mode, with the checkpoint's weights
+    config: TrainConfig
+    saved: dict  # config.json as written (scenario values, overrides, versions)
+    episode: int  # training episodes behind the checkpoint
+
+
+def load_policy(run_dir: Path) -> LoadedPolicy:
     """The run's online Q-network in eval mode, its TrainConfig and config.json."""
     config, saved = read_run_config(run_dir)
     state = load_checkpoint(Path(run_dir) / CHECKPOINT)
@@ -26,13 +37,13 @@ def load_policy(run_dir: Path):
     except (KeyError, RuntimeError) as error:
         raise InputError(f"{Path(run_dir) / CHECKPOINT}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
     q.eval()
-    return q, config, saved, int(state["episode"])
+    return LoadedPolicy(q, config, saved, int(state["episode"]))
 
 
 def greedy_policy(q):
     @torch.no_grad()
     def policy(obs, rng):
-        return int(q(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None]).argmax(1))
+        return int(q(*as_batch(obs)).argmax(1))
 
     return policy
 
@@ -40,7 +51,8 @@ def greedy_policy(q):
 def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True) -> dict:
     """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/."""
     run_dir = Path(run_dir)
-    q, config, saved, trained = load_policy(run_dir)
+    policy = load_policy(run_dir)
+    q, config, saved, trained = policy.q, policy.config, policy.saved, policy.episode
     torch.set_num_threads(config.run.torch_threads)
     backend = backend or config.run.backend
     scenario = run_scenario(saved)
@@ -77,8 +89,6 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     out = run_dir / "evaluation"
     out.mkdir(exist_ok=True)
     path = out / f"{backend}__seed{seed}__n{episodes}.json"
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps({k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in report.items()}, indent=2))
-    os.replace(tmp, path)
+    write_json(path, report)
     report["saved_to"] = str(path)
     return report

@@ -16,6 +16,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
+from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.qnetwork import QNetwork
 
 
@@ -124,7 +125,7 @@ class DQNLearner:
         """The online network's argmax for one observation: no autograd, no sampling, no
         module mode flips; the arrays are read in place (a batch of one is a view)."""
         with torch.inference_mode():
-            q = self.q_online(torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None], sample=False)
+            q = self.q_online(*as_batch(obs), sample=False)
         return int(q.argmax(1).item())
 
     def act(self, obs: dict) -> int:

@@ -23,8 +23,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from cgrl_sumo.config import TrainConfig, build, override, to_dict
+from cgrl_sumo.config import SCENARIO_SECTIONS, TrainConfig, build, override, to_dict
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.files import replace_with, write_text
 from cgrl_sumo.learn.presets import MODEL_PRESETS, learner_preset, preset
 from cgrl_sumo.sim.scenario import Scenario, load_scenario
 from cgrl_sumo.version import __version__
@@ -89,13 +90,11 @@ def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenari
         "train": to_dict(config),
         "scenario_path": str(scenario.path),
         "scenario_overrides": scenario_overrides,
-        "scenario": {k: asdict(getattr(scenario, k)) for k in ("env", "ego", "traffic", "reward", "graph")}
+        "scenario": {k: asdict(getattr(scenario, k)) for k in SCENARIO_SECTIONS}
         | {"task": scenario.task, "net_file": str(scenario.net_file), "junction": scenario.junction},
         "versions": {"cgrl_sumo": __version__, "torch": torch.__version__, "python": platform.python_version()},
     }
-    tmp = run_dir / (CONFIG + ".tmp")
-    tmp.write_text(json.dumps(saved, indent=2, default=str))
-    os.replace(tmp, run_dir / CONFIG)
+    write_text(run_dir / CONFIG, json.dumps(saved, indent=2, default=str))
 
 
 # Fields added after runs were written with the behaviour they now make optional: a
@@ -131,9 +130,7 @@ def save_checkpoint(state: dict, run_dir: Path) -> None:
     import torch
 
     path = Path(run_dir) / CHECKPOINT
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, path)
+    replace_with(path, lambda tmp: torch.save(state, tmp))
 
 
 def load_checkpoint(path: Path) -> dict:
@@ -181,10 +178,11 @@ def truncate_log(run_dir: Path, columns: tuple[str, ...], episodes: int) -> None
         if episode < episodes and episode not in seen:
             seen.add(episode)
             kept.append(row)
-    tmp = path.with_name(LOG + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        csv.writer(f).writerows(kept)
-    os.replace(tmp, path)
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as f:
+            csv.writer(f).writerows(kept)
+
+    replace_with(path, write)
 
 
 LOCK = ".lock"

@@ -31,6 +31,13 @@ def _scale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     return np.clip(2.0 * (values - low) / (high - low) - 1.0, -1.0, 1.0)
 
 
+def unscale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
+    """A feature column back to its unit (m, m/s): the inverse of the [-1, 1] mapping (exact
+    inside the range; clipped values stay at its ends)."""
+    low, high = bounds
+    return low + (np.asarray(values) + 1.0) * (high - low) / 2.0
+
+
 def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig) -> Graph:
     """Features and adjacency of the N-row graph around the ego (row 0 of ``vehicles``)."""
     N = graph.rows

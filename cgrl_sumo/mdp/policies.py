@@ -18,6 +18,7 @@ from collections.abc import Callable
 import numpy as np
 
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.mdp.graph import unscale
 from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE, next_speed
 from cgrl_sumo.sim.network import ego_path
 from cgrl_sumo.sim.scenario import Scenario
@@ -79,10 +80,6 @@ class GapAcceptance:
         self.speeds = np.asarray(scenario.ego.target_speeds)
         self.times = np.arange(1, int(round(horizon / dt)) + 1) * dt  # (T,)
 
-    def _denormalise(self, value: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
-        low, high = bounds
-        return low + (value + 1.0) * (high - low) / 2.0
-
     def _project(self, x: float, y: float) -> tuple[float, np.ndarray]:
         """Arc length of a point's projection on the path, and the direction there."""
         start, segments = self.path[:-1], np.diff(self.path, axis=0)  # (S, 2)
@@ -123,10 +120,10 @@ class GapAcceptance:
         env = self.scenario.env
         features = obs["features"]
         present = features[:, 0] > 0.5
-        x = self._denormalise(features[present, 1], env.x_range)
-        y = self._denormalise(features[present, 2], env.y_range)
-        vx = self._denormalise(features[present, 3], env.v_range)
-        vy = self._denormalise(features[present, 4], env.v_range)
+        x = unscale(features[present, 1], env.x_range)
+        y = unscale(features[present, 2], env.y_range)
+        vx = unscale(features[present, 3], env.v_range)
+        vy = unscale(features[present, 4], env.v_range)
         arc0, segment = self._project(x[0], y[0])
         if arc0 + self.scenario.ego.length / 2 > self.stop_line:  # committed: clear the junction
             return ACCELERATE

@@ -97,6 +97,21 @@ def resolve_path(name_or_path: str | Path) -> Path:
     return path.resolve()
 
 
+def _net_element(element: ET.Element, path: Path) -> tuple[Path, str | None]:
+    """``<net file=... [junction=...]>``: the net file (resolved beside the scenario) and the junction."""
+    where = str(path)
+    file_attr = element.attrib.get("file")
+    extra = set(element.attrib) - {"file", "junction"}
+    if extra:
+        raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file, junction)")
+    if not file_attr:
+        raise InputError(f"{where}: <net> file: missing")
+    net_file = (path.parent / file_attr).resolve()
+    if not net_file.is_file():
+        raise InputError(f"{where}: <net> file: {file_attr} not found (looked at {net_file})")
+    return net_file, element.attrib.get("junction")
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Reads and validates a scenario; raises InputError with one line on any problem."""
     path = resolve_path(name_or_path)
@@ -119,16 +134,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         if not isinstance(element.tag, str):  # comments
             continue
         if element.tag == "net":
-            file_attr = element.attrib.get("file")
-            junction = element.attrib.get("junction")
-            extra = set(element.attrib) - {"file", "junction"}
-            if extra:
-                raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file, junction)")
-            if not file_attr:
-                raise InputError(f"{where}: <net> file: missing")
-            net_file = (path.parent / file_attr).resolve()
-            if not net_file.is_file():
-                raise InputError(f"{where}: <net> file: {file_attr} not found (looked at {net_file})")
+            net_file, junction = _net_element(element, path)
             continue
         if element.tag not in SECTIONS:
             raise InputError(

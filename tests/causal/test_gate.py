@@ -10,6 +10,8 @@ from cgrl_sumo.learn.causal.probe import probe_mask, star_task
 from cgrl_sumo.learn.causal.vgae import CausalVGAE, bernoulli_kl
 from cgrl_sumo.learn.qnetwork import QNetwork
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 
 def test_gates_start_at_the_prior_sample_in_training_and_are_deterministic_in_evaluation():
     torch.manual_seed(0)

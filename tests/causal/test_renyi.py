@@ -10,6 +10,8 @@ from cgrl_sumo.learn.causal import renyi_entropy as entropy
 from cgrl_sumo.learn.causal import renyi_joint_entropy as joint
 from cgrl_sumo.learn.causal import renyi_mutual_information as mi
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 g = torch.Generator().manual_seed(0)
 
 

@@ -113,7 +113,13 @@ def test_cli_inspect_writes_png_and_rejects_non_causal_runs(tmp_path, cli):
             "--set", "learner.batch_size=2", check=True)
     cli("inspect", str(out / "sumo__left__cgrl__s0"), "--episode-seed", "4", "--step", "1", check=True)
     png = out / "sumo__left__cgrl__s0" / "inspect_seed4_step1.png"
-    assert png.read_bytes()[:4] == b"\x89PNG"
+    from PIL import Image
+
+    image = np.asarray(Image.open(png).convert("RGB")).astype(float)
+    assert image.shape[1] > 1000 and image.shape[1] > 1.8 * image.shape[0]  # two panels side by side
+    left, right = image[:, : image.shape[1] // 2], image[:, image.shape[1] // 2 :]
+    red = lambda half: ((half[..., 0] > 180) & (half[..., 1] < 80) & (half[..., 2] < 80)).sum()  # the ego marker
+    assert red(left) > 20 and red(right) > 20 and image.std() > 10
     done = cli("inspect", str(out / "sumo__left__gcn-dqn__s0"))
     assert done.returncode == 2 and "cgrl" in done.stderr and "Traceback" not in done.stderr
 

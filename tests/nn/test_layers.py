@@ -13,6 +13,8 @@ from cgrl_sumo.learn.nn.layers import (
     normalized_adjacency,
 )
 
+pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
+
 B, N, F_ = 5, 7, 6
 
 
@@ -148,3 +150,35 @@ def test_normalized_adjacency_known_answer():
     a = torch.tensor([[[0.0, 1, 0], [1, 0, 0], [0, 0, 0]]])
     expected = torch.tensor([[[0.5, 0.5, 0], [0.5, 0.5, 0], [0, 0, 1]]])
     assert torch.allclose(normalized_adjacency(a), expected)
+
+
+@pytest.mark.parametrize("encoder", ["gcn", "gat", "gcn-gat"])
+@pytest.mark.parametrize("readout", ["mean", "ego-mean"])
+def test_pyg_baseline_is_the_same_network(encoder, readout):
+    """bench learner's PyG baseline computes the dense Q-network's Q with the same weights,
+    for every encoder and both readouts (so its timing compares like with like)."""
+    from cgrl_sumo.config import ModelConfig
+    from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
+    from cgrl_sumo.learn.qnetwork import QNetwork
+
+    torch.manual_seed(0)
+    config = ModelConfig(encoder=encoder, readout=readout)
+    dense, pyg = QNetwork(config).double().eval(), PyGQNetwork(config).double().eval()
+    state = {}
+    for key, value in dense.state_dict().items():
+        key = key.removeprefix("encoder.")
+        if encoder == "gcn" and key.startswith("conv_") and key.endswith("weight"):
+            key = key.replace("weight", "lin.weight")
+        elif key.startswith("conv_") and key.endswith("weight"):
+            key = key.replace("weight", "weight1")
+        elif key.endswith(".att"):
+            value = value.unsqueeze(0)  # PyG's att is (1, heads, C)
+        state[key] = value
+    pyg.load_state_dict(state)
+    x, adjacency, mask, _ = random_graphs(torch.float64)
+    features = torch.zeros(x.shape[0], x.shape[1], 7, dtype=torch.float64)
+    features[..., 0] = mask.double()
+    features[..., 1:] = torch.randn(*x.shape[:2], 6, dtype=torch.float64) * mask.unsqueeze(-1)
+    features[:, 0, 0] = 1.0  # row 0, the ego, is always present
+    adjacency = adjacency * features[..., 0].unsqueeze(-1) * features[..., 0].unsqueeze(-2)
+    torch.testing.assert_close(pyg(features, adjacency), dense(features, adjacency), rtol=1e-8, atol=1e-8)

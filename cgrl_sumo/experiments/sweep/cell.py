@@ -71,7 +71,7 @@ def _metrics(summary: dict) -> dict:
 
 
 def _run_reference(cell: Cell, spec: SweepSpec, out_dir: Path) -> ResultRow:
-    from cgrl_sumo.mdp.rollout import simulate_policy
+    from cgrl_sumo.mdp.simulate import simulate_policy
     from cgrl_sumo.sim.scenario import load_scenario
 
     path = out_dir / "references" / f"{cell.name}.json"

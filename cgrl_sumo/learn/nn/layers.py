@@ -27,6 +27,12 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 
+def as_batch(obs: dict) -> tuple[Tensor, Tensor]:
+    """An env observation as a batch of one graph, without copying: features (1, N, F),
+    adjacency (1, N, N) views of the observation's arrays."""
+    return torch.from_numpy(obs["features"])[None], torch.from_numpy(obs["adjacency"])[None]
+
+
 def normalized_adjacency(adjacency: Tensor) -> Tensor:
     """Ã = D^-1/2 (A + I) D^-1/2 with D_ii = sum_j (A + I)_ij (Kipf & Welling, eq. 2).
 

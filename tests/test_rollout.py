@@ -1,0 +1,57 @@
+"""The metrics every table prints (rollout.summarize) on hand-made episodes, and evaluate()
+on a real run folder: held-out seeds, the JSON it writes, NaN as null."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cgrl_sumo.mdp.rollout import EVAL_SEED_BASE, EpisodeResult, eval_episode_seed, summarize, train_episode_seed
+
+
+def _episode(crashed=False, arrived=False, ret=1.0, length=5, speed=8.0, crossing=math.nan, wall=0.5):
+    return EpisodeResult(seed=0, episode_return=ret, length=length, crashed=crashed, arrived=arrived, mean_speed=speed,
+                         crossing_time=crossing, wall_time=wall)
+
+
+@pytest.mark.unit
+def test_summarize_known_answers():
+    results = [_episode(crashed=True, ret=-2.0, length=3, speed=6.0), _episode(arrived=True, ret=4.0, length=7, crossing=6.5),
+               _episode(arrived=True, ret=4.0, length=7, crossing=7.5), _episode(ret=2.0, length=3)]
+    s = summarize(results)
+    assert s["episodes"] == 4 and s["collision_pct"] == 25.0 and s["arrival_pct"] == 50.0
+    assert s["avg_reward"] == 2.0 and s["avg_length"] == 5.0 and s["avg_speed"] == 7.5
+    assert s["crossing_time"] == 7.0  # over the episodes that crossed only
+    crashed = np.array([1.0, 0, 0, 0])
+    assert s["collision_pct_ci95"] == pytest.approx(100 * 1.96 * crashed.std(ddof=1) / 2)  # normal approximation
+    assert s["steps_per_s"] == pytest.approx(20 / 2.0)
+
+
+@pytest.mark.unit
+def test_summarize_degenerate_cases():
+    one = summarize([_episode()])
+    assert math.isnan(one["collision_pct_ci95"]) and math.isnan(one["crossing_time"])  # one episode, none crossed
+    assert summarize([_episode(wall=0.0)])["steps_per_s"] != summarize([_episode(wall=0.0)])["steps_per_s"]  # NaN, not inf
+
+
+@pytest.mark.unit
+def test_training_and_evaluation_seeds_are_disjoint():
+    assert train_episode_seed(499, 999_999) < EVAL_SEED_BASE <= eval_episode_seed(0, 0)
+    assert eval_episode_seed(1, 0) == EVAL_SEED_BASE + 1_000_000
+
+
+def test_evaluate_writes_its_report(tmp_path):
+    from cgrl_sumo.learn.evaluate import evaluate
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.learn.train import Trainer
+
+    config = make_train_config("gcn-dqn", {"scenario": "right", "episodes": 2, "out": str(tmp_path)},
+                               {"learner.learning_starts": 2, "learner.batch_size": 2})
+    run_dir = Trainer.create(config, progress=False).run()
+    report = evaluate(run_dir, episodes=3, seed=1, progress=False)
+    assert report["episodes"] == 3 and report["eval_seed"] == 1 and report["trained_episodes"] == 2
+    assert 0.0 <= report["collision_pct"] <= 100.0 and report["model"] == "gcn-dqn"
+    saved = json.loads((run_dir / "evaluation" / "sumo__seed1__n3.json").read_text())
+    assert saved["collision_pct"] == report["collision_pct"]
+    assert all(not (isinstance(v, float) and math.isnan(v)) for v in saved.values())  # NaN written as null
