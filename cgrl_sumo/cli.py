@@ -163,6 +163,23 @@ def cmd_bench(args) -> int:
                 f"env cost / raw cost = {result['env_over_raw']:.2f}"
             )
         return 0
+    if args.what == "cell":
+        for model in args.models or ["gcn-gat-d3qn"]:
+            result = bench.bench_cell(model=model, scenario=args.scenario, episodes=args.episodes, eval_episodes=args.eval_episodes,
+                                      seed=args.seed)
+            if args.json:
+                _print_json(result)
+                continue
+            s, n = result["seconds"], result["counts"]
+            print(f"cell {model} on {args.scenario}: {args.episodes} training + {args.eval_episodes} held-out episodes, "
+                  f"{result['total_s']:.1f} s ({result['train_decisions_per_s']:.0f} training decisions/s, "
+                  f"{result['ms_per_update']:.2f} ms per update)")
+            for key, label in (("startup", "start-up"), ("env_step", f"env steps ({n['decisions']})"), ("act", "action selection"),
+                               ("update", f"updates ({n['updates']})"), ("train_other", "training loop, rest"),
+                               ("eval_env_step", f"evaluation env steps ({n['eval_decisions']})"),
+                               ("eval_forward", "evaluation greedy forwards"), ("eval_other", "evaluation, rest")):
+                print(f"  {label:>34}  {s[key]:7.2f} s  {100 * s[key] / result['total_s']:5.1f} %")
+        return 0
     if args.what == "render":
         result = bench.bench_render(backend=args.backend, scenario=args.scenario, frames=args.steps // 5, seed=args.seed)
         if args.json:
@@ -434,12 +451,14 @@ def _add_compare(sub) -> None:
 
 def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: 'env' (decision steps/s vs raw SUMO), 'learner' (update ms per model), "
-                                     "'render' (frames/s)")
-    p.add_argument("what", choices=["env", "learner", "render"])
+                                     "'render' (frames/s), 'cell' (where a sweep cell's seconds go)")
+    p.add_argument("what", choices=["env", "learner", "render", "cell"])
     _scenario_args(p)
     p.add_argument("--steps", type=int, default=2000, help="env: decision steps to time (default 2000)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--models", nargs="*", default=None, help="learner: models to time (default: all)")
+    p.add_argument("--models", nargs="*", default=None, help="learner: models to time (default: all); cell: default gcn-gat-d3qn")
+    p.add_argument("--episodes", type=int, default=100, help="cell: training episodes (default 100; a Table III cell has 1000)")
+    p.add_argument("--eval-episodes", type=int, default=200, help="cell: held-out episodes (default 200; Table III: 2000)")
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--repeats", type=int, default=50, help="learner: timed updates per model")
     p.add_argument("--no-pyg", action="store_true", help="learner: skip the PyG sparse baseline")

@@ -268,3 +268,17 @@ def test_the_collision_penalty_enters_the_replay_not_the_log(tmp_path):
         assert buffer.rewards[start:end].sum() == pytest.approx(expected, abs=1e-3)
         start = end
     assert start == buffer.size and any(row["crashed"] == "1" for row in rows)  # the penalty was exercised
+
+
+def test_checkpoints_name_no_module_of_the_package(tmp_path):
+    """A checkpoint pickles tensors, arrays and plain values only, never a cgrl_sumo class, so
+    moving modules (the layered layout) cannot break the checkpoints written before it; the
+    run folder's config.json names presets and fields, not modules. Resume reads both."""
+    import zipfile
+
+    run_dir = Trainer.create(make(tmp_path, 2, model="cgrl"), progress=False).run()
+    with zipfile.ZipFile(run_dir / "checkpoint.pt") as archive:
+        pickled = b"".join(archive.read(name) for name in archive.namelist() if name.endswith(".pkl"))
+    assert pickled and b"cgrl_sumo" not in pickled
+    assert "cgrl_sumo." not in (run_dir / "config.json").read_text()  # the versions key is "cgrl_sumo", no module path
+    assert Trainer.resume(run_dir, episodes=3, progress=False).run() == run_dir

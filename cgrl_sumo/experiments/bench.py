@@ -146,3 +146,86 @@ def bench_render(backend: str = "sumo", scenario: str = "left", frames: int = 30
         env.close()
     return {"backend": backend, "scenario": scenario, "frame_shape": list(frame.shape), "render_fps": render_fps,
             "env_steps_per_s_render_none": rates[None], "env_steps_per_s_rgb_array": rates["rgb_array"]}
+
+
+def bench_cell(model: str = "gcn-gat-d3qn", scenario: str = "left", episodes: int = 100, eval_episodes: int = 200,
+               seed: int = 0) -> dict:
+    """Where one sweep cell's time goes, on a short cell: seconds in start-up (config, learner,
+    the SUMO start), env stepping, action selection, learner updates (replay sampling
+    included) and the rest of the training loop, then evaluation's env stepping and greedy
+    forwards. The cell runs in a temporary folder; the timers wrap the env's ``step`` and the
+    learner's ``act``/``update`` for this call only."""
+    import tempfile
+    from contextlib import ExitStack
+    from pathlib import Path
+
+    import torch
+
+    from cgrl_sumo.learn import evaluate as evaluation
+    from cgrl_sumo.learn.learner import DQNLearner
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.learn.train import Trainer
+    from cgrl_sumo.mdp.env import IntersectionEnv
+
+    seconds = {k: 0.0 for k in ("startup", "env_step", "act", "update", "train_other", "eval_env_step", "eval_forward", "eval_other")}
+    counts = {"decisions": 0, "updates": 0, "eval_decisions": 0}
+
+    def timed(owner, name: str, key: str, count: str | None = None):
+        original = getattr(owner, name)
+
+        def wrapper(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                seconds[key] += time.perf_counter() - start
+                if count:
+                    counts[count] += 1
+
+        setattr(owner, name, wrapper)
+        return lambda: setattr(owner, name, original)
+
+    with tempfile.TemporaryDirectory() as folder, ExitStack() as restore:
+        start = time.perf_counter()
+        config = make_train_config(model, {"scenario": scenario, "episodes": episodes, "seed": seed, "out": folder})
+        trainer = Trainer.create(config, progress=False)
+        seconds["startup"] = time.perf_counter() - start
+        restore.callback(timed(IntersectionEnv, "step", "env_step", "decisions"))
+        restore.callback(timed(DQNLearner, "act", "act"))
+        restore.callback(timed(DQNLearner, "update", "update", "updates"))
+        start = time.perf_counter()
+        run_dir = trainer.run()
+        train_wall = time.perf_counter() - start
+        seconds["train_other"] = train_wall - seconds["env_step"] - seconds["act"] - seconds["update"]
+        restore.close()
+
+        def timed_greedy(q):
+            policy = greedy(q)
+
+            def act(obs, rng):
+                t = time.perf_counter()
+                try:
+                    return policy(obs, rng)
+                finally:
+                    seconds["eval_forward"] += time.perf_counter() - t
+
+            return act
+
+        greedy = evaluation.greedy_policy
+        evaluation.greedy_policy = timed_greedy
+        env_before = seconds["env_step"]
+        undo_step = timed(IntersectionEnv, "step", "eval_env_step", "eval_decisions")
+        try:
+            start = time.perf_counter()
+            evaluation.evaluate(Path(run_dir), episodes=eval_episodes, progress=False)
+            eval_wall = time.perf_counter() - start
+        finally:
+            evaluation.greedy_policy = greedy
+            undo_step()
+        seconds["env_step"] = env_before
+        seconds["eval_other"] = eval_wall - seconds["eval_env_step"] - seconds["eval_forward"]
+    return {"model": model, "scenario": scenario, "episodes": episodes, "eval_episodes": eval_episodes,
+            "torch_threads": torch.get_num_threads(), "seconds": seconds, "counts": counts,
+            "total_s": sum(seconds.values()),
+            "ms_per_update": 1e3 * seconds["update"] / max(1, counts["updates"]),
+            "train_decisions_per_s": counts["decisions"] / train_wall}
