@@ -6,7 +6,8 @@ from cgrl_sumo.experiments.bench import bench_cell
 
 
 def test_bench_cell_splits_a_cells_time():
-    result = bench_cell(model="gcn-dqn", scenario="right", episodes=4, eval_episodes=3)
+    result = bench_cell(model="gcn-dqn", scenario="right", episodes=4, eval_episodes=3,
+                        settings={"learner.learning_starts": 8, "learner.batch_size": 8})
     seconds, counts = result["seconds"], result["counts"]
     assert set(seconds) == {"startup", "env_step", "act", "update", "train_other", "eval_env_step", "eval_forward", "eval_other"}
     assert all(v >= 0 for v in seconds.values()), seconds

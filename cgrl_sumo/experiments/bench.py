@@ -149,12 +149,12 @@ def bench_render(backend: str = "sumo", scenario: str = "left", frames: int = 30
 
 
 def bench_cell(model: str = "gcn-gat-d3qn", scenario: str = "left", episodes: int = 100, eval_episodes: int = 200,
-               seed: int = 0) -> dict:
+               seed: int = 0, settings: dict | None = None) -> dict:
     """Where one sweep cell's time goes, on a short cell: seconds in start-up (config, learner,
     the SUMO start), env stepping, action selection, learner updates (replay sampling
     included) and the rest of the training loop, then evaluation's env stepping and greedy
     forwards. The cell runs in a temporary folder; the timers wrap the env's ``step`` and the
-    learner's ``act``/``update`` for this call only."""
+    learner's ``act``/``update`` for this call only. ``settings``: config fields (``learner.lr``)."""
     import tempfile
     from contextlib import ExitStack
     from pathlib import Path
@@ -187,7 +187,7 @@ def bench_cell(model: str = "gcn-gat-d3qn", scenario: str = "left", episodes: in
 
     with tempfile.TemporaryDirectory() as folder, ExitStack() as restore:
         start = time.perf_counter()
-        config = make_train_config(model, {"scenario": scenario, "episodes": episodes, "seed": seed, "out": folder})
+        config = make_train_config(model, {"scenario": scenario, "episodes": episodes, "seed": seed, "out": folder}, settings)
         trainer = Trainer.create(config, progress=False)
         seconds["startup"] = time.perf_counter() - start
         restore.callback(timed(IntersectionEnv, "step", "env_step", "decisions"))
