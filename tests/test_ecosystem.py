@@ -119,8 +119,9 @@ def test_an_explicit_seed_wins_over_the_constructors():
 def test_sumo_binaries_without_the_venv_on_path(tmp_path):
     """sumo, sumo-gui and netconvert come from inside the eclipse-sumo package when PATH does
     not have the venv's bin (an IDE or scheduler running .venv/bin/python directly)."""
-    bin_dir = str(Path(sys.executable).parent)
-    path = os.pathsep.join(p for p in os.environ.get("PATH", "").split(os.pathsep) if p and Path(p) != Path(bin_dir))
+    programs = ("sumo", "sumo-gui", "netconvert")  # every PATH entry holding one goes (the venv's bin, any other)
+    path = os.pathsep.join(p for p in os.environ.get("PATH", "").split(os.pathsep)
+                           if p and not any((Path(p) / name).exists() for name in programs))
     code = """
 import shutil
 from cgrl_sumo.sim.network import sumo_binary

@@ -26,6 +26,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from cgrl_sumo.learn.nn.fused import FusedGATv2, fused_usable
+
 
 def as_batch(obs: dict) -> tuple[Tensor, Tensor]:
     """An env observation as a batch of one graph, without copying: features (1, N, F),
@@ -165,6 +167,7 @@ class AttentionPairs(NamedTuple):
     source: Tensor  # (E,) b * N + j
     slot: Tensor  # (E, heads) ((b * heads + h) * N + i) * W + j: the pair's place in a (B, heads, N, W) tensor
     log_weight: Tensor | None  # (E,) log w_ij; None for a binary adjacency (every weight 1)
+    rowptr: Tensor  # (B * N + 1,) offsets of each target's pairs (they are sorted by target)
 
 
 def attention_pairs(adjacency: Tensor, weighted: bool = True, heads: int = 4) -> AttentionPairs:
@@ -183,8 +186,10 @@ def attention_pairs(adjacency: Tensor, weighted: bool = True, heads: int = 4) ->
     log_weight = torch.log(weights.index_select(0, slot).clamp(min=1e-12)) if weighted else None
     W = logit_width(N)
     per_head = torch.arange(heads, device=slot.device) * (N * W)  # (heads,)
+    rowptr = torch.zeros(B * N + 1, dtype=torch.long, device=slot.device)
+    rowptr[1:] = torch.bincount(target, minlength=B * N).cumsum(0)
     slot = ((slot // (N * N)) * (heads * N * W) + target % N * W + slot % N).unsqueeze(1) + per_head  # (E, heads)
-    return AttentionPairs(target, source, slot, log_weight)
+    return AttentionPairs(target, source, slot, log_weight, rowptr)
 
 
 def logit_width(nodes: int) -> int:
@@ -229,7 +234,8 @@ class DenseGATv2Conv(nn.Module):
         self.lin_r = nn.Linear(in_channels, heads * out_channels)
         self.att = nn.Parameter(torch.empty(heads, out_channels))
         self.bias = nn.Parameter(torch.empty(heads * out_channels))
-        self.keep_attention = False  # set True to keep the last forward's attention (B, H, N, N)
+        self.keep_attention = False  # set True to keep the last forward's attention (B, H, N, N) (pure path)
+        self.fused = True  # use the fused C++ kernel when it is built and x is float32 (fused.py); False: pure PyTorch
         self.last_attention: Tensor | None = None
         self.reset_parameters()
 
@@ -249,6 +255,11 @@ class DenseGATv2Conv(nn.Module):
         # W_l x and W_r x as one product (B*N, 2HC): sources j | targets i
         both = F.linear(x.reshape(B * N, -1), torch.cat([self.lin_l.weight, self.lin_r.weight]),
                         torch.cat([self.lin_l.bias, self.lin_r.bias]))
+        if self.fused and not self.keep_attention and fused_usable(x):  # the same maths in one C++ pass (fused.py)
+            log_weight = pairs.log_weight if pairs.log_weight is not None else x.new_empty(0)
+            out = FusedGATv2.apply(both, self.att, pairs.rowptr, pairs.source, log_weight, self.negative_slope)
+            out = out.view(B, N, H * C) + self.bias
+            return out if mask is None else out * node_weights(mask, out.dtype)
         x_l, x_r = both[:, : H * C], both[:, H * C :]
         # Scores only on the ~40 (i, j) pairs a graph has, not all N^2 = 225: at this size
         # the pairwise LeakyReLU dominates the cost, so it runs on pairs only; they are

@@ -1,0 +1,68 @@
+"""The fused GATv2 attention kernel: scores, softmax and aggregation of
+:class:`~cgrl_sumo.learn.nn.layers.DenseGATv2Conv` in one pass over each target's pairs,
+forward and backward, in C++ (``gatv2_fused.cpp``).
+
+At this size the layer's cost is memory traffic, not arithmetic: the pure PyTorch path
+materialises an (E, heads * C) pair tensor about ten times per update (gather, add,
+LeakyReLU, product, their gradients) and a dense logit tensor for the softmax; the kernel
+keeps each pair in registers. It is built on first use with ``torch.utils.cpp_extension``
+(gcc and ninja; about 30 s once per machine, cached under ``~/.cache/torch_extensions``)
+and used for float32 on the CPU; without a compiler, or with ``CGRL_SUMO_FUSED=0``, the
+layers run the pure PyTorch path, which computes the same values
+(``tests/nn/test_fused.py``).
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import torch
+from torch import Tensor
+
+SOURCE = Path(__file__).with_name("gatv2_fused.cpp")
+_state: dict = {}
+
+
+def fused_kernel():
+    """The compiled module, or None when it cannot be built (the reason warned once)."""
+    if "module" not in _state:
+        _state["module"] = None
+        if os.environ.get("CGRL_SUMO_FUSED", "1") != "0":
+            try:
+                from torch.utils.cpp_extension import load
+
+                _state["module"] = load(name="cgrl_sumo_gatv2", sources=[str(SOURCE)],
+                                        extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
+            except Exception as error:  # no compiler, no ninja, a read-only cache: the pure path still works
+                first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+                warnings.warn(f"fused GATv2 kernel not built ({first[:200]}); using the pure PyTorch layers", stacklevel=2)
+    return _state["module"]
+
+
+def fused_usable(x: Tensor) -> bool:
+    return x.dtype == torch.float32 and x.device.type == "cpu" and fused_kernel() is not None
+
+
+class FusedGATv2(torch.autograd.Function):
+    """out_i = sum_{e in pairs of i} softmax_e(a . LeakyReLU(x_r[i] + x_l[j_e]) + log w_e) x_l[j_e], per head.
+
+    Shapes: both (V, 2 H C) contiguous float32, each row W_l x | W_r x; att (H, C); rowptr
+    (V + 1,) offsets of each target's pairs (sorted by target); source (E,); log_weight (E,)
+    or an empty tensor -> (V, H, C)
+    """
+
+    @staticmethod
+    def forward(ctx, both: Tensor, att: Tensor, rowptr: Tensor, source: Tensor, log_weight: Tensor, slope: float) -> Tensor:
+        out, alpha = fused_kernel().forward(both, att.contiguous(), rowptr, source, log_weight, slope)
+        ctx.save_for_backward(both, att, rowptr, source, alpha)
+        ctx.weighted, ctx.slope = log_weight.numel() > 0, slope
+        return out
+
+    @staticmethod
+    def backward(ctx, grad_out: Tensor):
+        both, att, rowptr, source, alpha = ctx.saved_tensors
+        g_both, g_att, g_lw = fused_kernel().backward(grad_out.contiguous(), both, att.contiguous(), rowptr, source, alpha,
+                                                      ctx.weighted, ctx.slope)
+        return g_both, g_att, None, None, (g_lw if ctx.weighted else None), None
