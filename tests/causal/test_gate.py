@@ -20,7 +20,9 @@ def test_gates_start_at_the_prior_sample_in_training_and_are_deterministic_in_ev
     f, a, _, _ = star_task(8, np.random.default_rng(0))
     mask = f[..., 0] > 0.5
     evaluation = vgae(f, a, mask, sample=False)
-    assert torch.allclose(evaluation.edge_probability, torch.full_like(a, 0.7))
+    assert torch.allclose(evaluation.edge_probability, 0.7 * a)  # the prior on every observed edge, 0 off them
+    logits = vgae.gate(vgae(f, a, mask, sample=False).z_causal)  # the dense gate agrees on the edges
+    assert torch.allclose(torch.sigmoid(logits)[a > 0], evaluation.edge_probability[a > 0])
     assert torch.allclose(evaluation.causal_adjacency, 0.7 * a)
     one, two = vgae(f, a, mask, sample=True), vgae(f, a, mask, sample=True)
     edges = a > 0

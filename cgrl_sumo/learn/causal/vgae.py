@@ -22,7 +22,7 @@ class CausalOutputs(NamedTuple):
     z_sample: Tensor  # (B, N, L) reparameterised sample (the mean when not sampling), for the ELBO
     mu: Tensor  # (B, N, L)
     logvar: Tensor  # (B, N, L)
-    edge_probability: Tensor  # (B, N, N) p_ij: sigma(z_c,i . z_c,j) (paper) or the gate's keep-probability (gate)
+    edge_probability: Tensor  # (B, N, N) p_ij: sigma(z_c,i . z_c,j) (paper), or the gate's keep-probability on observed edges, 0 off them (gate)
     causal_adjacency: Tensor  # (B, N, N) A_c
     adjacency: Tensor  # (B, N, N) the observed A
     mask: Tensor  # (B, N)
@@ -101,15 +101,18 @@ class CausalVGAE(nn.Module):
         z_causal, z_spurious = mu[..., :Lc], mu[..., Lc:]  # (B, N, Lc), (B, N, L - Lc); zero on absent nodes
         if self.gate is None:
             probability = torch.sigmoid(z_causal @ z_causal.transpose(1, 2))  # eq. 27
-            kept = probability
-        else:
-            logits = self.gate(z_causal)  # (B, N, N)
-            probability = torch.sigmoid(logits)
-            kept = probability
-            if sampled:
-                relaxed = relaxed_bernoulli(logits[:sampled], self.config.gate_temperature)
-                kept = torch.cat([relaxed, probability[sampled:]]) if sampled < B else relaxed
-        causal_adjacency = kept * adjacency  # observed edges only
+            causal_adjacency = probability * adjacency  # observed edges only
+        else:  # the gate on the observed edges only (A_c and the gate's KL read nothing else)
+            b, i, j = (adjacency > 0).nonzero(as_tuple=True)  # (E,) edges, ordered by graph
+            logits = self.gate.edge_logits(z_causal, b, i, j)  # (E,)
+            probability_e = torch.sigmoid(logits)
+            kept_e = probability_e
+            if sampled:  # the uniforms drawn for every (i, j) of the sampled graphs, as a dense gate would
+                u = torch.rand_like(adjacency[:sampled])[b.clamp(max=sampled - 1), i, j]
+                kept_e = torch.where(b < sampled, relaxed_bernoulli(logits, self.config.gate_temperature, u), probability_e)
+            dense = adjacency.new_zeros(adjacency.shape)
+            probability = dense.index_put((b, i, j), probability_e)  # 0 off the observed edges
+            causal_adjacency = dense.index_put((b, i, j), kept_e * adjacency[b, i, j])
         return CausalOutputs(z_causal, z_spurious, z_sample, mu, logvar, probability, causal_adjacency, adjacency, mask)
 
     def __repr__(self) -> str:
@@ -156,18 +159,30 @@ class EdgeGate(nn.Module):
             self.out.bias.fill_(math.log(self.prior / (1.0 - self.prior)))
 
     def forward(self, z_causal: Tensor) -> Tensor:
+        """Logits of every pair (i, j). Shapes: (B, N, Lc) -> (B, N, N)."""
         z = self.norm(z_causal)  # (B, N, Lc)
         pair = torch.relu(self.target(z).unsqueeze(2) + self.source(z).unsqueeze(1))  # (B, N_i, N_j, H)
         return self.out(pair).squeeze(-1)  # (B, N, N)
+
+    def edge_logits(self, z_causal: Tensor, b: Tensor, i: Tensor, j: Tensor) -> Tensor:
+        """The logits of ``forward`` at the pairs (b, i, j) only, e.g. the observed edges (a
+        sixth of the N^2 pairs here): the pairwise ReLU on (E, H) instead of (B, N, N, H).
+        Shapes: z_causal (B, N, Lc), b, i, j (E,) -> (E,)"""
+        B, N, _ = z_causal.shape
+        z = self.norm(z_causal).reshape(B * N, -1)  # (B*N, Lc)
+        pair = torch.relu(self.target(z).index_select(0, b * N + i) + self.source(z).index_select(0, b * N + j))  # (E, H)
+        # a product and a sum, not a (E, H) x (H, 1) matmul: E changes every batch (see DenseGATv2Conv)
+        return (pair * self.out.weight[0]).sum(-1) + self.out.bias
 
     def __repr__(self) -> str:
         return f"{self.__class__.__name__}({self.target.in_features}, hidden={self.target.out_features}, prior={self.prior})"
 
 
-def relaxed_bernoulli(logits: Tensor, temperature: float) -> Tensor:
+def relaxed_bernoulli(logits: Tensor, temperature: float, u: Tensor | None = None) -> Tensor:
     """A binary-concrete sample (Maddison et al., 2017; Jang et al., 2017) of Bernoulli(sigma(logits)):
-    sigma((logits + log u - log(1 - u)) / temperature), u ~ U(0, 1). Differentiable in logits."""
-    u = torch.rand_like(logits).clamp(1e-6, 1.0 - 1e-6)
+    sigma((logits + log u - log(1 - u)) / temperature), u ~ U(0, 1) (drawn unless given).
+    Differentiable in logits."""
+    u = (torch.rand_like(logits) if u is None else u).clamp(1e-6, 1.0 - 1e-6)
     return torch.sigmoid((logits + torch.log(u) - torch.log1p(-u)) / temperature)
 
 
