@@ -270,3 +270,16 @@ def test_render_cli(tmp_path, cli):
         bad = cli("render", *args, "--out", str(tmp_path / "bad.gif"))
         assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1 and all(w in bad.stderr for w in words), bad.stderr
         assert not (tmp_path / "bad.gif").exists()
+
+
+def test_human_mode_draws_at_reset_and_step(make, monkeypatch):
+    """render_mode="human" shows each frame (here on matplotlib's non-interactive backend)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    shown = []
+    env = make(scenario="left", render_mode="human")
+    monkeypatch.setattr(env, "_show", lambda frame: shown.append(frame.shape))
+    env.reset(seed=2)
+    env.step(0)
+    assert env.render() is None and shown == [(480, 480, 3)] * 3

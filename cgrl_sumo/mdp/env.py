@@ -93,6 +93,8 @@ class IntersectionEnv(gym.Env):
         if self.render_mode is not None:
             self._last["caption"] = f"t 0.0 s   speed {self._speed:.1f} m/s"
             self._last["crashed"] = False
+            if self.render_mode == "human":  # gymnasium: human mode renders at reset and step
+                self.render()
         return obs, self._add_relevance(info)
 
     def step(self, action):
