@@ -3,8 +3,8 @@
     foundation (errors, config, stats, files, version)  <  sim  <  mdp  <  learn  <  experiments  <  cli
 
 A module imports only its own layer or those below it, modules import each other in no
-cycle, and within ``learn`` the dense layers (``learn.nn``) import nothing else of the
-package but the foundation. Pure: no SUMO, no subprocess."""
+cycle, and within ``learn`` the dense layers (``learn.nn``) import nothing of the package
+but themselves and the foundation. Pure: no SUMO, no subprocess."""
 
 import ast
 from pathlib import Path
@@ -98,7 +98,7 @@ def test_no_import_cycles():
 def test_the_dense_layers_import_only_the_foundation():
     for module, imported in GRAPH.items():
         if module.startswith("cgrl_sumo.learn.nn"):
-            assert all(layer_of(t) == "foundation" for t in imported), (module, imported)
+            assert all(layer_of(t) == "foundation" or t.startswith("cgrl_sumo.learn.nn") for t in imported), (module, imported)
 
 
 def test_the_checker_sees_a_wrong_way_import(tmp_path):
