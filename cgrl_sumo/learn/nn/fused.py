@@ -6,7 +6,7 @@ At this size the layer's cost is memory traffic, not arithmetic: the pure PyTorc
 materialises an (E, heads * C) pair tensor about ten times per update (gather, add,
 LeakyReLU, product, their gradients) and a dense logit tensor for the softmax; the kernel
 keeps each pair in registers. It is built on first use with ``torch.utils.cpp_extension``
-(gcc and ninja; about 30 s once per machine, cached under ``~/.cache/torch_extensions``)
+(gcc and ninja; about 25 s once per machine, cached under ``~/.cache/torch_extensions``)
 and used for float32 on the CPU; without a compiler, or with ``CGRL_SUMO_FUSED=0``, the
 layers run the pure PyTorch path, which computes the same values
 (``tests/nn/test_fused.py``).
@@ -31,14 +31,31 @@ def fused_kernel():
         _state["module"] = None
         if os.environ.get("CGRL_SUMO_FUSED", "1") != "0":
             try:
-                from torch.utils.cpp_extension import load
-
-                _state["module"] = load(name="cgrl_sumo_gatv2", sources=[str(SOURCE)],
-                                        extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
+                _state["module"] = _build()
             except Exception as error:  # no compiler, no ninja, a read-only cache: the pure path still works
                 first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
                 warnings.warn(f"fused GATv2 kernel not built ({first[:200]}); using the pure PyTorch layers", stacklevel=2)
     return _state["module"]
+
+
+def _build():
+    """Compiles (or loads the cached) kernel. The source is copied to a folder named by its
+    hash first, so every checkout or install of the same source shares one build: built
+    from each package's own path, ninja would rebuild whenever another copy had built last."""
+    import hashlib
+
+    from torch.utils.cpp_extension import get_default_build_root, load
+
+    code = SOURCE.read_bytes()
+    name = f"cgrl_sumo_gatv2_{hashlib.sha256(code).hexdigest()[:12]}"
+    folder = Path(get_default_build_root()) / f"{name}_source"
+    folder.mkdir(parents=True, exist_ok=True)
+    source = folder / SOURCE.name
+    if not source.is_file() or source.read_bytes() != code:
+        tmp = folder / f"{SOURCE.name}.{os.getpid()}.tmp"
+        tmp.write_bytes(code)
+        os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
+    return load(name=name, sources=[str(source)], extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
 
 
 def fused_usable(x: Tensor) -> bool:
