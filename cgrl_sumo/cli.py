@@ -252,7 +252,8 @@ def cmd_sweep(args) -> int:
 def cmd_evaluate(args) -> int:
     from cgrl_sumo.learn.evaluate import evaluate
 
-    report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress)
+    report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress,
+                      workers=args.workers)
     if args.json:
         _print_json(report)
     else:
@@ -513,6 +514,7 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--episodes", type=int, default=2000, help="test episodes (paper: 2000)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (disjoint from training seeds)")
     p.add_argument("--backend", default=None, help="evaluate on another backend than the one trained on")
+    p.add_argument("--workers", type=int, default=1, help="processes to split the episodes over, one SUMO each (default 1)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_evaluate)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from cgrl_sumo.errors import InputError
 from cgrl_sumo.mdp.rollout import EVAL_SEED_BASE, EpisodeResult, eval_episode_seed, summarize, train_episode_seed
 
 
@@ -55,3 +56,8 @@ def test_evaluate_writes_its_report(tmp_path):
     saved = json.loads((run_dir / "evaluation" / "sumo__seed1__n3.json").read_text())
     assert saved["collision_pct"] == report["collision_pct"]
     assert all(not (isinstance(v, float) and math.isnan(v)) for v in saved.values())  # NaN written as null
+    split = evaluate(run_dir, episodes=3, seed=1, progress=False, workers=2)  # two processes, one SUMO each
+    for key in ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "avg_length", "crossing_time"):
+        assert split[key] == report[key] or (math.isnan(split[key]) and math.isnan(report[key])), key
+    with pytest.raises(InputError, match="--workers"):
+        evaluate(run_dir, episodes=3, workers=0, progress=False)

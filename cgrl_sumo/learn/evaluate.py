@@ -41,22 +41,27 @@ def load_policy(run_dir: Path) -> LoadedPolicy:
 
 
 def greedy_policy(q):
-    @torch.no_grad()
+    """The network's argmax as a policy (no autograd; the observation's arrays read in place)."""
     def policy(obs, rng):
-        return int(q(*as_batch(obs)).argmax(1))
+        with torch.inference_mode():
+            return int(q(*as_batch(obs)).argmax(1))
 
     return policy
 
 
-def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True) -> dict:
-    """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/."""
+def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True,
+             workers: int = 1) -> dict:
+    """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/. ``workers`` > 1
+    splits the episodes over that many processes, one SUMO each (the same episodes and the
+    same results: each episode depends on its seed only); a sweep cell keeps 1."""
     run_dir = Path(run_dir)
+    if workers < 1:
+        raise InputError(f"--workers {workers}: must be >= 1")
     policy = load_policy(run_dir)
-    q, config, saved, trained = policy.q, policy.config, policy.saved, policy.episode
+    config, saved, trained = policy.config, policy.saved, policy.episode
     torch.set_num_threads(config.run.torch_threads)
     backend = backend or config.run.backend
-    scenario = run_scenario(saved)
-    env = make_env(backend=backend, scenario=scenario)
+    seeds = [eval_episode_seed(seed, i) for i in range(episodes)]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -71,9 +76,11 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
             bar.set_postfix(cr=f"{100 * np.mean(crashes):.1f}%")
 
     try:
-        results = run_episodes(env, greedy_policy(q), [eval_episode_seed(seed, i) for i in range(episodes)], tick)
+        if workers == 1:
+            results = _run_seeds(policy, backend, seeds, tick)
+        else:
+            results = _run_seeds_in_processes(run_dir, backend, seeds, workers, tick)
     finally:
-        env.close()
         if bar is not None:
             bar.close()
     s = summarize(results)
@@ -92,3 +99,37 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     write_json(path, report)
     report["saved_to"] = str(path)
     return report
+
+
+def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], tick=None) -> list:
+    """The greedy policy's episodes on ``seeds``, in this process (one SUMO)."""
+    env = make_env(backend=backend, scenario=run_scenario(policy.saved))
+    try:
+        return run_episodes(env, greedy_policy(policy.q), seeds, tick)
+    finally:
+        env.close()
+
+
+def _worker_share(run_dir: str, backend: str, seeds: list[int]) -> list:
+    """One worker process's share of an evaluation (top level, so it pickles for spawn)."""
+    policy = load_policy(Path(run_dir))
+    torch.set_num_threads(policy.config.run.torch_threads)
+    return _run_seeds(policy, backend, seeds)
+
+
+def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], workers: int, tick) -> list:
+    """The episodes in chunks over ``workers`` spawned processes (libsumo: one simulation per
+    process), returned in the order of ``seeds``."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    size = max(1, min(250, -(-len(seeds) // (4 * workers))))  # a few chunks per worker, for the progress bar
+    chunks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
+    results = []
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(_worker_share, str(run_dir), backend, chunk) for chunk in chunks]):
+            for result in future.result():
+                results.append(result)
+                tick(result)
+    order = {s: k for k, s in enumerate(seeds)}
+    return sorted(results, key=lambda r: order[r.seed])
