@@ -42,12 +42,12 @@ def main() -> None:
         layer.fused = fused
         x.grad, weighted.grad = None, None
         layer.zero_grad()
-        out = layer(x, weighted, None, attention_pairs(weighted, True, 4))
+        out = layer(x, weighted, None, attention_pairs(weighted, True))
         out.backward(0.1 + out.detach())
         results[fused] = (out.detach(), x.grad.clone(), weighted.grad.clone(), layer.att.grad.clone())
     differences = [((a - b).abs().max() / (b.abs().max() + 1e-9)).item() for a, b in zip(results[True], results[False])]
     print("largest relative differences (output, d/dx, d/dw, d/datt):", ", ".join(f"{d:.1e}" for d in differences))
-    pairs = attention_pairs(binary, False, 4)
+    pairs = attention_pairs(binary, False)
     for fused in (False, True):
         layer.fused = fused
         with torch.no_grad():

@@ -11,7 +11,6 @@ import torch
 from cgrl_sumo.config import TrainConfig
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_json
-from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.qnetwork import QNetwork
 from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario
 from cgrl_sumo.mdp.env import make_env
@@ -40,13 +39,9 @@ def load_policy(run_dir: Path) -> LoadedPolicy:
     return LoadedPolicy(q, config, saved, int(state["episode"]))
 
 
-def greedy_policy(q):
-    """The network's argmax as a policy (no autograd; the observation's arrays read in place)."""
-    def policy(obs, rng):
-        with torch.inference_mode():
-            return int(q(*as_batch(obs)).argmax(1))
-
-    return policy
+def greedy_policy(q: QNetwork):
+    """The network's argmax as a policy (:meth:`QNetwork.greedy_action`)."""
+    return lambda obs, rng: q.greedy_action(obs)
 
 
 def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True,

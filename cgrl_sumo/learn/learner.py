@@ -16,7 +16,6 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
-from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.qnetwork import QNetwork
 
 
@@ -124,9 +123,7 @@ class DQNLearner:
     def greedy(self, obs: dict) -> int:
         """The online network's argmax for one observation: no autograd, no sampling, no
         module mode flips; the arrays are read in place (a batch of one is a view)."""
-        with torch.inference_mode():
-            q = self.q_online(*as_batch(obs), sample=False)
-        return int(q.argmax(1).item())
+        return self.q_online.greedy_action(obs)
 
     def act(self, obs: dict) -> int:
         """epsilon-greedy on the online network."""

@@ -16,6 +16,7 @@ from cgrl_sumo.learn.nn.layers import (
     DenseGATv2Conv,
     DenseGCN2Conv,
     DenseGCNConv,
+    as_batch,
     attention_pairs,
     masked_mean,
     normalized_adjacency,
@@ -37,7 +38,7 @@ class GraphEncoder(nn.Module):
 
     def __init__(self, config: ModelConfig, in_features: int = 7):
         super().__init__()
-        self.kind, self.heads = config.encoder, config.heads
+        self.kind = config.encoder
         H, heads = config.hidden, config.heads
         self.project = nn.Linear(in_features, H)
         self.norm_a = nn.LayerNorm(H)
@@ -61,7 +62,7 @@ class GraphEncoder(nn.Module):
             norm = normalized_adjacency(adjacency)
             x = self.norm_a(torch.relu(self.conv_a(x, norm)))
             return self.conv_b(x, norm, mask)
-        pairs = attention_pairs(adjacency, weighted, self.heads)  # shared by both GATv2 layers
+        pairs = attention_pairs(adjacency, weighted)  # shared by both GATv2 layers
         if self.kind == "gat":
             x = self.norm_a(torch.relu(self.gat_a(x, adjacency, pairs=pairs)))
             return self.gat_b(x, adjacency, mask, pairs)
@@ -128,6 +129,13 @@ class QNetwork(nn.Module):
 
     def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
         return self.forward_with_causal(features, adjacency, sample).q
+
+    def greedy_action(self, obs: dict) -> int:
+        """argmax_a Q(obs, a) for one env observation: no autograd, no sampling (whatever the
+        module's mode), the observation's arrays read in place. The learner's and the
+        evaluation's greedy policy."""
+        with torch.inference_mode():
+            return int(self(*as_batch(obs), sample=False).argmax(1))
 
     def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> QOutputs:
         """``sample``: whether CGRL's VGAE draws its training samples (the reparameterised Z

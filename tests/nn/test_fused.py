@@ -26,7 +26,7 @@ def run(layer, x, adjacency, mask, weighted, use_fused):
     x = x.clone().requires_grad_()
     adjacency = adjacency.clone().requires_grad_(weighted)
     layer.zero_grad()
-    out = layer(x, adjacency, mask, attention_pairs(adjacency, weighted, layer.heads))
+    out = layer(x, adjacency, mask, attention_pairs(adjacency, weighted))
     (out * torch.linspace(-1, 1, out.numel()).view_as(out)).sum().backward()
     grads = [x.grad, layer.att.grad, layer.lin_l.weight.grad, layer.lin_r.weight.grad, layer.lin_l.bias.grad, layer.lin_r.bias.grad]
     return out.detach(), grads + ([adjacency.grad] if weighted else [])
@@ -53,7 +53,7 @@ def test_fused_gradcheck_small():
     """Finite differences on the kernel itself (float32, a tiny graph, loose tolerance)."""
     torch.manual_seed(2)
     _, a, _ = graphs(B=2, N=4, F=3)
-    pairs = attention_pairs(a, False, 2)
+    pairs = attention_pairs(a, False)
     both = torch.randn(8, 8, requires_grad=True)
     att = torch.randn(2, 2, requires_grad=True)
     fn = lambda b, t: fused.FusedGATv2.apply(b, t, pairs.rowptr, pairs.source, b.new_empty(0), 0.2)

@@ -116,9 +116,10 @@ def test_gatv2_weighted_edges_enter_as_attention_prior():
     assert torch.isfinite(w.grad).all() and w.grad[0, 0, 1] != 0
     # weight 1 everywhere equals the binary graph
     binary = (w.detach() > 0).double()
-    assert torch.allclose(layer(x, binary, mask), layer(x, binary.clone(), mask, attention_pairs(binary, heads=1)))
-    with pytest.raises(ValueError, match="heads"):
-        layer(x, binary, mask, attention_pairs(binary, heads=2))
+    assert torch.allclose(layer(x, binary, mask), layer(x, binary.clone(), mask, attention_pairs(binary)))
+    # one set of pairs serves layers of any head count (the per-head slots are the layer's)
+    two_heads = DenseGATv2Conv(2, 2, heads=2).double()
+    assert torch.allclose(two_heads(x, binary, mask), two_heads(x, binary, mask, attention_pairs(binary)))
 
 
 def test_padding_changes_nothing():

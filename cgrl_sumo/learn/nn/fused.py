@@ -72,7 +72,8 @@ class FusedGATv2(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, both: Tensor, att: Tensor, rowptr: Tensor, source: Tensor, log_weight: Tensor, slope: float) -> Tensor:
-        out, alpha = fused_kernel().forward(both, att.contiguous(), rowptr, source, log_weight, slope)
+        att = att.contiguous()
+        out, alpha = fused_kernel().forward(both, att, rowptr, source, log_weight, slope)
         ctx.save_for_backward(both, att, rowptr, source, alpha)
         ctx.weighted, ctx.slope = log_weight.numel() > 0, slope
         return out
@@ -80,6 +81,6 @@ class FusedGATv2(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_out: Tensor):
         both, att, rowptr, source, alpha = ctx.saved_tensors
-        g_both, g_att, g_lw = fused_kernel().backward(grad_out.contiguous(), both, att.contiguous(), rowptr, source, alpha,
+        g_both, g_att, g_lw = fused_kernel().backward(grad_out.contiguous(), both, att, rowptr, source, alpha,
                                                       ctx.weighted, ctx.slope)
         return g_both, g_att, None, None, (g_lw if ctx.weighted else None), None

@@ -165,15 +165,14 @@ class AttentionPairs(NamedTuple):
 
     target: Tensor  # (E,) b * N + i
     source: Tensor  # (E,) b * N + j
-    slot: Tensor  # (E, heads) ((b * heads + h) * N + i) * W + j: the pair's place in a (B, heads, N, W) tensor
     log_weight: Tensor | None  # (E,) log w_ij; None for a binary adjacency (every weight 1)
     rowptr: Tensor  # (B * N + 1,) offsets of each target's pairs (they are sorted by target)
 
 
-def attention_pairs(adjacency: Tensor, weighted: bool = True, heads: int = 4) -> AttentionPairs:
-    """Pairs of :class:`DenseGATv2Conv` with ``heads`` heads, computed once per batch and
-    shared by its layers. ``weighted=False`` promises a binary adjacency and skips the
-    log-weights.
+def attention_pairs(adjacency: Tensor, weighted: bool = True) -> AttentionPairs:
+    """Pairs of :class:`DenseGATv2Conv`, computed once per batch and shared by its layers
+    (whatever their head count). ``weighted=False`` promises a binary adjacency and skips
+    the log-weights.
 
     Shapes: adjacency (B, N, N) binary or weighted.
     """
@@ -184,12 +183,19 @@ def attention_pairs(adjacency: Tensor, weighted: bool = True, heads: int = 4) ->
     target = slot // N
     source = target - target % N + slot % N
     log_weight = torch.log(weights.index_select(0, slot).clamp(min=1e-12)) if weighted else None
-    W = logit_width(N)
-    per_head = torch.arange(heads, device=slot.device) * (N * W)  # (heads,)
     rowptr = torch.zeros(B * N + 1, dtype=torch.long, device=slot.device)
     rowptr[1:] = torch.bincount(target, minlength=B * N).cumsum(0)
-    slot = ((slot // (N * N)) * (heads * N * W) + target % N * W + slot % N).unsqueeze(1) + per_head  # (E, heads)
-    return AttentionPairs(target, source, slot, log_weight, rowptr)
+    return AttentionPairs(target, source, log_weight, rowptr)
+
+
+def _logit_slots(pairs: AttentionPairs, N: int, heads: int) -> Tensor:
+    """Each pair's place in the pure path's (B, heads, N, W) logit tensor, per head:
+    ((b * heads + h) * N + i) * W + j, from target = b N + i and source = b N + j.
+    Shapes: -> (E, heads)"""
+    W = logit_width(N)
+    b, i, j = pairs.target // N, pairs.target % N, pairs.source % N
+    per_head = torch.arange(heads, device=b.device) * (N * W)  # (heads,)
+    return (b * (heads * N * W) + i * W + j).unsqueeze(1) + per_head
 
 
 def logit_width(nodes: int) -> int:
@@ -249,9 +255,7 @@ class DenseGATv2Conv(nn.Module):
     def forward(self, x: Tensor, adjacency: Tensor, mask: Tensor | None = None, pairs: AttentionPairs | None = None) -> Tensor:
         B, N, _ = x.shape
         H, C = self.heads, self.out_channels
-        pairs = pairs if pairs is not None else attention_pairs(adjacency, heads=H)
-        if pairs.slot.shape[1] != H:
-            raise ValueError(f"attention pairs were computed for {pairs.slot.shape[1]} heads, the layer has {H}")
+        pairs = pairs if pairs is not None else attention_pairs(adjacency)
         # W_l x and W_r x as one product (B*N, 2HC): sources j | targets i
         both = F.linear(x.reshape(B * N, -1), torch.cat([self.lin_l.weight, self.lin_r.weight]),
                         torch.cat([self.lin_l.bias, self.lin_r.bias]))
@@ -272,7 +276,8 @@ class DenseGATv2Conv(nn.Module):
         if pairs.log_weight is not None:
             scores = scores + pairs.log_weight.unsqueeze(-1)
         W = logit_width(N)
-        logits = scores.new_full((B * H * N * W,), float("-inf")).index_put((pairs.slot.view(-1),), scores.view(-1))
+        slots = _logit_slots(pairs, N, H)  # only this path needs them: the fused one reads rowptr
+        logits = scores.new_full((B * H * N * W,), float("-inf")).index_put((slots.view(-1),), scores.view(-1))
         attention = torch.softmax(logits.view(B, H, N, W), dim=-1)[..., :N]  # (B, H, N_i, N_j)
         if self.keep_attention:  # for inspection (inspect --relevance), off in training
             self.last_attention = attention.detach()
