@@ -183,6 +183,7 @@ class RewardConfig:
 
 
 GRAPH_RULES = ("paper", "radius")
+FRAMES = ("absolute", "ego")  # GraphConfig.frame
 
 
 @dataclass(frozen=True)
@@ -200,11 +201,26 @@ class GraphConfig:
     dx: float = 10.0  # [m] paper rule: edge iff |x_i - x_j| < dx ...
     dy: float = 30.0  # [m] ... and |y_i - y_j| < dy
     radius: float = 30.0  # [m] radius rule: edge iff the distance is below it
+    # Observation options (issue 17; docs/RESULTS.md "Learners at the frontier" measured each):
+    # "absolute": x, y, vx, vy of every row in the junction's frame (the paper's); "ego": the
+    # other rows relative to the ego (x_i - x_ego, ...), highway-env's Kinematics absolute=False.
+    frame: str = "absolute"  # one of FRAMES
+    # + [crosses, to_conflict, ego_to_conflict] per row, from the map the ego has (its own path
+    # through the junction): whether the vehicle's heading line crosses the ego's path ahead of
+    # it, its distance to that point and the ego's distance along its path to it, in units of
+    # conflict_scale; the ego's row holds its distance to its stop line.
+    map_features: bool = False
+    conflict_scale: float = 50.0  # [m] distances of map_features mapped to [-1, 1] by this
+    # + [turn_left, turn_straight, turn_right] per row: each vehicle's turn at the junction from
+    # its route (highway-env's observe_intentions). A real ego sees indicators at best: this is
+    # information it may or may not have; all zero when the backend does not know a route.
+    intentions: bool = False
 
     def __post_init__(self) -> None:
         _require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
         _require(self.rule in GRAPH_RULES, "rule", f"must be one of {GRAPH_RULES}, got {self.rule!r}")
-        _positive(self, "dx", "dy", "radius")
+        _require(self.frame in FRAMES, "frame", f"must be one of {FRAMES}, got {self.frame!r}")
+        _positive(self, "dx", "dy", "radius", "conflict_scale")
 
 
 # --------------------------------------------------------------------------- learning

@@ -13,13 +13,16 @@ from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
 from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.runs import run_scenario
 from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.graph import unscale
+from cgrl_sumo.mdp.graph import kinematics
 from cgrl_sumo.mdp.rollout import episode_steps
 
 
-def _positions(features: np.ndarray, x_range, y_range) -> np.ndarray:
-    """Feature columns x, y back to metres. Shapes: (N, 7) -> (N, 2)."""
-    return np.stack([unscale(features[:, 1], x_range), unscale(features[:, 2], y_range)], 1)
+def _positions(features: np.ndarray, scenario) -> np.ndarray:
+    """Feature columns x, y back to metres, absent rows at the origin. Shapes: (N, F) -> (N, 2)."""
+    xy = np.zeros((features.shape[0], 2))
+    present = kinematics(features, scenario.graph, scenario.env)[:, :2]
+    xy[: len(present)] = present  # present rows come first
+    return xy
 
 
 def _mask_label(config) -> str:
@@ -63,7 +66,7 @@ def inspect_state(run_dir: Path, episode_seed: int = 0, step: int = 2, out: Path
     a = adjacency[0].numpy()
     a_c = causal.causal_adjacency[0].numpy()
     present = obs["features"][:, 0] > 0.5
-    xy = _positions(obs["features"], scenario.env.x_range, scenario.env.y_range)
+    xy = _positions(obs["features"], scenario)
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 5.2))
     for ax, matrix, title in ((axes[0], a, "observed adjacency A"), (axes[1], a_c, f"causal adjacency A_c ({_mask_label(config)})")):

@@ -27,7 +27,7 @@ from cgrl_sumo.files import json_clean, write_json
 from cgrl_sumo.learn.nn.layers import as_batch
 from cgrl_sumo.learn.runs import run_scenario
 from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.graph import unscale
+from cgrl_sumo.mdp.graph import kinematics
 from cgrl_sumo.mdp.rollout import episode_steps, eval_episode_seed
 from cgrl_sumo.stats import roc_auc
 
@@ -97,9 +97,8 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
                 if gat_layers:
                     attention = np.mean([layer.last_attention[0, :, 0, :].mean(0).numpy() for layer in gat_layers], axis=0)
                     rows.scores["attention"] += list(np.where(a[0, present] > 0, attention[present], 0.0))
-                xy = np.stack([unscale(obs["features"][:, 1], env.scenario.env.x_range),
-                               unscale(obs["features"][:, 2], env.scenario.env.y_range)], 1)  # back to metres
-                distance = np.hypot(*(xy[present] - xy[0]).T)
+                xy = kinematics(obs["features"], env.scenario.graph, env.scenario.env)[:, :2]  # present rows, metres
+                distance = np.hypot(*(xy[present] - xy[0]).T)  # present rows come first
                 rows.scores["inverse_distance"] += list(1.0 / np.maximum(distance, 0.1))
                 rows.labels += list(relevant[present])
                 rows.adjacent += list(a[0, present] > 0)

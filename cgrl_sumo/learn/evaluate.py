@@ -28,9 +28,11 @@ class LoadedPolicy(NamedTuple):
 
 def load_policy(run_dir: Path) -> LoadedPolicy:
     """The run's online Q-network in eval mode, its TrainConfig and config.json."""
+    from cgrl_sumo.mdp.graph import feature_names
+
     config, saved = read_run_config(run_dir)
     state = load_checkpoint(Path(run_dir) / CHECKPOINT)
-    q = QNetwork(config.model, config.causal)
+    q = QNetwork(config.model, config.causal, in_features=len(feature_names(run_scenario(saved).graph)))
     try:
         q.load_state_dict(state["learner"]["q_online"])
     except (KeyError, RuntimeError) as error:

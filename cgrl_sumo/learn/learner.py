@@ -99,15 +99,16 @@ class UpdateStats(NamedTuple):
 class DQNLearner:
     """Online and target Q-networks, Adam, and the update of paper eq. 15-17."""
 
-    def __init__(self, model: ModelConfig, learner: LearnerConfig, causal: CausalConfig, rows: int, seed: int = 0):
+    def __init__(self, model: ModelConfig, learner: LearnerConfig, causal: CausalConfig, rows: int, seed: int = 0,
+                 n_features: int = 7):
         torch.manual_seed(seed)
         self.config, self.causal_config = learner, causal
-        self.q_online = QNetwork(model, causal)
-        self.q_target = QNetwork(model, causal)
+        self.q_online = QNetwork(model, causal, in_features=n_features)
+        self.q_target = QNetwork(model, causal, in_features=n_features)
         self.q_target.load_state_dict(self.q_online.state_dict())
         self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
         self.optimizer = torch.optim.Adam(self.q_online.parameters(), lr=learner.lr, fused=True)  # 4x faster step on CPU
-        self.buffer = ReplayBuffer(learner.buffer_size, rows)
+        self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features)
         self.pending: deque = deque()  # the episode's last n_step transitions, not yet in the buffer
         self.rng = np.random.default_rng(seed)  # exploration and replay sampling
         self.env_steps = 0

@@ -52,7 +52,10 @@ class Trainer:
         check_backend(config.run.backend)
         self.scenario = scenario_of(config, self.scenario_overrides)
         torch.set_num_threads(config.run.torch_threads)
-        self.learner = DQNLearner(config.model, config.learner, config.causal, self.scenario.graph.rows, seed=config.run.seed)
+        from cgrl_sumo.mdp.graph import feature_names
+
+        self.learner = DQNLearner(config.model, config.learner, config.causal, self.scenario.graph.rows, seed=config.run.seed,
+                                  n_features=len(feature_names(self.scenario.graph)))
         self.episode = 0  # completed episodes
         self.wall_time = 0.0  # [s] training time over every attempt (kept in the checkpoint)
         self.lock: FolderLock | None = None  # held from create/resume to the end of run()

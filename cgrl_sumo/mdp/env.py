@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cgrl_sumo.mdp.graph import FEATURES, build_graph
+from cgrl_sumo.mdp.graph import EgoPath, build_graph, feature_names
 from cgrl_sumo.mdp.render import RENDER_FPS, RENDER_MODES
 from cgrl_sumo.mdp.reward import reward_terms, total_reward
 from cgrl_sumo.sim.backends import BACKENDS, make_backend  # noqa: F401  (BACKENDS re-exported)
@@ -28,7 +28,8 @@ ENV_ID = "cgrl_sumo/Intersection-v0"
 class IntersectionEnv(gym.Env):
     """Cross the unsignalized intersection among human-driven vehicles.
 
-    Observation: ``Dict(features=Box(-1, 1, (N, 7)), adjacency=Box(0, 1, (N, N)))``.
+    Observation: ``Dict(features=Box(-1, 1, (N, F)), adjacency=Box(0, 1, (N, N)))``, F = 7 by
+    default (``graph.feature_names`` lists the columns the scenario's graph options add).
     Actions: ``Discrete(3)``: 0 constant, 1 accelerate, 2 decelerate (paper eq. 3).
     ``info``: ``reward_terms`` (collision, high_speed, on_road, task), ``speed``,
     ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``; with
@@ -60,11 +61,12 @@ class IntersectionEnv(gym.Env):
         N = scenario.graph.rows
         self.observation_space = spaces.Dict(
             {
-                "features": spaces.Box(-1.0, 1.0, (N, len(FEATURES)), dtype=np.float32),
+                "features": spaces.Box(-1.0, 1.0, (N, len(feature_names(scenario.graph))), dtype=np.float32),
                 "adjacency": spaces.Box(0.0, 1.0, (N, N), dtype=np.float32),
             }
         )
         self.action_space = spaces.Discrete(3)
+        self._path = EgoPath.of(scenario) if scenario.graph.map_features else None  # read once from the net
         self._initial_seed = seed
         self.backend_seed: int | None = None
         self._ladder = SpeedLadder(scenario.ego)
@@ -129,7 +131,7 @@ class IntersectionEnv(gym.Env):
         return obs, reward, terminated, truncated, self._add_relevance(info)
 
     def _observe(self, vehicles) -> dict[str, np.ndarray]:
-        graph = build_graph(vehicles, self.scenario.graph, self.scenario.env)
+        graph = build_graph(vehicles, self.scenario.graph, self.scenario.env, self._path)
         if self.relevance:  # the vehicle behind each present row, for info["relevant"] only
             self._row_ids = [vehicles.ids[i] for i in graph.rows]
         if self.render_mode is not None:

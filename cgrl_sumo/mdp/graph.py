@@ -1,8 +1,11 @@
 """The observation graph (paper IV-A, SPEC section 5), independent of any simulator.
 
-``features`` row i is [presence, x, y, vx, vy, cos_h, sin_h]: row 0 the ego, then the
-nearest vehicles by Euclidean distance, absent rows all zero. x, y, vx, vy are mapped
-linearly to [-1, 1] from highway-env's Kinematics default ranges and clipped.
+``features`` row i is [presence, x, y, vx, vy, cos_h, sin_h] (:func:`feature_names` lists
+the columns a :class:`~cgrl_sumo.config.GraphConfig` adds): row 0 the ego, then the nearest
+vehicles by Euclidean distance, absent rows all zero. x, y, vx, vy are mapped linearly to
+[-1, 1] from highway-env's Kinematics default ranges and clipped; with ``frame="ego"`` the
+other rows' x, y, vx, vy are their offsets from the ego's, mapped by the same half-ranges
+(highway-env's ``absolute=False``).
 ``adjacency`` e_ij = 1 iff i != j, both present, |x_i - x_j| < dx and |y_i - y_j| < dy,
 in unnormalised metres (``GraphConfig.rule="paper"``), or their distance is below
 ``radius`` (``rule="radius"``); symmetric with a zero diagonal (layers add self-loops).
@@ -18,17 +21,76 @@ from cgrl_sumo.config import EnvConfig, GraphConfig
 from cgrl_sumo.sim.vehicles import Vehicles
 
 FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")
+MAP_FEATURES = ("crosses", "to_conflict", "ego_to_conflict")  # GraphConfig.map_features
+INTENTION_FEATURES = ("turn_left", "turn_straight", "turn_right")  # GraphConfig.intentions
+
+
+def feature_names(graph: GraphConfig) -> tuple[str, ...]:
+    """The observation's columns under a graph config (7 by default)."""
+    return FEATURES + (MAP_FEATURES if graph.map_features else ()) + (INTENTION_FEATURES if graph.intentions else ())
 
 
 class Graph(NamedTuple):
-    features: np.ndarray  # (N, 7) float32
+    features: np.ndarray  # (N, F) float32
     adjacency: np.ndarray  # (N, N) float32
     rows: np.ndarray  # (n,) index into the Vehicles of each present row, ego first
+
+
+class EgoPath:
+    """The ego's lane centre line through the junction in the common frame (map geometry
+    only): what :class:`~cgrl_sumo.mdp.policies.GapAcceptance` plans on and what the map
+    features measure against."""
+
+    def __init__(self, points: np.ndarray, stop_line: float):
+        self.points = np.asarray(points, dtype=np.float64)  # (P, 2)
+        self.start, self.segments = self.points[:-1], np.diff(self.points, axis=0)  # (S, 2)
+        self.lengths = np.hypot(*self.segments.T)  # (S,)
+        self.arc = np.concatenate(([0.0], np.cumsum(self.lengths)))  # (P,)
+        self.stop_line = float(stop_line)  # [m] along the path: the end of the origin edge
+
+    @classmethod
+    def of(cls, scenario) -> EgoPath:
+        from cgrl_sumo.sim.network import ego_path
+
+        points = np.asarray(ego_path(scenario.net_file, scenario.ego.origin, scenario.ego.destination)) - np.asarray(scenario.net.centre)
+        return cls(points, scenario.net.edge_lengths[scenario.ego.origin])
+
+    def project(self, x: float, y: float) -> tuple[float, np.ndarray]:
+        """Arc length of a point's projection on the path, and the segment's direction there."""
+        lengths2 = self.lengths**2
+        along = np.clip(((np.array([x, y]) - self.start) * self.segments).sum(axis=1) / lengths2, 0.0, 1.0)  # (S,)
+        foot = self.start + along[:, None] * self.segments
+        k = int(np.argmin(np.hypot(*(foot - [x, y]).T)))
+        return float(self.arc[k] + along[k] * self.lengths[k]), self.segments[k]
+
+    def crossings(self, x: np.ndarray, y: np.ndarray, heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Where each vehicle's heading line (ahead of it) first crosses the path: (distance
+        along its heading [m], the path's arc length there [m]), NaN where it does not."""
+        ux, uy = np.cos(heading)[:, None], np.sin(heading)[:, None]  # (H, 1)
+        dx, dy = self.segments[None, :, 0], self.segments[None, :, 1]  # (1, S)
+        ax, ay = self.start[None, :, 0] - x[:, None], self.start[None, :, 1] - y[:, None]  # (H, S)
+        denom = ux * dy - uy * dx
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (ax * dy - ay * dx) / denom  # along the heading
+            s = (ax * uy - ay * ux) / denom  # along the segment, 0..1
+        hit = (np.abs(denom) > 1e-9) & (t >= 0) & (s >= 0) & (s <= 1)
+        t = np.where(hit, t, np.inf)
+        k = np.argmin(t, axis=1)  # (H,) the first crossing
+        rows = np.arange(x.size)
+        distance = t[rows, k]
+        arc = self.arc[k] + s[rows, k] * self.lengths[k]
+        missing = ~np.isfinite(distance)
+        return np.where(missing, np.nan, distance), np.where(missing, np.nan, arc)
 
 
 def _scale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     low, high = bounds
     return np.clip(2.0 * (values - low) / (high - low) - 1.0, -1.0, 1.0)
+
+
+def _scale_offset(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
+    low, high = bounds
+    return np.clip(2.0 * values / (high - low), -1.0, 1.0)
 
 
 def unscale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
@@ -38,8 +100,21 @@ def unscale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     return low + (np.asarray(values) + 1.0) * (high - low) / 2.0
 
 
-def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig) -> Graph:
-    """Features and adjacency of the N-row graph around the ego (row 0 of ``vehicles``)."""
+def kinematics(features: np.ndarray, graph: GraphConfig, env: EnvConfig) -> np.ndarray:
+    """(n, 4) x, y, vx, vy in metres and m/s in the common frame of the present rows, ego
+    first, under either frame (the inverse of :func:`build_graph`'s mapping)."""
+    present = features[:, 0] > 0.5
+    ranges = (env.x_range, env.y_range, env.v_range, env.v_range)
+    values = np.stack([unscale(features[present, 1 + k], ranges[k]) for k in range(4)], axis=1)  # (n, 4)
+    if graph.frame == "ego" and values.shape[0] > 1:
+        offsets = np.stack([features[present, 1 + k][1:] * (r[1] - r[0]) / 2.0 for k, r in enumerate(ranges)], axis=1)
+        values[1:] = values[0] + offsets
+    return values
+
+
+def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, path: EgoPath | None = None) -> Graph:
+    """Features and adjacency of the N-row graph around the ego (row 0 of ``vehicles``);
+    ``path`` (the ego's, :meth:`EgoPath.of`) is needed for ``graph.map_features``."""
     N = graph.rows
     dx = vehicles.x - vehicles.x[0]
     dy = vehicles.y - vehicles.y[0]
@@ -49,14 +124,32 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig) -> Graph
     n = rows.size
 
     x, y = vehicles.x[rows], vehicles.y[rows]
-    features = np.zeros((N, len(FEATURES)), dtype=np.float32)
+    vx, vy = vehicles.vx[rows], vehicles.vy[rows]
+    features = np.zeros((N, len(feature_names(graph))), dtype=np.float32)
     features[:n, 0] = 1.0
-    features[:n, 1] = _scale(x, env.x_range)
-    features[:n, 2] = _scale(y, env.y_range)
-    features[:n, 3] = _scale(vehicles.vx[rows], env.v_range)
-    features[:n, 4] = _scale(vehicles.vy[rows], env.v_range)
+    if graph.frame == "ego":
+        features[0, 1:5] = _scale(x[0], env.x_range), _scale(y[0], env.y_range), _scale(vx[0], env.v_range), _scale(vy[0], env.v_range)
+        features[1:n, 1] = _scale_offset(x[1:] - x[0], env.x_range)
+        features[1:n, 2] = _scale_offset(y[1:] - y[0], env.y_range)
+        features[1:n, 3] = _scale_offset(vx[1:] - vx[0], env.v_range)
+        features[1:n, 4] = _scale_offset(vy[1:] - vy[0], env.v_range)
+    else:
+        features[:n, 1] = _scale(x, env.x_range)
+        features[:n, 2] = _scale(y, env.y_range)
+        features[:n, 3] = _scale(vx, env.v_range)
+        features[:n, 4] = _scale(vy, env.v_range)
     features[:n, 5] = np.cos(vehicles.heading[rows])
     features[:n, 6] = np.sin(vehicles.heading[rows])
+    column = len(FEATURES)
+    if graph.map_features:
+        if path is None:
+            raise ValueError("graph.map_features needs the ego's path (EgoPath.of(scenario))")
+        _map_features(features[:n, column : column + 3], x, y, vehicles.heading[rows], path, graph.conflict_scale)
+        column += 3
+    if graph.intentions and vehicles.turns is not None:
+        turns = vehicles.turns[rows]
+        known = turns >= 0
+        features[np.flatnonzero(known), column + turns[known]] = 1.0
 
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
@@ -66,3 +159,16 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig) -> Graph
     adjacency = np.zeros((N, N), dtype=np.float32)
     adjacency[:n, :n] = close
     return Graph(features, adjacency, rows)
+
+
+def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray, path: EgoPath, scale: float) -> None:
+    """Fills (n, 3) [crosses, to_conflict, ego_to_conflict] (see GraphConfig.map_features)."""
+    ego_arc, _ = path.project(x[0], y[0])
+    out[0, 1] = np.clip((path.stop_line - ego_arc) / scale, -1.0, 1.0)  # the ego: its distance to the stop line
+    if x.size == 1:
+        return
+    distance, arc = path.crossings(x[1:], y[1:], heading[1:])
+    crosses = np.isfinite(distance) & (distance < 2.0 * scale)
+    out[1:, 0] = crosses
+    out[1:, 1] = np.where(crosses, np.clip(np.nan_to_num(distance) / scale, -1.0, 1.0), 0.0)
+    out[1:, 2] = np.where(crosses, np.clip((np.nan_to_num(arc) - ego_arc) / scale, -1.0, 1.0), 0.0)

@@ -18,9 +18,8 @@ from collections.abc import Callable
 import numpy as np
 
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.mdp.graph import unscale
+from cgrl_sumo.mdp.graph import EgoPath, kinematics
 from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE, next_speed
-from cgrl_sumo.sim.network import ego_path
 from cgrl_sumo.sim.scenario import Scenario
 
 Policy = Callable[[dict, np.random.Generator], int]
@@ -72,22 +71,10 @@ class GapAcceptance:
 
     def __init__(self, scenario: Scenario, horizon: float = 6.0, safe_distance: float = 6.0, dt: float = 0.1):
         self.scenario, self.horizon, self.safe_distance, self.dt = scenario, horizon, safe_distance, dt
-        path = np.asarray(ego_path(scenario.net_file, scenario.ego.origin, scenario.ego.destination))  # (P, 2)
-        path = path - np.asarray(scenario.net.centre)  # into the observation's frame
-        self.path = path
-        self.arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))))  # (P,)
-        self.stop_line = float(scenario.net.edge_lengths[scenario.ego.origin])  # [m] along the path
+        self.ego_path = EgoPath.of(scenario)
+        self.path, self.arc, self.stop_line = self.ego_path.points, self.ego_path.arc, self.ego_path.stop_line  # (P, 2), (P,), [m]
         self.speeds = np.asarray(scenario.ego.target_speeds)
         self.times = np.arange(1, int(round(horizon / dt)) + 1) * dt  # (T,)
-
-    def _project(self, x: float, y: float) -> tuple[float, np.ndarray]:
-        """Arc length of a point's projection on the path, and the direction there."""
-        start, segments = self.path[:-1], np.diff(self.path, axis=0)  # (S, 2)
-        lengths2 = (segments**2).sum(axis=1)
-        along = np.clip(((np.array([x, y]) - start) * segments).sum(axis=1) / lengths2, 0.0, 1.0)  # (S,)
-        foot = start + along[:, None] * segments
-        k = int(np.argmin(np.hypot(*(foot - [x, y]).T)))
-        return float(self.arc[k] + along[k] * np.sqrt(lengths2[k])), segments[k]
 
     def _ego_plan(self, arc0: float, speed: float, actions: tuple[int, ...]) -> np.ndarray:
         """(T,) arc length of the ego's centre under one action per decision (the last repeats)."""
@@ -117,14 +104,8 @@ class GapAcceptance:
         return not ((gap < self.safe_distance) & ~follower).any()
 
     def __call__(self, obs: dict, rng: np.random.Generator) -> int:
-        env = self.scenario.env
-        features = obs["features"]
-        present = features[:, 0] > 0.5
-        x = unscale(features[present, 1], env.x_range)
-        y = unscale(features[present, 2], env.y_range)
-        vx = unscale(features[present, 3], env.v_range)
-        vy = unscale(features[present, 4], env.v_range)
-        arc0, segment = self._project(x[0], y[0])
+        x, y, vx, vy = kinematics(obs["features"], self.scenario.graph, self.scenario.env).T  # (n,) each
+        arc0, segment = self.ego_path.project(x[0], y[0])
         if arc0 + self.scenario.ego.length / 2 > self.stop_line:  # committed: clear the junction
             return ACCELERATE
         if x.size == 1:

@@ -102,6 +102,21 @@ def read_net(net_file: Path, junction: str) -> NetInfo:
 
 
 @lru_cache(maxsize=16)
+def route_turns(net_file: Path, junction: str) -> dict[tuple[str, str], int]:
+    """{(entry, exit): turn code} of every route through the junction (``vehicles.TURNS``:
+    0 left, 1 straight, 2 right), from the direction SUMO's net gives the connection
+    (``l``/``L`` left, ``s`` straight, ``r``/``R`` right; a U-turn ``t`` counts as left)."""
+    net = sumolib_net(net_file)
+    codes = {"l": 0, "L": 0, "t": 0, "s": 1, "r": 2, "R": 2}
+    turns = {}
+    for entry, exit in read_net(net_file, junction).routes:
+        for connection in net.getEdge(entry).getConnections(net.getEdge(exit)):
+            turns[(entry, exit)] = codes.get(connection.getDirection(), 1)
+            break
+    return turns
+
+
+@lru_cache(maxsize=16)
 def ego_path(net_file: Path, origin: str, destination: str) -> tuple[tuple[float, float], ...]:
     """Centre line of the ego's lane from the origin edge through the junction to the
     destination, in net coordinates: map geometry only (what a driver sees of the road).

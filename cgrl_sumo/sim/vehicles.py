@@ -20,17 +20,24 @@ class Vehicles(NamedTuple):
     vx: np.ndarray  # (V,) [m/s]
     vy: np.ndarray  # (V,) [m/s]
     heading: np.ndarray  # (V,) [rad] counter-clockwise from +x
+    # (V,) int8: each vehicle's turn at the junction from its route (TURNS' index), -1 where the
+    # backend does not know it (a vehicle already on its exit); None when not asked for
+    turns: np.ndarray | None = None
 
     @classmethod
-    def from_rows(cls, ids: list[str], rows: list[tuple[float, float, float, float]]) -> Vehicles:
-        """From (x, y, speed, heading) rows."""
+    def from_rows(cls, ids: list[str], rows: list[tuple[float, float, float, float]], turns: list[int] | None = None) -> Vehicles:
+        """From (x, y, speed, heading) rows (and turn codes, when the backend reports them)."""
         array = np.asarray(rows, dtype=np.float64).reshape(-1, 4)  # (V, 4)
         x, y, speed, heading = array.T
-        return cls(tuple(ids), x, y, speed * np.cos(heading), speed * np.sin(heading), heading)
+        turn_codes = None if turns is None else np.asarray(turns, dtype=np.int8)
+        return cls(tuple(ids), x, y, speed * np.cos(heading), speed * np.sin(heading), heading, turn_codes)
 
     @property
     def speed(self) -> np.ndarray:
         return np.hypot(self.vx, self.vy)
+
+
+TURNS = ("left", "straight", "right")  # Vehicles.turns codes 0, 1, 2
 
 
 class StepFlags(NamedTuple):

@@ -139,6 +139,9 @@ class HighwayBackend:
             warn_once("traffic speed_dev is ignored; every HV drives the desired speed")
 
         self.hv_class, self.ego_class = self._vehicle_classes()
+        from cgrl_sumo.sim.network import route_turns
+
+        self._turn_codes = route_turns(scenario.net_file, scenario.junction)  # the bundled net's, as highway-env's road mirrors it
         self.ego = None
         self.demand = Demand(traffic, scenario.net)
         self._pending: list[tuple[str, str]] = []
@@ -181,8 +184,9 @@ class HighwayBackend:
 
     # ------------------------------------------------------------------ traffic
 
-    def _add_hv(self, env, lane_index, longitudinal: float, destination: str | None) -> bool:
-        """An HV at a lane position unless that is within one slot of another vehicle."""
+    def _add_hv(self, env, lane_index, longitudinal: float, destination: str | None, turn: int = -1) -> bool:
+        """An HV at a lane position unless that is within one slot of another vehicle;
+        ``turn`` is its turn code at the junction (``vehicles.TURNS``), -1 if none is left."""
         traffic = self.scenario.traffic
         vehicle = self.hv_class.make_on_lane(env.road, lane_index, longitudinal=longitudinal, speed=traffic.desired_speed)
         slot = traffic.length + traffic.min_gap
@@ -190,6 +194,7 @@ class HighwayBackend:
             return False
         vehicle.target_speed = traffic.desired_speed
         vehicle.plan_route_to(destination or lane_index[1])
+        vehicle.cgrl_turn = turn
         env.road.vehicles.append(vehicle)
         return True
 
@@ -212,7 +217,7 @@ class HighwayBackend:
         self._pending += self.demand.arrivals(self._rng, self.scenario.env.step_length, in_scene)
         waiting = []
         for entry, exit in self._pending:
-            if not self._add_hv(env, _lane_of_edge(entry, ""), 0.0, self._destination(exit)):
+            if not self._add_hv(env, _lane_of_edge(entry, ""), 0.0, self._destination(exit), self._turn_codes.get((entry, exit), -1)):
                 waiting.append((entry, exit))
         self._pending = waiting
 
@@ -224,7 +229,8 @@ class HighwayBackend:
         for placement in self.demand.initial(self._rng):
             # SUMO positions are front bumpers; highway-env's are centres
             destination = self._destination(placement.exit) if placement.exit else None
-            self._add_hv(env, _lane_of_edge(placement.edge, ""), placement.position - traffic.length / 2, destination)
+            turn = self._turn_codes.get((placement.edge, placement.exit), -1) if placement.exit else -1
+            self._add_hv(env, _lane_of_edge(placement.edge, ""), placement.position - traffic.length / 2, destination, turn)
         frames = int(round(self.scenario.env.warmup / self.scenario.env.step_length))
         dt = self.scenario.env.step_length
         for _ in range(frames):
@@ -279,7 +285,11 @@ class HighwayBackend:
         others = [v for v in self.env.road.vehicles if v is not self.ego]
         ordered = [self.ego] + others
         rows = [(v.position[0], -v.position[1], v.speed, -v.heading) for v in ordered]
-        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows)
+        turns = None
+        if self.scenario.graph.intentions:
+            ego = self._turn_codes.get((self.scenario.ego.origin, self.scenario.ego.destination), -1)
+            turns = [ego] + [getattr(v, "cgrl_turn", -1) for v in others]
+        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows, turns)
 
     def relevant_ids(self) -> None:
         """highway-env has no ground truth of who constrains the ego."""

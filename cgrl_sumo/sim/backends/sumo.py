@@ -96,6 +96,15 @@ class SumoBackend:
             self.tc.VAR_LANEPOSITION,
         )
         self._hv_vars = (self.tc.VAR_POSITION, self.tc.VAR_ANGLE, self.tc.VAR_SPEED)
+        self._turns: dict[str, int] | None = None  # route id -> turn code, when the observation shows intentions
+        if scenario.graph.intentions:
+            from cgrl_sumo.sim.network import route_turns
+
+            codes = route_turns(scenario.net_file, scenario.junction)
+            self._turns = {f"r_{entry}_{exit}": code for (entry, exit), code in codes.items()}
+            self._turns["ego_route"] = codes.get((scenario.ego.origin, scenario.ego.destination), -1)
+            self._ego_vars += (self.tc.VAR_ROUTE_ID,)
+            self._hv_vars += (self.tc.VAR_ROUTE_ID,)
         self._rng = np.random.default_rng(0)
         self._hv_serial = 0
         self._time = 0.0
@@ -296,7 +305,10 @@ class SumoBackend:
             ids.append(vid)
         if results.get(EGO):
             self._last_ego = results[EGO]
-        return Vehicles.from_rows(ids, rows)
+        turns = None
+        if self._turns is not None:  # an HV placed on its exit drives route x_<edge>: no turn left
+            turns = [self._turns.get(values.get(tc.VAR_ROUTE_ID, ""), -1) for _, values in ordered]
+        return Vehicles.from_rows(ids, rows, turns)
 
     def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
         """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of

@@ -1,0 +1,135 @@
+"""The observation's options (issue 17): the ego frame, map features from the ego's path,
+HVs' turn intentions, on hand-made states and on both real backends."""
+
+import math
+
+import numpy as np
+import pytest
+
+from cgrl_sumo.config import EnvConfig, GraphConfig
+from cgrl_sumo.mdp.graph import EgoPath, build_graph, feature_names, kinematics
+from cgrl_sumo.sim.vehicles import Vehicles
+
+ENV = EnvConfig()
+NORTH, WEST, SOUTH = math.pi / 2, math.pi, -math.pi / 2
+# a straight path north along x = 2 from y = -30 to y = 30; its stop line 22 m along it (y = -8)
+PATH = EgoPath(np.array([[2.0, -30.0], [2.0, 0.0], [2.0, 30.0]]), stop_line=22.0)
+
+
+def vehicles(rows, turns=None):
+    return Vehicles.from_rows([f"v{i}" for i in range(len(rows))], rows, turns)
+
+
+@pytest.mark.unit
+def test_feature_columns_follow_the_options():
+    assert len(feature_names(GraphConfig())) == 7
+    assert len(feature_names(GraphConfig(map_features=True))) == 10
+    assert feature_names(GraphConfig(map_features=True, intentions=True))[-3:] == ("turn_left", "turn_straight", "turn_right")
+
+
+@pytest.mark.unit
+def test_ego_frame_holds_offsets_and_kinematics_inverts_both_frames():
+    state = vehicles([(2, -10, 9, NORTH), (20, 5, 8, WEST), (-2, 19, 8, SOUTH)])
+    ego_graph = GraphConfig(frame="ego")
+    g = build_graph(state, ego_graph, ENV)
+    assert g.features[0, 1:3] == pytest.approx([2 / 100, -10 / 100])  # the ego's own row stays absolute
+    assert g.features[1, 1:5] == pytest.approx([18 / 100, 15 / 100, -8 / 20, -9 / 20], abs=1e-6)  # (20 - 2, 5 + 10), (-8 - 0, 0 - 9)
+    for graph in (GraphConfig(), ego_graph):
+        back = kinematics(build_graph(state, graph, ENV).features, graph, ENV)
+        expected = np.stack([state.x, state.y, state.vx, state.vy], 1)[build_graph(state, graph, ENV).rows]
+        assert back == pytest.approx(expected, abs=1e-4)
+
+
+@pytest.mark.unit
+def test_map_features_measure_where_headings_cross_the_ego_path():
+    graph = GraphConfig(map_features=True)
+    # the ego at y = -10 on the path; an HV 18 m east of the path heading west at y = 5
+    # crosses it 15 m ahead of the ego; one heading south at x = -2 never crosses x = 2
+    g = build_graph(vehicles([(2, -10, 9, NORTH), (20, 5, 8, WEST), (-2, 19, 8, SOUTH)]), graph, ENV, PATH)
+    crosses, to_conflict, ego_to_conflict = g.features[:3, 7:10].T
+    assert g.features[0, 8] == pytest.approx((22 - 20) / 50)  # the ego's row: 2 m to its stop line
+    assert crosses.tolist() == [0, 1, 0]
+    assert to_conflict[1] == pytest.approx(18 / 50) and ego_to_conflict[1] == pytest.approx(15 / 50)
+    assert to_conflict[2] == 0 and ego_to_conflict[2] == 0
+    # an HV that has passed the path (heading away from it) does not cross it either
+    away = build_graph(vehicles([(2, -10, 9, NORTH), (-10, 5, 8, WEST)]), graph, ENV, PATH)
+    assert away.features[1, 7] == 0
+    with pytest.raises(ValueError, match="ego's path"):
+        build_graph(vehicles([(2, -10, 9, NORTH)]), graph, ENV)
+
+
+@pytest.mark.unit
+def test_intentions_are_one_hot_and_zero_where_unknown():
+    graph = GraphConfig(intentions=True)
+    g = build_graph(vehicles([(2, -10, 9, NORTH), (20, 5, 8, WEST), (-2, 19, 8, SOUTH)], turns=[0, 2, -1]), graph, ENV)
+    assert g.features[:3, 7:10].tolist() == [[1, 0, 0], [0, 0, 1], [0, 0, 0]]
+    assert not build_graph(vehicles([(2, -10, 9, NORTH)]), graph, ENV).features[:, 7:].any()  # no turns reported
+
+
+def test_bundled_routes_turn_as_the_map_says():
+    from cgrl_sumo.sim.network import route_turns
+    from cgrl_sumo.sim.scenario import load_scenario
+
+    scenario = load_scenario("left")
+    turns = route_turns(scenario.net_file, scenario.junction)
+    assert len(turns) == 12
+    assert turns[("s_in", "w_out")] == 0 and turns[("s_in", "n_out")] == 1 and turns[("s_in", "e_out")] == 2
+    assert turns[("w_in", "n_out")] == 0 and turns[("e_in", "n_out")] == 2
+
+
+def test_sumo_reports_each_hvs_turn_from_its_route():
+    from cgrl_sumo.mdp.env import make_env
+    from cgrl_sumo.sim.network import route_turns
+
+    env = make_env(backend="sumo", scenario="left", graph__intentions=True, graph__map_features=True)
+    try:
+        assert env.observation_space["features"].shape == (15, 13)
+        turns = route_turns(env.scenario.net_file, env.scenario.junction)
+        checked = 0
+        env.reset(seed=4)
+        for _ in range(4):
+            obs, *_ = env.step(0)
+            state = env.backend.vehicles()
+            assert state.turns[0] == turns[("s_in", "w_out")]
+            for vid, code in zip(state.ids[1:], state.turns[1:]):
+                route = env.backend.sumo.vehicle.getRouteID(vid)
+                assert code == turns.get(_route_pair(route), -1)
+                checked += 1
+            assert obs["features"].shape == (15, 13) and np.abs(obs["features"]).max() <= 1.0
+        assert checked > 5
+    finally:
+        env.close()
+
+
+def _route_pair(route_id: str) -> tuple[str, str] | None:
+    """r_<entry>_<exit> with edges like s_in, w_out."""
+    if not route_id.startswith("r_"):
+        return None
+    parts = route_id[2:].split("_")
+    return ("_".join(parts[:2]), "_".join(parts[2:]))
+
+
+def test_highway_reports_the_same_turn_codes():
+    from cgrl_sumo.mdp.env import make_env
+    from cgrl_sumo.sim.network import route_turns
+
+    env = make_env(backend="highway", scenario="left", graph__intentions=True)
+    try:
+        obs, _ = env.reset(seed=2)
+        state = env.backend.vehicles()
+        assert state.turns[0] == route_turns(env.scenario.net_file, env.scenario.junction)[("s_in", "w_out")]
+        assert set(state.turns[1:].tolist()) <= {-1, 0, 1, 2} and (state.turns[1:] >= 0).any()
+        present = obs["features"][:, 0] > 0.5
+        assert (obs["features"][present][:, 7:].sum(1) <= 1).all()
+    finally:
+        env.close()
+
+
+def test_gap_rule_acts_the_same_in_either_frame():
+    from cgrl_sumo.mdp.simulate import simulate_policy
+    from cgrl_sumo.sim.scenario import load_scenario
+
+    scenario = load_scenario("left")
+    absolute = simulate_policy(scenario, "gap", 20, 0, "sumo", {}, heldout=True)
+    ego = simulate_policy(scenario, "gap", 20, 0, "sumo", {"graph__frame": "ego", "graph__map_features": "true"}, heldout=True)
+    assert absolute["collision_pct"] == ego["collision_pct"] and absolute["avg_speed"] == pytest.approx(ego["avg_speed"], abs=1e-3)
