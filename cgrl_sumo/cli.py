@@ -252,12 +252,16 @@ def cmd_sweep(args) -> int:
 def cmd_evaluate(args) -> int:
     from cgrl_sumo.learn.evaluate import evaluate
 
+    from cgrl_sumo.config import split_settings
+
+    _, overrides = split_settings(args.set)
     report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress,
-                      workers=args.workers)
+                      workers=args.workers, scenario=args.scenario, overrides=overrides)
     if args.json:
         _print_json(report)
     else:
-        print(f"{report['model']} on {report['scenario']} ({report['backend']}), {report['episodes']} episodes:")
+        changed = "".join(f", {k}={v}" for k, v in report["overrides"].items())
+        print(f"{report['model']} on {report['scenario']}{changed} ({report['backend']}), {report['episodes']} episodes:")
         print(f"  C.R. {report['collision_pct']:.2f} % +- {report['collision_pct_ci95']:.2f}")
         print(f"  arrival {report['arrival_pct']:.2f} % +- {report['arrival_pct_ci95']:.2f}")
         print(f"  A.R. {report['avg_reward']:.3f} +- {report['avg_reward_ci95']:.3f}")
@@ -515,6 +519,9 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (disjoint from training seeds)")
     p.add_argument("--backend", default=None, help="evaluate on another backend than the one trained on")
     p.add_argument("--workers", type=int, default=1, help="processes to split the episodes over, one SUMO each (default 1)")
+    p.add_argument("--scenario", default=None, help="evaluate on another task or scenario XML (the run's scenario overrides carry over)")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                   help="scenario override for this evaluation, e.g. traffic.main_rate=0.2 (repeatable; recorded in the file name)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_evaluate)

@@ -325,6 +325,14 @@ class LearnerConfig:
     collision_penalty: float = -18.0
     n_step: int = 3  # n-step TD target: r_t + ... + gamma^(n-1) r_(t+n-1) + gamma^n Q(s_(t+n)) (Table II: 1)
     max_grad_norm: float = 10.0  # gradient clipping (0 disables)
+    # Prioritized replay (Schaul et al. 2016, proportional): transition i is drawn with
+    # probability p_i^alpha / sum p^alpha, p_i = |TD error| + 1e-3 of its last update (new ones
+    # at the maximum so far), the loss weighted by (size * P(i))^-beta / max, beta annealed
+    # linearly from per_beta to 1 over per_beta_steps env steps.
+    prioritized: bool = False
+    per_alpha: float = 0.6  # priority exponent (Schaul et al.'s 0.6)
+    per_beta: float = 0.4  # initial importance-sampling exponent (Schaul et al.'s 0.4)
+    per_beta_steps: int = 7000  # [env steps] to anneal beta to 1 (~ a 1000-episode run)
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
@@ -335,7 +343,9 @@ class LearnerConfig:
         _require(self.learning_starts >= 0, "learning_starts", "must be >= 0")
         _require(self.collision_penalty <= 0.0, "collision_penalty", f"must be <= 0 (a penalty), got {self.collision_penalty}")
         _positive(self, "lr")
-        _non_negative(self, "max_grad_norm")
+        _non_negative(self, "max_grad_norm", "per_alpha")
+        _require(0.0 <= self.per_beta <= 1.0, "per_beta", "must be in [0, 1]")
+        _require(self.per_beta_steps >= 1, "per_beta_steps", "must be >= 1")
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import pytest
 import torch
 from reference_impl.learner import DQNLearner as ReferenceLearner
 
-from cgrl_sumo.learn.learner import DQNLearner
+from cgrl_sumo.learn.learner import DQNLearner, ReplayBatch
 from cgrl_sumo.learn.runs import make_train_config
 from cgrl_sumo.mdp.policies import make_policy
 from cgrl_sumo.mdp.rollout import episode_steps
@@ -73,7 +73,7 @@ def test_each_update_is_the_reference_update(transitions, name):
         fast.q_target.load_state_dict(reference.q_target.state_dict())
         fast.optimizer.load_state_dict(reference.optimizer.state_dict())
         fast.updates = reference.updates
-        ours = fast.update(batch)
+        ours = fast.update(ReplayBatch(*batch))  # the reference's batch type predates the prioritized fields
         torch.set_rng_state(rng)
         theirs = reference_update(batch)
         assert ours.td_loss == pytest.approx(theirs.td_loss, rel=1e-5, abs=1e-6)

@@ -195,3 +195,56 @@ def test_presets_are_independent_flags():
     assert (defaults.gamma, defaults.buffer_size, defaults.batch_size, defaults.lr, defaults.target_update) == (
         0.95, 100_000, 64, 5e-4, 500)
     assert (defaults.epsilon_start, defaults.epsilon, defaults.epsilon_decay_steps) == (1.0, 0.05, 3000)
+
+
+def test_prioritized_sampling_is_proportional_with_normalised_weights():
+    from cgrl_sumo.learn.learner import ReplayBuffer
+
+    buffer = ReplayBuffer(10, N)
+    rng = np.random.default_rng(0)
+    for k in range(4):
+        buffer.add(graph(3, rng), 0, 0.0, graph(3, rng), False, 0.95)
+    buffer.priority[:4] = [1.0, 3.0, 0.0, 4.0]  # alpha 1: drawn 1/8, 3/8, never, 4/8
+    batch = buffer.sample_prioritized(40_000, rng, alpha=1.0, beta=1.0)
+    share = np.bincount(batch.index, minlength=4) / 40_000
+    assert share == pytest.approx([1 / 8, 3 / 8, 0, 4 / 8], abs=0.01)
+    # weights (size P)^-beta / max: the rarest drawn slot (index 0) has weight 1
+    by_slot = {int(i): float(w) for i, w in zip(batch.index, batch.weights)}
+    assert by_slot[0] == pytest.approx(1.0) and by_slot[3] == pytest.approx(1 / 4) and by_slot[1] == pytest.approx(1 / 3)
+    flat = buffer.sample_prioritized(1000, rng, alpha=0.0, beta=0.4)  # alpha 0: uniform over the filled part
+    assert set(np.unique(flat.index)) == {0, 1, 2, 3} and torch.allclose(flat.weights, torch.ones(1000))
+
+
+def test_prioritized_learner_sets_priorities_from_td_errors_and_checkpoints_them():
+    config = LearnerConfig(prioritized=True, n_step=1, learning_starts=0, batch_size=8)
+    learner = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
+    rng = np.random.default_rng(1)
+    for k in range(12):
+        learner.observe(graph(4, rng), k % 3, float(rng.normal()), graph(4, rng), False, False)
+    filled = learner.buffer.priority[: learner.buffer.size]
+    assert (filled > 0).all() and len(set(np.round(filled, 6))) > 2  # updated from TD errors, not all at the max
+    batch = learner._sample()
+    stats = learner.update(batch)
+    with torch.no_grad():  # the new priority of a drawn slot is |Q - target| + 1e-3 before the step
+        assert np.isfinite(stats.td_loss) and (learner.buffer.priority[batch.index] >= 1e-3).all()
+    state = learner.state_dict()
+    fresh = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
+    fresh.load_state_dict(state)
+    assert np.array_equal(fresh.buffer.priority[:12], learner.buffer.priority[:12])
+    assert fresh.buffer.max_priority == learner.buffer.max_priority
+    old = {k: v for k, v in state["buffer"].items() if k not in ("priority", "max_priority")}  # saved before PER existed
+    fresh.buffer.load_state_dict(old, 0.95)
+    assert (fresh.buffer.priority[:12] == 1.0).all() and fresh.buffer.max_priority == 1.0
+
+
+def test_beta_anneals_to_one():
+    learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(prioritized=True, per_beta=0.4, per_beta_steps=100, batch_size=4),
+                         CausalConfig(), N)
+    rng = np.random.default_rng(2)
+    for _ in range(4):
+        learner.buffer.add(graph(3, rng), 0, 0.0, graph(3, rng), False, 0.95)
+    learner.buffer.priority[:4] = [1.0, 2.0, 4.0, 8.0]
+    learner.env_steps = 100
+    weights = learner._sample().weights  # beta 1: weights 1/p normalised
+    index = learner._sample().index
+    assert weights.max() == pytest.approx(1.0) and index.shape == (4,)

@@ -61,3 +61,37 @@ def test_evaluate_writes_its_report(tmp_path):
         assert split[key] == report[key] or (math.isnan(split[key]) and math.isnan(report[key])), key
     with pytest.raises(InputError, match="--workers"):
         evaluate(run_dir, episodes=3, workers=0, progress=False)
+
+
+def test_evaluate_on_other_traffic_records_it_and_refuses_a_misfit(tmp_path, cli):
+    """evaluate --scenario/--set: another task and demand, named in the report and its file;
+    the run's own overrides (its graph options) carry over; an unknown field or a scenario
+    whose observation does not fit the network is one line, exit 2, nothing written."""
+    from cgrl_sumo.learn.evaluate import evaluate
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.learn.train import Trainer
+
+    config = make_train_config("gcn-dqn", {"scenario": "left", "episodes": 2, "out": str(tmp_path)},
+                               {"learner.learning_starts": 2, "learner.batch_size": 2})
+    run_dir = Trainer.create(config, {"graph__frame": "ego"}, progress=False).run()
+    own = evaluate(run_dir, episodes=4, progress=False)
+    busy = evaluate(run_dir, episodes=4, progress=False, scenario="straight", overrides={"traffic__main_rate": "0.4"})
+    assert busy["scenario"] == "straight" and busy["trained_scenario"] == "left" and busy["overrides"] == {"traffic.main_rate": "0.4"}
+    files = sorted(p.name for p in (run_dir / "evaluation").iterdir())
+    assert files == ["sumo__seed0__n4.json", "sumo__seed0__n4__straight__traffic.main_rate=0.4.json"]
+    assert json.loads((run_dir / "evaluation" / files[0]).read_text())["collision_pct"] == own["collision_pct"]  # not overwritten
+    from cgrl_sumo.learn.evaluate import evaluation_scenario
+    from cgrl_sumo.learn.runs import read_run_config
+
+    _, saved = read_run_config(run_dir)
+    assert evaluation_scenario(saved, "straight").graph.frame == "ego"  # the run's graph options carry over
+    assert evaluation_scenario(saved, None, {"traffic__main_rate": "0.4"}).traffic.main_rate == 0.4
+
+    before = sorted((run_dir / "evaluation").iterdir())
+    for setting, message in (("traffic.bogus=1", "traffic.bogus: unknown field"),
+                             ("graph.intentions=true", "<graph> features"),
+                             ("graph.rows=10", "<graph> rows: 10 rows")):
+        done = cli("evaluate", str(run_dir), "--episodes", "2", "--no-progress", "--set", setting)
+        assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1
+    assert sorted((run_dir / "evaluation").iterdir()) == before

@@ -14,7 +14,9 @@ from cgrl_sumo.files import write_json
 from cgrl_sumo.learn.qnetwork import QNetwork
 from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario
 from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.graph import feature_names
 from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
+from cgrl_sumo.sim.scenario import Scenario, load_scenario
 
 
 class LoadedPolicy(NamedTuple):
@@ -28,8 +30,6 @@ class LoadedPolicy(NamedTuple):
 
 def load_policy(run_dir: Path) -> LoadedPolicy:
     """The run's online Q-network in eval mode, its TrainConfig and config.json."""
-    from cgrl_sumo.mdp.graph import feature_names
-
     config, saved = read_run_config(run_dir)
     state = load_checkpoint(Path(run_dir) / CHECKPOINT)
     q = QNetwork(config.model, config.causal, in_features=len(feature_names(run_scenario(saved).graph)))
@@ -46,16 +46,48 @@ def greedy_policy(q: QNetwork):
     return lambda obs, rng: q.greedy_action(obs)
 
 
+def evaluation_scenario(saved: dict, scenario: str | None = None, overrides: dict | None = None) -> Scenario:
+    """The scenario an evaluation runs on: the run's own, or ``scenario`` (a task name or XML
+    path) with the run's scenario overrides carried over, then ``overrides``
+    (``traffic__main_rate``) on top. Its observation must fit the run's network: the same
+    row count and feature columns (InputError naming the scenario file otherwise)."""
+    trained = run_scenario(saved)
+    if scenario is None and not overrides:
+        return trained
+    base = load_scenario(scenario) if scenario is not None else load_scenario(saved["scenario_path"])
+    merged = dict(saved.get("scenario_overrides") or {}) | dict(overrides or {})
+    target = base.with_overrides(**merged) if merged else base
+    if target.graph.rows != trained.graph.rows:
+        raise InputError(f"{target.path}: <graph> rows: {target.graph.rows} rows, the run's network was trained on {trained.graph.rows}")
+    if feature_names(target.graph) != feature_names(trained.graph):
+        raise InputError(f"{target.path}: <graph> features: the observation has columns {', '.join(feature_names(target.graph))}; "
+                         f"the run's network was trained on {', '.join(feature_names(trained.graph))}")
+    return target
+
+
+def _evaluation_name(backend: str, seed: int, episodes: int, scenario: Scenario, saved: dict, overrides: dict | None) -> str:
+    """``<backend>__seed<S>__n<E>.json`` on the run's own scenario; another task and the
+    overrides are part of the name, so evaluations on other traffic never overwrite it."""
+    parts = [f"{backend}__seed{seed}__n{episodes}"]
+    if scenario.path != Path(saved["scenario_path"]):
+        parts.append(scenario.task)
+    parts += [f"{key.replace('__', '.')}={value}" for key, value in sorted((overrides or {}).items())]
+    return "__".join(parts).replace("/", "_") + ".json"
+
+
 def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True,
-             workers: int = 1) -> dict:
+             workers: int = 1, scenario: str | None = None, overrides: dict | None = None) -> dict:
     """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/. ``workers`` > 1
     splits the episodes over that many processes, one SUMO each (the same episodes and the
-    same results: each episode depends on its seed only); a sweep cell keeps 1."""
+    same results: each episode depends on its seed only); a sweep cell keeps 1.
+    ``scenario`` and ``overrides`` evaluate on other traffic than training's
+    (:func:`evaluation_scenario`); both are recorded in the report and its file name."""
     run_dir = Path(run_dir)
     if workers < 1:
         raise InputError(f"--workers {workers}: must be >= 1")
     policy = load_policy(run_dir)
     config, saved, trained = policy.config, policy.saved, policy.episode
+    target = evaluation_scenario(saved, scenario, overrides)
     torch.set_num_threads(config.run.torch_threads)
     backend = backend or config.run.backend
     seeds = [eval_episode_seed(seed, i) for i in range(episodes)]
@@ -74,9 +106,9 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
 
     try:
         if workers == 1:
-            results = _run_seeds(policy, backend, seeds, tick)
+            results = _run_seeds(policy, backend, seeds, target, tick)
         else:
-            results = _run_seeds_in_processes(run_dir, backend, seeds, workers, tick)
+            results = _run_seeds_in_processes(run_dir, backend, seeds, workers, target, tick)
     finally:
         if bar is not None:
             bar.close()
@@ -84,7 +116,10 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     report = {k: s[k] for k in METRIC_KEYS} | {
         "episodes": episodes,
         "model": config.run.model,
-        "scenario": saved["scenario"]["task"],
+        "scenario": target.task,
+        "scenario_path": str(target.path),
+        "trained_scenario": saved["scenario"]["task"],
+        "overrides": {key.replace("__", "."): value for key, value in (overrides or {}).items()},
         "backend": backend,
         "trained_on": config.run.backend,
         "trained_episodes": trained,
@@ -92,29 +127,29 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     }
     out = run_dir / "evaluation"
     out.mkdir(exist_ok=True)
-    path = out / f"{backend}__seed{seed}__n{episodes}.json"
+    path = out / _evaluation_name(backend, seed, episodes, target, saved, overrides)
     write_json(path, report)
     report["saved_to"] = str(path)
     return report
 
 
-def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], tick=None) -> list:
+def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Scenario, tick=None) -> list:
     """The greedy policy's episodes on ``seeds``, in this process (one SUMO)."""
-    env = make_env(backend=backend, scenario=run_scenario(policy.saved))
+    env = make_env(backend=backend, scenario=scenario)
     try:
         return run_episodes(env, greedy_policy(policy.q), seeds, tick)
     finally:
         env.close()
 
 
-def _worker_share(run_dir: str, backend: str, seeds: list[int]) -> list:
+def _worker_share(run_dir: str, backend: str, seeds: list[int], scenario: Scenario) -> list:
     """One worker process's share of an evaluation (top level, so it pickles for spawn)."""
     policy = load_policy(Path(run_dir))
     torch.set_num_threads(policy.config.run.torch_threads)
-    return _run_seeds(policy, backend, seeds)
+    return _run_seeds(policy, backend, seeds, scenario)
 
 
-def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], workers: int, tick) -> list:
+def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], workers: int, scenario: Scenario, tick) -> list:
     """The episodes in chunks over ``workers`` spawned processes (libsumo: one simulation per
     process), returned in the order of ``seeds``."""
     import multiprocessing
@@ -124,7 +159,7 @@ def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], worke
     chunks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
     results = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        for future in as_completed([pool.submit(_worker_share, str(run_dir), backend, chunk) for chunk in chunks]):
+        for future in as_completed([pool.submit(_worker_share, str(run_dir), backend, chunk, scenario) for chunk in chunks]):
             for result in future.result():
                 results.append(result)
                 tick(result)

@@ -30,6 +30,8 @@ class ReplayBatch(NamedTuple):
     next_adjacency: Tensor  # (B, N, N)
     terminated: Tensor  # (B,) 1.0 on collision/arrival; truncation is not termination
     discount: Tensor  # (B,) gamma^k, k the number of rewards summed in ``rewards`` (n-step)
+    weights: Tensor | None = None  # (B,) importance-sampling weights (prioritized replay), else None
+    index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
 
 
 class ReplayBuffer:
@@ -49,6 +51,8 @@ class ReplayBuffer:
         self.next_adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.discount = np.zeros(capacity, dtype=np.float32)
+        self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
+        self.max_priority = 1.0
 
     def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float) -> None:
         """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them."""
@@ -57,12 +61,28 @@ class ReplayBuffer:
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
+        self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> ReplayBatch:
         index = rng.integers(0, self.size, batch_size)
         return self.batch(index)
+
+    def sample_prioritized(self, batch_size: int, rng: np.random.Generator, alpha: float, beta: float) -> ReplayBatch:
+        """Proportional prioritized sampling with importance weights normalised by their
+        maximum (an O(size) cumulative sum: the buffer of a 1000-episode run holds ~7000)."""
+        p = self.priority[: self.size] ** alpha
+        cumulative = np.cumsum(p)
+        index = np.minimum(np.searchsorted(cumulative, rng.random(batch_size) * cumulative[-1], side="right"), self.size - 1)
+        probability = p[index] / cumulative[-1]
+        weights = (self.size * probability) ** -beta
+        return self.batch(index)._replace(weights=torch.from_numpy((weights / weights.max()).astype(np.float32)), index=index)
+
+    def update_priorities(self, index: np.ndarray, td_errors: np.ndarray) -> None:
+        priority = np.abs(td_errors) + 1e-3
+        self.priority[index] = priority
+        self.max_priority = max(self.max_priority, float(priority.max()))
 
     def batch(self, index: np.ndarray) -> ReplayBatch:
         t = torch.from_numpy
@@ -77,17 +97,20 @@ class ReplayBuffer:
             discount=t(self.discount[index]),
         )
 
-    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount")
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority")
 
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
-        return {"size": self.size, "position": self.position} | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS}
+        return ({"size": self.size, "position": self.position, "max_priority": self.max_priority}
+                | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS})
 
     def load_state_dict(self, state: dict, gamma: float) -> None:
-        """``gamma`` fills the discounts of a buffer saved before they were stored (1-step)."""
+        """``gamma`` fills the discounts of a buffer saved before they were stored (1-step);
+        priorities saved before prioritized replay existed are all 1."""
         self.size, self.position = int(state["size"]), int(state["position"])
+        self.max_priority = float(state.get("max_priority", 1.0))
         for k in self.ARRAYS:
-            getattr(self, k)[: self.size] = state[k] if k in state else gamma
+            getattr(self, k)[: self.size] = state[k] if k in state else (1.0 if k == "priority" else gamma)
 
 
 class UpdateStats(NamedTuple):
@@ -142,8 +165,15 @@ class DQNLearner:
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
             return None
         for _ in range(c.gradient_steps):
-            stats = self.update(self.buffer.sample(c.batch_size, self.rng))
+            stats = self.update(self._sample())
         return stats
+
+    def _sample(self) -> ReplayBatch:
+        c = self.config
+        if not c.prioritized:
+            return self.buffer.sample(c.batch_size, self.rng)
+        beta = c.per_beta + min(self.env_steps / c.per_beta_steps, 1.0) * (1.0 - c.per_beta)
+        return self.buffer.sample_prioritized(c.batch_size, self.rng, c.per_alpha, beta)
 
     def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool) -> None:
         """n-step: a transition enters the buffer once n rewards follow it or its episode ends,
@@ -174,7 +204,12 @@ class DQNLearner:
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
 
         q_taken = q.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
-        td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
+        if batch.weights is None:
+            td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
+        else:  # prioritized replay: importance-weighted, priorities from the new TD errors
+            errors = q_taken - td_target
+            td_loss = (batch.weights * errors.square()).mean()
+            self.buffer.update_priorities(batch.index, errors.detach().numpy())
         loss, causal_terms = td_loss, {}
         if causal is not None:  # CGRL: paper eq. 29, A* = the online network's greedy action
             from cgrl_sumo.learn.causal.objective import causal_objective
