@@ -15,6 +15,7 @@ from cgrl_sumo.config import RunConfig, split_settings
 from cgrl_sumo.errors import ConfigError, InputError
 from cgrl_sumo.learn.presets import LEARNER_PRESETS, MODELS
 from cgrl_sumo.mdp.policies import POLICIES
+from cgrl_sumo.sim.scenario import TASKS
 
 
 def _print_json(obj) -> None:
@@ -250,9 +251,8 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from cgrl_sumo.learn.evaluate import evaluate
-
     from cgrl_sumo.config import split_settings
+    from cgrl_sumo.learn.evaluate import evaluate
 
     _, overrides = split_settings(args.set)
     report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress,
@@ -283,6 +283,25 @@ def cmd_plot(args) -> int:
         print(f"wrote {plot_sweep(first, out, window=args.window)}")
         return 0
     print(f"wrote {plot_runs([Path(d) for d in args.run_dirs], out, window=args.window)}")
+    return 0
+
+
+def cmd_frontier(args) -> int:
+    from pathlib import Path
+
+    from cgrl_sumo.experiments.frontier import frontier
+    from cgrl_sumo.sim.backends import check_backend
+
+    check_backend(args.backend, "--backend")
+    if args.workers < 1 or args.episodes < 1:
+        raise InputError("--workers/--episodes: must be >= 1")
+    for task in args.tasks:
+        from cgrl_sumo.sim.scenario import resolve_path
+
+        resolve_path(task)
+    for figure in frontier(args.sweeps, Path(args.out), args.tasks, args.episodes, Path(args.cache) if args.cache else None,
+                           args.workers, args.backend, tuple(args.distances), tuple(args.horizons), progress=not args.no_progress):
+        print(f"wrote {figure} and {figure.with_suffix('.md')}")
     return 0
 
 
@@ -397,6 +416,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sweep(sub)
     _add_evaluate(sub)
     _add_plot(sub)
+    _add_frontier(sub)
     _add_inspect(sub)
     return parser
 
@@ -533,6 +553,24 @@ def _add_plot(sub) -> None:
     p.add_argument("--out", default=None, help="PNG path (default: <first run>/curves.png)")
     p.add_argument("--window", type=int, default=50, help="smoothing window in episodes")
     p.set_defaults(func=cmd_plot)
+
+
+def _add_frontier(sub) -> None:
+    from cgrl_sumo.experiments.frontier import DISTANCES, HORIZONS
+
+    p = sub.add_parser("frontier", help="C.R. against A.V. and arrival: the gap rule over a grid, constant, sumo and "
+                       "every learner of the sweeps, on the same held-out episodes (frontier-<task>.png/.md)")
+    p.add_argument("sweeps", nargs="*", help="sweep folders, or LABEL=FOLDER (their results.csv)")
+    p.add_argument("--tasks", nargs="+", default=list(TASKS))
+    p.add_argument("--episodes", type=int, default=2000, help="held-out episodes per rule point (the sweep's --eval-episodes)")
+    p.add_argument("--out", default="docs/figures", help="folder of the figures and tables")
+    p.add_argument("--cache", default=None, help="folder of the rule points' JSON (default: runs/frontier-cache); a rerun reuses them")
+    p.add_argument("--workers", type=int, default=1, help="processes for the rule points, one SUMO each")
+    p.add_argument("--backend", default="sumo")
+    p.add_argument("--distances", nargs="+", type=float, default=list(DISTANCES), help="[m] the gap rule's safe distances")
+    p.add_argument("--horizons", nargs="+", type=float, default=list(HORIZONS), help="[s] the gap rule's horizons")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_frontier)
 
 
 def _add_inspect(sub) -> None:

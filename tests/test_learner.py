@@ -202,7 +202,7 @@ def test_prioritized_sampling_is_proportional_with_normalised_weights():
 
     buffer = ReplayBuffer(10, N)
     rng = np.random.default_rng(0)
-    for k in range(4):
+    for _ in range(4):
         buffer.add(graph(3, rng), 0, 0.0, graph(3, rng), False, 0.95)
     buffer.priority[:4] = [1.0, 3.0, 0.0, 4.0]  # alpha 1: drawn 1/8, 3/8, never, 4/8
     batch = buffer.sample_prioritized(40_000, rng, alpha=1.0, beta=1.0)

@@ -1,0 +1,217 @@
+"""The frontier of what the observation allows (issue 17): per task, C.R. against A.V. (and
+arrival) of the ``gap`` rule over a grid of its safe distance and horizon, of ``constant``
+and ``sumo``, and of every learner cell of one or more sweeps with its seed spread, all on
+the same held-out episodes (the seeds of ``evaluate --seed 0``).
+
+The rule's points are cached as one JSON each under ``cache`` (a rerun computes only the
+missing ones, so the command resumes); they run over ``workers`` spawned processes, one SUMO
+each (default ``runs/frontier-cache``). ``cgrl-sumo frontier SWEEP ... --out docs/figures`` writes ``frontier-<task>.png`` and
+``frontier-<task>.md`` (every point as a table row).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.files import write_json, write_text
+from cgrl_sumo.sim.scenario import TASKS
+
+DISTANCES = (2.0, 3.0, 4.5, 6.0)  # [m] the gap rule's safe distance
+HORIZONS = (2.5, 4.0, 6.0)  # [s] its prediction horizon
+KEYS = ("collision_pct", "collision_pct_ci95", "arrival_pct", "avg_speed", "avg_reward")
+
+
+@dataclass(frozen=True)
+class Point:
+    """One policy's reading on a task: a rule setting, a reference or a learner over seeds."""
+
+    kind: str  # "gap", "reference" or "learner"
+    label: str
+    collision_pct: float
+    avg_speed: float
+    arrival_pct: float
+    collision_spread: float = 0.0  # learners: half the min-max range over seeds; the rule: the 95 % CI
+    speed_spread: float = 0.0
+    seeds: int = 1
+    eval_episodes: int = 0
+
+
+def _rule_job(task: str, policy: str, distance: float, horizon: float, episodes: int, backend: str) -> dict:
+    """One rule point (top level: it runs in a spawned process)."""
+    from cgrl_sumo.mdp.env import make_env
+    from cgrl_sumo.mdp.policies import GapAcceptance, ego_driver, make_policy
+    from cgrl_sumo.mdp.rollout import eval_episode_seed, run_episodes, summarize
+    from cgrl_sumo.sim.scenario import load_scenario
+
+    scenario = load_scenario(task)
+    chosen = GapAcceptance(scenario, horizon=horizon, safe_distance=distance) if policy == "gap" else make_policy(policy, scenario, backend)
+    env = make_env(backend=backend, scenario=scenario, ego_driver=ego_driver(policy))
+    try:
+        summary = summarize(run_episodes(env, chosen, [eval_episode_seed(0, i) for i in range(episodes)]))
+    finally:
+        env.close()
+    return {k: summary[k] for k in KEYS} | {"task": task, "policy": policy, "distance": distance, "horizon": horizon,
+                                             "episodes": episodes, "backend": backend}
+
+
+def _job_name(task: str, policy: str, distance: float, horizon: float, episodes: int, backend: str) -> str:
+    setting = f"_d{distance:g}_h{horizon:g}" if policy == "gap" else ""
+    return f"{backend}__{Path(task).stem}__{policy}{setting}__n{episodes}.json"
+
+
+def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS,
+                workers: int = 1, progress: bool = True) -> dict[str, list[dict]]:
+    """The rule grid and the references per task, computed where not cached."""
+    import multiprocessing
+    import sys
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    cache.mkdir(parents=True, exist_ok=True)
+    jobs = []
+    for task in tasks:
+        jobs += [(task, "gap", d, h, episodes, backend) for d in distances for h in horizons]
+        jobs += [(task, p, 0.0, 0.0, episodes, backend) for p in ("constant", "sumo") if p != "sumo" or backend == "sumo"]
+    todo = [job for job in jobs if not (cache / _job_name(*job)).is_file()]
+    if progress and todo:
+        print(f"frontier: {len(jobs) - len(todo)} of {len(jobs)} points cached, {len(todo)} to run on {workers} process(es)",
+              file=sys.stderr, flush=True)
+    if workers == 1:
+        for k, job in enumerate(todo):
+            write_json(cache / _job_name(*job), _rule_job(*job))
+            if progress:
+                print(f"frontier: {k + 1}/{len(todo)} {_job_name(*job)}", file=sys.stderr, flush=True)
+    elif todo:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(_rule_job, *job): job for job in todo}
+            for k, future in enumerate(as_completed(futures)):
+                write_json(cache / _job_name(*futures[future]), future.result())
+                if progress:
+                    print(f"frontier: {k + 1}/{len(todo)} {_job_name(*futures[future])}", file=sys.stderr, flush=True)
+    by_task: dict[str, list[dict]] = {}
+    for job in jobs:
+        by_task.setdefault(job[0], []).append(json.loads((cache / _job_name(*job)).read_text()))
+    return by_task
+
+
+def learner_points(sweeps: list[tuple[str, Path]], task: str) -> list[Point]:
+    """Every learner of the sweeps on a task, mean over its finished seeds, spread = half the
+    min-max range."""
+    points = []
+    for label, sweep in sweeps:
+        path = sweep / "results.csv"
+        if not path.is_file():
+            raise InputError(f"{path}: sweep: results.csv not found (run the sweep first)")
+        with path.open() as stream:
+            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and Path(r["task"]).stem == Path(task).stem]
+        for model in dict.fromkeys(r["model"] for r in rows):
+            mine = [r for r in rows if r["model"] == model]
+            cr = [float(r["collision_pct"]) for r in mine]
+            av = [float(r["avg_speed"]) for r in mine]
+            arrival = [float(r["arrival_pct"]) for r in mine]
+            points.append(Point("learner", f"{label}: {model}" if label else model, sum(cr) / len(cr), sum(av) / len(av),
+                                sum(arrival) / len(arrival), (max(cr) - min(cr)) / 2, (max(av) - min(av)) / 2, len(mine),
+                                int(mine[0]["eval_episodes"])))
+    return points
+
+
+def rule_front(points: list[Point]) -> list[Point]:
+    """The non-dominated rule points (no other is both safer and faster), by speed."""
+    front = [p for p in points if not any(q.collision_pct <= p.collision_pct and q.avg_speed >= p.avg_speed
+                                          and (q.collision_pct, q.avg_speed) != (p.collision_pct, p.avg_speed) for q in points)]
+    return sorted(front, key=lambda p: p.avg_speed)
+
+
+def front_at(front: list[Point], speed: float) -> float:
+    """The front's C.R. at an A.V., linearly between its points (NaN outside them)."""
+    for a, b in zip(front, front[1:]):
+        if a.avg_speed <= speed <= b.avg_speed:
+            t = (speed - a.avg_speed) / (b.avg_speed - a.avg_speed) if b.avg_speed > a.avg_speed else 0.0
+            return a.collision_pct + t * (b.collision_pct - a.collision_pct)
+    return math.nan
+
+
+def _points_of(rows: list[dict]) -> tuple[list[Point], list[Point]]:
+    rules, references = [], []
+    for r in rows:
+        if r["policy"] == "gap":
+            rules.append(Point("gap", f"gap {r['distance']:g} m / {r['horizon']:g} s", r["collision_pct"], r["avg_speed"],
+                               r["arrival_pct"], r["collision_pct_ci95"], 0.0, 1, r["episodes"]))
+        else:
+            references.append(Point("reference", r["policy"], r["collision_pct"], r["avg_speed"], r["arrival_pct"],
+                                    r["collision_pct_ci95"], 0.0, 1, r["episodes"]))
+    return rules, references
+
+
+def plot_frontier(task: str, rules: list[Point], references: list[Point], learners: list[Point], out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cgrl_sumo.experiments.plot import save_figure
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    front = rule_front(rules)
+    for ax, (key, name) in zip(axes, (("avg_speed", "A.V. m/s"), ("arrival_pct", "arrival %"))):
+        ax.scatter([getattr(p, key) for p in rules], [p.collision_pct for p in rules], c="0.55", s=18, label="gap rule (distance / horizon)")
+        for p in rules:
+            ax.annotate(p.label.removeprefix("gap "), (getattr(p, key), p.collision_pct), fontsize=6, color="0.4",
+                        xytext=(3, 2), textcoords="offset points")
+        if key == "avg_speed":
+            ax.plot([p.avg_speed for p in front], [p.collision_pct for p in front], color="0.55", lw=1, ls="--", label="the rule's front")
+        for p, marker in zip(references, ("s", "D")):
+            ax.scatter(getattr(p, key), p.collision_pct, marker=marker, s=40, color="k", label=p.label, zorder=3)
+        for p in learners:
+            xerr = p.speed_spread if key == "avg_speed" else None
+            ax.errorbar(getattr(p, key), p.collision_pct, xerr=xerr, yerr=p.collision_spread, fmt="o", ms=5, capsize=2,
+                        label=f"{p.label} ({p.seeds} seed{'s' if p.seeds > 1 else ''}, n={p.eval_episodes})", zorder=4)
+        ax.set(xlabel=name, ylabel="C.R. %", title=f"{Path(task).stem}: C.R. against {name}")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=6, loc="upper left")
+    episodes = rules[0].eval_episodes if rules else 0
+    fig.suptitle(f"{Path(task).stem}: the gap rule's grid, references and learners on the same {episodes} held-out episodes "
+                 "(learners: mean over seeds, bars half the seed range)", fontsize=9)
+    return save_figure(fig, out, dpi=110)
+
+
+def frontier_table(task: str, rules: list[Point], references: list[Point], learners: list[Point]) -> str:
+    front = rule_front(rules)
+    lines = [f"# Frontier on {Path(task).stem}", "",
+             "C.R. / A.V. / arrival on the held-out episodes of `evaluate --seed 0`; `front C.R.` is the gap rule's "
+             "front at the point's A.V. (linear between its points; blank outside them).", "",
+             "| policy | kind | seeds | episodes | C.R. % | +- | A.V. m/s | arrival % | front C.R. at its A.V. |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for p in references + sorted(rules, key=lambda p: p.avg_speed) + learners:
+        at = front_at(front, p.avg_speed)
+        lines.append(f"| {p.label} | {p.kind} | {p.seeds} | {p.eval_episodes} | {p.collision_pct:.2f} | {p.collision_spread:.2f} | "
+                     f"{p.avg_speed:.2f} | {p.arrival_pct:.1f} | {'' if math.isnan(at) else f'{at:.2f}'} |")
+    return "\n".join(lines) + "\n"
+
+
+def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episodes: int = 2000, cache: Path | None = None,
+             workers: int = 1, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS, progress: bool = True) -> list[Path]:
+    """Writes frontier-<task>.png and .md for each task; returns the figures' paths."""
+    labelled = []
+    for item in sweeps:
+        label, sep, path = item.partition("=")
+        labelled.append((label if sep else "", Path(path if sep else item)))
+    for _, path in labelled:
+        if not (path / "results.csv").is_file():
+            raise InputError(f"{path / 'results.csv'}: sweep: results.csv not found (run the sweep first)")
+    tasks = list(tasks or TASKS)
+    cache = Path(cache) if cache else Path("runs") / "frontier-cache"  # beside the runs: never in the figures' folder
+    rows = rule_points(tasks, episodes, cache, backend, distances, horizons, workers, progress)
+    written = []
+    Path(out).mkdir(parents=True, exist_ok=True)
+    for task in tasks:
+        rules, references = _points_of(rows[task])
+        learners = learner_points(labelled, task)
+        stem = Path(task).stem
+        write_text(Path(out) / f"frontier-{stem}.md", frontier_table(task, rules, references, learners))
+        written.append(plot_frontier(task, rules, references, learners, Path(out) / f"frontier-{stem}.png"))
+    return written

@@ -1,0 +1,49 @@
+"""The frontier command: the rule grid on held-out episodes (cached, resumed), the front's
+maths, and the learners of a sweep beside them."""
+
+import csv
+import math
+
+import pytest
+
+from cgrl_sumo.experiments.frontier import Point, front_at, rule_front
+
+
+def _p(cr, av):
+    return Point("gap", f"{cr}/{av}", cr, av, 80.0)
+
+
+@pytest.mark.unit
+def test_front_keeps_the_non_dominated_points_and_interpolates():
+    points = [_p(4, 6.0), _p(10, 7.0), _p(12, 6.5), _p(20, 9.0), _p(25, 8.0)]
+    front = rule_front(points)
+    assert [(p.collision_pct, p.avg_speed) for p in front] == [(4, 6.0), (10, 7.0), (20, 9.0)]
+    assert front_at(front, 8.0) == pytest.approx(15.0) and front_at(front, 6.5) == pytest.approx(7.0)
+    assert math.isnan(front_at(front, 9.5)) and math.isnan(front_at(front, 5.0))
+
+
+def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    columns = ["kind", "model", "task", "seed", "backend", "collision_pct", "arrival_pct", "avg_reward", "avg_speed",
+               "crossing_time", "train_episodes", "eval_episodes", "wall_time"]
+    with (sweep / "results.csv").open("w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(columns)
+        for seed, (cr, av) in enumerate(((10.0, 7.0), (14.0, 7.4))):  # two seeds of one learner
+            writer.writerow(["model", "gcn-gat-d3qn", "left", seed, "sumo", cr, 70.0, 6.0, av, 5.0, 1000, 2000, 100.0])
+    args = ["frontier", f"mine={sweep}", "--tasks", "left", "--episodes", "6", "--distances", "3", "6", "--horizons", "4",
+            "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "figures"), "--workers", "2"]
+    done = cli(*args)
+    assert done.returncode == 0, done.stderr
+    assert "4 to run on 2 process(es)" in done.stderr
+    assert (tmp_path / "figures" / "frontier-left.png").stat().st_size > 10_000
+    table = (tmp_path / "figures" / "frontier-left.md").read_text()
+    assert "| mine: gcn-gat-d3qn | learner | 2 | 2000 | 12.00 | 2.00 | 7.20 |" in table  # mean and half range over seeds
+    assert "gap 3 m / 4 s" in table and "| constant | reference |" in table and "| sumo | reference |" in table
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 4
+    again = cli(*args)
+    assert again.returncode == 0 and "to run" not in again.stderr  # every point cached: nothing simulated again
+    missing = cli("frontier", str(tmp_path / "nowhere"), "--tasks", "left", "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "x"))
+    assert missing.returncode == 2 and "results.csv" in missing.stderr and "Traceback" not in missing.stderr
+    assert not (tmp_path / "x").exists()
