@@ -305,6 +305,18 @@ def cmd_frontier(args) -> int:
     return 0
 
 
+def cmd_budget(args) -> int:
+    from pathlib import Path
+
+    from cgrl_sumo.experiments.budget import budget
+
+    if args.workers < 1 or args.episodes < 1:
+        raise InputError("--workers/--episodes: must be >= 1")
+    figure = budget(args.runs, Path(args.out), args.episodes, args.workers, progress=not args.no_progress)
+    print(f"wrote {figure} and {figure.with_suffix('.md')}")
+    return 0
+
+
 def cmd_inspect(args) -> int:
     if args.relevance:
         return _relevance(args)
@@ -417,6 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_evaluate(sub)
     _add_plot(sub)
     _add_frontier(sub)
+    _add_budget(sub)
     _add_inspect(sub)
     return parser
 
@@ -571,6 +584,17 @@ def _add_frontier(sub) -> None:
     p.add_argument("--horizons", nargs="+", type=float, default=list(HORIZONS), help="[s] the gap rule's horizons")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_frontier)
+
+
+def _add_budget(sub) -> None:
+    p = sub.add_parser("budget", help="held-out C.R. and A.V. against training episodes, from the snapshots runs kept "
+                       "(train/sweep --set run.snapshots=\"250 500\"); PNG and a table beside it")
+    p.add_argument("runs", nargs="+", help="run folders or sweep folders")
+    p.add_argument("--episodes", type=int, default=2000, help="held-out episodes per point (cached in each run's evaluation/)")
+    p.add_argument("--workers", type=int, default=1, help="processes per evaluation, one SUMO each")
+    p.add_argument("--out", default="budget.png", help="PNG path; the table is written beside it as .md")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_budget)
 
 
 def _add_inspect(sub) -> None:

@@ -361,11 +361,15 @@ class RunConfig:
     checkpoint_every: int = 100  # [episodes] between checkpoints
     torch_threads: int = 1  # small graphs run 40-70x slower on 2 threads here (README)
     out: str = "runs"  # parent folder of run folders
+    # [episodes] keep the online network's weights after each of these many episodes
+    # (snapshots/episode-NNNNNN.pt, ~0.1 MB each): `cgrl-sumo budget` evaluates them (budget curves)
+    snapshots: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         _require(1 <= self.episodes < 1_000_000, "episodes", "must be in [1, 1000000) (episode seeds are seed * 1e6 + episode)")
         _require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
         _require(self.torch_threads >= 1, "torch_threads", "must be >= 1")
+        _require(all(k >= 1 for k in self.snapshots), "snapshots", f"episode counts must be >= 1, got {self.snapshots}")
         # training env seeds are seed * 1e6 + episode; evaluation seeds start at 5e8
         _require(0 <= self.seed < 500, "seed", f"must be in [0, 500) so training and evaluation seeds stay disjoint, got {self.seed}")
 

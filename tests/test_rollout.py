@@ -95,3 +95,37 @@ def test_evaluate_on_other_traffic_records_it_and_refuses_a_misfit(tmp_path, cli
         assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
         assert len(done.stderr.strip().splitlines()) == 1
     assert sorted((run_dir / "evaluation").iterdir()) == before
+
+
+def test_snapshots_feed_budget_curves(tmp_path, cli):
+    """run.snapshots keeps the online weights after those episodes; evaluate(snapshot=K) acts
+    with them (not the final ones); `cgrl-sumo budget` evaluates each once and reuses it."""
+    import torch
+
+    from cgrl_sumo.learn.evaluate import evaluate, load_policy
+    from cgrl_sumo.learn.runs import make_train_config, snapshot_path
+    from cgrl_sumo.learn.train import Trainer
+
+    config = make_train_config("gcn-dqn", {"scenario": "right", "episodes": 6, "out": str(tmp_path), "snapshots": (2, 4)},
+                               {"learner.learning_starts": 2, "learner.batch_size": 2})
+    run_dir = Trainer.create(config, progress=False).run()
+    assert sorted(p.name for p in (run_dir / "snapshots").iterdir()) == ["episode-000002.pt", "episode-000004.pt"]
+    early, final = load_policy(run_dir, 2), load_policy(run_dir)
+    assert early.episode == 2 and final.episode == 6
+    weight = lambda policy: next(iter(policy.q.state_dict().values()))
+    assert not torch.equal(weight(early), weight(final))  # trained on between the two
+    saved = torch.load(snapshot_path(run_dir, 2), weights_only=False)["learner"]["q_online"]
+    assert all(torch.equal(saved[k], v) for k, v in early.q.state_dict().items())
+    report = evaluate(run_dir, episodes=2, progress=False, snapshot=2)
+    assert report["trained_episodes"] == 2 and report["saved_to"].endswith("sumo__seed0__n2__ep2.json")
+
+    out = tmp_path / "figures" / "budget.png"
+    done = cli("budget", str(run_dir), "--episodes", "2", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    table = out.with_suffix(".md").read_text()
+    assert [line.split(" | ")[2] for line in table.splitlines() if line.startswith("| gcn-dqn")] == ["2", "4", "6"]
+    assert "after 4 episodes" in done.stderr and "after 2 episodes" not in done.stderr  # ep2 was evaluated above
+    again = cli("budget", str(run_dir), "--episodes", "2", "--out", str(out))
+    assert again.returncode == 0 and "held-out episodes" not in again.stderr
+    bad = cli("budget", str(tmp_path / "figures"), "--out", str(tmp_path / "b.png"))
+    assert bad.returncode == 2 and "neither a run" in bad.stderr and not (tmp_path / "b.png").exists()

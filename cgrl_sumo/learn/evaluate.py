@@ -12,7 +12,7 @@ from cgrl_sumo.config import TrainConfig
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_json
 from cgrl_sumo.learn.qnetwork import QNetwork
-from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario
+from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario, snapshot_path
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.graph import feature_names
 from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
@@ -28,15 +28,17 @@ class LoadedPolicy(NamedTuple):
     episode: int  # training episodes behind the checkpoint
 
 
-def load_policy(run_dir: Path) -> LoadedPolicy:
-    """The run's online Q-network in eval mode, its TrainConfig and config.json."""
+def load_policy(run_dir: Path, snapshot: int | None = None) -> LoadedPolicy:
+    """The run's online Q-network in eval mode, its TrainConfig and config.json; from the
+    snapshot after ``snapshot`` episodes (``run.snapshots``) instead of the last checkpoint."""
     config, saved = read_run_config(run_dir)
-    state = load_checkpoint(Path(run_dir) / CHECKPOINT)
+    path = Path(run_dir) / CHECKPOINT if snapshot is None else snapshot_path(run_dir, snapshot)
+    state = load_checkpoint(path)
     q = QNetwork(config.model, config.causal, in_features=len(feature_names(run_scenario(saved).graph)))
     try:
         q.load_state_dict(state["learner"]["q_online"])
     except (KeyError, RuntimeError) as error:
-        raise InputError(f"{Path(run_dir) / CHECKPOINT}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
+        raise InputError(f"{path}: checkpoint: does not match config.json ({str(error).splitlines()[0]})") from None
     q.eval()
     return LoadedPolicy(q, config, saved, int(state["episode"]))
 
@@ -65,10 +67,11 @@ def evaluation_scenario(saved: dict, scenario: str | None = None, overrides: dic
     return target
 
 
-def _evaluation_name(backend: str, seed: int, episodes: int, scenario: Scenario, saved: dict, overrides: dict | None) -> str:
-    """``<backend>__seed<S>__n<E>.json`` on the run's own scenario; another task and the
-    overrides are part of the name, so evaluations on other traffic never overwrite it."""
-    parts = [f"{backend}__seed{seed}__n{episodes}"]
+def _evaluation_name(backend: str, seed: int, episodes: int, scenario: Scenario, saved: dict, overrides: dict | None,
+                     snapshot: int | None = None) -> str:
+    """``<backend>__seed<S>__n<E>.json`` on the run's own scenario; a snapshot, another task
+    and the overrides are part of the name, so no evaluation overwrites another."""
+    parts = [f"{backend}__seed{seed}__n{episodes}"] + ([f"ep{snapshot}"] if snapshot is not None else [])
     if scenario.path != Path(saved["scenario_path"]):
         parts.append(scenario.task)
     parts += [f"{key.replace('__', '.')}={value}" for key, value in sorted((overrides or {}).items())]
@@ -76,16 +79,17 @@ def _evaluation_name(backend: str, seed: int, episodes: int, scenario: Scenario,
 
 
 def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True,
-             workers: int = 1, scenario: str | None = None, overrides: dict | None = None) -> dict:
+             workers: int = 1, scenario: str | None = None, overrides: dict | None = None, snapshot: int | None = None) -> dict:
     """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/. ``workers`` > 1
     splits the episodes over that many processes, one SUMO each (the same episodes and the
     same results: each episode depends on its seed only); a sweep cell keeps 1.
     ``scenario`` and ``overrides`` evaluate on other traffic than training's
-    (:func:`evaluation_scenario`); both are recorded in the report and its file name."""
+    (:func:`evaluation_scenario`); both are recorded in the report and its file name.
+    ``snapshot`` evaluates the weights kept after that many training episodes."""
     run_dir = Path(run_dir)
     if workers < 1:
         raise InputError(f"--workers {workers}: must be >= 1")
-    policy = load_policy(run_dir)
+    policy = load_policy(run_dir, snapshot)
     config, saved, trained = policy.config, policy.saved, policy.episode
     target = evaluation_scenario(saved, scenario, overrides)
     torch.set_num_threads(config.run.torch_threads)
@@ -108,7 +112,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
         if workers == 1:
             results = _run_seeds(policy, backend, seeds, target, tick)
         else:
-            results = _run_seeds_in_processes(run_dir, backend, seeds, workers, target, tick)
+            results = _run_seeds_in_processes(run_dir, backend, seeds, workers, target, tick, snapshot)
     finally:
         if bar is not None:
             bar.close()
@@ -127,7 +131,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     }
     out = run_dir / "evaluation"
     out.mkdir(exist_ok=True)
-    path = out / _evaluation_name(backend, seed, episodes, target, saved, overrides)
+    path = out / _evaluation_name(backend, seed, episodes, target, saved, overrides, snapshot)
     write_json(path, report)
     report["saved_to"] = str(path)
     return report
@@ -142,14 +146,15 @@ def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: S
         env.close()
 
 
-def _worker_share(run_dir: str, backend: str, seeds: list[int], scenario: Scenario) -> list:
+def _worker_share(run_dir: str, backend: str, seeds: list[int], scenario: Scenario, snapshot: int | None) -> list:
     """One worker process's share of an evaluation (top level, so it pickles for spawn)."""
-    policy = load_policy(Path(run_dir))
+    policy = load_policy(Path(run_dir), snapshot)
     torch.set_num_threads(policy.config.run.torch_threads)
     return _run_seeds(policy, backend, seeds, scenario)
 
 
-def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], workers: int, scenario: Scenario, tick) -> list:
+def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], workers: int, scenario: Scenario, tick,
+                            snapshot: int | None = None) -> list:
     """The episodes in chunks over ``workers`` spawned processes (libsumo: one simulation per
     process), returned in the order of ``seeds``."""
     import multiprocessing
@@ -159,7 +164,7 @@ def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], worke
     chunks = [seeds[i : i + size] for i in range(0, len(seeds), size)]
     results = []
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        for future in as_completed([pool.submit(_worker_share, str(run_dir), backend, chunk, scenario) for chunk in chunks]):
+        for future in as_completed([pool.submit(_worker_share, str(run_dir), backend, chunk, scenario, snapshot) for chunk in chunks]):
             for result in future.result():
                 results.append(result)
                 tick(result)

@@ -125,6 +125,11 @@ def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:
     return config, saved
 
 
+def snapshot_path(run_dir: Path, episode: int) -> Path:
+    """Where a run keeps its online weights after ``episode`` episodes (``run.snapshots``)."""
+    return Path(run_dir) / "snapshots" / f"episode-{episode:06d}.pt"
+
+
 def save_checkpoint(state: dict, run_dir: Path) -> None:
     """Atomic: written beside, then renamed over the previous checkpoint."""
     import torch

@@ -19,6 +19,7 @@ import torch
 
 from cgrl_sumo.config import TrainConfig, override
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.files import replace_with
 from cgrl_sumo.learn.learner import DQNLearner
 from cgrl_sumo.learn.runs import (
     CAUSAL_COLUMNS,
@@ -32,6 +33,7 @@ from cgrl_sumo.learn.runs import (
     run_name,
     save_checkpoint,
     scenario_of,
+    snapshot_path,
     start_log,
     truncate_log,
     write_config,
@@ -144,6 +146,14 @@ class Trainer:
             self.run_dir,
         )
 
+    def save_snapshot(self) -> Path:
+        """The online network's weights now, for budget curves (:func:`snapshot_path`)."""
+        path = snapshot_path(self.run_dir, self.episode)
+        path.parent.mkdir(exist_ok=True)
+        replace_with(path, lambda tmp: torch.save({"learner": {"q_online": self.learner.q_online.state_dict()},
+                                                   "episode": self.episode, "version": __version__}, tmp))
+        return path
+
     # ------------------------------------------------------------------ loop
 
     def run(self) -> Path:
@@ -176,6 +186,8 @@ class Trainer:
                         ret=f"{row['return']:.2f}", cr=f"{100 * np.mean(recent_crashes):.0f}%",
                         eps=f"{row['epsilon']:.2f}", upd_s=f"{(learner.updates - updates_before) / elapsed:.0f}",
                     )
+                if self.episode in config.run.snapshots:
+                    self.save_snapshot()
                 if self.episode % config.run.checkpoint_every == 0 or self.episode == config.run.episodes:
                     self.save_checkpoint()
         except KeyboardInterrupt:

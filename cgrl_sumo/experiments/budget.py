@@ -1,0 +1,122 @@
+"""Budget curves (issue 17): held-out C.R. and A.V. against training episodes, from the
+weight snapshots a run keeps (``--set run.snapshots="250 500 1000 2000"``) and its final
+checkpoint. Each point is an ordinary ``evaluate`` of one snapshot (saved in the run's
+``evaluation/`` folder as ``<backend>__seed0__n<E>__ep<K>.json``, so a rerun reuses it).
+
+``cgrl-sumo budget SWEEP_OR_RUN ... --episodes 2000 --out docs/figures/budget-left.png``
+writes the figure and a markdown table beside it: per model and task, the mean over its
+runs (seeds) at each budget, the band their min-max.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.files import write_text
+
+
+def run_folders(paths: list[str]) -> list[Path]:
+    """Run folders: the given ones, or every run of a sweep folder."""
+    runs = []
+    for item in paths:
+        path = Path(item)
+        if (path / "sweep.json").is_file():
+            runs += sorted(p.parent for p in (path / "runs").glob("*/config.json"))
+        elif (path / "config.json").is_file():
+            runs.append(path)
+        else:
+            raise InputError(f"{path}: run folder: neither a run (config.json) nor a sweep (sweep.json)")
+    if not runs:
+        raise InputError(f"{paths[0]}: sweep: holds no runs yet")
+    return runs
+
+
+def _budgets(run_dir: Path) -> list[int | None]:
+    """The snapshots a run kept, then None for its last checkpoint."""
+    snaps = sorted(int(p.stem.removeprefix("episode-")) for p in (run_dir / "snapshots").glob("episode-*.pt"))
+    return snaps + [None]
+
+
+def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: bool = True) -> list[dict]:
+    """One row per (run, budget): evaluated now unless its report exists."""
+    from cgrl_sumo.learn.evaluate import evaluate
+    from cgrl_sumo.learn.runs import load_checkpoint, read_run_config
+
+    rows = []
+    for run_dir in runs:
+        config, saved = read_run_config(run_dir)
+        final = int(load_checkpoint(run_dir / "checkpoint.pt")["episode"])
+        for snapshot in _budgets(run_dir):
+            trained = final if snapshot is None else snapshot
+            if snapshot is not None and snapshot >= final:
+                continue  # the last checkpoint is the same weights
+            name = f"{config.run.backend}__seed0__n{episodes}" + ("" if snapshot is None else f"__ep{snapshot}") + ".json"
+            path = run_dir / "evaluation" / name
+            if path.is_file():
+                report = json.loads(path.read_text())
+            else:
+                if progress:
+                    print(f"budget: {run_dir.name} after {trained} episodes: {episodes} held-out episodes", file=sys.stderr, flush=True)
+                report = evaluate(run_dir, episodes=episodes, progress=False, workers=workers, snapshot=snapshot)
+            rows.append({"run": run_dir.name, "model": config.run.model, "task": saved["scenario"]["task"], "seed": config.run.seed,
+                         "trained_episodes": trained, "collision_pct": report["collision_pct"],
+                         "arrival_pct": report["arrival_pct"], "avg_speed": report["avg_speed"], "eval_episodes": episodes})
+    return rows
+
+
+def _groups(rows: list[dict]) -> dict[tuple[str, str], dict[int, list[dict]]]:
+    groups: dict[tuple[str, str], dict[int, list[dict]]] = {}
+    for r in rows:
+        groups.setdefault((r["model"], r["task"]), {}).setdefault(r["trained_episodes"], []).append(r)
+    return groups
+
+
+def budget_table(rows: list[dict]) -> str:
+    lines = ["# Budget curves", "", f"Held-out C.R. / A.V. / arrival ({rows[0]['eval_episodes']} episodes, the seeds of "
+             "`evaluate --seed 0`) against training episodes; mean over runs, min-max beside.", "",
+             "| model | task | training episodes | runs | C.R. % | C.R. min-max | A.V. m/s | arrival % |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for (model, task), by_budget in _groups(rows).items():
+        for trained in sorted(by_budget):
+            group = by_budget[trained]
+            cr = [r["collision_pct"] for r in group]
+            mean = lambda key, group=group: sum(r[key] for r in group) / len(group)
+            lines.append(f"| {model} | {task} | {trained} | {len(group)} | {sum(cr) / len(cr):.2f} | {min(cr):.2f}-{max(cr):.2f} | "
+                         f"{mean('avg_speed'):.2f} | {mean('arrival_pct'):.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_budget(rows: list[dict], out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cgrl_sumo.experiments.plot import save_figure
+
+    fig, (ax_cr, ax_av) = plt.subplots(1, 2, figsize=(11, 4))
+    for (model, task), by_budget in _groups(rows).items():
+        budgets = sorted(by_budget)
+        for ax, key in ((ax_cr, "collision_pct"), (ax_av, "avg_speed")):
+            values = [[r[key] for r in by_budget[b]] for b in budgets]
+            mean = [sum(v) / len(v) for v in values]
+            line, = ax.plot(budgets, mean, marker="o", label=f"{model}, {task} ({max(len(v) for v in values)} runs)")
+            ax.fill_between(budgets, [min(v) for v in values], [max(v) for v in values], color=line.get_color(), alpha=0.15)
+    ax_cr.set(xlabel="training episodes", ylabel="held-out C.R. %", xscale="log", title="C.R. against budget")
+    ax_av.set(xlabel="training episodes", ylabel="held-out A.V. m/s", xscale="log", title="A.V. against budget")
+    for ax in (ax_cr, ax_av):
+        ax.grid(alpha=0.3)
+    ax_cr.legend(fontsize=7)
+    return save_figure(fig, out, dpi=110)
+
+
+def budget(paths: list[str], out: Path, episodes: int = 2000, workers: int = 1, progress: bool = True) -> Path:
+    """Evaluates every snapshot of the runs (or sweeps) and writes the figure and its table."""
+    rows = budget_points(run_folders(paths), episodes, workers, progress)
+    out = Path(out)
+    figure = plot_budget(rows, out)
+    write_text(out.with_suffix(".md"), budget_table(rows))
+    return figure
