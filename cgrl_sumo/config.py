@@ -227,7 +227,8 @@ class GraphConfig:
 
 
 ENCODERS = ("gcn", "gat", "gcn-gat")
-MASKS = ("paper", "gate")  # CausalConfig.mask
+MASKS = ("paper", "gate", "supervised", "oracle")  # CausalConfig.mask
+PRIVILEGED_MASKS = ("supervised", "oracle")  # read SUMO's relevance labels (training; the oracle also at evaluation)
 READOUTS = ("mean", "ego-mean")  # ModelConfig.readout
 
 
@@ -277,9 +278,16 @@ class CausalConfig:
     #   on the layer-normalised [z_c,i | z_c,j] gives p_ij, so its scale is its own and not
     #   ||Z_c||'s; training samples a relaxed Bernoulli(p_ij) (binary concrete), evaluation
     #   uses p_ij; the regulariser is KL(Bernoulli(p) || Bernoulli(gate_prior)) per edge.
+    # - "supervised": the gate trained with an auxiliary binary cross-entropy of the ego's
+    #   p_0j to SUMO's relevance labels (stored with each transition at collection; learning
+    #   with privileged information): nothing privileged at evaluation. SUMO backend only.
+    # - "oracle": no VGAE; the ego's edges are exactly SUMO's relevant HVs (info["relevant"]),
+    #   HV-HV edges as the graph rule gives them. Privileged at training AND evaluation: the
+    #   upper bound of any mask, not a method. SUMO backend only.
     # The default, "gate" with lambda_info 0, measured best (docs/RESULTS.md); the paper's
     # CGRL is mask="paper", lambda_info=1 (runs written before this option read as that).
     mask: str = "gate"
+    lambda_supervised: float = 1.0  # weight of the supervised mask's BCE to the relevance labels
     gate_prior: float = 0.7  # r: the gate's prior keep-probability (GSAT's default r = 0.7)
     lambda_gate: float = 1.0  # weight of the gate's KL(Bernoulli(p) || Bernoulli(r)) (GSAT's 1); in place of lambda_2
     gate_temperature: float = 1.0  # binary-concrete temperature of the training samples
@@ -291,7 +299,7 @@ class CausalConfig:
         n_causal = int(round(self.latent * self.causal_fraction))
         _require(0 < n_causal < self.latent, "causal_fraction", "leaves an empty z_causal or z_spurious")
         _require(self.vgae_hidden >= 1, "vgae_hidden", "must be >= 1")
-        _non_negative(self, "beta", "lambda_info", "lambda_vgae", "lambda_sparsity", "lambda_gate")
+        _non_negative(self, "beta", "lambda_info", "lambda_vgae", "lambda_sparsity", "lambda_gate", "lambda_supervised")
         _require(self.alpha > 0 and self.alpha != 1.0, "alpha", "must be > 0 and != 1")
         _require(self.mask in MASKS, "mask", f"must be one of {MASKS}, got {self.mask!r}")
         _require(0.0 < self.gate_prior < 1.0, "gate_prior", "must be in (0, 1)")

@@ -27,8 +27,9 @@ def _positions(features: np.ndarray, scenario) -> np.ndarray:
 
 def _mask_label(config) -> str:
     """How A_c was decoded, as the figure should say it."""
-    mask = config.causal.mask
-    return "gate(Z_c) * A, GSAT-style edge gate" if mask == "gate" else "sigmoid(Z_c Z_c^T) * A, the paper's mask"
+    labels = {"gate": "gate(Z_c) * A, GSAT-style edge gate", "supervised": "gate(Z_c) * A, gate trained on SUMO's relevance labels",
+              "paper": "sigmoid(Z_c Z_c^T) * A, the paper's mask"}
+    return labels[config.causal.mask]
 
 
 def _state_at(q, backend: str, scenario, episode_seed: int, step: int) -> dict:

@@ -25,7 +25,7 @@ import torch
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import json_clean, write_json
 from cgrl_sumo.learn.nn.layers import as_batch
-from cgrl_sumo.learn.runs import run_scenario
+from cgrl_sumo.learn.runs import privileged_env, run_scenario
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.graph import kinematics
 from cgrl_sumo.mdp.rollout import episode_steps, eval_episode_seed
@@ -78,7 +78,7 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
     gat_layers = [layer for name in ("gat_a", "gat_b") if (layer := getattr(q.encoder, name, None)) is not None]
     for layer in gat_layers:
         layer.keep_attention = True
-    env = make_env(backend="sumo", scenario=run_scenario(loaded.saved), relevance=True)
+    env = make_env(backend="sumo", scenario=run_scenario(loaded.saved), **(privileged_env(loaded.config, training=False) | {"relevance": True}))
     rows, policy, rng = _Rows(), greedy_policy(q), np.random.default_rng(seed)
     try:
         for episode in range(episodes):

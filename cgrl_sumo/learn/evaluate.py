@@ -12,7 +12,7 @@ from cgrl_sumo.config import TrainConfig
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_json
 from cgrl_sumo.learn.qnetwork import QNetwork
-from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, read_run_config, run_scenario, snapshot_path
+from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, privileged_env, read_run_config, run_scenario, snapshot_path
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.graph import feature_names
 from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
@@ -139,7 +139,8 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
 
 def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Scenario, tick=None) -> list:
     """The greedy policy's episodes on ``seeds``, in this process (one SUMO)."""
-    env = make_env(backend=backend, scenario=scenario)
+    # no labels at evaluation: only the oracle (an upper bound, not a method) reads SUMO's relevance
+    env = make_env(backend=backend, scenario=scenario, **privileged_env(policy.config, training=False))
     try:
         return run_episodes(env, greedy_policy(policy.q), seeds, tick)
     finally:

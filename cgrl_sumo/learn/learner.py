@@ -32,6 +32,7 @@ class ReplayBatch(NamedTuple):
     discount: Tensor  # (B,) gamma^k, k the number of rewards summed in ``rewards`` (n-step)
     weights: Tensor | None = None  # (B,) importance-sampling weights (prioritized replay), else None
     index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
+    relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
 
 
 class ReplayBuffer:
@@ -52,11 +53,15 @@ class ReplayBuffer:
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.discount = np.zeros(capacity, dtype=np.float32)
         self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
+        self.relevant = np.zeros((capacity, N), dtype=np.uint8)  # privileged labels of obs' rows (supervised mask only)
         self.max_priority = 1.0
 
-    def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float) -> None:
-        """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them."""
+    def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
+            relevant: np.ndarray | None = None) -> None:
+        """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them;
+        ``relevant`` the (N,) relevance labels of obs' rows when the learner trains on them."""
         i = self.position
+        self.relevant[i] = 0 if relevant is None else relevant
         self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
@@ -95,9 +100,10 @@ class ReplayBuffer:
             next_adjacency=t(self.next_adjacency[index]).float(),
             terminated=t(self.terminated[index]),
             discount=t(self.discount[index]),
+            relevant=t(self.relevant[index]),
         )
 
-    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority")
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority", "relevant")
 
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
@@ -110,7 +116,7 @@ class ReplayBuffer:
         self.size, self.position = int(state["size"]), int(state["position"])
         self.max_priority = float(state.get("max_priority", 1.0))
         for k in self.ARRAYS:
-            getattr(self, k)[: self.size] = state[k] if k in state else (1.0 if k == "priority" else gamma)
+            getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
 
 
 class UpdateStats(NamedTuple):
@@ -156,10 +162,11 @@ class DQNLearner:
         return self.greedy(obs)
 
     def observe(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool,
-                truncated: bool) -> UpdateStats | None:
+                truncated: bool, relevant: np.ndarray | None = None) -> UpdateStats | None:
         """Stores a transition and runs the updates when they are due (the last one's stats).
-        ``truncated`` ends the episode too: its pending n-step transitions enter the buffer."""
-        self._store(obs, action, reward, next_obs, terminated, truncated)
+        ``truncated`` ends the episode too: its pending n-step transitions enter the buffer.
+        ``relevant``: obs' relevance labels (stored for causal.mask=supervised)."""
+        self._store(obs, action, reward, next_obs, terminated, truncated, relevant)
         self.env_steps += 1
         c = self.config
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
@@ -175,18 +182,19 @@ class DQNLearner:
         beta = c.per_beta + min(self.env_steps / c.per_beta_steps, 1.0) * (1.0 - c.per_beta)
         return self.buffer.sample_prioritized(c.batch_size, self.rng, c.per_alpha, beta)
 
-    def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool) -> None:
+    def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool,
+               relevant: np.ndarray | None = None) -> None:
         """n-step: a transition enters the buffer once n rewards follow it or its episode ends,
         with their discounted sum, the state n steps on and gamma^k for the k summed. The
         pending observations are held by reference (the env builds fresh arrays each step)."""
         n, gamma = self.config.n_step, self.config.gamma
-        self.pending.append((obs, action, reward))
+        self.pending.append((obs, action, reward, relevant))
         done = terminated or truncated
         while self.pending and (len(self.pending) == n or done):
             k = len(self.pending)  # rewards summed: n, or fewer at the episode's end
-            ret = sum(r * gamma**i for i, (_, _, r) in enumerate(self.pending))
-            first_obs, first_action, _ = self.pending.popleft()
-            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma**k)
+            ret = sum(r * gamma**i for i, (_, _, r, _) in enumerate(self.pending))
+            first_obs, first_action, _, first_relevant = self.pending.popleft()
+            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma**k, first_relevant)
             if not done:
                 break
 
@@ -214,7 +222,7 @@ class DQNLearner:
         if causal is not None:  # CGRL: paper eq. 29, A* = the online network's greedy action
             from cgrl_sumo.learn.causal.objective import causal_objective
 
-            objective, causal_terms = causal_objective(causal, q.detach().argmax(1), self.causal_config)
+            objective, causal_terms = causal_objective(causal, q.detach().argmax(1), self.causal_config, batch.relevant)
             loss = td_loss + self.causal_config.beta * objective
 
         self.optimizer.zero_grad(set_to_none=True)

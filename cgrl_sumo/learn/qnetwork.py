@@ -122,7 +122,7 @@ class QNetwork(nn.Module):
         super().__init__()
         self.config = config
         self.vgae = None
-        if config.causal:
+        if config.causal and (causal or CausalConfig()).mask != "oracle":  # the oracle's A_c is the observation's (privileged) A
             self.vgae = CausalVGAE(in_features, causal or CausalConfig())
         self.encoder = GraphEncoder(config, in_features)
         self.head = QHead(config, n_actions)

@@ -23,7 +23,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from cgrl_sumo.config import SCENARIO_SECTIONS, TrainConfig, build, override, to_dict
+from cgrl_sumo.config import PRIVILEGED_MASKS, SCENARIO_SECTIONS, TrainConfig, build, override, to_dict
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import replace_with, write_text
 from cgrl_sumo.learn.presets import MODEL_PRESETS, learner_preset, preset
@@ -54,10 +54,11 @@ def model_name(config: TrainConfig) -> str:
     """The model the resolved flags describe: a preset name when they match one (so a
     ``cgrl`` preset with ``model.causal=false`` is named ``gcn-gat-d3qn``), else the flags."""
     flags = (config.model.encoder, config.model.dueling, config.learner.double, config.model.causal)
+    privileged = f"-{config.causal.mask}" if config.model.causal and config.causal.mask in PRIVILEGED_MASKS else ""
     for name, fields in MODEL_PRESETS.items():
         model, learner = fields["model"], fields["learner"]
         if (model["encoder"], model["dueling"], learner["double"], model.get("causal", False)) == flags:
-            return name
+            return name + privileged  # cgrl-oracle, cgrl-supervised: labelled wherever the run is named
     encoder, dueling, double, causal = flags
     head = "d3qn" if dueling and double else "dueling-dqn" if dueling else "double-dqn" if double else "dqn"
     return f"{encoder}{'-causal' if causal else ''}-{head}"
@@ -125,6 +126,13 @@ def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:
     return config, saved
 
 
+def privileged_env(config: TrainConfig, training: bool = True) -> dict:
+    """make_env's privileged options of a run: SUMO's relevance labels for the supervised
+    mask (training only) and the oracle's edges (training and evaluation)."""
+    mask = config.causal.mask if config.model.causal else ""
+    return {"relevance": training and mask == "supervised", "oracle_edges": mask == "oracle"}
+
+
 def snapshot_path(run_dir: Path, episode: int) -> Path:
     """Where a run keeps its online weights after ``episode`` episodes (``run.snapshots``)."""
     return Path(run_dir) / "snapshots" / f"episode-{episode:06d}.pt"
@@ -154,7 +162,10 @@ def load_checkpoint(path: Path) -> dict:
 
 
 def columns_of(config: TrainConfig) -> tuple[str, ...]:
-    return EPISODE_COLUMNS + (CAUSAL_COLUMNS if config.model.causal else ())
+    """episodes.csv's columns: CGRL adds its causal terms, the supervised mask its BCE."""
+    if not config.model.causal:
+        return EPISODE_COLUMNS
+    return EPISODE_COLUMNS + CAUSAL_COLUMNS + (("supervised",) if config.causal.mask == "supervised" else ())
 
 
 def start_log(run_dir: Path, columns: tuple[str, ...]) -> None:

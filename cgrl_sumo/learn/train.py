@@ -17,18 +17,19 @@ from typing import Any
 import numpy as np
 import torch
 
-from cgrl_sumo.config import TrainConfig, override
+from cgrl_sumo.config import PRIVILEGED_MASKS, TrainConfig, override
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import replace_with
 from cgrl_sumo.learn.learner import DQNLearner
 from cgrl_sumo.learn.runs import (
-    CAUSAL_COLUMNS,
     CHECKPOINT,
     CONFIG,
+    EPISODE_COLUMNS,
     LOG,
     FolderLock,
     columns_of,
     load_checkpoint,
+    privileged_env,
     read_run_config,
     run_name,
     save_checkpoint,
@@ -52,6 +53,9 @@ class Trainer:
         self.config, self.run_dir, self.progress = config, Path(run_dir), progress
         self.scenario_overrides = scenario_overrides or {}
         check_backend(config.run.backend)
+        if config.model.causal and config.causal.mask in PRIVILEGED_MASKS and config.run.backend != "sumo":
+            raise InputError(f"causal.mask={config.causal.mask}: reads SUMO's relevance labels, which the {config.run.backend} "
+                             "backend does not have; use --backend sumo")
         self.scenario = scenario_of(config, self.scenario_overrides)
         torch.set_num_threads(config.run.torch_threads)
         from cgrl_sumo.mdp.graph import feature_names
@@ -158,7 +162,7 @@ class Trainer:
 
     def run(self) -> Path:
         config, learner = self.config, self.learner
-        env = make_env(backend=config.run.backend, scenario=self.scenario)
+        env = make_env(backend=config.run.backend, scenario=self.scenario, **privileged_env(config))
         bar = _progress_bar(config.run.episodes, self.episode, self.progress, self.run_dir.name)
         recent_crashes: deque[bool] = deque(maxlen=100)
         recent_arrivals: deque[bool] = deque(maxlen=100)
@@ -206,14 +210,16 @@ class Trainer:
     def _run_episode(self, env) -> dict[str, Any]:
         learner = self.learner
         total, speeds, losses, td_losses = 0.0, [], [], []
-        causal_sums: dict[str, list[float]] = {k: [] for k in CAUSAL_COLUMNS}
+        causal_sums: dict[str, list[float]] = {k: [] for k in self.columns[len(EPISODE_COLUMNS):]}
         epsilon, info = learner.epsilon(), {}
         penalty = self.config.learner.collision_penalty
         seed = train_episode_seed(self.config.run.seed, self.episode)
+        labels = self.config.model.causal and self.config.causal.mask == "supervised"  # stored with each transition
         for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng):
             epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
             trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises
-            stats = learner.observe(step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated)
+            stats = learner.observe(step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated,
+                                    step.obs_info.get("relevant") if labels else None)
             if stats is not None:
                 losses.append(stats.loss)
                 td_losses.append(stats.td_loss)

@@ -49,15 +49,24 @@ class IntersectionEnv(gym.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS}
 
     def __init__(self, scenario: Scenario, backend="sumo", gui: bool = False, seed: int | None = None,
-                 ego_driver: str = "agent", relevance: bool = False, render_mode: str | None = None):
-        """``backend`` is a name (``sumo``, ``highway``) or a backend object built on ``scenario``."""
+                 ego_driver: str = "agent", relevance: bool = False, render_mode: str | None = None,
+                 oracle_edges: bool = False):
+        """``backend`` is a name (``sumo``, ``highway``) or a backend object built on ``scenario``.
+        ``oracle_edges`` (``causal.mask=oracle``, privileged): the adjacency's ego row and
+        column are SUMO's relevant HVs instead of the graph rule's (relevance on)."""
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode: {render_mode!r} is not supported (allowed: None, {', '.join(map(repr, RENDER_MODES))})")
         self.render_mode = render_mode
         self.scenario = scenario
         self.backend = make_backend(backend, scenario, gui=gui, ego_driver=ego_driver) if isinstance(backend, str) else backend
         self.backend_name = self.backend.name
-        self.relevance = relevance
+        self.relevance = relevance or oracle_edges
+        self.oracle_edges = oracle_edges
+        if oracle_edges and self.backend.relevant_ids() is None:
+            from cgrl_sumo.errors import InputError
+
+            raise InputError(f"causal.mask=oracle: the {self.backend_name} backend has no ground truth of which HVs "
+                             "constrain the ego (SUMO's relevance); use --backend sumo")
         N = scenario.graph.rows
         self.observation_space = spaces.Dict(
             {
@@ -97,7 +106,7 @@ class IntersectionEnv(gym.Env):
             self._last["crashed"] = False
             if self.render_mode == "human":  # gymnasium: human mode renders at reset and step
                 self.render()
-        return obs, self._add_relevance(info)
+        return self._oracle(obs, self._add_relevance(info))
 
     def step(self, action):
         target = self._ladder.apply(int(action), self._speed)
@@ -128,7 +137,8 @@ class IntersectionEnv(gym.Env):
             self._last["crashed"] = flags.crashed
             if self.render_mode == "human":
                 self.render()
-        return obs, reward, terminated, truncated, self._add_relevance(info)
+        obs, info = self._oracle(obs, self._add_relevance(info))
+        return obs, reward, terminated, truncated, info
 
     def _observe(self, vehicles) -> dict[str, np.ndarray]:
         graph = build_graph(vehicles, self.scenario.graph, self.scenario.env, self._path)
@@ -171,6 +181,16 @@ class IntersectionEnv(gym.Env):
             self._window.set_data(frame)
         plt.pause(1.0 / RENDER_FPS)
 
+    def _oracle(self, obs: dict, info: dict) -> tuple[dict, dict]:
+        """The oracle's adjacency: ego row and column = info["relevant"] (privileged)."""
+        if self.oracle_edges:
+            relevant = info["relevant"].astype(np.float32)
+            obs["adjacency"][0, :] = relevant
+            obs["adjacency"][:, 0] = relevant
+            if self.render_mode is not None:
+                self._last["adjacency"] = obs["adjacency"]
+        return obs, info
+
     def _add_relevance(self, info: dict) -> dict:
         ids = self.backend.relevant_ids() if self.relevance else None
         if ids is not None:
@@ -196,6 +216,7 @@ def make_env(
     ego_driver: str = "agent",
     relevance: bool = False,
     render_mode: str | None = None,
+    oracle_edges: bool = False,
     **overrides: Any,
 ) -> IntersectionEnv:
     """The intersection env on a backend and scenario (bundled task name or XML path).
@@ -211,4 +232,4 @@ def make_env(
     if overrides:
         scenario = scenario.with_overrides(**overrides)
     return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed, ego_driver=ego_driver, relevance=relevance,
-                           render_mode=render_mode)
+                           render_mode=render_mode, oracle_edges=oracle_edges)

@@ -5,7 +5,8 @@
 with lambda_info = 1 in the paper, and R the mask's regulariser: the paper's
 lambda_2 ||A_c||_1 / ||A||_1 (``mask="paper"``) or, for the ``gate`` mask, GSAT's
 information constraint lambda_gate * mean over observed edges of
-KL(Bernoulli(p_ij) || Bernoulli(r)). Z_c and Z_s are mean-pooled over present vehicles
+KL(Bernoulli(p_ij) || Bernoulli(r)), or for the ``supervised`` mask lambda_supervised *
+the BCE of the ego's gates to SUMO's relevance labels (:func:`supervised_loss`). Z_c and Z_s are mean-pooled over present vehicles
 (one sample per graph) and A* is the online network's greedy action (a delta kernel over
 action labels, no gradient).
 """
@@ -33,7 +34,18 @@ def information_terms(out: CausalOutputs, greedy_actions: Tensor, alpha: float) 
     return mi, cmi
 
 
-def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalConfig) -> tuple[Tensor, dict[str, float]]:
+def supervised_loss(out: CausalOutputs, relevant: Tensor) -> Tensor:
+    """The supervised mask's BCE of the ego's gates p_0j to SUMO's relevance labels, over the
+    ego's observed edges (the gate scores observed edges only). Shapes: relevant (B, N)."""
+    edges = (out.adjacency[:, 0] > 0).to(out.mu.dtype)  # (B, N) the ego's observed edges
+    p = out.edge_probability[:, 0].clamp(1e-6, 1.0 - 1e-6)  # (B, N)
+    y = relevant.to(p.dtype)
+    bce = -(y * torch.log(p) + (1.0 - y) * torch.log1p(-p))
+    return (bce * edges).sum() / edges.sum().clamp(min=1.0)
+
+
+def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalConfig,
+                     relevant: Tensor | None = None) -> tuple[Tensor, dict[str, float]]:
     """The bracket of eq. 29 and its terms as floats for the log: mi and cmi (only when
     lambda_info > 0: five eigendecompositions, ~2 ms of a ~38 ms update, are not spent on a
     log), sparsity (||A_c||_1 / ||A||_1), vgae, and spread (the std of p_ij over observed
@@ -51,6 +63,12 @@ def causal_objective(out: CausalOutputs, greedy_actions: Tensor, config: CausalC
     if config.mask == "gate":
         kl = (bernoulli_kl(out.edge_probability, config.gate_prior) * edges).sum() / n_edges.clamp(min=1.0)
         regulariser = config.lambda_gate * kl
+    elif config.mask == "supervised":  # in place of the KL: the labels say which edges to keep
+        if relevant is None:
+            raise ValueError("causal.mask=supervised needs the batch's relevance labels")
+        supervised = supervised_loss(out, relevant)
+        regulariser = config.lambda_supervised * supervised
+        terms["supervised"] = supervised.item()
     else:
         regulariser = config.lambda_sparsity * sparsity
     total = total + config.lambda_vgae * reconstruction + regulariser

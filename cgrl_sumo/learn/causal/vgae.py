@@ -70,7 +70,7 @@ class CausalVGAE(nn.Module):
         self.gcn = DenseGCNConv(in_features, config.vgae_hidden)
         self.gcn_mu = DenseGCNConv(config.vgae_hidden, config.latent)
         self.gcn_logvar = DenseGCNConv(config.vgae_hidden, config.latent)
-        self.gate = EdgeGate(config.causal_dim, config.gate_hidden, config.gate_prior) if config.mask == "gate" else None
+        self.gate = EdgeGate(config.causal_dim, config.gate_hidden, config.gate_prior) if config.mask in ("gate", "supervised") else None
         self.reset_parameters()
 
     def reset_parameters(self) -> None:
