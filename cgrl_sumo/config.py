@@ -182,7 +182,7 @@ class RewardConfig:
         _require(x1 > x0, "speed_range", f"needs x0 < x1, got {x0} {x1}")
 
 
-GRAPH_RULES = ("paper", "radius")
+GRAPH_RULES = ("paper", "radius", "conflict")
 FRAMES = ("absolute", "ego")  # GraphConfig.frame
 
 
@@ -194,6 +194,11 @@ class GraphConfig:
     north-south approach, misses most crossing traffic on the east-west road: 34 % of
     SUMO's junction foes within 40 m were adjacent to the ego). ``rule="radius"``: e_ij iff
     the centres are closer than ``radius``, which sees crossing traffic from every arm.
+    ``rule="conflict"``: HVs among themselves as the box; the ego linked to every HV on a
+    lane whose connection conflicts with the ego's path through the junction (the net's link
+    foes, read once with sumolib) within ``conflict_radius`` of the junction centre while the
+    ego has not yet reached its exit, and to the HVs ahead of it on its own lanes within that
+    distance: what an ego with a map could compute on the road, never SUMO's runtime relevance.
     """
 
     rows: int = 15  # N: ego + nearest N-1 vehicles
@@ -201,6 +206,7 @@ class GraphConfig:
     dx: float = 10.0  # [m] paper rule: edge iff |x_i - x_j| < dx ...
     dy: float = 30.0  # [m] ... and |y_i - y_j| < dy
     radius: float = 30.0  # [m] radius rule: edge iff the distance is below it
+    conflict_radius: float = 40.0  # [m] conflict rule: how far from the junction centre (or ahead of the ego) an HV is linked
     # Observation options (issue 17; docs/RESULTS.md "Learners at the frontier" measured each):
     # "absolute": x, y, vx, vy of every row in the junction's frame (the paper's); "ego": the
     # other rows relative to the ego (x_i - x_ego, ...), highway-env's Kinematics absolute=False.
@@ -220,7 +226,7 @@ class GraphConfig:
         _require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
         _require(self.rule in GRAPH_RULES, "rule", f"must be one of {GRAPH_RULES}, got {self.rule!r}")
         _require(self.frame in FRAMES, "frame", f"must be one of {FRAMES}, got {self.frame!r}")
-        _positive(self, "dx", "dy", "radius", "conflict_scale")
+        _positive(self, "dx", "dy", "radius", "conflict_scale", "conflict_radius")
 
 
 # --------------------------------------------------------------------------- learning

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 from cgrl_sumo.config import EnvConfig, GraphConfig
-from cgrl_sumo.mdp.graph import EgoPath, build_graph, feature_names, kinematics
+from cgrl_sumo.mdp.graph import EgoPath, Road, build_graph, feature_names, kinematics
 from cgrl_sumo.sim.vehicles import Vehicles
 
 ENV = EnvConfig()
 NORTH, WEST, SOUTH = math.pi / 2, math.pi, -math.pi / 2
 # a straight path north along x = 2 from y = -30 to y = 30; its stop line 22 m along it (y = -8)
 PATH = EgoPath(np.array([[2.0, -30.0], [2.0, 0.0], [2.0, 30.0]]), stop_line=22.0)
+ROAD = Road(PATH)
 
 
 def vehicles(rows, turns=None):
@@ -45,16 +46,16 @@ def test_map_features_measure_where_headings_cross_the_ego_path():
     graph = GraphConfig(map_features=True)
     # the ego at y = -10 on the path; an HV 18 m east of the path heading west at y = 5
     # crosses it 15 m ahead of the ego; one heading south at x = -2 never crosses x = 2
-    g = build_graph(vehicles([(2, -10, 9, NORTH), (20, 5, 8, WEST), (-2, 19, 8, SOUTH)]), graph, ENV, PATH)
+    g = build_graph(vehicles([(2, -10, 9, NORTH), (20, 5, 8, WEST), (-2, 19, 8, SOUTH)]), graph, ENV, ROAD)
     crosses, to_conflict, ego_to_conflict = g.features[:3, 7:10].T
     assert g.features[0, 8] == pytest.approx((22 - 20) / 50)  # the ego's row: 2 m to its stop line
     assert crosses.tolist() == [0, 1, 0]
     assert to_conflict[1] == pytest.approx(18 / 50) and ego_to_conflict[1] == pytest.approx(15 / 50)
     assert to_conflict[2] == 0 and ego_to_conflict[2] == 0
     # an HV that has passed the path (heading away from it) does not cross it either
-    away = build_graph(vehicles([(2, -10, 9, NORTH), (-10, 5, 8, WEST)]), graph, ENV, PATH)
+    away = build_graph(vehicles([(2, -10, 9, NORTH), (-10, 5, 8, WEST)]), graph, ENV, ROAD)
     assert away.features[1, 7] == 0
-    with pytest.raises(ValueError, match="ego's path"):
+    with pytest.raises(ValueError, match="Road.of"):
         build_graph(vehicles([(2, -10, 9, NORTH)]), graph, ENV)
 
 

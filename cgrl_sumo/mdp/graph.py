@@ -83,6 +83,27 @@ class EgoPath:
         return np.where(missing, np.nan, distance), np.where(missing, np.nan, arc)
 
 
+class Road(NamedTuple):
+    """The map knowledge the observation may use, read once from the net: the ego's path
+    (``map_features``) and the lanes that conflict with it (``rule="conflict"``)."""
+
+    path: EgoPath
+    conflicts: object | None = None  # sim.network.ConflictLanes
+
+    @classmethod
+    def of(cls, scenario) -> Road:
+        from cgrl_sumo.sim.network import conflict_lanes
+
+        conflicts = None
+        if scenario.graph.rule == "conflict":
+            conflicts = conflict_lanes(scenario.net_file, scenario.junction, scenario.ego.origin, scenario.ego.destination)
+        return cls(EgoPath.of(scenario), conflicts)
+
+
+def needs_road(graph: GraphConfig) -> bool:
+    return graph.map_features or graph.rule == "conflict"
+
+
 def _scale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     low, high = bounds
     return np.clip(2.0 * (values - low) / (high - low) - 1.0, -1.0, 1.0)
@@ -112,9 +133,12 @@ def kinematics(features: np.ndarray, graph: GraphConfig, env: EnvConfig) -> np.n
     return values
 
 
-def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, path: EgoPath | None = None) -> Graph:
+def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Road | None = None) -> Graph:
     """Features and adjacency of the N-row graph around the ego (row 0 of ``vehicles``);
-    ``path`` (the ego's, :meth:`EgoPath.of`) is needed for ``graph.map_features``."""
+    ``road`` (:meth:`Road.of` the scenario) is needed for ``graph.map_features`` and
+    ``graph.rule="conflict"``."""
+    if road is None and needs_road(graph):
+        raise ValueError("graph.map_features and graph.rule=conflict need the ego's path (Road.of(scenario))")
     N = graph.rows
     dx = vehicles.x - vehicles.x[0]
     dy = vehicles.y - vehicles.y[0]
@@ -142,9 +166,7 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, path: Eg
     features[:n, 6] = np.sin(vehicles.heading[rows])
     column = len(FEATURES)
     if graph.map_features:
-        if path is None:
-            raise ValueError("graph.map_features needs the ego's path (EgoPath.of(scenario))")
-        _map_features(features[:n, column : column + 3], x, y, vehicles.heading[rows], path, graph.conflict_scale)
+        _map_features(features[:n, column : column + 3], x, y, vehicles.heading[rows], road.path, graph.conflict_scale)
         column += 3
     if graph.intentions and vehicles.turns is not None:
         turns = vehicles.turns[rows]
@@ -153,12 +175,34 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, path: Eg
 
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
-    else:  # the paper's box
+    else:  # the paper's box (the conflict rule's HV-HV edges too)
         close = (np.abs(x[:, None] - x[None, :]) < graph.dx) & (np.abs(y[:, None] - y[None, :]) < graph.dy)  # (n, n)
+    if graph.rule == "conflict":
+        ego = _conflict_edges(vehicles, rows, road, graph.conflict_radius)
+        close[0, :], close[:, 0] = ego, ego
     np.fill_diagonal(close, False)
     adjacency = np.zeros((N, N), dtype=np.float32)
     adjacency[:n, :n] = close
     return Graph(features, adjacency, rows)
+
+
+def _conflict_edges(vehicles: Vehicles, rows: np.ndarray, road: Road, radius: float) -> np.ndarray:
+    """(n,) the ego's edges under the conflict rule (see GraphConfig)."""
+    if vehicles.lanes is None:
+        raise ValueError("graph.rule=conflict needs the vehicles' lanes (the backend reports them when the scenario asks)")
+    lanes = [vehicles.lanes[r] for r in rows]
+    x, y = vehicles.x[rows], vehicles.y[rows]
+    foe = np.array([lane in road.conflicts.foe_lanes for lane in lanes])
+    own = np.array([lane in road.conflicts.ego_lanes for lane in lanes])
+    near_junction = np.hypot(x, y) < radius  # the common frame's origin is the junction centre
+    past = lanes[0] in road.conflicts.exit_lanes  # the ego has crossed: no junction ahead, no foes left
+    edges = foe & near_junction & (not past)
+    if own[1:].any():  # ahead of the ego on its own lanes (its leaders), not its followers
+        ego_arc, _ = road.path.project(x[0], y[0])
+        arcs = np.array([road.path.project(x[k], y[k])[0] if own[k] else -np.inf for k in range(len(rows))])
+        edges |= own & (arcs > ego_arc) & (arcs - ego_arc < radius)
+    edges[0] = False
+    return edges
 
 
 def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray, path: EgoPath, scale: float) -> None:

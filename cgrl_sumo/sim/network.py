@@ -116,6 +116,62 @@ def route_turns(net_file: Path, junction: str) -> dict[tuple[str, str], int]:
     return turns
 
 
+@dataclass(frozen=True)
+class ConflictLanes:
+    """The lanes of a net that conflict with the ego's path through its junction (map
+    knowledge, read once: what ``graph.rule="conflict"`` links the ego to)."""
+
+    foe_lanes: frozenset[str]  # approach lanes with a connection that is a foe of the ego's, and those connections' internal lanes
+    ego_lanes: frozenset[str]  # the ego's own lanes: its approach lane, its internal lanes, its destination's lanes
+    exit_lanes: frozenset[str]  # its destination's lanes: once on them, no junction lies ahead of it
+    via: dict  # (entry lane, exit lane) -> the first internal lane of that connection (to map other simulators' lanes)
+
+
+def _via_chain(net, connection) -> list[str]:
+    lanes, via = [], connection.getViaLaneID()
+    while via:  # a junction may chain internal lanes
+        lanes.append(via)
+        outgoing = net.getLane(via).getOutgoing()
+        via = outgoing[0].getViaLaneID() if outgoing else ""
+    return lanes
+
+
+@lru_cache(maxsize=16)
+def conflict_lanes(net_file: Path, junction: str, origin: str, destination: str) -> ConflictLanes:
+    """From the junction's link foes (SUMO's request table, as sumolib reads it): every
+    incoming lane with a connection that conflicts with the ego's connection (crossing or
+    merging: ``areFoes``, or a prohibition either way), with the internal lanes of those
+    connections."""
+    net = sumolib_net(net_file)
+    node = net.getNode(junction)
+    lanes = net.getEdge(origin).getLanes()
+    lane = next((c for c in lanes if any(x.getTo().getID() == destination for x in c.getOutgoing())), lanes[0])
+    mine = [c for c in lane.getOutgoing() if c.getTo().getID() == destination]
+    if not mine:
+        raise InputError(f"{net_file}: net: no connection from {origin} to {destination} at {junction!r}")
+    ego_index = node.getLinkIndex(mine[0])
+    foes, via = set(), {}
+    for edge in node.getIncoming():
+        if edge.getFunction() == "internal":
+            continue
+        for candidate in edge.getLanes():
+            for connection in candidate.getOutgoing():
+                chain = _via_chain(net, connection)
+                if chain:
+                    via[(connection.getFromLane().getID(), connection.getToLane().getID())] = chain[0]
+                index = node.getLinkIndex(connection)
+                if connection.getDirection() == "t":  # a turnaround: no HV drives one (read_net's routes)
+                    continue
+                if index < 0 or index == ego_index or connection.getFromLane() is lane:
+                    continue
+                if node.areFoes(ego_index, index) or node.forbids(connection, mine[0]) or node.forbids(mine[0], connection):
+                    foes.add(candidate.getID())
+                    foes.update(chain)
+    exits = {x.getID() for x in net.getEdge(destination).getLanes()}
+    own = {lane.getID(), *_via_chain(net, mine[0])} | exits
+    return ConflictLanes(frozenset(foes), frozenset(own), frozenset(exits), via)
+
+
 @lru_cache(maxsize=16)
 def ego_path(net_file: Path, origin: str, destination: str) -> tuple[tuple[float, float], ...]:
     """Centre line of the ego's lane from the origin edge through the junction to the

@@ -142,6 +142,11 @@ class HighwayBackend:
         from cgrl_sumo.sim.network import route_turns
 
         self._turn_codes = route_turns(scenario.net_file, scenario.junction)  # the bundled net's, as highway-env's road mirrors it
+        self._via: dict = {}
+        if scenario.graph.rule == "conflict":
+            from cgrl_sumo.sim.network import conflict_lanes
+
+            self._via = conflict_lanes(scenario.net_file, scenario.junction, ego.origin, ego.destination).via
         self.ego = None
         self.demand = Demand(traffic, scenario.net)
         self._pending: list[tuple[str, str]] = []
@@ -289,7 +294,21 @@ class HighwayBackend:
         if self.scenario.graph.intentions:
             ego = self._turn_codes.get((self.scenario.ego.origin, self.scenario.ego.destination), -1)
             turns = [ego] + [getattr(v, "cgrl_turn", -1) for v in others]
-        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows, turns)
+        lanes = [self._sumo_lane(v.lane_index) for v in ordered] if self.scenario.graph.rule == "conflict" else None
+        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows, turns, lanes)
+
+    def _sumo_lane(self, lane_index) -> str:
+        """highway-env's lane index as the bundled SUMO net's lane id (approach, exit, or the
+        connection's internal lane), for the conflict graph."""
+        start, end, k = lane_index
+        arm = {str(c): a for a, c in CORNERS.items()}
+        if start.startswith("o") and end.startswith("ir"):
+            return f"{arm[start[1:]]}_in_{k}"
+        if start.startswith("il") and end.startswith("o"):
+            return f"{arm[start[2:]]}_out_{k}"
+        if start.startswith("ir") and end.startswith("il"):
+            return self._via.get((f"{arm[start[2:]]}_in_0", f"{arm[end[2:]]}_out_0"), "")
+        return ""
 
     def relevant_ids(self) -> None:
         """highway-env has no ground truth of who constrains the ego."""

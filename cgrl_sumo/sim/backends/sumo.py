@@ -105,6 +105,10 @@ class SumoBackend:
             self._turns["ego_route"] = codes.get((scenario.ego.origin, scenario.ego.destination), -1)
             self._ego_vars += (self.tc.VAR_ROUTE_ID,)
             self._hv_vars += (self.tc.VAR_ROUTE_ID,)
+        self._lanes = scenario.graph.rule == "conflict"  # the conflict graph reads each vehicle's lane
+        if self._lanes:
+            self._ego_vars += (self.tc.VAR_LANE_ID,)
+            self._hv_vars += (self.tc.VAR_LANE_ID,)
         self._rng = np.random.default_rng(0)
         self._hv_serial = 0
         self._time = 0.0
@@ -308,7 +312,8 @@ class SumoBackend:
         turns = None
         if self._turns is not None:  # an HV placed on its exit drives route x_<edge>: no turn left
             turns = [self._turns.get(values.get(tc.VAR_ROUTE_ID, ""), -1) for _, values in ordered]
-        return Vehicles.from_rows(ids, rows, turns)
+        lanes = [values.get(tc.VAR_LANE_ID, "") for _, values in ordered] if self._lanes else None
+        return Vehicles.from_rows(ids, rows, turns, lanes)
 
     def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
         """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of
