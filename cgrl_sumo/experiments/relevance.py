@@ -3,7 +3,7 @@
 ``cgrl-sumo inspect RUN --relevance`` plays the run's greedy policy on held-out episodes of
 the SUMO backend and, at every decision, scores each present HV row of the observation:
 
-- ``a_c``: CGRL's causal adjacency ``A_c[ego, j]`` (cgrl runs);
+- ``a_c``: CGRL's causal adjacency ``A_c[ego, j]`` (cgrl runs; the oracle's is SUMO's labels);
 - ``attention``: the GATv2 attention of the ego on ``j``, mean over heads and both GATv2
   layers (every model with a GAT encoder, cgrl included);
 - ``inverse_distance``: 1 / distance to the ego, a heuristic floor.
@@ -80,6 +80,7 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
         layer.keep_attention = True
     env = make_env(backend="sumo", scenario=run_scenario(loaded.saved), **(privileged_env(loaded.config, training=False) | {"relevance": True}))
     rows, policy, rng = _Rows(), greedy_policy(q), np.random.default_rng(seed)
+    oracle = privileged_env(loaded.config, training=False)["oracle_edges"]
     try:
         for episode in range(episodes):
             for step in episode_steps(env, policy, eval_episode_seed(seed, episode), rng):
@@ -90,8 +91,8 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
                 with torch.no_grad():
                     out = q.forward_with_causal(*as_batch(obs))
                 a = obs["adjacency"]
-                if out.causal is not None:
-                    a_c = out.causal.causal_adjacency[0].numpy()
+                a_c = out.causal.causal_adjacency[0].numpy() if out.causal is not None else a if oracle else None
+                if a_c is not None:  # the oracle's A_c is its (privileged) adjacency
                     rows.edge_weights += list(a_c[a > 0])  # A links present rows only
                     rows.scores["a_c"] += list(a_c[0, present])
                 if gat_layers:
