@@ -166,16 +166,17 @@ def plot_frontier(task: str, rules: list[Point], references: list[Point], learne
             ax.plot([p.avg_speed for p in front], [p.collision_pct for p in front], color="0.55", lw=1, ls="--", label="the rule's front")
         for p, marker in zip(references, ("s", "D")):
             ax.scatter(getattr(p, key), p.collision_pct, marker=marker, s=40, color="k", label=p.label, zorder=3)
-        for p in learners:
+        colours = [c for k, c in enumerate(plt.cm.tab10.colors) if k != 7] + list(plt.cm.Dark2.colors)  # never the rule's grey
+        for p, colour in zip(learners, colours * 3):
             xerr = p.speed_spread if key == "avg_speed" else None
-            ax.errorbar(getattr(p, key), p.collision_pct, xerr=xerr, yerr=p.collision_spread, fmt="o", ms=5, capsize=2,
+            ax.errorbar(getattr(p, key), p.collision_pct, xerr=xerr, yerr=p.collision_spread, fmt="o", ms=5, capsize=2, color=colour,
                         label=f"{p.label} ({p.seeds} seed{'s' if p.seeds > 1 else ''}, n={p.eval_episodes})", zorder=4)
         ax.set(xlabel=name, ylabel="C.R. %", title=f"{Path(task).stem}: C.R. against {name}")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=6, loc="upper left")
     episodes = rules[0].eval_episodes if rules else 0
-    fig.suptitle(f"{Path(task).stem}: the gap rule's grid, references and learners on the same {episodes} held-out episodes "
-                 "(learners: mean over seeds, bars half the seed range)", fontsize=9)
+    fig.suptitle(f"{Path(task).stem}: the gap rule's grid and references on {episodes} held-out episodes, learners on the first n "
+                 "of the same (mean over seeds, bars half the seed range)", fontsize=9)
     return save_figure(fig, out, dpi=110)
 
 

@@ -1,0 +1,72 @@
+"""The table of issue 18: does choosing the right neighbours help? One row per variant and
+task, over the seeds of its sweep: C.R., A.V., arrival (the sweep's 2000 held-out episodes,
+mean +- 95 % t-CI over seeds), and from `inspect --relevance` on 200 held-out episodes per
+run: the AUC of A_c against SUMO's relevance labels over all HV rows and over the rows
+adjacent to the ego, the share of relevant HVs adjacent to the ego, A_c's mean and spread.
+
+    python benchmarks/causal_premise.py "backbone, box=sweeps/a" "gate, box=sweeps/b" ... [--episodes 200]
+
+Each run's relevance report is cached as RUN/evaluation/relevance__n<E>.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+from cgrl_sumo.experiments.relevance import public, relevance
+from cgrl_sumo.files import write_json
+from cgrl_sumo.stats import mean_ci
+
+
+def _relevance(run_dir: Path, episodes: int) -> dict:
+    path = run_dir / "evaluation" / f"relevance__n{episodes}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    report = public(relevance(run_dir, episodes=episodes))
+    write_json(path, report)
+    return report
+
+
+def _fmt(values: list[float], digits: int = 1) -> str:
+    values = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    if not values:
+        return "n/a"
+    mean, ci = mean_ci(values)
+    return f"{mean:.{digits}f}" + ("" if math.isnan(ci) else f" +- {ci:.{digits}f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweeps", nargs="+", help="LABEL=SWEEP_FOLDER")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--models", nargs="*", default=None, help="only these models' rows (default: all)")
+    args = parser.parse_args()
+    print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
+          "relevant adjacent % | A_c mean | A_c spread |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for item in args.sweeps:
+        label, _, folder = item.rpartition("=")
+        with (Path(folder) / "results.csv").open() as stream:
+            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and (args.models is None or r["model"] in args.models)]
+        for task in dict.fromkeys(r["task"] for r in rows):
+            mine = [r for r in rows if r["task"] == task]
+            reports = []
+            for r in mine:
+                runs = sorted((Path(folder) / "runs").glob(f"sumo__{task}__*__s{r['seed']}"))
+                runs = [p for p in runs if json.loads((p / "result.json").read_text())["model"] == r["model"]] if runs else []
+                if runs:
+                    reports.append(_relevance(runs[0], args.episodes))
+            auc = [rep["auc"].get("a_c") for rep in reports]
+            auc_adj = [rep["auc_adjacent"].get("a_c") for rep in reports]
+            print(f"| {label} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
+                  f"{_fmt([float(r['avg_speed']) for r in mine], 2)} | {_fmt([float(r['arrival_pct']) for r in mine])} | "
+                  f"{_fmt(auc, 2)} | {_fmt(auc_adj, 2)} | {_fmt([rep['relevant_adjacent_pct'] for rep in reports])} | "
+                  f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
