@@ -334,9 +334,11 @@ class LearnerConfig:
     learning_starts: int = 200  # [env steps] before the first update
     train_frequency: int = 1  # [env steps] between two updates
     gradient_steps: int = 1  # updates each time one is due (replay ratio)
-    # Added to a collision step's reward in the replay only: the learner trains on r_c = -2 - 18
-    # = -20; logged and evaluated returns stay the scenario's (paper eq. 5). Table II: 0.
-    collision_penalty: float = -18.0
+    # Added to a collision step's reward in the replay only: the learner trains on r_c = -2 - 13
+    # = -15; logged and evaluated returns stay the scenario's (paper eq. 5). Table II: 0. With
+    # the bundled tasks' ego-frame map observation, -13 measured best at 3 seeds (-18, i.e.
+    # r_c -20, before it: docs/RESULTS.md "Learners at the frontier").
+    collision_penalty: float = -13.0
     n_step: int = 3  # n-step TD target: r_t + ... + gamma^(n-1) r_(t+n-1) + gamma^n Q(s_(t+n)) (Table II: 1)
     max_grad_norm: float = 10.0  # gradient clipping (0 disables)
     # Prioritized replay (Schaul et al. 2016, proportional): transition i is drawn with

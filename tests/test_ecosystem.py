@@ -254,7 +254,7 @@ def test_evaluation_uses_the_trained_weights(tmp_path, monkeypatch):
     evaluation.evaluate(trainer.run_dir, episodes=2, progress=False)
     (net,) = networks
     with torch.no_grad():
-        q = net(torch.rand(4, 15, 7), torch.zeros(4, 15, 15))
+        q = net(torch.rand(4, 15, trainer.learner.buffer.features.shape[-1]), torch.zeros(4, 15, 15))
     assert torch.allclose(q, torch.tensor([[0.0, 5.0, 0.0]]).expand(4, 3))
     assert actions and set(actions) == {1}  # accelerate at every decision: the checkpoint's policy
 

@@ -121,7 +121,7 @@ def test_highway_reports_the_same_turn_codes():
         assert state.turns[0] == route_turns(env.scenario.net_file, env.scenario.junction)[("s_in", "w_out")]
         assert set(state.turns[1:].tolist()) <= {-1, 0, 1, 2} and (state.turns[1:] >= 0).any()
         present = obs["features"][:, 0] > 0.5
-        assert (obs["features"][present][:, 7:].sum(1) <= 1).all()
+        assert (obs["features"][present][:, -3:].sum(1) <= 1).all()  # the intention columns come last
     finally:
         env.close()
 

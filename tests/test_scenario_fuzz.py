@@ -20,6 +20,8 @@ def mutate(text: str, rng: random.Random) -> str:
                        "random bytes", "truncate", "rename element"])
     attributes = list(ATTRIBUTE.finditer(text))
     elements = list(ELEMENT.finditer(text))
+    if not attributes or not elements:  # a first mutation (a truncation) left nothing to pick from
+        return text[: rng.randrange(len(text))] if text else text
     if kind == "drop attribute":
         m = rng.choice(attributes)
         return text[: m.start()] + text[m.end():]

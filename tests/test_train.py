@@ -53,7 +53,7 @@ def test_a_config_written_before_the_mask_option_reads_as_the_paper_mask(tmp_pat
     assert (config.causal.mask, config.causal.lambda_info) == ("paper", 1.0)
     assert (config.learner.n_step, config.learner.collision_penalty, config.model.readout) == (1, 0.0, "mean")
     assert CausalConfig().mask == "gate"  # today's default differs: the saved run keeps its own
-    assert (LearnerConfig().n_step, LearnerConfig().collision_penalty) == (3, -18.0)
+    assert (LearnerConfig().n_step, LearnerConfig().collision_penalty) == (3, -13.0)
     done = cli("evaluate", str(trainer.run_dir), "--episodes", "2", "--json")
     assert done.returncode == 0, done.stderr  # its checkpoint (no gate weights) loads
     checkpoint = trainer.run_dir / "checkpoint.pt"
@@ -282,3 +282,29 @@ def test_checkpoints_name_no_module_of_the_package(tmp_path):
     assert pickled and b"cgrl_sumo" not in pickled
     assert "cgrl_sumo." not in (run_dir / "config.json").read_text()  # the versions key is "cgrl_sumo", no module path
     assert Trainer.resume(run_dir, episodes=3, progress=False).run() == run_dir
+
+
+def test_a_run_keeps_its_observation_when_the_bundled_scenario_changes(tmp_path, cli):
+    """Runs written before the bundled tasks observed in the ego frame with map features
+    (config.json's scenario.graph without those fields) evaluate and resume on the paper's 7
+    columns they trained on, not on today's XML."""
+    config = make_train_config("gcn-dqn", {"episodes": 2, "out": str(tmp_path), "scenario": "right"},
+                               {"learner.learning_starts": 4, "learner.batch_size": 4})
+    trainer = Trainer.create(config, {"graph__frame": "absolute", "graph__map_features": "false"}, progress=False)
+    trainer.run()
+    path = trainer.run_dir / "config.json"
+    saved = json.loads(path.read_text())
+    saved["scenario_overrides"] = {}  # as written then: the bundled XML had no such fields
+    for field in ("frame", "map_features", "conflict_scale", "intentions", "conflict_radius"):
+        del saved["scenario"]["graph"][field]
+    path.write_text(json.dumps(saved))
+    from cgrl_sumo.learn.runs import run_scenario
+    from cgrl_sumo.mdp.graph import feature_names
+    from cgrl_sumo.sim.scenario import load_scenario
+
+    assert len(feature_names(load_scenario("right").graph)) == 10  # today's bundled observation
+    assert len(feature_names(run_scenario(saved).graph)) == 7  # the run's own
+    done = cli("evaluate", str(trainer.run_dir), "--episodes", "2", "--json")
+    assert done.returncode == 0, done.stderr
+    done = cli("train", "--resume", str(trainer.run_dir), "--episodes", "3", "--no-progress")
+    assert done.returncode == 0, done.stderr

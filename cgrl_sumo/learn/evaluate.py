@@ -16,7 +16,7 @@ from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, privileged_env, re
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.graph import feature_names
 from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
-from cgrl_sumo.sim.scenario import Scenario, load_scenario
+from cgrl_sumo.sim.scenario import Scenario
 
 
 class LoadedPolicy(NamedTuple):
@@ -50,15 +50,15 @@ def greedy_policy(q: QNetwork):
 
 def evaluation_scenario(saved: dict, scenario: str | None = None, overrides: dict | None = None) -> Scenario:
     """The scenario an evaluation runs on: the run's own, or ``scenario`` (a task name or XML
-    path) with the run's scenario overrides carried over, then ``overrides``
-    (``traffic__main_rate``) on top. Its observation must fit the run's network: the same
-    row count and feature columns (InputError naming the scenario file otherwise)."""
+    path) with the run's observation (its ``<graph>``) and scenario overrides carried over,
+    then ``overrides`` (``traffic__main_rate``) on top. Its observation must fit the run's
+    network: the same row count and feature columns (InputError naming the scenario file
+    otherwise)."""
     trained = run_scenario(saved)
     if scenario is None and not overrides:
         return trained
-    base = load_scenario(scenario) if scenario is not None else load_scenario(saved["scenario_path"])
-    merged = dict(saved.get("scenario_overrides") or {}) | dict(overrides or {})
-    target = base.with_overrides(**merged) if merged else base
+    base = run_scenario(saved, scenario) if scenario is not None else trained  # the run's graph and overrides carried over
+    target = base.with_overrides(**overrides) if overrides else base
     if target.graph.rows != trained.graph.rows:
         raise InputError(f"{target.path}: <graph> rows: {target.graph.rows} rows, the run's network was trained on {trained.graph.rows}")
     if feature_names(target.graph) != feature_names(trained.graph):

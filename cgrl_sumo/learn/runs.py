@@ -16,6 +16,7 @@ and the sweep read runs through this module.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import platform
@@ -23,7 +24,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from cgrl_sumo.config import PRIVILEGED_MASKS, SCENARIO_SECTIONS, TrainConfig, build, override, to_dict
+from cgrl_sumo.config import PRIVILEGED_MASKS, SCENARIO_SECTIONS, GraphConfig, TrainConfig, build, override, to_dict
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import replace_with, write_text
 from cgrl_sumo.learn.presets import MODEL_PRESETS, learner_preset, preset
@@ -76,9 +77,16 @@ def scenario_of(config: TrainConfig, scenario_overrides: dict) -> Scenario:
     return scenario.with_overrides(**scenario_overrides) if scenario_overrides else scenario
 
 
-def run_scenario(saved: dict) -> Scenario:
-    """The scenario a run was trained on (its file and overrides, from config.json)."""
-    scenario = load_scenario(saved["scenario_path"])
+def run_scenario(saved: dict, path: str | Path | None = None) -> Scenario:
+    """The scenario a run was trained on (its file and overrides, from config.json), or
+    ``path`` with the run's overrides. Its ``<graph>`` is always the one the run trained with
+    (config.json's values; fields added since read as their defaults, the paper's
+    observation), so the network's input stays what it learned on when a scenario file
+    changes (the bundled tasks' observation did)."""
+    scenario = load_scenario(path if path is not None else saved["scenario_path"])
+    graph = (saved.get("scenario") or {}).get("graph")
+    if isinstance(graph, dict):
+        scenario = dataclasses.replace(scenario, graph=build(GraphConfig, graph, prefix="graph."))
     overrides = saved.get("scenario_overrides") or {}
     return scenario.with_overrides(**overrides) if overrides else scenario
 

@@ -32,6 +32,7 @@ from cgrl_sumo.learn.runs import (
     privileged_env,
     read_run_config,
     run_name,
+    run_scenario,
     save_checkpoint,
     scenario_of,
     snapshot_path,
@@ -49,14 +50,16 @@ from cgrl_sumo.version import __version__
 class Trainer:
     """Runs (or resumes) one training run in its folder."""
 
-    def __init__(self, config: TrainConfig, run_dir: Path, scenario_overrides: dict | None = None, progress: bool = True):
+    def __init__(self, config: TrainConfig, run_dir: Path, scenario_overrides: dict | None = None, progress: bool = True,
+                 scenario=None):
+        """``scenario``: the one to train on (a resumed run's, from its config.json); else built from the config."""
         self.config, self.run_dir, self.progress = config, Path(run_dir), progress
         self.scenario_overrides = scenario_overrides or {}
         check_backend(config.run.backend)
         if config.model.causal and config.causal.mask in PRIVILEGED_MASKS and config.run.backend != "sumo":
             raise InputError(f"causal.mask={config.causal.mask}: reads SUMO's relevance labels, which the {config.run.backend} "
                              "backend does not have; use --backend sumo")
-        self.scenario = scenario_of(config, self.scenario_overrides)
+        self.scenario = scenario if scenario is not None else scenario_of(config, self.scenario_overrides)
         torch.set_num_threads(config.run.torch_threads)
         from cgrl_sumo.mdp.graph import feature_names
 
@@ -96,7 +99,7 @@ class Trainer:
             raise
         if episodes is not None:
             config = override(config, {"run.episodes": episodes})
-        trainer = cls(config, run_dir, saved.get("scenario_overrides", {}), progress)
+        trainer = cls(config, run_dir, saved.get("scenario_overrides", {}), progress, scenario=run_scenario(saved))
         trainer.lock = lock
         try:
             trainer.learner.load_state_dict(state["learner"])

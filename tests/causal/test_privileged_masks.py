@@ -63,7 +63,7 @@ def test_oracle_edges_are_the_relevance_labels_and_the_rest_is_the_box():
                 vehicles = oracle.backend.vehicles()
                 from cgrl_sumo.mdp.graph import build_graph
 
-                box = build_graph(vehicles, oracle.scenario.graph, oracle.scenario.env).adjacency
+                box = build_graph(vehicles, oracle.scenario.graph, oracle.scenario.env, oracle._road).adjacency
                 assert np.array_equal(obs["adjacency"][1:, 1:], box[1:, 1:])  # HV-HV edges as the graph rule gives them
                 checked += int(info["relevant"].any())
                 obs, _, terminated, truncated, info = oracle.step(2)

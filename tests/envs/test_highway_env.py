@@ -43,7 +43,8 @@ def test_same_ego_state_same_feature_row(make, task):
         assert h[5] == pytest.approx(0, abs=1e-3) and h[6] == pytest.approx(1, abs=1e-3)
         assert s[1] > 0 and h[1] > 0 and s[2] < 0 and h[2] < 0  # east lane of the south arm
         assert s[4] > 0 and h[4] > 0  # moving north
-        np.testing.assert_allclose(s, h, atol=0.006)  # 0.6 m, 0.12 m/s
+        np.testing.assert_allclose(s[:7], h[:7], atol=0.006)  # 0.6 m, 0.12 m/s
+        np.testing.assert_allclose(s[7:], h[7:], atol=0.012)  # map features: 0.6 m at their 50 m scale
 
 
 @pytest.mark.parametrize("task", ["left", "right"])
