@@ -44,6 +44,7 @@ def main() -> None:
     parser.add_argument("sweeps", nargs="+", help="LABEL=SWEEP_FOLDER")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--models", nargs="*", default=None, help="only these models' rows (default: all)")
+    parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
     args = parser.parse_args()
     print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
           "relevant adjacent % | A_c mean | A_c spread |")
@@ -51,18 +52,19 @@ def main() -> None:
     for item in args.sweeps:
         label, _, folder = item.rpartition("=")
         with (Path(folder) / "results.csv").open() as stream:
-            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and (args.models is None or r["model"] in args.models)]
-        for task in dict.fromkeys(r["task"] for r in rows):
-            mine = [r for r in rows if r["task"] == task]
+            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and (args.models is None or r["model"] in args.models)
+                    and (args.tasks is None or r["task"] in args.tasks)]
+        for model, task in dict.fromkeys((r["model"], r["task"]) for r in rows):
+            mine = [r for r in rows if r["task"] == task and r["model"] == model]
             reports = []
             for r in mine:
                 runs = sorted((Path(folder) / "runs").glob(f"sumo__{task}__*__s{r['seed']}"))
-                runs = [p for p in runs if json.loads((p / "result.json").read_text())["model"] == r["model"]] if runs else []
+                runs = [p for p in runs if json.loads((p / "result.json").read_text())["model"] == model]
                 if runs:
                     reports.append(_relevance(runs[0], args.episodes))
             auc = [rep["auc"].get("a_c") for rep in reports]
             auc_adj = [rep["auc_adjacent"].get("a_c") for rep in reports]
-            print(f"| {label} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
+            print(f"| {label}: {model} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
                   f"{_fmt([float(r['avg_speed']) for r in mine], 2)} | {_fmt([float(r['arrival_pct']) for r in mine])} | "
                   f"{_fmt(auc, 2)} | {_fmt(auc_adj, 2)} | {_fmt([rep['relevant_adjacent_pct'] for rep in reports])} | "
                   f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)
