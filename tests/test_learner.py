@@ -224,9 +224,9 @@ def test_prioritized_learner_sets_priorities_from_td_errors_and_checkpoints_them
     filled = learner.buffer.priority[: learner.buffer.size]
     assert (filled > 0).all() and len(set(np.round(filled, 6))) > 2  # updated from TD errors, not all at the max
     batch = learner._sample()
+    learner.buffer.priority[batch.index] = 123.0  # a sentinel: the update must replace each drawn slot's priority
     stats = learner.update(batch)
-    with torch.no_grad():  # the new priority of a drawn slot is |Q - target| + 1e-3 before the step
-        assert np.isfinite(stats.td_loss) and (learner.buffer.priority[batch.index] >= 1e-3).all()
+    assert np.isfinite(stats.td_loss) and (learner.buffer.priority[batch.index] != 123.0).all()
     state = learner.state_dict()
     fresh = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
     fresh.load_state_dict(state)
@@ -243,8 +243,11 @@ def test_beta_anneals_to_one():
     rng = np.random.default_rng(2)
     for _ in range(4):
         learner.buffer.add(graph(3, rng), 0, 0.0, graph(3, rng), False, 0.95)
-    learner.buffer.priority[:4] = [1.0, 2.0, 4.0, 8.0]
-    learner.env_steps = 100
-    weights = learner._sample().weights  # beta 1: weights 1/p normalised
-    index = learner._sample().index
-    assert weights.max() == pytest.approx(1.0) and index.shape == (4,)
+    priority = np.array([1.0, 2.0, 4.0, 8.0])
+    learner.buffer.priority[:4] = priority
+    for steps, beta in ((0, 0.4), (50, 0.7), (100, 1.0), (500, 1.0)):  # linear from per_beta to 1 over per_beta_steps
+        learner.env_steps = steps
+        batch = learner._sample()
+        p = priority[batch.index] ** 0.6  # per_alpha 0.6
+        expected = (p / p.min()) ** -beta  # (size P(i))^-beta over its maximum in the batch
+        assert batch.weights.numpy() == pytest.approx(expected, rel=1e-5), steps

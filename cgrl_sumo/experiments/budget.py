@@ -42,7 +42,7 @@ def _budgets(run_dir: Path) -> list[int | None]:
 
 def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: bool = True) -> list[dict]:
     """One row per (run, budget): evaluated now unless its report exists."""
-    from cgrl_sumo.learn.evaluate import evaluate
+    from cgrl_sumo.learn.evaluate import evaluate, evaluation_path
     from cgrl_sumo.learn.runs import load_checkpoint, read_run_config
 
     rows = []
@@ -53,8 +53,7 @@ def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: b
             trained = final if snapshot is None else snapshot
             if snapshot is not None and snapshot >= final:
                 continue  # the last checkpoint is the same weights
-            name = f"{config.run.backend}__seed0__n{episodes}" + ("" if snapshot is None else f"__ep{snapshot}") + ".json"
-            path = run_dir / "evaluation" / name
+            path = evaluation_path(run_dir, saved, episodes, snapshot=snapshot)
             if path.is_file():
                 report = json.loads(path.read_text())
             else:

@@ -43,18 +43,10 @@ class Point:
 
 def _rule_job(task: str, policy: str, distance: float, horizon: float, episodes: int, backend: str) -> dict:
     """One rule point (top level: it runs in a spawned process)."""
-    from cgrl_sumo.mdp.env import make_env
-    from cgrl_sumo.mdp.policies import GapAcceptance, ego_driver, make_policy
-    from cgrl_sumo.mdp.rollout import eval_episode_seed, run_episodes, summarize
-    from cgrl_sumo.sim.scenario import load_scenario
+    from cgrl_sumo.mdp.simulate import simulate_policy
 
-    scenario = load_scenario(task)
-    chosen = GapAcceptance(scenario, horizon=horizon, safe_distance=distance) if policy == "gap" else make_policy(policy, scenario, backend)
-    env = make_env(backend=backend, scenario=scenario, ego_driver=ego_driver(policy))
-    try:
-        summary = summarize(run_episodes(env, chosen, [eval_episode_seed(0, i) for i in range(episodes)]))
-    finally:
-        env.close()
+    options = {"horizon": horizon, "safe_distance": distance} if policy == "gap" else {}
+    summary = simulate_policy(task, policy, episodes, 0, backend, heldout=True, **options)
     return {k: summary[k] for k in KEYS} | {"task": task, "policy": policy, "distance": distance, "horizon": horizon,
                                              "episodes": episodes, "backend": backend}
 

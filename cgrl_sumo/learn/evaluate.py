@@ -78,6 +78,13 @@ def _evaluation_name(backend: str, seed: int, episodes: int, scenario: Scenario,
     return "__".join(parts).replace("/", "_") + ".json"
 
 
+def evaluation_path(run_dir: Path, saved: dict, episodes: int, seed: int = 0, backend: str | None = None,
+                    snapshot: int | None = None) -> Path:
+    """Where :func:`evaluate` saves the report of a run on its own scenario."""
+    backend = backend or saved["train"]["run"]["backend"]
+    return Path(run_dir) / "evaluation" / _evaluation_name(backend, seed, episodes, run_scenario(saved), saved, None, snapshot)
+
+
 def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True,
              workers: int = 1, scenario: str | None = None, overrides: dict | None = None, snapshot: int | None = None) -> dict:
     """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/. ``workers`` > 1

@@ -41,7 +41,7 @@ class ReplayBuffer:
     Adjacencies are binary and stored as uint8 (the observed A; CGRL computes A_c from it).
     """
 
-    def __init__(self, capacity: int, rows: int, n_features: int = 7):
+    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False):
         self.capacity, self.size, self.position = capacity, 0, 0
         N, F_ = rows, n_features
         self.features = np.zeros((capacity, N, F_), dtype=np.float32)
@@ -53,7 +53,8 @@ class ReplayBuffer:
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.discount = np.zeros(capacity, dtype=np.float32)
         self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
-        self.relevant = np.zeros((capacity, N), dtype=np.uint8)  # privileged labels of obs' rows (supervised mask only)
+        # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
+        self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
         self.max_priority = 1.0
 
     def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
@@ -61,7 +62,8 @@ class ReplayBuffer:
         """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them;
         ``relevant`` the (N,) relevance labels of obs' rows when the learner trains on them."""
         i = self.position
-        self.relevant[i] = 0 if relevant is None else relevant
+        if self.relevant is not None:
+            self.relevant[i] = 0 if relevant is None else relevant
         self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
@@ -100,7 +102,7 @@ class ReplayBuffer:
             next_adjacency=t(self.next_adjacency[index]).float(),
             terminated=t(self.terminated[index]),
             discount=t(self.discount[index]),
-            relevant=t(self.relevant[index]),
+            relevant=None if self.relevant is None else t(self.relevant[index]),
         )
 
     ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority", "relevant")
@@ -108,7 +110,7 @@ class ReplayBuffer:
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
         return ({"size": self.size, "position": self.position, "max_priority": self.max_priority}
-                | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS})
+                | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS if getattr(self, k) is not None})
 
     def load_state_dict(self, state: dict, gamma: float) -> None:
         """``gamma`` fills the discounts of a buffer saved before they were stored (1-step);
@@ -116,7 +118,8 @@ class ReplayBuffer:
         self.size, self.position = int(state["size"]), int(state["position"])
         self.max_priority = float(state.get("max_priority", 1.0))
         for k in self.ARRAYS:
-            getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
+            if getattr(self, k) is not None:
+                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
 
 
 class UpdateStats(NamedTuple):
@@ -137,7 +140,7 @@ class DQNLearner:
         self.q_target.load_state_dict(self.q_online.state_dict())
         self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
         self.optimizer = torch.optim.Adam(self.q_online.parameters(), lr=learner.lr, fused=True)  # 4x faster step on CPU
-        self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features)
+        self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features, labels=model.causal and causal.mask == "supervised")
         self.pending: deque = deque()  # the episode's last n_step transitions, not yet in the buffer
         self.rng = np.random.default_rng(seed)  # exploration and replay sampling
         self.env_steps = 0

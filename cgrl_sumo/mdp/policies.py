@@ -33,8 +33,9 @@ def ego_driver(policy: str) -> str:
     return "sumo" if policy == "sumo" else "agent"
 
 
-def make_policy(name: str, scenario: Scenario | None = None, backend: str = "sumo") -> Policy:
-    """A policy by name; ``gap`` needs the scenario, ``sumo`` the SUMO backend."""
+def make_policy(name: str, scenario: Scenario | None = None, backend: str = "sumo", **options) -> Policy:
+    """A policy by name; ``gap`` needs the scenario (``options``: its ``horizon`` and
+    ``safe_distance``), ``sumo`` the SUMO backend."""
     fixed = {"constant": CONSTANT, "accelerate": ACCELERATE, "decelerate": DECELERATE}
     if name in fixed:
         action = fixed[name]
@@ -44,7 +45,7 @@ def make_policy(name: str, scenario: Scenario | None = None, backend: str = "sum
     if name == "gap":
         if scenario is None:
             raise ValueError("the gap policy needs the scenario")
-        return GapAcceptance(scenario)
+        return GapAcceptance(scenario, **options)
     if name == "sumo":
         if backend != "sumo":
             raise InputError(f"--policy sumo: SUMO's own driver runs on --backend sumo only, not {backend!r}")

@@ -11,13 +11,14 @@ from cgrl_sumo.sim.scenario import Scenario, load_scenario
 
 
 def simulate_policy(scenario: str | Scenario, policy: str, episodes: int, seed: int = 0, backend: str = "sumo",
-                    overrides: dict | None = None, heldout: bool = False, gui: bool = False) -> dict:
-    """``summarize`` of a policy's episodes; ``heldout`` uses the seeds of ``evaluate --seed``."""
+                    overrides: dict | None = None, heldout: bool = False, gui: bool = False, **options) -> dict:
+    """``summarize`` of a policy's episodes; ``heldout`` uses the seeds of ``evaluate --seed``;
+    ``options`` go to the policy (``gap``: ``horizon``, ``safe_distance``)."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     if overrides:
         scenario = scenario.with_overrides(**overrides)
-    chosen = make_policy(policy, scenario, backend)
+    chosen = make_policy(policy, scenario, backend, **options)
     seed_of = eval_episode_seed if heldout else train_episode_seed
     env = make_env(backend=backend, scenario=scenario, gui=gui, ego_driver=ego_driver(policy))
     try:

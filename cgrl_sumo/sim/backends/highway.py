@@ -46,6 +46,7 @@ from cgrl_sumo.sim.vehicles import StepFlags, Vehicles
 
 # The bundled net's arms by highway-env corner: 0 south, 1 west, 2 north, 3 east.
 CORNERS = {"s": 0, "w": 1, "n": 2, "e": 3}
+ARMS = {str(c): arm for arm, c in CORNERS.items()}  # highway-env's corner digit -> the bundled net's arm
 _warned: set[str] = set()
 
 
@@ -301,7 +302,7 @@ class HighwayBackend:
         """highway-env's lane index as the bundled SUMO net's lane id (approach, exit, or the
         connection's internal lane), for the conflict graph."""
         start, end, k = lane_index
-        arm = {str(c): a for a, c in CORNERS.items()}
+        arm = ARMS
         if start.startswith("o") and end.startswith("ir"):
             return f"{arm[start[1:]]}_in_{k}"
         if start.startswith("il") and end.startswith("o"):
