@@ -14,7 +14,7 @@ import time
 
 import torch
 
-from cgrl_sumo.experiments.bench import _synthetic_transitions
+from cgrl_sumo.experiments.bench import _saturated_transitions
 from cgrl_sumo.learn.learner import DQNLearner
 from cgrl_sumo.learn.nn.fused import fused_kernel
 from cgrl_sumo.learn.nn.layers import DenseGATv2Conv
@@ -41,7 +41,7 @@ def main() -> None:
     for name in args.models:
         config = make_train_config(name, {}, {"learner.batch_size": args.batch_size})
         learner = DQNLearner(config.model, config.learner, config.causal, rows=15, seed=0)
-        _synthetic_transitions(learner, 1000, 15)
+        _saturated_transitions(learner, 1000, 15, 7)
         times = {False: [], True: []}
         for round_ in range(args.rounds + 1):
             for on in (False, True):

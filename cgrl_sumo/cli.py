@@ -190,11 +190,15 @@ def cmd_bench(args) -> int:
                   f"{result['env_steps_per_s_render_none']:.0f} decision steps/s with render_mode=None, "
                   f"{result['env_steps_per_s_rgb_array']:.0f} with rgb_array (frames not drawn)")
         return 0
-    result = bench.bench_learner(models=args.models, batch_size=args.batch_size, repeats=args.repeats, pyg=not args.no_pyg, threads=args.threads)
+    result = bench.bench_learner(models=args.models, batch_size=args.batch_size, repeats=args.repeats, pyg=not args.no_pyg,
+                                 threads=args.threads, backend=args.backend, scenario=args.scenario, saturated=args.saturated,
+                                 overrides=_overrides(args))
     if args.json:
         _print_json(result)
     else:
-        print(f"learner update, batch {result['batch_size']}, {result['torch_threads']} torch thread(s):")
+        print(f"learner update, batch {result['batch_size']}, {result['torch_threads']} torch thread(s), graphs of "
+              f"{result['graphs']}: {result['rows']} rows, {result['present_mean']:.1f} present on average "
+              f"(at most {result['present_max']}):")
         for model, ms in result["update_ms"].items():
             pyg = result["pyg_update_ms"].get(model)
             extra = f"   PyG sparse {pyg:7.2f} ms  (x{pyg / ms:.1f})" if pyg else ""
@@ -500,6 +504,9 @@ def _add_bench(sub) -> None:
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--repeats", type=int, default=50, help="learner: timed updates per model")
     p.add_argument("--no-pyg", action="store_true", help="learner: skip the PyG sparse baseline")
+    p.add_argument("--saturated", action="store_true",
+                   help="learner: synthetic graphs of 8-15 present vehicles (the first release's kept HVs) instead of "
+                        "the task's own transitions")
     p.add_argument("--threads", type=int, default=None, help="learner: torch threads (default: the trainer's, 1)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)

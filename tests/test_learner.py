@@ -36,7 +36,7 @@ class FixedQ(torch.nn.Module):
     def forward(self, features, adjacency, sample=None):
         return self.forward_with_causal(features, adjacency).q
 
-    def forward_with_causal(self, features, adjacency, sample=None):
+    def forward_with_causal(self, features, adjacency, sample=None, rows=None):
         q = self.table[features[:, 0, 1].long()] + self.dummy
         return QOutputs(q, None)
 
@@ -251,3 +251,78 @@ def test_beta_anneals_to_one():
         p = priority[batch.index] ** 0.6  # per_alpha 0.6
         expected = (p / p.min()) ** -beta  # (size P(i))^-beta over its maximum in the batch
         assert batch.weights.numpy() == pytest.approx(expected, rel=1e-5), steps
+
+
+@pytest.mark.parametrize("name", ["gcn-dqn", "gat-d3qn", "gcn-gat-d3qn", "cgrl"])
+def test_a_cropped_batch_is_the_same_batch(name, monkeypatch):
+    """The update cuts a batch to its last present row (ReplayBatch.cropped): Q, CGRL's
+    sampled terms (drawn as for the uncropped rows) and every loss term are those of the
+    padded batch; a graph whose present rows are not a prefix keeps them all."""
+    rng = np.random.default_rng(4)
+    graphs = [graph(int(n), rng) for n in rng.integers(1, 6, 16)]
+    gappy = graph(3, rng)
+    gappy["features"][8], gappy["features"][8, 0] = rng.uniform(-1, 1, 7), 1.0  # present row 8 behind absent rows
+    gappy["adjacency"][0, 8] = gappy["adjacency"][8, 0] = 1.0
+    features = torch.from_numpy(np.stack([g["features"] for g in graphs + [gappy]]))
+    adjacency = torch.from_numpy(np.stack([g["adjacency"] for g in graphs + [gappy]]))
+    batch = ReplayBatch(features, adjacency, torch.zeros(17, dtype=torch.long), torch.ones(17), features.flip(0),
+                        adjacency.flip(0), torch.zeros(17), torch.full((17,), 0.9))
+    assert batch.cropped().features.shape[1] == 9
+    small = batch._replace(**{k: getattr(batch, k)[:16] for k in ("features", "adjacency", "actions", "rewards",
+                                                                   "next_features", "next_adjacency", "terminated", "discount")})
+    assert small.cropped().features.shape[1] == 5  # no graph of it has a row past 4
+    config = make_train_config(name, {}, {})
+    torch.manual_seed(2)
+    q = QNetwork(config.model, config.causal)
+    cut = small.cropped()
+    torch.manual_seed(0)
+    full = q.forward_with_causal(small.features, small.adjacency, sample=True)
+    torch.manual_seed(0)
+    part = q.forward_with_causal(cut.features, cut.adjacency, sample=True, rows=N)
+    torch.testing.assert_close(part.q, full.q, rtol=1e-5, atol=1e-6)
+    if full.causal is not None:
+        n = cut.features.shape[1]
+        scale = full.causal.z_sample.abs().max().item()  # sigma reaches e^5: float noise in mu is scaled by it
+        torch.testing.assert_close(part.causal.z_sample, full.causal.z_sample[:, :n], rtol=1e-5, atol=1e-6 * scale)
+        torch.testing.assert_close(part.causal.causal_adjacency, full.causal.causal_adjacency[:, :n, :n], rtol=1e-5, atol=1e-6)
+    learners = [DQNLearner(config.model, config.learner, config.causal, N, seed=1) for _ in range(2)]
+    torch.manual_seed(0)
+    cropped = learners[0].update(small)  # crops inside
+    monkeypatch.setattr(ReplayBatch, "cropped", lambda self: self)  # the same update, without the crop
+    torch.manual_seed(0)
+    padded = learners[1].update(small)
+    assert cropped.td_loss == pytest.approx(padded.td_loss, rel=1e-5)
+    for key in padded.causal:
+        assert cropped.causal[key] == pytest.approx(padded.causal[key], rel=1e-4, abs=1e-6), key
+
+
+def test_flat_adam_steps_as_adam_and_loads_a_per_parameter_state():
+    """FlatAdam moves every parameter as torch's Adam does (on views of one flat tensor),
+    and takes a per-parameter Adam state (checkpoints written before it) in its place."""
+    from cgrl_sumo.learn.learner import FlatAdam
+
+    torch.manual_seed(0)
+    make = lambda: torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.ReLU(), torch.nn.Linear(5, 2))  # noqa: E731
+    ours, theirs = make(), make()
+    theirs.load_state_dict(ours.state_dict())
+    flat, plain = FlatAdam(ours, lr=0.05), torch.optim.Adam(theirs.parameters(), lr=0.05)
+    x = torch.randn(8, 3)
+    for step in range(4):
+        for module, optimizer in ((ours, flat), (theirs, plain)):
+            optimizer.zero_grad()
+            module(x).square().sum().backward()
+            optimizer.step()
+        for p, q in zip(ours.parameters(), theirs.parameters()):
+            torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)
+    assert all(p.grad.untyped_storage().data_ptr() == flat.param_groups[0]["params"][0].grad.untyped_storage().data_ptr()
+               for p in ours.parameters())
+    resumed = make()
+    resumed.load_state_dict(theirs.state_dict())
+    optimizer = FlatAdam(resumed, lr=0.05)
+    optimizer.load_state_dict(plain.state_dict())  # per-parameter moments, step 4
+    for module, opt in ((resumed, optimizer), (theirs, plain)):
+        opt.zero_grad()
+        module(x).square().sum().backward()
+        opt.step()
+    for p, q in zip(resumed.parameters(), theirs.parameters()):
+        torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)  # the fifth step used the loaded moments

@@ -1,4 +1,4 @@
-"""Benchmarks anyone can rerun: ``cgrl-sumo bench env`` and ``cgrl-sumo bench learner``.
+"""Benchmarks anyone can rerun: ``cgrl-sumo bench env|learner|render|cell``.
 
 Speed is measured here, never asserted in tests.
 """
@@ -56,20 +56,40 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
     }
 
 
-def _synthetic_transitions(learner, count: int, rows: int, seed: int = 0) -> None:
-    """Fills the replay buffer with graphs shaped like the intersection's observations
-    (8-15 present vehicles, about 30 directed edges each)."""
+def _saturated_transitions(learner, count: int, rows: int, n_features: int, seed: int = 0) -> None:
+    """Fills the replay buffer with graphs shaped like a saturated intersection's (the first
+    release's 15 kept HVs: 8-15 present vehicles, about 30 directed edges each)."""
     rng = np.random.default_rng(seed)
     for _ in range(count):
-        features = np.zeros((rows, 7), dtype=np.float32)
+        features = np.zeros((rows, n_features), dtype=np.float32)
         n = int(rng.integers(8, rows + 1))
-        features[:n] = rng.uniform(-1, 1, (n, 7))
+        features[:n] = rng.uniform(-1, 1, (n, n_features))
         features[:n, 0] = 1.0
         upper = np.triu(rng.random((rows, rows)) < 0.15, 1)
         adjacency = (upper | upper.T).astype(np.float32)
         adjacency[n:], adjacency[:, n:] = 0, 0
         obs = {"features": features, "adjacency": adjacency}
         learner.buffer.add(obs, int(rng.integers(3)), float(rng.normal()), obs, bool(rng.random() < 0.1), learner.config.gamma)
+
+
+def record_transitions(backend: str, scenario: str, count: int, seed: int = 0, overrides: dict | None = None) -> list[tuple]:
+    """``count`` transitions (obs, action, reward, next_obs, terminated) of random-policy
+    episodes on the task, the graphs a learner's replay holds there."""
+    env = make_env(backend=backend, scenario=scenario, **(overrides or {}))
+    policy, rng = make_policy("random"), np.random.default_rng(seed)
+    transitions: list[tuple] = []
+    episode = 0
+    while len(transitions) < count:
+        obs, _ = env.reset(seed=train_episode_seed(seed, episode))
+        done = False
+        while not done and len(transitions) < count:
+            action = policy(obs, rng)
+            next_obs, reward, terminated, truncated, _ = env.step(action)
+            transitions.append((obs, action, reward, next_obs, terminated))
+            obs, done = next_obs, terminated or truncated
+        episode += 1
+    env.close()
+    return transitions
 
 
 def _time_updates(learner, batch_size: int, repeats: int) -> float:
@@ -82,9 +102,14 @@ def _time_updates(learner, batch_size: int, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats * 1e3
 
 
-def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats: int = 50, pyg: bool = True, threads: int | None = None) -> dict:
+def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats: int = 50, pyg: bool = True, threads: int | None = None,
+                  backend: str = "sumo", scenario: str = "left", saturated: bool = False, overrides: dict | None = None) -> dict:
     """ms per learner update for each model, on the trainer's thread count, beside the
-    same architecture built from PyTorch Geometric's sparse layers (dev dependency)."""
+    same architecture built from PyTorch Geometric's sparse layers (dev dependency).
+
+    The replay holds 1000 transitions of random-policy episodes on the task (its rows and
+    feature columns, its 1-6 present vehicles on the calibrated demand); ``saturated``:
+    synthetic graphs of 8-15 present vehicles instead, as the first release's kept HVs."""
     import torch
 
     from cgrl_sumo.config import RunConfig
@@ -101,23 +126,33 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
     if pyg and importlib.util.find_spec("torch_geometric") is None:  # a plain install has no dev extra
         warnings.warn("PyTorch Geometric is not installed (pip install 'cgrl-sumo[dev]'): timing the dense layers only", stacklevel=2)
         pyg = False
+    transitions = [] if saturated else record_transitions(backend, scenario, 1000, overrides=overrides)
+    rows, n_features = (15, 7) if saturated else transitions[0][0]["features"].shape
+    present = [int(t[0]["features"][:, 0].sum()) for t in transitions] or [0]
     update_ms, pyg_update_ms = {}, {}
     for name in models:
         config = make_train_config(name, {}, {"learner.batch_size": batch_size})
-        learner = DQNLearner(config.model, config.learner, config.causal, rows=15, seed=0)
-        _synthetic_transitions(learner, 1000, 15)
+        learner = DQNLearner(config.model, config.learner, config.causal, rows=rows, seed=0, n_features=n_features)
+        if saturated:
+            _saturated_transitions(learner, 1000, rows, n_features)
+        for obs, action, reward, next_obs, terminated in transitions:
+            learner.buffer.add(obs, action, reward, next_obs, terminated, learner.config.gamma)
         update_ms[name] = _time_updates(learner, batch_size, repeats)
         if pyg and not config.model.causal:
             from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
 
-            learner.q_online = PyGQNetwork(config.model)
-            learner.q_target = PyGQNetwork(config.model)
+            learner.q_online = PyGQNetwork(config.model, in_features=n_features)
+            learner.q_target = PyGQNetwork(config.model, in_features=n_features)
             learner.q_target.load_state_dict(learner.q_online.state_dict())
             learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr, fused=True)
             pyg_update_ms[name] = _time_updates(learner, batch_size, max(10, repeats // 3))
     return {
         "batch_size": batch_size,
         "torch_threads": threads,
+        "graphs": "saturated (synthetic, 8-15 present)" if saturated else f"{scenario} on {backend} (random policy)",
+        "rows": rows,
+        "present_mean": float(np.mean(present)),
+        "present_max": int(np.max(present)),
         "update_ms": update_ms,
         "pyg_update_ms": pyg_update_ms,
         "speedup_over_pyg": {k: pyg_update_ms[k] / update_ms[k] for k in pyg_update_ms},

@@ -43,8 +43,9 @@ class PyGQNetwork(nn.Module):
     def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
         return self.forward_with_causal(features, adjacency).q
 
-    def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> QOutputs:
-        """``sample`` is accepted for the learner's calls and unused (no causal module)."""
+    def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None,
+                            rows: int | None = None) -> QOutputs:
+        """``sample`` and ``rows`` are accepted for the learner's calls and unused (no causal module)."""
         x, edge_index, batch = dense_to_sparse(features, adjacency)
         x = self.project(x)
         kind = self.config.encoder

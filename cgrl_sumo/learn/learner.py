@@ -34,6 +34,26 @@ class ReplayBatch(NamedTuple):
     index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
     relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
 
+    def cropped(self) -> ReplayBatch:
+        """The batch without the rows no graph of it uses: ``features`` and ``adjacency`` cut
+        to the last present row of any of its graphs, ``next_*`` likewise (rows are ordered
+        ego first, then the present vehicles, so absent rows are a suffix). Absent rows have
+        no edges and every layer masks them, so Q and every loss term are the same; the
+        calibrated tasks fill 1-6 of 15 rows, and the update's cost grows with the rows."""
+        n, n_next = present_rows(self.features), present_rows(self.next_features)
+        return self._replace(
+            features=self.features[:, :n].contiguous(), adjacency=self.adjacency[:, :n, :n].contiguous(),
+            next_features=self.next_features[:, :n_next].contiguous(),
+            next_adjacency=self.next_adjacency[:, :n_next, :n_next].contiguous(),
+            relevant=None if self.relevant is None else self.relevant[:, :n].contiguous())
+
+
+def present_rows(features: Tensor) -> int:
+    """1 + the last row present in any graph of the batch (at least 1: the ego's row).
+    Shapes: features (B, N, F) with column 0 the presence flag."""
+    used = (features[..., 0] > 0.5).any(0).nonzero()  # (k, 1) rows present in some graph
+    return int(used[-1]) + 1 if len(used) else 1
+
 
 class ReplayBuffer:
     """Circular buffer of graph transitions in preallocated numpy arrays.
@@ -122,6 +142,59 @@ class ReplayBuffer:
                 getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
 
 
+class FlatAdam(torch.optim.Adam):
+    """Adam (fused) on one flat tensor holding every parameter of ``module``.
+
+    The module's parameters become views into the flat parameter and their ``.grad`` views
+    into its gradient, so autograd accumulates into it in place; Adam's step, the gradient
+    norm and the zeroing then run on one tensor each instead of one per parameter (28 for
+    gcn-gat-d3qn: 0.29 + 0.22 + 0.06 ms per update against 0.07 + 0.05 + 0.01, measured
+    here), with the same maths. The module's ``state_dict``/``load_state_dict`` are
+    unchanged (they copy in place); a per-parameter Adam state (checkpoints written before)
+    loads by concatenating its moments in parameter order.
+    """
+
+    ALIGN = 16  # floats: every parameter starts on a 64-byte boundary, as torch's allocator places a tensor
+    # (BLAS kernels take other paths on other alignments, and their float sums differ in the last bits)
+
+    def __init__(self, module: torch.nn.Module, lr: float):
+        params = list(module.parameters())
+        self.shapes = [p.shape for p in params]
+        offsets, end = [], 0
+        for p in params:
+            offsets.append(end)
+            end += -(-p.numel() // self.ALIGN) * self.ALIGN
+        flat = torch.nn.Parameter(torch.zeros(end, dtype=params[0].dtype))
+        flat.grad = torch.zeros_like(flat)
+        for p, offset in zip(params, offsets):
+            n = p.numel()
+            flat.data[offset : offset + n] = p.detach().reshape(-1)
+            p.data = flat.data[offset : offset + n].view_as(p)
+            p.grad = flat.grad[offset : offset + n].view_as(p)
+        self.offsets = offsets
+        super().__init__([flat], lr=lr, fused=True)  # fused: 4x faster step on CPU
+
+    def zero_grad(self, set_to_none: bool = False) -> None:
+        """Zeroes the flat gradient in place (never None: the parameters' .grad are its views)."""
+        self.param_groups[0]["params"][0].grad.zero_()
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        group = state_dict["param_groups"][0]
+        if len(group["params"]) == len(self.shapes) > 1:  # a per-parameter state: one moment per parameter
+            per_param = [state_dict["state"].get(k) for k in group["params"]]
+            state = {}
+            if all(s is not None for s in per_param):
+                flat = self.param_groups[0]["params"][0]
+                state[0] = {"step": per_param[0]["step"].clone()}  # a copy: the moments below are new tensors too
+                for key in ("exp_avg", "exp_avg_sq"):
+                    moment = torch.zeros_like(flat.data)  # the padding between parameters has no gradient: 0
+                    for s, offset in zip(per_param, self.offsets):
+                        moment[offset : offset + s[key].numel()] = s[key].reshape(-1)
+                    state[0][key] = moment
+            state_dict = {"state": state, "param_groups": [group | {"params": [0]}] + state_dict["param_groups"][1:]}
+        super().load_state_dict(state_dict)
+
+
 class UpdateStats(NamedTuple):
     loss: float  # total loss
     td_loss: float
@@ -139,7 +212,7 @@ class DQNLearner:
         self.q_target = QNetwork(model, causal, in_features=n_features)
         self.q_target.load_state_dict(self.q_online.state_dict())
         self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
-        self.optimizer = torch.optim.Adam(self.q_online.parameters(), lr=learner.lr, fused=True)  # 4x faster step on CPU
+        self.optimizer = FlatAdam(self.q_online, lr=learner.lr)
         self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features, labels=model.causal and causal.mask == "supervised")
         self.pending: deque = deque()  # the episode's last n_step transitions, not yet in the buffer
         self.rng = np.random.default_rng(seed)  # exploration and replay sampling
@@ -203,13 +276,15 @@ class DQNLearner:
 
     def update(self, batch: ReplayBatch) -> UpdateStats:
         c = self.config
+        rows = batch.features.shape[1]  # CGRL draws its samples as for uncropped graphs (the same draws)
+        batch = batch.cropped()
         with torch.no_grad():
             next_q_target = self.q_target(batch.next_features, batch.next_adjacency, sample=False)  # (B, A)
             if c.double:  # Double DQN: the online network picks, the target evaluates
                 next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
             else:  # DQN: max over the target network
                 next_action = next_q_target.argmax(1, keepdim=True)
-        q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True)  # (B, A), CGRL's terms or None
+        q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=rows)  # (B, A), CGRL's terms or None
         with torch.no_grad():
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
@@ -228,10 +303,10 @@ class DQNLearner:
             objective, causal_terms = causal_objective(causal, q.detach().argmax(1), self.causal_config, batch.relevant)
             loss = td_loss + self.causal_config.beta * objective
 
-        self.optimizer.zero_grad(set_to_none=True)
+        self.optimizer.zero_grad(set_to_none=False)  # FlatAdam: one zero_ of the flat gradient the parameters' .grad view
         loss.backward()
         if c.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(self.q_online.parameters(), c.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(self.optimizer.param_groups[0]["params"], c.max_grad_norm)
         self.optimizer.step()
 
         self.updates += 1

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -134,17 +135,23 @@ class QNetwork(nn.Module):
         """argmax_a Q(obs, a) for one env observation: no autograd, no sampling (whatever the
         module's mode), the observation's arrays read in place. The learner's and the
         evaluation's greedy policy."""
+        present = np.flatnonzero(obs["features"][:, 0] > 0.5)
+        n = int(present[-1]) + 1 if present.size else 1  # rows past the last present vehicle are padding
+        features, adjacency = as_batch({"features": obs["features"][:n], "adjacency": obs["adjacency"][:n, :n]})
         with torch.inference_mode():
-            return int(self(*as_batch(obs), sample=False).argmax(1))
+            return int(self(features, adjacency, sample=False).argmax(1))
 
-    def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> QOutputs:
+    def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None,
+                            rows: int | None = None) -> QOutputs:
         """``sample``: whether CGRL's VGAE draws its training samples (the reparameterised Z
         and the gate's relaxed Bernoulli), True for every graph, an int k for the first k of
-        the batch only (the learner's [s; s'] batch samples s alone); None: in training mode."""
+        the batch only (the learner's [s; s'] batch samples s alone); None: in training mode.
+        ``rows``: the graphs' row count before a crop (:meth:`ReplayBatch.cropped`), so the
+        samples drawn are those of the uncropped graphs."""
         mask = features[..., 0] > 0.5  # (B, N) presence column
         causal = None
         if self.vgae is not None:
-            causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample)
+            causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample, rows=rows)
             adjacency = causal.causal_adjacency
         nodes = self.encoder(features, adjacency, mask, weighted=self.vgae is not None)  # (B, N, H)
         embedding = masked_mean(nodes, mask)  # (B, H)

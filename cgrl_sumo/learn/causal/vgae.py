@@ -79,10 +79,14 @@ class CausalVGAE(nn.Module):
         if self.gate is not None:
             self.gate.reset_parameters()
 
-    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor, sample: bool | int = True) -> CausalOutputs:
+    def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor, sample: bool | int = True,
+                rows: int | None = None) -> CausalOutputs:
         """``sample``: True draws the training samples for every graph, False for none (the
-        posterior mean and p_ij), an int k for the first k graphs of the batch only."""
-        B = features.shape[0]
+        posterior mean and p_ij), an int k for the first k graphs of the batch only.
+        ``rows`` (>= N): draw them as for graphs of that many rows and keep the first N, so a
+        batch cropped to its present rows gets the draws of the uncropped one."""
+        B, N = features.shape[:2]
+        R = rows or N
         sampled = B if sample is True else int(sample)  # graphs 0 .. sampled-1 draw samples
         norm = normalized_adjacency(adjacency)  # (B, N, N)
         hidden = torch.relu(self.gcn(features, norm))  # (B, N, Hv); absent rows read nothing
@@ -95,7 +99,7 @@ class CausalVGAE(nn.Module):
         mu, logvar = both[..., :L], both[..., L:].clamp(-10.0, 10.0)
         z_sample = mu
         if sampled:
-            noise = torch.randn_like(mu[:sampled]) * torch.exp(0.5 * logvar[:sampled])
+            noise = torch.randn(sampled, R, L, dtype=mu.dtype)[:, :N] * torch.exp(0.5 * logvar[:sampled])
             z_sample = torch.cat([mu[:sampled] + noise * weights[:sampled], mu[sampled:]]) if sampled < B else mu + noise * weights
         Lc = self.config.causal_dim
         z_causal, z_spurious = mu[..., :Lc], mu[..., Lc:]  # (B, N, Lc), (B, N, L - Lc); zero on absent nodes
@@ -108,7 +112,7 @@ class CausalVGAE(nn.Module):
             probability_e = torch.sigmoid(logits)
             kept_e = probability_e
             if sampled:  # the uniforms drawn for every (i, j) of the sampled graphs, as a dense gate would
-                u = torch.rand_like(adjacency[:sampled])[b.clamp(max=sampled - 1), i, j]
+                u = torch.rand(sampled, R, R, dtype=adjacency.dtype)[b.clamp(max=sampled - 1), i, j]
                 kept_e = torch.where(b < sampled, relaxed_bernoulli(logits, self.config.gate_temperature, u), probability_e)
             dense = adjacency.new_zeros(adjacency.shape)
             probability = dense.index_put((b, i, j), probability_e)  # 0 off the observed edges
