@@ -307,7 +307,7 @@ def test_flat_adam_steps_as_adam_and_loads_a_per_parameter_state():
     theirs.load_state_dict(ours.state_dict())
     flat, plain = FlatAdam(ours, lr=0.05), torch.optim.Adam(theirs.parameters(), lr=0.05)
     x = torch.randn(8, 3)
-    for step in range(4):
+    for _ in range(4):
         for module, optimizer in ((ours, flat), (theirs, plain)):
             optimizer.zero_grad()
             module(x).square().sum().backward()
