@@ -359,8 +359,10 @@ def _relevance(args) -> int:
 
 
 def _render_source(args):
-    """What ``render`` plays: (scenario, backend, policy, label, edge_weights or None), from a
-    run folder (its greedy policy; CGRL's A_c row drawn) or a named policy on a scenario."""
+    """What ``render`` plays: (scenario, backend, policy, label, edge_weights or None, env
+    options), from a run folder (its greedy policy on the observation it was evaluated on:
+    an oracle run's privileged edges, drawn; CGRL's A_c row drawn) or a named policy on a
+    scenario."""
     from pathlib import Path
 
     if not args.run:
@@ -370,12 +372,12 @@ def _render_source(args):
         name = args.policy or "constant"
         scenario = load_scenario(args.scenario).with_overrides(**_overrides(args))
         backend = args.backend or "sumo"
-        return scenario, backend, make_policy(name, scenario, backend), f"{name} on {args.scenario}", None
+        return scenario, backend, make_policy(name, scenario, backend), f"{name} on {args.scenario}", None, {}
     import torch
 
     from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
     from cgrl_sumo.learn.nn.layers import as_batch
-    from cgrl_sumo.learn.runs import run_scenario
+    from cgrl_sumo.learn.runs import privileged_env, run_scenario
 
     if args.policy:
         raise InputError("--policy: give a run folder or --policy, not both")
@@ -387,7 +389,11 @@ def _render_source(args):
             with torch.inference_mode():
                 return q.forward_with_causal(*as_batch(obs)).causal.causal_adjacency[0, 0].numpy()
     scenario = run_scenario(loaded.saved).with_overrides(**_overrides(args))
-    return scenario, args.backend or loaded.config.run.backend, greedy_policy(q), f"{Path(args.run).name} (greedy)", edge_weights
+    backend = args.backend or loaded.config.run.backend
+    options = privileged_env(loaded.config, training=False)  # the oracle's edges: its policy reads them, the frames draw them
+    if options["oracle_edges"] and backend != "sumo":
+        raise InputError(f"--backend {backend}: {Path(args.run).name} uses causal.mask=oracle, SUMO's relevance (sumo backend only)")
+    return scenario, backend, greedy_policy(q), f"{Path(args.run).name} (greedy)", edge_weights, options
 
 
 def cmd_render(args) -> int:
@@ -404,9 +410,9 @@ def cmd_render(args) -> int:
         raise InputError(f"--out {args.out}: must end in .gif, .png (the last frame) or .mp4")
     if not out.parent.is_dir():
         raise InputError(f"--out {args.out}: folder {out.parent} does not exist")
-    scenario, backend, policy, label, edge_weights = _render_source(args)
+    scenario, backend, policy, label, edge_weights, options = _render_source(args)
     env = make_env(backend=backend, scenario=scenario, render_mode="rgb_array",
-                   ego_driver="sumo" if (not args.run and args.policy == "sumo") else "agent")
+                   ego_driver="sumo" if (not args.run and args.policy == "sumo") else "agent", **options)
     try:
         frames, info = record_episode(env, policy, args.episode_seed, np.random.default_rng(args.episode_seed), edge_weights)
     finally:
