@@ -6,7 +6,8 @@ builds can be timed in turn on the same data (issue 16's before/after pairs):
 
 The buffer is 1000 transitions of random-policy episodes on the bundled left task (its own
 rows and feature columns), recorded on the first call into --cache (default
-/tmp/cgrl-sumo-learner-ab.pkl) and reused after, so both builds see the same graphs. Batch
+/tmp/cgrl-sumo-learner-ab.pkl; record it with this build, since older ones lack
+``bench.record_transitions``) and reused after, so both builds see the same graphs. Batch
 64, 1 torch thread, --updates timed updates after 10 warm-up.
 """
 
@@ -15,28 +16,7 @@ import os
 import pickle
 import time
 
-import numpy as np
 import torch
-
-
-def record(count: int) -> list[tuple]:
-    from cgrl_sumo.mdp.env import make_env
-    from cgrl_sumo.mdp.policies import make_policy
-    from cgrl_sumo.mdp.rollout import train_episode_seed
-
-    env = make_env(backend="sumo", scenario="left")
-    policy, rng, out, episode = make_policy("random"), np.random.default_rng(0), [], 0
-    while len(out) < count:
-        obs, _ = env.reset(seed=train_episode_seed(0, episode))
-        done = False
-        while not done and len(out) < count:
-            action = policy(obs, rng)
-            next_obs, reward, terminated, truncated, _ = env.step(action)
-            out.append((obs, action, reward, next_obs, terminated))
-            obs, done = next_obs, terminated or truncated
-        episode += 1
-    env.close()
-    return out
 
 
 def main() -> None:
@@ -49,9 +29,11 @@ def main() -> None:
     from cgrl_sumo.learn.learner import DQNLearner
     from cgrl_sumo.learn.runs import make_train_config
 
-    if not os.path.exists(args.cache):
+    if not os.path.exists(args.cache):  # recorded by a build that has bench.record_transitions (this one), reused by any
+        from cgrl_sumo.experiments.bench import record_transitions
+
         with open(args.cache, "wb") as f:
-            pickle.dump(record(1000), f)
+            pickle.dump(record_transitions("sumo", "left", 1000), f)
     with open(args.cache, "rb") as f:
         transitions = pickle.load(f)
     for name in args.models:

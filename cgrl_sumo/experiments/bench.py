@@ -74,19 +74,14 @@ def _saturated_transitions(learner, count: int, rows: int, n_features: int, seed
 
 def record_transitions(backend: str, scenario: str, count: int, seed: int = 0, overrides: dict | None = None) -> list[tuple]:
     """``count`` transitions (obs, action, reward, next_obs, terminated) of random-policy
-    episodes on the task, the graphs a learner's replay holds there."""
+    episodes on the task (:func:`episode_steps`), the graphs a learner's replay holds there."""
     env = make_env(backend=backend, scenario=scenario, **(overrides or {}))
     policy, rng = make_policy("random"), np.random.default_rng(seed)
     transitions: list[tuple] = []
     episode = 0
     while len(transitions) < count:
-        obs, _ = env.reset(seed=train_episode_seed(seed, episode))
-        done = False
-        while not done and len(transitions) < count:
-            action = policy(obs, rng)
-            next_obs, reward, terminated, truncated, _ = env.step(action)
-            transitions.append((obs, action, reward, next_obs, terminated))
-            obs, done = next_obs, terminated or truncated
+        steps = episode_steps(env, policy, train_episode_seed(seed, episode), rng)
+        transitions += [(s.obs, s.action, s.reward, s.next_obs, s.terminated) for s in steps][: count - len(transitions)]
         episode += 1
     env.close()
     return transitions
@@ -128,7 +123,6 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
         pyg = False
     transitions = [] if saturated else record_transitions(backend, scenario, 1000, overrides=overrides)
     rows, n_features = (15, 7) if saturated else transitions[0][0]["features"].shape
-    present = [int(t[0]["features"][:, 0].sum()) for t in transitions] or [0]
     update_ms, pyg_update_ms = {}, {}
     for name in models:
         config = make_train_config(name, {}, {"learner.batch_size": batch_size})
@@ -137,6 +131,7 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
             _saturated_transitions(learner, 1000, rows, n_features)
         for obs, action, reward, next_obs, terminated in transitions:
             learner.buffer.add(obs, action, reward, next_obs, terminated, learner.config.gamma)
+        present = learner.buffer.features[: learner.buffer.size, :, 0].sum(1)  # (size,) present rows per graph
         update_ms[name] = _time_updates(learner, batch_size, repeats)
         if pyg and not config.model.causal:
             from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
@@ -151,8 +146,8 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
         "torch_threads": threads,
         "graphs": "saturated (synthetic, 8-15 present)" if saturated else f"{scenario} on {backend} (random policy)",
         "rows": rows,
-        "present_mean": float(np.mean(present)),
-        "present_max": int(np.max(present)),
+        "present_mean": float(present.mean()),
+        "present_max": int(present.max()),
         "update_ms": update_ms,
         "pyg_update_ms": pyg_update_ms,
         "speedup_over_pyg": {k: pyg_update_ms[k] / update_ms[k] for k in pyg_update_ms},

@@ -148,30 +148,20 @@ class FlatAdam(torch.optim.Adam):
     The module's parameters become views into the flat parameter and their ``.grad`` views
     into its gradient, so autograd accumulates into it in place; Adam's step, the gradient
     norm and the zeroing then run on one tensor each instead of one per parameter (28 for
-    gcn-gat-d3qn: 0.29 + 0.22 + 0.06 ms per update against 0.07 + 0.05 + 0.01, measured
-    here), with the same maths. The module's ``state_dict``/``load_state_dict`` are
+    gcn-gat-d3qn: step, norm and zeroing 0.23 + 0.17 + 0.05 ms against 0.07 + 0.06 + 0.005,
+    measured here), with the same maths. The module's ``state_dict``/``load_state_dict`` are
     unchanged (they copy in place); a per-parameter Adam state (checkpoints written before)
     loads by concatenating its moments in parameter order.
     """
 
-    ALIGN = 16  # floats: every parameter starts on a 64-byte boundary, as torch's allocator places a tensor
-    # (BLAS kernels take other paths on other alignments, and their float sums differ in the last bits)
-
     def __init__(self, module: torch.nn.Module, lr: float):
         params = list(module.parameters())
-        self.shapes = [p.shape for p in params]
-        offsets, end = [], 0
-        for p in params:
-            offsets.append(end)
-            end += -(-p.numel() // self.ALIGN) * self.ALIGN
-        flat = torch.nn.Parameter(torch.zeros(end, dtype=params[0].dtype))
+        flat = torch.nn.Parameter(torch.cat([p.detach().reshape(-1) for p in params]))
         flat.grad = torch.zeros_like(flat)
-        for p, offset in zip(params, offsets):
-            n = p.numel()
-            flat.data[offset : offset + n] = p.detach().reshape(-1)
-            p.data = flat.data[offset : offset + n].view_as(p)
-            p.grad = flat.grad[offset : offset + n].view_as(p)
-        self.offsets = offsets
+        self.offsets = np.cumsum([0] + [p.numel() for p in params[:-1]]).tolist()  # where each parameter starts
+        for p, offset in zip(params, self.offsets):
+            p.data = flat.data[offset : offset + p.numel()].view_as(p)
+            p.grad = flat.grad[offset : offset + p.numel()].view_as(p)
         super().__init__([flat], lr=lr, fused=True)  # fused: 4x faster step on CPU
 
     def zero_grad(self, set_to_none: bool = False) -> None:
@@ -180,17 +170,12 @@ class FlatAdam(torch.optim.Adam):
 
     def load_state_dict(self, state_dict: dict) -> None:
         group = state_dict["param_groups"][0]
-        if len(group["params"]) == len(self.shapes) > 1:  # a per-parameter state: one moment per parameter
+        if len(group["params"]) == len(self.offsets) > 1:  # a per-parameter state: one moment per parameter
             per_param = [state_dict["state"].get(k) for k in group["params"]]
             state = {}
             if all(s is not None for s in per_param):
-                flat = self.param_groups[0]["params"][0]
-                state[0] = {"step": per_param[0]["step"].clone()}  # a copy: the moments below are new tensors too
-                for key in ("exp_avg", "exp_avg_sq"):
-                    moment = torch.zeros_like(flat.data)  # the padding between parameters has no gradient: 0
-                    for s, offset in zip(per_param, self.offsets):
-                        moment[offset : offset + s[key].numel()] = s[key].reshape(-1)
-                    state[0][key] = moment
+                state[0] = {"step": per_param[0]["step"].clone()} | {  # copies: torch would keep (and step) the given tensors
+                    key: torch.cat([s[key].reshape(-1) for s in per_param]) for key in ("exp_avg", "exp_avg_sq")}
             state_dict = {"state": state, "param_groups": [group | {"params": [0]}] + state_dict["param_groups"][1:]}
         super().load_state_dict(state_dict)
 
