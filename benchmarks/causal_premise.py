@@ -4,7 +4,9 @@ mean +- 95 % t-CI over seeds), and from `inspect --relevance` on 200 held-out ep
 run: the AUC of A_c against SUMO's relevance labels over all HV rows and over the rows
 adjacent to the ego, the share of relevant HVs adjacent to the ego, A_c's mean and spread.
 
-    python benchmarks/causal_premise.py "backbone, box=sweeps/a" "gate, box=sweeps/b" ... [--episodes 200]
+    python benchmarks/causal_premise.py "backbone, box=sweeps/a:gcn-gat-d3qn" "gate, box=sweeps/a:cgrl" ... [--episodes 200]
+
+Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's rows of it.
 
 Each run's relevance report is cached as RUN/evaluation/relevance__n<E>.json.
 """
@@ -41,7 +43,7 @@ def _fmt(values: list[float], digits: int = 1) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweeps", nargs="+", help="LABEL=SWEEP_FOLDER")
+    parser.add_argument("sweeps", nargs="+", help="LABEL=SWEEP_FOLDER or LABEL=SWEEP_FOLDER:MODEL")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--models", nargs="*", default=None, help="only these models' rows (default: all)")
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
@@ -51,8 +53,10 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for item in args.sweeps:
         label, _, folder = item.rpartition("=")
+        folder, _, only = folder.partition(":")
+        models = [only] if only else args.models
         with (Path(folder) / "results.csv").open() as stream:
-            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and (args.models is None or r["model"] in args.models)
+            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and (models is None or r["model"] in models)
                     and (args.tasks is None or r["task"] in args.tasks)]
         for model, task in dict.fromkeys((r["model"], r["task"]) for r in rows):
             mine = [r for r in rows if r["task"] == task and r["model"] == model]
@@ -64,7 +68,7 @@ def main() -> None:
                     reports.append(_relevance(runs[0], args.episodes))
             auc = [rep["auc"].get("a_c") for rep in reports]
             auc_adj = [rep["auc_adjacent"].get("a_c") for rep in reports]
-            print(f"| {label}: {model} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
+            print(f"| {label if only else f'{label}: {model}'} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
                   f"{_fmt([float(r['avg_speed']) for r in mine], 2)} | {_fmt([float(r['arrival_pct']) for r in mine])} | "
                   f"{_fmt(auc, 2)} | {_fmt(auc_adj, 2)} | {_fmt([rep['relevant_adjacent_pct'] for rep in reports])} | "
                   f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The study of issue 18 on the bundled defaults: does choosing the right neighbours help?
+# Backbone (gcn-gat-d3qn), gate (the default cgrl), supervised gate and oracle, on the
+# paper's box and on the conflict graph, left / straight / right, 3 seeds, 1000 training +
+# 2000 held-out episodes per cell; then `inspect --relevance` (200 held-out episodes) on
+# every run and one markdown table (benchmarks/causal_premise.py).
+#
+#     benchmarks/causal_premise.sh [SWEEPS_DIR]        # default: sweeps
+#
+# 63 cells: about 95 minutes on 2 cores. Resumable: rerun the same command; finished cells
+# and relevance reports are skipped. The oracle runs once: its ego row is SUMO's relevant set
+# whatever the rule, and the conflict rule's HV-HV edges are the box's, so the oracle on the
+# conflict graph is the same observation (tests/causal/test_privileged_masks.py).
+set -euo pipefail
+OUT=${1:-sweeps}
+S="cgrl-sumo sweep --no-references"
+C="--set graph.rule=conflict"
+$S --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle"
+$S --models cgrl --set causal.mask=supervised $C --out "$OUT/premise-supervised-conflict"
+$S --models gcn-gat-d3qn cgrl --out "$OUT/premise-box"                          # backbone and gate (Table III's cells)
+$S --models gcn-gat-d3qn cgrl $C --out "$OUT/premise-conflict"
+$S --models cgrl --set causal.mask=supervised --out "$OUT/premise-supervised-box"
+python "$(dirname "$0")/causal_premise.py" \
+    "backbone, box=$OUT/premise-box:gcn-gat-d3qn" "gate (cgrl default), box=$OUT/premise-box:cgrl" \
+    "supervised gate, box=$OUT/premise-supervised-box:cgrl" "oracle (privileged at evaluation)=$OUT/premise-oracle:cgrl" \
+    "backbone, conflict graph=$OUT/premise-conflict:gcn-gat-d3qn" "gate, conflict graph=$OUT/premise-conflict:cgrl" \
+    "supervised gate, conflict graph=$OUT/premise-supervised-conflict:cgrl" | tee "$OUT/premise-table.md"
