@@ -73,6 +73,35 @@ def test_oracle_edges_are_the_relevance_labels_and_the_rest_is_the_box():
         oracle.close()
 
 
+def test_the_oracle_sees_the_same_graph_on_the_box_and_on_the_conflict_rule():
+    """The oracle's ego row is SUMO's relevant set whatever the rule, and the conflict rule's
+    HV-HV edges are the box's: the oracle on the conflict graph is the same observation, so
+    the study of issue 18 trains it once (benchmarks/causal_premise.sh)."""
+    from cgrl_sumo.mdp.env import make_env
+
+    recorded = {}
+    for rule in ("paper", "conflict"):
+        env = make_env(backend="sumo", scenario="left", oracle_edges=True, graph__rule=rule)
+        try:
+            steps = []
+            for seed in (4, 5):
+                obs, info = env.reset(seed=seed)
+                done, t = False, 0
+                while not done:
+                    steps.append((obs["features"].copy(), obs["adjacency"].copy()))
+                    obs, _, terminated, truncated, info = env.step((1, 2, 0)[t % 3])
+                    done, t = terminated or truncated, t + 1
+            recorded[rule] = steps
+        finally:
+            env.close()
+    assert len(recorded["paper"]) == len(recorded["conflict"]) > 10
+    box_edges = 0
+    for (f_box, a_box), (f_conflict, a_conflict) in zip(recorded["paper"], recorded["conflict"], strict=True):
+        assert np.array_equal(f_box, f_conflict) and np.array_equal(a_box, a_conflict)
+        box_edges += int(a_box[1:, 1:].sum())
+    assert box_edges > 0  # some HV-HV edges were compared
+
+
 def test_privileged_masks_refuse_highway(cli, tmp_path):
     for mask in ("oracle", "supervised"):
         done = cli("train", "--backend", "highway", "--episodes", "1", "--out", str(tmp_path), "--set", f"causal.mask={mask}")
