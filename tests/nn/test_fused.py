@@ -2,6 +2,8 @@
 gradient (features, weights, attention vector, edge weights), on binary and weighted graphs
 with absent rows; and the layer falls back to the pure path when the kernel is unavailable."""
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -68,3 +70,28 @@ def test_the_pure_path_when_the_kernel_is_missing(monkeypatch):
     assert not fused.fused_usable(x)
     torch.testing.assert_close(layer(x, a, mask), with_kernel, rtol=1e-5, atol=1e-5)
     assert fused.fused_usable(x.double()) is False  # float64 always takes the pure path
+
+
+def test_a_builder_killed_mid_build_does_not_hang_the_next_process():
+    """torch's build lock is a file its holder deletes; one left by a killed builder made
+    every later process wait forever (seen on a sweep). The kernel now loads past it."""
+    import fcntl
+    import hashlib
+    import subprocess
+    import sys
+
+    from torch.utils.cpp_extension import get_default_build_root
+
+    name = f"cgrl_sumo_gatv2_{hashlib.sha256(fused.SOURCE.read_bytes()).hexdigest()[:12]}"
+    baton = fused._baton(name)
+    with (Path(get_default_build_root()) / f"{name}_source" / "build.flock").open("a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)  # no builder is between acquire and release now
+        baton.touch()  # what a builder killed between acquire and release leaves
+    try:
+        done = subprocess.run([sys.executable, "-c", "from cgrl_sumo.learn.nn.fused import fused_kernel; "
+                               "assert fused_kernel() is not None"], capture_output=True, text=True, timeout=300)
+    finally:
+        left = baton.exists()
+        baton.unlink(missing_ok=True)
+    assert done.returncode == 0, done.stderr
+    assert not left

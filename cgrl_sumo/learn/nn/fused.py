@@ -14,6 +14,7 @@ layers run the pure PyTorch path, which computes the same values
 
 from __future__ import annotations
 
+import contextlib
 import os
 import warnings
 from pathlib import Path
@@ -55,7 +56,39 @@ def _build():
         tmp = folder / f"{SOURCE.name}.{os.getpid()}.tmp"
         tmp.write_bytes(code)
         os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
-    return load(name=name, sources=[str(source)], extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
+    with _build_lock(folder / "build.flock", _baton(name)):
+        return load(name=name, sources=[str(source)], extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
+
+
+def _baton(name: str) -> Path | None:
+    """torch's lock file of the build (its build folder's ``lock``), if this torch says where."""
+    try:
+        from torch.utils.cpp_extension import _get_build_directory
+    except ImportError:
+        return None
+    return Path(_get_build_directory(name, verbose=False)) / "lock"
+
+
+@contextlib.contextmanager
+def _build_lock(path: Path, baton: Path | None):
+    """One builder at a time, by an flock that the kernel releases when its holder dies.
+    torch's own lock (``baton``, a file created and deleted by its holder) outlives a builder
+    killed mid-build (a sweep's worker killed by Ray, a SIGKILL), and every later process
+    then waits on it forever; every builder of this name holds the flock first, so a baton
+    found while holding it is such a leftover, and is removed."""
+    try:
+        import fcntl
+    except ImportError:  # no flock (Windows): torch's lock alone
+        yield
+        return
+    with path.open("a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            if baton is not None:
+                baton.unlink(missing_ok=True)
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def fused_usable(x: Tensor) -> bool:
