@@ -6,7 +6,11 @@ adjacent to the ego, the share of relevant HVs adjacent to the ego, A_c's mean a
 
     python benchmarks/causal_premise.py "backbone, box=sweeps/a:gcn-gat-d3qn" "gate, box=sweeps/a:cgrl" ... [--episodes 200]
 
-Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's rows of it.
+Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's rows of it;
+SWEEP_FOLDER may also be a results CSV of the same columns without its runs (a published
+table, docs/table3-sumo.csv: no relevance columns then). ``--paired LABEL`` adds, per task,
+each variant's C.R. minus LABEL's, paired by seed (same seeds, same held-out episodes), with
+its 95 % t-CI.
 
 Each run's relevance report is cached as RUN/evaluation/relevance__n<E>.json.
 """
@@ -47,7 +51,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--models", nargs="*", default=None, help="only these models' rows (default: all)")
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
+    parser.add_argument("--paired", default=None, help="LABEL: C.R. differences to this variant, paired by seed")
     args = parser.parse_args()
+    collision: dict[tuple[str, str], dict[str, float]] = {}  # (label, task) -> seed -> C.R. %
     print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
           "relevant adjacent % | A_c mean | A_c spread |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -55,13 +61,17 @@ def main() -> None:
         label, _, folder = item.rpartition("=")
         folder, _, only = folder.partition(":")
         models = [only] if only else args.models
-        with (Path(folder) / "results.csv").open() as stream:
+        table = Path(folder) if Path(folder).is_file() else Path(folder) / "results.csv"
+        with table.open() as stream:
             rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and (models is None or r["model"] in models)
                     and (args.tasks is None or r["task"] in args.tasks)]
         for model, task in dict.fromkeys((r["model"], r["task"]) for r in rows):
             mine = [r for r in rows if r["task"] == task and r["model"] == model]
             reports = []
+            collision[(label, task)] = {r["seed"]: float(r["collision_pct"]) for r in mine}
             for r in mine:
+                if table == Path(folder):
+                    continue  # a published table: its runs are not here
                 runs = sorted((Path(folder) / "runs").glob(f"sumo__{task}__*__s{r['seed']}"))
                 runs = [p for p in runs if json.loads((p / "result.json").read_text())["model"] == model]
                 if runs:
@@ -72,6 +82,19 @@ def main() -> None:
                   f"{_fmt([float(r['avg_speed']) for r in mine], 2)} | {_fmt([float(r['arrival_pct']) for r in mine])} | "
                   f"{_fmt(auc, 2)} | {_fmt(auc_adj, 2)} | {_fmt([rep['relevant_adjacent_pct'] for rep in reports])} | "
                   f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)
+
+
+    if args.paired:
+        print(f"\nC.R. minus {args.paired}'s, paired by seed (percentage points, mean +- 95 % t-CI):\n")
+        print("| variant | task | seeds | difference |")
+        print("| --- | --- | --- | --- |")
+        for (label, task), by_seed in collision.items():
+            base = collision.get((args.paired, task))
+            if label == args.paired or not base:
+                continue
+            differences = [by_seed[seed] - base[seed] for seed in by_seed if seed in base]
+            if differences:
+                print(f"| {label} | {task} | {len(differences)} | {_fmt(differences)} |")
 
 
 if __name__ == "__main__":
