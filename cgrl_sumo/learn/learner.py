@@ -16,7 +16,6 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
-from cgrl_sumo.learn.causal.vgae import CausalOutputs
 from cgrl_sumo.learn.qnetwork import QNetwork
 
 
@@ -54,12 +53,6 @@ def present_rows(features: Tensor) -> int:
     Shapes: features (B, N, F) with column 0 the presence flag."""
     used = (features[..., 0] > 0.5).any(0).nonzero()  # (k, 1) rows present in some graph
     return int(used[-1]) + 1 if len(used) else 1
-
-
-def _pad(x: Tensor, rows: int, columns: int | None = None) -> Tensor:
-    """x (B, m, F) zero-padded to ``rows`` rows, or (B, m, m) to rows x columns."""
-    pad_columns = 0 if columns is None else columns - x.shape[2]
-    return x if rows == x.shape[1] and not pad_columns else F.pad(x, (0, pad_columns, 0, rows - x.shape[1]))
 
 
 class ReplayBuffer:
@@ -272,14 +265,11 @@ class DQNLearner:
         batch = batch.cropped()
         with torch.no_grad():
             next_q_target = self.q_target(batch.next_features, batch.next_adjacency, sample=False)  # (B, A)
-        if c.double:  # Double DQN: the online network picks, the target evaluates
-            q, next_q_online, causal = self._online_both(batch, rows)
-            if batch.relevant is not None:  # the labels of s's rows, at the [s; s'] crop
-                batch = batch._replace(relevant=F.pad(batch.relevant, (0, causal.mask.shape[1] - batch.relevant.shape[1])))
-            next_action = next_q_online.argmax(1, keepdim=True)
-        else:  # DQN: max over the target network
-            next_action = next_q_target.argmax(1, keepdim=True)
-            q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=rows)  # (B, A), CGRL's terms or None
+            if c.double:  # Double DQN: the online network picks, the target evaluates
+                next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
+            else:  # DQN: max over the target network
+                next_action = next_q_target.argmax(1, keepdim=True)
+        q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=rows)  # (B, A), CGRL's terms or None
         with torch.no_grad():
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
@@ -308,18 +298,6 @@ class DQNLearner:
         if self.updates % c.target_update == 0:  # hard sync (Table II: every 5000)
             self.q_target.load_state_dict(self.q_online.state_dict())
         return UpdateStats(loss.item(), td_loss.item(), causal_terms)
-
-    def _online_both(self, batch: ReplayBatch, rows: int) -> tuple[Tensor, Tensor, CausalOutputs | None]:
-        """The online network on s (with autograd) and on s' (its Double-DQN action, no
-        gradient) in one forward over the [s; s'] batch cut to the larger of the two crops:
-        one pass of the network's small ops instead of two. Only s draws CGRL's samples
-        (``sample=B``), so the draws are those of two forwards; the extra absent rows change
-        no term (:meth:`ReplayBatch.cropped`)."""
-        B, n = batch.features.shape[0], max(batch.features.shape[1], batch.next_features.shape[1])
-        features = torch.cat([_pad(batch.features, n), _pad(batch.next_features, n)])
-        adjacency = torch.cat([_pad(batch.adjacency, n, n), _pad(batch.next_adjacency, n, n)])
-        both, causal = self.q_online.forward_with_causal(features, adjacency, sample=B, rows=rows)  # (2B, A)
-        return both[:B], both[B:].detach(), None if causal is None else causal.head(B)
 
     # ------------------------------------------------------------------ checkpoints
 
