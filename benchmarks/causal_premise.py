@@ -8,7 +8,8 @@ adjacent to the ego, the share of relevant HVs adjacent to the ego, A_c's mean a
 
 Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's rows of it;
 SWEEP_FOLDER may also be a results CSV of the same columns without its runs (a published
-table, docs/table3-sumo.csv: no relevance columns then). ``--paired LABEL`` adds, per task,
+table, docs/table3-sumo.csv: no relevance columns then). A label given more than once (seeds
+0-2 in one sweep, 3-5 in another) is one variant. ``--paired LABEL`` adds, per task,
 each variant's C.R. minus LABEL's, paired by seed (same seeds, same held-out episodes), with
 its 95 % t-CI.
 
@@ -53,36 +54,38 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
     parser.add_argument("--paired", default=None, help="LABEL: C.R. differences to this variant, paired by seed")
     args = parser.parse_args()
-    collision: dict[tuple[str, str], dict[str, float]] = {}  # (label, task) -> seed -> C.R. %
-    print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
-          "relevant adjacent % | A_c mean | A_c spread |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for item in args.sweeps:
+    groups: dict[tuple[str, str], list[tuple[dict, Path | None]]] = {}  # (variant, task) -> [(row, its sweep folder)]
+    for item in args.sweeps:  # a label given twice (seeds 0-2 and 3-5 in two folders) is one variant
         label, _, folder = item.rpartition("=")
         folder, _, only = folder.partition(":")
         models = [only] if only else args.models
         table = Path(folder) if Path(folder).is_file() else Path(folder) / "results.csv"
         with table.open() as stream:
-            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and (models is None or r["model"] in models)
-                    and (args.tasks is None or r["task"] in args.tasks)]
-        for model, task in dict.fromkeys((r["model"], r["task"]) for r in rows):
-            mine = [r for r in rows if r["task"] == task and r["model"] == model]
-            reports = []
-            collision[(label, task)] = {r["seed"]: float(r["collision_pct"]) for r in mine}
-            for r in mine:
-                if table == Path(folder):
-                    continue  # a published table: its runs are not here
-                runs = sorted((Path(folder) / "runs").glob(f"sumo__{task}__*__s{r['seed']}"))
-                runs = [p for p in runs if json.loads((p / "result.json").read_text())["model"] == model]
-                if runs:
-                    reports.append(_relevance(runs[0], args.episodes))
-            auc = [rep["auc"].get("a_c") for rep in reports]
-            auc_adj = [rep["auc_adjacent"].get("a_c") for rep in reports]
-            print(f"| {label if only else f'{label}: {model}'} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
-                  f"{_fmt([float(r['avg_speed']) for r in mine], 2)} | {_fmt([float(r['arrival_pct']) for r in mine])} | "
-                  f"{_fmt(auc, 2)} | {_fmt(auc_adj, 2)} | {_fmt([rep['relevant_adjacent_pct'] for rep in reports])} | "
-                  f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)
-
+            for r in csv.DictReader(stream):
+                if r["kind"] == "model" and (models is None or r["model"] in models) and (args.tasks is None or r["task"] in args.tasks):
+                    name = label if only else f"{label}: {r['model']}"
+                    groups.setdefault((name, r["task"]), []).append((r, None if table == Path(folder) else Path(folder)))
+    print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
+          "relevant adjacent % | A_c mean | A_c spread |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    collision: dict[tuple[str, str], dict[str, float]] = {}  # (variant, task) -> seed -> C.R. %
+    for (name, task), members in groups.items():
+        mine = [r for r, _ in members]
+        collision[(name, task)] = {r["seed"]: float(r["collision_pct"]) for r in mine}
+        reports = []
+        for r, folder in members:
+            if folder is None:
+                continue  # a published table: its runs are not here
+            runs = sorted((folder / "runs").glob(f"sumo__{task}__*__s{r['seed']}"))
+            runs = [p for p in runs if json.loads((p / "result.json").read_text())["model"] == r["model"]]
+            if runs:
+                reports.append(_relevance(runs[0], args.episodes))
+        auc = [rep["auc"].get("a_c") for rep in reports]
+        auc_adj = [rep["auc_adjacent"].get("a_c") for rep in reports]
+        print(f"| {name} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
+              f"{_fmt([float(r['avg_speed']) for r in mine], 2)} | {_fmt([float(r['arrival_pct']) for r in mine])} | "
+              f"{_fmt(auc, 2)} | {_fmt(auc_adj, 2)} | {_fmt([rep['relevant_adjacent_pct'] for rep in reports])} | "
+              f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)
 
     if args.paired:
         print(f"\nC.R. minus {args.paired}'s, paired by seed (percentage points, mean +- 95 % t-CI):\n")
