@@ -38,6 +38,16 @@ def _relevance(run_dir: Path, episodes: int) -> dict:
     return report
 
 
+def _rows(table: Path) -> list[dict]:
+    """The rows of a results CSV; for a sweep stopped before it wrote one, its finished
+    runs' result.json (the same fields)."""
+    if table.is_file():
+        with table.open() as stream:
+            return list(csv.DictReader(stream))
+    return [{k: str(v) for k, v in json.loads(path.read_text()).items()}
+            for path in sorted((table.parent / "runs").glob("*/result.json"))]
+
+
 def _fmt(values: list[float], digits: int = 1) -> str:
     values = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
     if not values:
@@ -60,11 +70,10 @@ def main() -> None:
         folder, _, only = folder.partition(":")
         models = [only] if only else args.models
         table = Path(folder) if Path(folder).is_file() else Path(folder) / "results.csv"
-        with table.open() as stream:
-            for r in csv.DictReader(stream):
-                if r["kind"] == "model" and (models is None or r["model"] in models) and (args.tasks is None or r["task"] in args.tasks):
-                    name = label if only else f"{label}: {r['model']}"
-                    groups.setdefault((name, r["task"]), []).append((r, None if table == Path(folder) else Path(folder)))
+        for r in _rows(table):
+            if r["kind"] == "model" and (models is None or r["model"] in models) and (args.tasks is None or r["task"] in args.tasks):
+                name = label if only else f"{label}: {r['model']}"
+                groups.setdefault((name, r["task"]), []).append((r, None if table == Path(folder) else Path(folder)))
     print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
           "relevant adjacent % | A_c mean | A_c spread |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -77,7 +86,7 @@ def main() -> None:
             if folder is None:
                 continue  # a published table: its runs are not here
             runs = sorted((folder / "runs").glob(f"sumo__{task}__*__s{r['seed']}"))
-            runs = [p for p in runs if json.loads((p / "result.json").read_text())["model"] == r["model"]]
+            runs = [p for p in runs if (p / "result.json").is_file() and json.loads((p / "result.json").read_text())["model"] == r["model"]]
             if runs:
                 reports.append(_relevance(runs[0], args.episodes))
         auc = [rep["auc"].get("a_c") for rep in reports]
