@@ -10,7 +10,7 @@ Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's
 SWEEP_FOLDER may also be a results CSV of the same columns without its runs (a published
 table, docs/table3-sumo.csv: no relevance columns then). A label given more than once (seeds
 0-2 in one sweep, 3-5 in another) is one variant. ``--paired LABEL`` adds, per task,
-each variant's C.R. minus LABEL's, paired by seed (same seeds, same held-out episodes), with
+each variant's C.R. and A.V. minus LABEL's, paired by seed (same seeds, same held-out episodes), with
 its 95 % t-CI.
 
 Each run's relevance report is cached as RUN/evaluation/relevance__n<E>.json.
@@ -62,7 +62,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--models", nargs="*", default=None, help="only these models' rows (default: all)")
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
-    parser.add_argument("--paired", default=None, help="LABEL: C.R. differences to this variant, paired by seed")
+    parser.add_argument("--paired", default=None, help="LABEL: C.R. and A.V. differences to this variant, paired by seed")
     args = parser.parse_args()
     groups: dict[tuple[str, str], list[tuple[dict, Path | None]]] = {}  # (variant, task) -> [(row, its sweep folder)]
     for item in args.sweeps:  # a label given twice (seeds 0-2 and 3-5 in two folders) is one variant
@@ -77,10 +77,10 @@ def main() -> None:
     print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
           "relevant adjacent % | A_c mean | A_c spread |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    collision: dict[tuple[str, str], dict[str, float]] = {}  # (variant, task) -> seed -> C.R. %
+    collision: dict[tuple[str, str], dict[str, tuple[float, float]]] = {}  # (variant, task) -> seed -> (C.R. %, A.V.)
     for (name, task), members in groups.items():
         mine = [r for r, _ in members]
-        collision[(name, task)] = {r["seed"]: float(r["collision_pct"]) for r in mine}
+        collision[(name, task)] = {r["seed"]: (float(r["collision_pct"]), float(r["avg_speed"])) for r in mine}
         reports = []
         for r, folder in members:
             if folder is None:
@@ -97,16 +97,17 @@ def main() -> None:
               f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)
 
     if args.paired:
-        print(f"\nC.R. minus {args.paired}'s, paired by seed (percentage points, mean +- 95 % t-CI):\n")
-        print("| variant | task | seeds | difference |")
-        print("| --- | --- | --- | --- |")
+        print(f"\nC.R. and A.V. minus {args.paired}'s, paired by seed (mean +- 95 % t-CI):\n")
+        print("| variant | task | seeds | C.R. difference, points | A.V. difference, m/s |")
+        print("| --- | --- | --- | --- | --- |")
         for (label, task), by_seed in collision.items():
             base = collision.get((args.paired, task))
             if label == args.paired or not base:
                 continue
-            differences = [by_seed[seed] - base[seed] for seed in by_seed if seed in base]
-            if differences:
-                print(f"| {label} | {task} | {len(differences)} | {_fmt(differences)} |")
+            seeds = [seed for seed in by_seed if seed in base]
+            if seeds:
+                print(f"| {label} | {task} | {len(seeds)} | {_fmt([by_seed[k][0] - base[k][0] for k in seeds])} | "
+                      f"{_fmt([by_seed[k][1] - base[k][1] for k in seeds], 2)} |")
 
 
 if __name__ == "__main__":
