@@ -76,13 +76,12 @@ def test_a_builder_killed_mid_build_does_not_hang_the_next_process():
     """torch's build lock is a file its holder deletes; one left by a killed builder made
     every later process wait forever (seen on a sweep). The kernel now loads past it."""
     import fcntl
-    import hashlib
     import subprocess
     import sys
 
     from torch.utils.cpp_extension import get_default_build_root
 
-    name = f"cgrl_sumo_gatv2_{hashlib.sha256(fused.SOURCE.read_bytes()).hexdigest()[:12]}"
+    name = fused.kernel_name()
     baton = fused._baton(name)
     with (Path(get_default_build_root()) / f"{name}_source" / "build.flock").open("a") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)  # no builder is between acquire and release now

@@ -43,12 +43,11 @@ def _build():
     """Compiles (or loads the cached) kernel. The source is copied to a folder named by its
     hash first, so every checkout or install of the same source shares one build: built
     from each package's own path, ninja would rebuild whenever another copy had built last."""
-    import hashlib
 
     from torch.utils.cpp_extension import get_default_build_root, load
 
     code = SOURCE.read_bytes()
-    name = f"cgrl_sumo_gatv2_{hashlib.sha256(code).hexdigest()[:12]}"
+    name = kernel_name(code)
     folder = Path(get_default_build_root()) / f"{name}_source"
     folder.mkdir(parents=True, exist_ok=True)
     source = folder / SOURCE.name
@@ -58,6 +57,13 @@ def _build():
         os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
     with _build_lock(folder / "build.flock", _baton(name)):
         return load(name=name, sources=[str(source)], extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
+
+
+def kernel_name(code: bytes | None = None) -> str:
+    """The extension's name: named by the source's hash, so one build serves every copy of it."""
+    import hashlib
+
+    return f"cgrl_sumo_gatv2_{hashlib.sha256(SOURCE.read_bytes() if code is None else code).hexdigest()[:12]}"
 
 
 def _baton(name: str) -> Path | None:
