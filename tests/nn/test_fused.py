@@ -94,3 +94,17 @@ def test_a_builder_killed_mid_build_does_not_hang_the_next_process():
         baton.unlink(missing_ok=True)
     assert done.returncode == 0, done.stderr
     assert not left
+
+
+def test_the_build_runs_the_ninja_package_whatever_path_says(monkeypatch):
+    """Two ninjas (the package's and the system's) hash build commands differently, so a
+    build under each in turn rebuilt the kernel every time; the build now runs the package's."""
+    import os
+    import shutil
+
+    import ninja
+
+    monkeypatch.setenv("PATH", "/usr/bin:/bin")  # as a venv's python run without activating the venv
+    with fused._our_ninja():
+        assert Path(shutil.which("ninja")).parent == Path(ninja.BIN_DIR)
+    assert os.environ["PATH"] == "/usr/bin:/bin"

@@ -55,7 +55,7 @@ def _build():
         tmp = folder / f"{SOURCE.name}.{os.getpid()}.tmp"
         tmp.write_bytes(code)
         os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
-    with _build_lock(folder / "build.flock", _baton(name)):
+    with _build_lock(folder / "build.flock", _baton(name)), _our_ninja():
         return load(name=name, sources=[str(source)], extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
 
 
@@ -64,6 +64,28 @@ def kernel_name(code: bytes | None = None) -> str:
     import hashlib
 
     return f"cgrl_sumo_gatv2_{hashlib.sha256(SOURCE.read_bytes() if code is None else code).hexdigest()[:12]}"
+
+
+@contextlib.contextmanager
+def _our_ninja():
+    """The ninja of the ``ninja`` package we depend on first on PATH while torch builds.
+    torch runs whichever ``ninja`` PATH finds; a venv's python run without activating the
+    venv finds the system's (1.11 here) and an activated one the package's (1.13), whose
+    command hashes differ, so each alternation rebuilt the kernel (25-180 s) in the shared
+    cache: seen between a sweep's workers and a pytest run of the same checkout."""
+    try:
+        import ninja
+
+        bin_dir = str(ninja.BIN_DIR)
+    except (ImportError, AttributeError):
+        yield
+        return
+    old = os.environ.get("PATH", "")
+    os.environ["PATH"] = bin_dir + os.pathsep + old
+    try:
+        yield
+    finally:
+        os.environ["PATH"] = old
 
 
 def _baton(name: str) -> Path | None:
