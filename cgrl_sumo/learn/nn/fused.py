@@ -40,10 +40,10 @@ def fused_kernel():
 
 
 def _build():
-    """Compiles (or loads the cached) kernel. The source is copied to a folder named by its
-    hash first, so every checkout or install of the same source shares one build: built
-    from each package's own path, ninja would rebuild whenever another copy had built last."""
-
+    """Compiles (or loads the cached) kernel. The source is copied to a folder named by
+    :func:`kernel_name` first, so every checkout or install of the same source in one
+    environment shares one build: built from each package's own path, ninja would rebuild
+    whenever another copy had built last."""
     from torch.utils.cpp_extension import get_default_build_root, load
 
     code = SOURCE.read_bytes()
@@ -60,10 +60,14 @@ def _build():
 
 
 def kernel_name(code: bytes | None = None) -> str:
-    """The extension's name: named by the source's hash, so one build serves every copy of it."""
+    """The extension's name: the hash of the source and of the torch it is built against, so
+    one build serves every copy of the source in one environment, and two environments
+    (a venv and CI's, whose torch include paths make another build command) do not rebuild
+    over each other's."""
     import hashlib
 
-    return f"cgrl_sumo_gatv2_{hashlib.sha256(SOURCE.read_bytes() if code is None else code).hexdigest()[:12]}"
+    code = SOURCE.read_bytes() if code is None else code
+    return f"cgrl_sumo_gatv2_{hashlib.sha256(code + torch.__file__.encode()).hexdigest()[:12]}"
 
 
 @contextlib.contextmanager
