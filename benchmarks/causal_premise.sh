@@ -7,7 +7,7 @@
 #
 #     benchmarks/causal_premise.sh [SWEEPS_DIR]        # default: sweeps
 #
-# 63 cells: about 95 minutes on 2 cores. Resumable: rerun the same command; finished cells
+# 63 cells: an estimated 95 minutes on 2 cores at earlier days' cell times (not run whole). Resumable: rerun the same command; finished cells
 # and relevance reports are skipped. The oracle runs once: its ego row is SUMO's relevant set
 # whatever the rule, and the conflict rule's HV-HV edges are the box's, so the oracle on the
 # conflict graph is the same observation (tests/causal/test_privileged_masks.py).
