@@ -25,6 +25,7 @@ import math
 from pathlib import Path
 
 from cgrl_sumo.experiments.relevance import public, relevance
+from cgrl_sumo.experiments.sweep.results import collect
 from cgrl_sumo.files import write_json
 from cgrl_sumo.stats import mean_ci
 
@@ -38,14 +39,14 @@ def _relevance(run_dir: Path, episodes: int) -> dict:
     return report
 
 
-def _rows(table: Path) -> list[dict]:
-    """The rows of a results CSV; for a sweep stopped before it wrote one, its finished
-    runs' result.json (the same fields)."""
-    if table.is_file():
-        with table.open() as stream:
+def _rows(source: Path) -> list[dict]:
+    """A published results CSV's rows (no runs), or a sweep folder's finished cells
+    (:func:`~cgrl_sumo.experiments.sweep.results.collect`, so a stopped sweep counts too),
+    as strings like the CSV's."""
+    if source.is_file():
+        with source.open() as stream:
             return list(csv.DictReader(stream))
-    return [{k: str(v) for k, v in json.loads(path.read_text()).items()}
-            for path in sorted((table.parent / "runs").glob("*/result.json"))]
+    return [{k: "" if v is None else str(v) for k, v in row.csv_row().items()} for row in collect(source)]
 
 
 def _fmt(values: list[float], digits: int = 1) -> str:
@@ -64,31 +65,23 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
     parser.add_argument("--paired", default=None, help="LABEL: C.R. and A.V. differences to this variant, paired by seed")
     args = parser.parse_args()
-    groups: dict[tuple[str, str], list[tuple[dict, Path | None]]] = {}  # (variant, task) -> [(row, its sweep folder)]
+    groups: dict[tuple[str, str], list[dict]] = {}  # (variant, task) -> its rows
     for item in args.sweeps:  # a label given twice (seeds 0-2 and 3-5 in two folders) is one variant
         label, _, folder = item.rpartition("=")
         folder, _, only = folder.partition(":")
         models = [only] if only else args.models
-        table = Path(folder) if Path(folder).is_file() else Path(folder) / "results.csv"
-        for r in _rows(table):
+        for r in _rows(Path(folder)):
             if r["kind"] == "model" and (models is None or r["model"] in models) and (args.tasks is None or r["task"] in args.tasks):
                 name = label if only else f"{label}: {r['model']}"
-                groups.setdefault((name, r["task"]), []).append((r, None if table == Path(folder) else Path(folder)))
+                groups.setdefault((name, r["task"]), []).append(r)
     print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
           "relevant adjacent % | A_c mean | A_c spread |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     collision: dict[tuple[str, str], dict[str, tuple[float, float]]] = {}  # (variant, task) -> seed -> (C.R. %, A.V.)
-    for (name, task), members in groups.items():
-        mine = [r for r, _ in members]
+    for (name, task), mine in groups.items():
         collision[(name, task)] = {r["seed"]: (float(r["collision_pct"]), float(r["avg_speed"])) for r in mine}
-        reports = []
-        for r, folder in members:
-            if folder is None:
-                continue  # a published table: its runs are not here
-            runs = sorted((folder / "runs").glob(f"sumo__{task}__*__s{r['seed']}"))
-            runs = [p for p in runs if (p / "result.json").is_file() and json.loads((p / "result.json").read_text())["model"] == r["model"]]
-            if runs:
-                reports.append(_relevance(runs[0], args.episodes))
+        # a published table's rows have no runs here; a sweep's cells name theirs
+        reports = [_relevance(Path(r["run_dir"]), args.episodes) for r in mine if r.get("run_dir") and Path(r["run_dir"]).is_dir()]
         auc = [rep["auc"].get("a_c") for rep in reports]
         auc_adj = [rep["auc_adjacent"].get("a_c") for rep in reports]
         print(f"| {name} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
