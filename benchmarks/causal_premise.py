@@ -2,7 +2,9 @@
 task, over the seeds of its sweep: C.R., A.V., arrival (the sweep's 2000 held-out episodes,
 mean +- 95 % t-CI over seeds), and from `inspect --relevance` on 200 held-out episodes per
 run: the AUC of A_c against SUMO's relevance labels over all HV rows and over the rows
-adjacent to the ego, the share of relevant HVs adjacent to the ego, A_c's mean and spread.
+adjacent to the ego, the share of relevant HVs adjacent to the ego, A_c's mean and spread
+over all edges, and on the ego's edges alone: its mean on relevant / other HVs, its spread and
+the labels' (a perfect gate's spread there).
 
     python benchmarks/causal_premise.py "backbone, box=sweeps/a:gcn-gat-d3qn" "gate, box=sweeps/a:cgrl" ... [--episodes 200]
 
@@ -32,8 +34,10 @@ from cgrl_sumo.stats import mean_ci
 
 def _relevance(run_dir: Path, episodes: int) -> dict:
     path = run_dir / "evaluation" / f"relevance__n{episodes}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
+    if path.is_file():  # a report written before the ego-edge figures is redone if the run has an A_c
+        report = json.loads(path.read_text())
+        if "a_c_ego" in report or "a_c_mean" not in report:
+            return report
     report = public(relevance(run_dir, episodes=episodes))
     write_json(path, report)
     return report
@@ -57,6 +61,11 @@ def _fmt(values: list[float], digits: int = 1) -> str:
     return f"{mean:.{digits}f}" + ("" if math.isnan(ci) else f" +- {ci:.{digits}f}")
 
 
+def _ego(reports: list[dict], key: str, digits: int) -> str:
+    """Mean +- CI over runs of one figure of A_c on the ego's edges (n/a for a model without A_c)."""
+    return _fmt([rep["a_c_ego"][key] for rep in reports if rep.get("a_c_ego")], digits)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweeps", nargs="+", help="LABEL=SWEEP_FOLDER or LABEL=SWEEP_FOLDER:MODEL")
@@ -75,8 +84,8 @@ def main() -> None:
                 name = label if only else f"{label}: {r['model']}"
                 groups.setdefault((name, r["task"]), []).append(r)
     print("| variant | task | seeds | C.R. % | A.V. m/s | arrival % | AUC A_c, all HV rows | AUC A_c, adjacent | "
-          "relevant adjacent % | A_c mean | A_c spread |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "relevant adjacent % | A_c mean | A_c spread | ego edges: A_c relevant / other | ego edges: spread (labels') |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     collision: dict[tuple[str, str], dict[str, tuple[float, float]]] = {}  # (variant, task) -> seed -> (C.R. %, A.V.)
     for (name, task), mine in groups.items():
         collision[(name, task)] = {r["seed"]: (float(r["collision_pct"]), float(r["avg_speed"])) for r in mine}
@@ -87,7 +96,9 @@ def main() -> None:
         print(f"| {name} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
               f"{_fmt([float(r['avg_speed']) for r in mine], 2)} | {_fmt([float(r['arrival_pct']) for r in mine])} | "
               f"{_fmt(auc, 2)} | {_fmt(auc_adj, 2)} | {_fmt([rep['relevant_adjacent_pct'] for rep in reports])} | "
-              f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} |", flush=True)
+              f"{_fmt([rep.get('a_c_mean') for rep in reports], 2)} | {_fmt([rep.get('a_c_std') for rep in reports], 3)} | "
+              f"{_ego(reports, 'relevant_mean', 2)} / {_ego(reports, 'other_mean', 2)} | "
+              f"{_ego(reports, 'std', 3)} ({_ego(reports, 'label_std', 3)}) |", flush=True)
 
     if args.paired:
         print(f"\nC.R. and A.V. minus {args.paired}'s, paired by seed (mean +- 95 % t-CI):\n")

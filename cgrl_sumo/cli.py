@@ -351,6 +351,10 @@ def _relevance(args) -> int:
             print(f"  AUC {name:>16}: {auc:.3f} (adjacent rows only: {report['auc_adjacent'][name]:.3f})")
         if "a_c_mean" in report:
             print(f"  A_c over present edges: mean {report['a_c_mean']:.3f}, std {report['a_c_std']:.3f}")
+        if "a_c_ego" in report:
+            ego = report["a_c_ego"]
+            print(f"  A_c on the ego's {ego['edges']} edges ({ego['relevant_pct']:.1f} % relevant): relevant {ego['relevant_mean']:.3f}, "
+                  f"other {ego['other_mean']:.3f}, std {ego['std']:.3f} (the labels' {ego['label_std']:.3f})")
         print(f"wrote {out} and {out.with_suffix('.json')}")
     return 0
 

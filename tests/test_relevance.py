@@ -74,4 +74,8 @@ def test_inspect_relevance_cli(tmp_path, cli):
     assert report["relevant_rows"] > 0 and report["relevant_rows"] < report["hv_rows"]  # both classes: AUCs defined
     assert all(auc is not None and 0.0 <= auc <= 1.0 for auc in report["auc"].values()), report["auc"]
     assert report["hv_rows"] > 0 and 0 <= report["a_c_mean"] <= 1 and report["a_c_std"] >= 0
+    ego = report["a_c_ego"]  # the ego's edges alone: fewer than all edges, both scores in [0, 1]
+    assert 0 < ego["edges"] <= report["hv_rows"] and 0 <= ego["relevant_pct"] <= 100
+    share = ego["relevant_pct"] / 100  # the labels' std is a Bernoulli's
+    assert 0 <= ego["std"] <= 0.5 and ego["label_std"] == pytest.approx((share * (1 - share)) ** 0.5)
     assert figure.stat().st_size > 5_000 and json.loads(figure.with_suffix(".json").read_text())["episodes"] == 8

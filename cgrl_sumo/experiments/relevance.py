@@ -12,7 +12,9 @@ A row not adjacent to the ego scores 0 for ``a_c`` and ``attention``. The label 
 privileged ``info["relevant"]`` (the ego's leader and its junction foes,
 :meth:`SumoBackend.relevant_ids`). Reported: the ROC AUC of each score over all present
 rows and over the rows adjacent to the ego, the share of relevant rows the adjacency rule
-links to the ego at all, and A_c's mean and spread over present edges.
+links to the ego at all, A_c's mean and spread over present edges, and A_c on the ego's own
+edges alone (the row the supervised gate is trained on): its mean on relevant and on other
+HVs, its spread, and the spread of the labels there (what a perfect gate's would be).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ class _Rows:
         self.labels: list[bool] = []  # SUMO says the HV constrains the ego
         self.adjacent: list[bool] = []  # the HV has an edge to the ego in A
         self.edge_weights: list[float] = []  # A_c on every observed edge
+        self.ego_edges: list[tuple[float, bool]] = []  # (A_c[ego, j], relevant) on the ego's edges
 
 
 def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
@@ -66,6 +69,15 @@ def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
     if rows.edge_weights:
         report["a_c_mean"] = float(np.mean(rows.edge_weights))
         report["a_c_std"] = float(np.std(rows.edge_weights))
+    if rows.ego_edges:
+        weights, relevant = (np.array(column) for column in zip(*rows.ego_edges))
+        relevant = relevant.astype(bool)
+        report["a_c_ego"] = {
+            "edges": int(weights.size), "relevant_pct": 100 * float(relevant.mean()),
+            "relevant_mean": float(weights[relevant].mean()) if relevant.any() else float("nan"),
+            "other_mean": float(weights[~relevant].mean()) if (~relevant).any() else float("nan"),
+            "std": float(weights.std()), "label_std": float(relevant.std()),
+        }
     report["_curves"] = {name: (values, labels) for name, values in curves.items()}
     return report
 
@@ -95,6 +107,8 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
                 if a_c is not None:  # the oracle's A_c is its (privileged) adjacency
                     rows.edge_weights += list(a_c[a > 0])  # A links present rows only
                     rows.scores["a_c"] += list(a_c[0, present])
+                    linked = present[a[0, present] > 0]
+                    rows.ego_edges += list(zip(a_c[0, linked], relevant[linked]))
                 if gat_layers:
                     attention = np.mean([layer.last_attention[0, :, 0, :].mean(0).numpy() for layer in gat_layers], axis=0)
                     rows.scores["attention"] += list(np.where(a[0, present] > 0, attention[present], 0.0))
