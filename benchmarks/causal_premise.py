@@ -24,6 +24,7 @@ import argparse
 import csv
 import json
 import math
+import sys
 from pathlib import Path
 
 from cgrl_sumo.experiments.relevance import public, relevance
@@ -47,6 +48,9 @@ def _rows(source: Path) -> list[dict]:
     """A published results CSV's rows (no runs), or a sweep folder's finished cells
     (:func:`~cgrl_sumo.experiments.sweep.results.collect`, so a stopped sweep counts too),
     as strings like the CSV's."""
+    if not source.exists():
+        print(f"causal_premise.py: {source}: no such sweep folder or results CSV", file=sys.stderr)
+        raise SystemExit(2)
     if source.is_file():
         with source.open() as stream:
             return list(csv.DictReader(stream))
