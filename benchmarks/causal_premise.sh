@@ -7,7 +7,7 @@
 #
 #     benchmarks/causal_premise.sh [SWEEPS_DIR]        # default: sweeps
 #
-# 63 cells: an estimated 95 minutes on 2 cores at earlier days' cell times (not run whole). Resumable: rerun the same command; finished cells
+# 81 cells: an estimated 2 hours on 2 cores at earlier days' cell times (not run whole). Resumable: rerun the same command; finished cells
 # and relevance reports are skipped. The oracle runs once: its ego row is SUMO's relevant set
 # whatever the rule, and the conflict rule's HV-HV edges are the box's, so the oracle on the
 # conflict graph is the same observation (tests/causal/test_privileged_masks.py).
@@ -20,8 +20,14 @@ $S --models cgrl --set causal.mask=supervised $C --out "$OUT/premise-supervised-
 $S --models gcn-gat-d3qn cgrl --out "$OUT/premise-box"                          # backbone and gate (Table III's cells)
 $S --models gcn-gat-d3qn cgrl $C --out "$OUT/premise-conflict"
 $S --models cgrl --set causal.mask=supervised --out "$OUT/premise-supervised-box"
+# the supervised gate's two fixes for straight (docs/RESULTS.md): more weight on the labels, turn indicators
+$S --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5"
+$S --models cgrl --set causal.mask=supervised $C --set graph.intentions=true --out "$OUT/premise-supervised-conflict-intent"
 python "$(dirname "$0")/causal_premise.py" \
     "backbone, box=$OUT/premise-box:gcn-gat-d3qn" "gate (cgrl default), box=$OUT/premise-box:cgrl" \
     "supervised gate, box=$OUT/premise-supervised-box:cgrl" "oracle (privileged at evaluation)=$OUT/premise-oracle:cgrl" \
     "backbone, conflict graph=$OUT/premise-conflict:gcn-gat-d3qn" "gate, conflict graph=$OUT/premise-conflict:cgrl" \
-    "supervised gate, conflict graph=$OUT/premise-supervised-conflict:cgrl" | tee "$OUT/premise-table.md"
+    "supervised gate, conflict graph=$OUT/premise-supervised-conflict:cgrl" \
+    "supervised gate, conflict graph, lambda_supervised 5=$OUT/premise-supervised-conflict-l5:cgrl" \
+    "supervised gate, conflict graph, turn indicators=$OUT/premise-supervised-conflict-intent:cgrl" \
+    --paired "backbone, box" | tee "$OUT/premise-table.md"
