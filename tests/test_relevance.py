@@ -78,4 +78,6 @@ def test_inspect_relevance_cli(tmp_path, cli):
     assert 0 < ego["edges"] <= report["hv_rows"] and 0 <= ego["relevant_pct"] <= 100
     share = ego["relevant_pct"] / 100  # the labels' std is a Bernoulli's
     assert 0 <= ego["std"] <= 0.5 and ego["label_std"] == pytest.approx((share * (1 - share)) ** 0.5)
+    # its relevant edges are the relevant rows the rule links to the ego, counted the other way
+    assert ego["edges"] * share == pytest.approx(report["relevant_rows"] * report["relevant_adjacent_pct"] / 100)
     assert figure.stat().st_size > 5_000 and json.loads(figure.with_suffix(".json").read_text())["episodes"] == 8

@@ -44,7 +44,6 @@ class _Rows:
         self.labels: list[bool] = []  # SUMO says the HV constrains the ego
         self.adjacent: list[bool] = []  # the HV has an edge to the ego in A
         self.edge_weights: list[float] = []  # A_c on every observed edge
-        self.ego_edges: list[tuple[float, bool]] = []  # (A_c[ego, j], relevant) on the ego's edges
 
 
 def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
@@ -69,9 +68,8 @@ def relevance(run_dir: Path, episodes: int = 200, seed: int = 0) -> dict:
     if rows.edge_weights:
         report["a_c_mean"] = float(np.mean(rows.edge_weights))
         report["a_c_std"] = float(np.std(rows.edge_weights))
-    if rows.ego_edges:
-        weights, relevant = (np.array(column) for column in zip(*rows.ego_edges))
-        relevant = relevant.astype(bool)
+    if "a_c" in curves and adjacent.any():  # the ego's edges: the adjacent rows' A_c[ego, j]
+        weights, relevant = curves["a_c"][adjacent], labels[adjacent]
         report["a_c_ego"] = {
             "edges": int(weights.size), "relevant_pct": 100 * float(relevant.mean()),
             "relevant_mean": float(weights[relevant].mean()) if relevant.any() else float("nan"),
@@ -107,8 +105,6 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
                 if a_c is not None:  # the oracle's A_c is its (privileged) adjacency
                     rows.edge_weights += list(a_c[a > 0])  # A links present rows only
                     rows.scores["a_c"] += list(a_c[0, present])
-                    linked = present[a[0, present] > 0]
-                    rows.ego_edges += list(zip(a_c[0, linked], relevant[linked]))
                 if gat_layers:
                     attention = np.mean([layer.last_attention[0, :, 0, :].mean(0).numpy() for layer in gat_layers], axis=0)
                     rows.scores["attention"] += list(np.where(a[0, present] > 0, attention[present], 0.0))
