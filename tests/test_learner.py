@@ -296,6 +296,34 @@ def test_a_cropped_batch_is_the_same_batch(name, monkeypatch):
         assert cropped.causal[key] == pytest.approx(padded.causal[key], rel=1e-4, abs=1e-6), key
 
 
+def test_the_buffer_draws_batches_cropped_as_the_update_would_crop_them():
+    """ReplayBuffer.batch crops as it gathers (each transition's present rows kept at add
+    and recomputed on load): the same tensors as the padded batch's ReplayBatch.cropped,
+    with the uncropped row count for CGRL's draws; a gappy graph keeps its rows."""
+    from cgrl_sumo.learn.learner import ReplayBuffer
+
+    rng = np.random.default_rng(5)
+    buffer = ReplayBuffer(40, N, labels=True)
+    for k in range(30):
+        obs, next_obs = graph(1 + k % 4, rng), graph(1 + (k * 7) % 6, rng)
+        if k == 11:  # a present row 9 behind absent rows
+            next_obs["features"][9], next_obs["features"][9, 0] = rng.uniform(-1, 1, 7), 1.0
+        buffer.add(obs, k % 3, 0.5, next_obs, False, 0.95, relevant=(obs["features"][:, 0] > 0.5).astype(np.uint8))
+    fresh = ReplayBuffer(40, N, labels=True)
+    fresh.load_state_dict(buffer.state_dict(), 0.95)
+    for index in (np.arange(8), np.array([11, 3, 3]), np.array([0, 4, 8])):
+        t = torch.from_numpy
+        padded = ReplayBatch(t(buffer.features[index]), t(buffer.adjacency[index]).float(), t(buffer.actions[index]),
+                             t(buffer.rewards[index]), t(buffer.next_features[index]), t(buffer.next_adjacency[index]).float(),
+                             t(buffer.terminated[index]), t(buffer.discount[index]), relevant=t(buffer.relevant[index]))
+        expected = padded.cropped()
+        for drawn in (buffer.batch(index), fresh.batch(index)):
+            assert drawn.rows == expected.rows == N and drawn.cropped() is drawn
+            for field in ("features", "adjacency", "next_features", "next_adjacency", "relevant", "actions", "discount"):
+                assert torch.equal(getattr(drawn, field), getattr(expected, field)), field
+    assert buffer.batch(np.array([11])).next_features.shape[1] == 10 and buffer.batch(np.array([0])).features.shape[1] == 1
+
+
 def test_flat_adam_steps_as_adam_and_loads_a_per_parameter_state():
     """FlatAdam moves every parameter as torch's Adam does (on views of one flat tensor),
     and takes a per-parameter Adam state (checkpoints written before it) in its place."""

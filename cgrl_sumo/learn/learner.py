@@ -33,15 +33,19 @@ class ReplayBatch(NamedTuple):
     weights: Tensor | None = None  # (B,) importance-sampling weights (prioritized replay), else None
     index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
     relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
+    rows: int | None = None  # the graphs' row count before a crop (:meth:`cropped`); None: not cropped
 
     def cropped(self) -> ReplayBatch:
         """The batch without the rows no graph of it uses: ``features`` and ``adjacency`` cut
         to the last present row of any of its graphs, ``next_*`` likewise (rows are ordered
         ego first, then the present vehicles, so absent rows are a suffix). Absent rows have
         no edges and every layer masks them, so Q and every loss term are the same; the
-        calibrated tasks fill 1-6 of 15 rows, and the update's cost grows with the rows."""
+        calibrated tasks fill 1-6 of 15 rows, and the update's cost grows with the rows.
+        The buffer's batches come cropped (:meth:`ReplayBuffer.batch`), and pass through."""
+        if self.rows is not None:
+            return self
         n, n_next = present_rows(self.features), present_rows(self.next_features)
-        return self._replace(
+        return self._replace(rows=self.features.shape[1],
             features=self.features[:, :n].contiguous(), adjacency=self.adjacency[:, :n, :n].contiguous(),
             next_features=self.next_features[:, :n_next].contiguous(),
             next_adjacency=self.next_adjacency[:, :n_next, :n_next].contiguous(),
@@ -53,6 +57,13 @@ def present_rows(features: Tensor) -> int:
     Shapes: features (B, N, F) with column 0 the presence flag."""
     used = (features[..., 0] > 0.5).any(0).nonzero()  # (k, 1) rows present in some graph
     return int(used[-1]) + 1 if len(used) else 1
+
+
+def present_rows_each(features: np.ndarray) -> np.ndarray:
+    """:func:`present_rows` of each graph on its own, in numpy. Shapes: (K, N, F) -> (K,) int."""
+    present = features[..., 0] > 0.5  # (K, N)
+    last = features.shape[1] - np.argmax(present[:, ::-1], axis=1)  # 1 + the last present row
+    return np.where(present.any(1), last, 1)
 
 
 class ReplayBuffer:
@@ -75,6 +86,9 @@ class ReplayBuffer:
         self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
         # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
         self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
+        # 1 + the last present row of each stored obs and next obs, so a batch is cropped
+        # as it is drawn (ReplayBatch.cropped's rows, without its torch ops)
+        self.rows, self.next_rows = np.ones(capacity, dtype=np.int64), np.ones(capacity, dtype=np.int64)
         self.max_priority = 1.0
 
     def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
@@ -88,6 +102,7 @@ class ReplayBuffer:
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
+        self.rows[i], self.next_rows[i] = present_rows_each(np.stack([obs["features"], next_obs["features"]]))
         self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -112,17 +127,20 @@ class ReplayBuffer:
         self.max_priority = max(self.max_priority, float(priority.max()))
 
     def batch(self, index: np.ndarray) -> ReplayBatch:
+        """The transitions at ``index``, cropped (:meth:`ReplayBatch.cropped`) as they are gathered."""
         t = torch.from_numpy
+        n, n_next = int(self.rows[index].max()), int(self.next_rows[index].max())
         return ReplayBatch(
-            features=t(self.features[index]),
-            adjacency=t(self.adjacency[index]).float(),
+            features=t(self.features[index, :n]),  # (B, n, F)
+            adjacency=t(self.adjacency[index, :n, :n]).float(),  # (B, n, n)
             actions=t(self.actions[index]),
             rewards=t(self.rewards[index]),
-            next_features=t(self.next_features[index]),
-            next_adjacency=t(self.next_adjacency[index]).float(),
+            next_features=t(self.next_features[index, :n_next]),
+            next_adjacency=t(self.next_adjacency[index, :n_next, :n_next]).float(),
             terminated=t(self.terminated[index]),
             discount=t(self.discount[index]),
-            relevant=None if self.relevant is None else t(self.relevant[index]),
+            relevant=None if self.relevant is None else t(self.relevant[index, :n]),
+            rows=self.features.shape[1],
         )
 
     ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority", "relevant")
@@ -140,6 +158,8 @@ class ReplayBuffer:
         for k in self.ARRAYS:
             if getattr(self, k) is not None:
                 getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
+        self.rows[: self.size] = present_rows_each(self.features[: self.size])
+        self.next_rows[: self.size] = present_rows_each(self.next_features[: self.size])
 
 
 class FlatAdam(torch.optim.Adam):
@@ -261,8 +281,8 @@ class DQNLearner:
 
     def update(self, batch: ReplayBatch) -> UpdateStats:
         c = self.config
-        rows = batch.features.shape[1]  # CGRL draws its samples as for uncropped graphs (the same draws)
-        batch = batch.cropped()
+        batch = batch.cropped()  # a no-op for the buffer's batches, which are cropped as drawn
+        rows = batch.rows or batch.features.shape[1]  # CGRL draws its samples as for uncropped graphs (the same draws)
         with torch.no_grad():
             next_q_target = self.q_target(batch.next_features, batch.next_adjacency, sample=False)  # (B, A)
             if c.double:  # Double DQN: the online network picks, the target evaluates
