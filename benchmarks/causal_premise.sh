@@ -7,7 +7,7 @@
 #
 #     benchmarks/causal_premise.sh [SWEEPS_DIR]        # default: sweeps
 #
-# 81 cells: an estimated 2 hours on 2 cores at earlier days' cell times (not run whole). Resumable: rerun the same command; finished cells
+# 93 cells: an estimated 2.5 hours on 2 cores at earlier days' cell times (not run whole). Resumable: rerun the same command; finished cells
 # and relevance reports are skipped. The oracle runs once: its ego row is SUMO's relevant set
 # whatever the rule, and the conflict rule's HV-HV edges are the box's, so the oracle on the
 # conflict graph is the same observation (tests/causal/test_privileged_masks.py).
@@ -23,8 +23,18 @@ $S --models cgrl --set causal.mask=supervised --out "$OUT/premise-supervised-box
 # the supervised gate's two fixes for straight (docs/RESULTS.md): more weight on the labels, turn indicators
 $S --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5"
 $S --models cgrl --set causal.mask=supervised $C --set graph.intentions=true --out "$OUT/premise-supervised-conflict-intent"
+# straight needed six seeds to resolve (docs/RESULTS.md): seeds 3-5 of the rows it compares
+X="--tasks straight --seeds 3 4 5"
+$S $X --models gcn-gat-d3qn cgrl --out "$OUT/premise-box-straight-s345"
+$S $X --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle-straight-s345"
+$S $X --models gcn-gat-d3qn $C --out "$OUT/premise-conflict-straight-s345"
+$S $X --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5-straight-s345"
 python "$(dirname "$0")/causal_premise.py" \
     "backbone, box=$OUT/premise-box:gcn-gat-d3qn" "gate (cgrl default), box=$OUT/premise-box:cgrl" \
+    "backbone, box=$OUT/premise-box-straight-s345:gcn-gat-d3qn" "gate (cgrl default), box=$OUT/premise-box-straight-s345:cgrl" \
+    "oracle (privileged at evaluation)=$OUT/premise-oracle-straight-s345:cgrl" \
+    "backbone, conflict graph=$OUT/premise-conflict-straight-s345:gcn-gat-d3qn" \
+    "supervised gate, conflict graph, lambda_supervised 5=$OUT/premise-supervised-conflict-l5-straight-s345:cgrl" \
     "supervised gate, box=$OUT/premise-supervised-box:cgrl" "oracle (privileged at evaluation)=$OUT/premise-oracle:cgrl" \
     "backbone, conflict graph=$OUT/premise-conflict:gcn-gat-d3qn" "gate, conflict graph=$OUT/premise-conflict:cgrl" \
     "supervised gate, conflict graph=$OUT/premise-supervised-conflict:cgrl" \
