@@ -44,7 +44,7 @@ class ReplayBatch(NamedTuple):
         The buffer's batches come cropped (:meth:`ReplayBuffer.batch`), and pass through."""
         if self.rows is not None:
             return self
-        n, n_next = present_rows(self.features), present_rows(self.next_features)
+        n, n_next = int(present_rows(self.features.numpy()).max()), int(present_rows(self.next_features.numpy()).max())
         return self._replace(rows=self.features.shape[1],
             features=self.features[:, :n].contiguous(), adjacency=self.adjacency[:, :n, :n].contiguous(),
             next_features=self.next_features[:, :n_next].contiguous(),
@@ -52,15 +52,9 @@ class ReplayBatch(NamedTuple):
             relevant=None if self.relevant is None else self.relevant[:, :n].contiguous())
 
 
-def present_rows(features: Tensor) -> int:
-    """1 + the last row present in any graph of the batch (at least 1: the ego's row).
-    Shapes: features (B, N, F) with column 0 the presence flag."""
-    used = (features[..., 0] > 0.5).any(0).nonzero()  # (k, 1) rows present in some graph
-    return int(used[-1]) + 1 if len(used) else 1
-
-
-def present_rows_each(features: np.ndarray) -> np.ndarray:
-    """:func:`present_rows` of each graph on its own, in numpy. Shapes: (K, N, F) -> (K,) int."""
+def present_rows(features: np.ndarray) -> np.ndarray:
+    """1 + the last present row of each graph (at least 1: the ego's row); a batch needs the
+    maximum. Shapes: features (K, N, F) with column 0 the presence flag -> (K,) int."""
     present = features[..., 0] > 0.5  # (K, N)
     last = features.shape[1] - np.argmax(present[:, ::-1], axis=1)  # 1 + the last present row
     return np.where(present.any(1), last, 1)
@@ -102,7 +96,7 @@ class ReplayBuffer:
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
-        self.rows[i], self.next_rows[i] = present_rows_each(np.stack([obs["features"], next_obs["features"]]))
+        self.rows[i], self.next_rows[i] = present_rows(np.stack([obs["features"], next_obs["features"]]))
         self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -158,8 +152,8 @@ class ReplayBuffer:
         for k in self.ARRAYS:
             if getattr(self, k) is not None:
                 getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
-        self.rows[: self.size] = present_rows_each(self.features[: self.size])
-        self.next_rows[: self.size] = present_rows_each(self.next_features[: self.size])
+        self.rows[: self.size] = present_rows(self.features[: self.size])
+        self.next_rows[: self.size] = present_rows(self.next_features[: self.size])
 
 
 class FlatAdam(torch.optim.Adam):
