@@ -80,9 +80,6 @@ class ReplayBuffer:
         self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
         # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
         self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
-        # 1 + the last present row of each stored obs and next obs, so a batch is cropped
-        # as it is drawn (ReplayBatch.cropped's rows, without its torch ops)
-        self.rows, self.next_rows = np.ones(capacity, dtype=np.int64), np.ones(capacity, dtype=np.int64)
         self.max_priority = 1.0
 
     def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
@@ -96,7 +93,6 @@ class ReplayBuffer:
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
-        self.rows[i], self.next_rows[i] = present_rows(np.stack([obs["features"], next_obs["features"]]))
         self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -121,9 +117,12 @@ class ReplayBuffer:
         self.max_priority = max(self.max_priority, float(priority.max()))
 
     def batch(self, index: np.ndarray) -> ReplayBatch:
-        """The transitions at ``index``, cropped (:meth:`ReplayBatch.cropped`) as they are gathered."""
+        """The transitions at ``index``, cropped (:meth:`ReplayBatch.cropped`) as they are
+        gathered: the rows are found on the presence column alone, in numpy, before the rest
+        is gathered, so no torch op is spent on them."""
         t = torch.from_numpy
-        n, n_next = int(self.rows[index].max()), int(self.next_rows[index].max())
+        n = int(present_rows(self.features[index, :, :1]).max())  # (B, N, 1) presence column
+        n_next = int(present_rows(self.next_features[index, :, :1]).max())
         return ReplayBatch(
             features=t(self.features[index, :n]),  # (B, n, F)
             adjacency=t(self.adjacency[index, :n, :n]).float(),  # (B, n, n)
@@ -152,8 +151,6 @@ class ReplayBuffer:
         for k in self.ARRAYS:
             if getattr(self, k) is not None:
                 getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
-        self.rows[: self.size] = present_rows(self.features[: self.size])
-        self.next_rows[: self.size] = present_rows(self.next_features[: self.size])
 
 
 class FlatAdam(torch.optim.Adam):
