@@ -19,6 +19,30 @@ import time
 import torch
 
 
+def recorded_transitions(cache: str) -> list:
+    """The 1000 recorded left transitions, recorded into ``cache`` on the first call."""
+    if not os.path.exists(cache):  # recorded by a build that has bench.record_transitions (this one), reused by any
+        from cgrl_sumo.experiments.bench import record_transitions
+
+        with open(cache, "wb") as f:
+            pickle.dump(record_transitions("sumo", "left", 1000), f)
+    with open(cache, "rb") as f:
+        return pickle.load(f)
+
+
+def filled_learner(name: str, transitions: list):
+    """A fresh batch-64 learner of ``name`` (seed 0) with ``transitions`` in its buffer."""
+    from cgrl_sumo.learn.learner import DQNLearner
+    from cgrl_sumo.learn.runs import make_train_config
+
+    config = make_train_config(name, {}, {"learner.batch_size": 64})
+    learner = DQNLearner(config.model, config.learner, config.causal, rows=transitions[0][0]["features"].shape[0],
+                         seed=0, n_features=transitions[0][0]["features"].shape[1])
+    for obs, action, reward, next_obs, terminated in transitions:
+        learner.buffer.add(obs, action, reward, next_obs, terminated, 0.99)
+    return learner
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("models", nargs="+")
@@ -26,22 +50,9 @@ def main() -> None:
     parser.add_argument("--cache", default="/tmp/cgrl-sumo-learner-ab.pkl")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    from cgrl_sumo.learn.learner import DQNLearner
-    from cgrl_sumo.learn.runs import make_train_config
-
-    if not os.path.exists(args.cache):  # recorded by a build that has bench.record_transitions (this one), reused by any
-        from cgrl_sumo.experiments.bench import record_transitions
-
-        with open(args.cache, "wb") as f:
-            pickle.dump(record_transitions("sumo", "left", 1000), f)
-    with open(args.cache, "rb") as f:
-        transitions = pickle.load(f)
+    transitions = recorded_transitions(args.cache)
     for name in args.models:
-        config = make_train_config(name, {}, {"learner.batch_size": 64})
-        learner = DQNLearner(config.model, config.learner, config.causal, rows=transitions[0][0]["features"].shape[0],
-                             seed=0, n_features=transitions[0][0]["features"].shape[1])
-        for obs, action, reward, next_obs, terminated in transitions:
-            learner.buffer.add(obs, action, reward, next_obs, terminated, 0.99)
+        learner = filled_learner(name, transitions)
         for _ in range(10):
             learner.update(learner.buffer.sample(64, learner.rng))
         start = time.perf_counter()

@@ -11,11 +11,10 @@ random-policy transitions of the bundled left task, --cache); batch 64, after 5 
 """
 
 import argparse
-import os
-import pickle
 
 import torch
 import torch.nn.functional as F
+from learner_ab import filled_learner, recorded_transitions  # this folder: the same recorded buffer
 from torch.profiler import ProfilerActivity, profile
 
 
@@ -32,13 +31,7 @@ def main() -> None:
     parser.add_argument("--cache", default="/tmp/cgrl-sumo-learner-ab.pkl")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    if not os.path.exists(args.cache):
-        from cgrl_sumo.experiments.bench import record_transitions
-
-        with open(args.cache, "wb") as f:
-            pickle.dump(record_transitions("sumo", "left", 1000), f)
-    with open(args.cache, "rb") as f:
-        transitions = pickle.load(f)
+    transitions = recorded_transitions(args.cache)
     print("| model | sample | crop | target on s' | online on s' | online on s | losses | backward | clip + step | total |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name in args.models:
@@ -49,14 +42,8 @@ def main() -> None:
 def update_ops(name: str, transitions: list) -> dict[str, int]:
     """The aten:: ops of each phase of one update of a fresh learner of ``name`` (after 5 updates)."""
     from cgrl_sumo.learn.causal.objective import causal_objective
-    from cgrl_sumo.learn.learner import DQNLearner
-    from cgrl_sumo.learn.runs import make_train_config
 
-    rows, n_features = transitions[0][0]["features"].shape
-    config = make_train_config(name, {}, {"learner.batch_size": 64})
-    learner = DQNLearner(config.model, config.learner, config.causal, rows=rows, seed=0, n_features=n_features)
-    for obs, action, reward, next_obs, terminated in transitions:
-        learner.buffer.add(obs, action, reward, next_obs, terminated, 0.99)
+    learner = filled_learner(name, transitions)
     for _ in range(5):
         learner.update(learner.buffer.sample(64, learner.rng))
     counts = {}
