@@ -80,7 +80,9 @@ if __name__ == "__main__":
 """
     script = tmp_path / "train_sb3.py"  # a script, as users run it: SB3's forkserver workers preload __main__
     script.write_text(code)
-    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    logs = tmp_path / "sb3-logs"  # SB3's logger writes a folder per learn(), in the system's temp dir unless told
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=600, cwd=tmp_path,
+                          env={**os.environ, "SB3_LOGDIR": str(logs)})
     assert done.returncode == 0, done.stderr[-2000:]
     assert int(done.stdout.split("steps")[-1]) >= 300
 

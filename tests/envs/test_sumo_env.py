@@ -1,6 +1,7 @@
 """The SUMO env for real: gymnasium's checker, determinism, scripted behaviour."""
 
 import textwrap
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -197,3 +198,23 @@ def test_reset_with_a_seed_ignores_what_the_env_did_before(make, backend, demand
     env.step(1)  # leave it mid-episode
     again = _features_trajectory(env)
     assert len(again) == len(fresh) and all(np.array_equal(a, b) for a, b in zip(fresh, again))
+
+
+def test_an_env_nobody_closed_leaves_no_temporary_folder(tmp_path):
+    """Each SUMO backend writes its route file in a temporary folder; close() removes it, and
+    so does the process's exit when a user (or a crashed script) never closed the env."""
+    import subprocess
+    import sys
+
+    code = "import cgrl_sumo\nenv = cgrl_sumo.make_env(scenario='right')\nenv.reset(seed=1)\nprint(env.backend._dir)\n"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr[-2000:]
+    folder = Path(done.stdout.strip().splitlines()[-1])
+    assert folder.name.startswith("cgrl_sumo_") and not folder.exists()
+    env = cgrl_sumo.make_env(scenario="right")
+    try:
+        folder = env.backend._dir
+        assert (folder / "traffic.rou.xml").is_file()
+    finally:
+        env.close()
+    assert not folder.exists()

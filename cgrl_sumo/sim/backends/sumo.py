@@ -23,6 +23,7 @@ import math
 import shutil
 import sys
 import tempfile
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -80,6 +81,8 @@ class SumoBackend:
                 "libsumo runs one simulation per process; close the other env first or use one process per env"
             )
         self._dir = Path(tempfile.mkdtemp(prefix="cgrl_sumo_"))
+        # removed by close(), and also when a backend nobody closed is collected or the process exits
+        self._remove_dir = weakref.finalize(self, shutil.rmtree, self._dir, ignore_errors=True)
         self._routes_file = self._dir / "traffic.rou.xml"
         self._write_routes()
         self._started = False
@@ -344,4 +347,4 @@ class SumoBackend:
         if self._started:
             with contextlib.suppress(Exception):  # already closed (the user closed sumo-gui's window)
                 self.sumo.close()
-        shutil.rmtree(self._dir, ignore_errors=True)
+        self._remove_dir()
