@@ -139,3 +139,41 @@ def test_unhonoured_fields_warn_once(tmp_path):
     messages = [str(w.message) for w in caught]
     assert sum("copy.net.xml is not read" in m for m in messages) == 1
     assert sum("speed_dev is ignored" in m for m in messages) == 1
+
+
+def test_the_fast_closest_lane_is_highway_envs_own(make, monkeypatch):
+    """ClosestLane (the backend's replacement of RoadNetwork.get_closest_lane_index) gives
+    bitwise highway-env's distances on random points, and the same episodes: each vehicle's
+    position at every decision equal with and without it."""
+    from highway_env.road.road import RoadNetwork
+
+    from cgrl_sumo.sim.backends import highway
+
+    def episodes(env):
+        rng = np.random.default_rng(0)
+        out = []
+        for seed in range(6):
+            env.reset(seed=seed)
+            done = False
+            while not done:
+                _, _, terminated, truncated, _ = env.step(int(rng.integers(3)))
+                out.append(np.array([v.position for v in env.backend.env.road.vehicles]).tolist())
+                done = terminated or truncated
+        return out
+
+    env = make(backend="highway", scenario="left")
+    fast = episodes(env)
+    network = env.backend.env.road.network
+    assert isinstance(network.get_closest_lane_index, highway.ClosestLane)
+    lanes = [lane for targets in network.graph.values() for parallel in targets.values() for lane in parallel]
+    rng = np.random.default_rng(1)
+    for _ in range(3000):
+        point, heading = rng.uniform(-45.0, 45.0, 2), float(rng.uniform(-7.0, 7.0))
+        np.testing.assert_array_equal(network.get_closest_lane_index.distances(point, heading),
+                                      [lane.distance_with_heading(point, heading) for lane in lanes])
+        np.testing.assert_array_equal(network.get_closest_lane_index.distances(point),
+                                      [lane.distance(point) for lane in lanes])
+        assert network.get_closest_lane_index(point, heading) == RoadNetwork.get_closest_lane_index(network, point, heading)
+    monkeypatch.setattr(highway, "ClosestLane", lambda net: RoadNetwork.get_closest_lane_index.__get__(net))
+    slow = episodes(make(backend="highway", scenario="left"))
+    assert len(fast) > 30 and fast == slow
