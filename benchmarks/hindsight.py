@@ -1,0 +1,166 @@
+"""What a driver who knew the future could do on the held-out episodes: the hindsight bound
+of the C.R. / A.V. plane (issue 17's goal, <= 8 % at >= 8.0 m/s: reachable by any policy?).
+
+An episode is deterministic given its seed and the ego's actions (SUMO and the demand are
+seeded; evaluation relies on it), so the fastest collision-free action sequence of an
+episode can be searched by replaying it from its reset. Sequences are ordered
+lexicographically by preference per decision (accelerate, then constant, then decelerate:
+the fastest first), and the search returns the first one that does not collide: every
+sequence that shares the first L actions of a colliding episode of L decisions collides the
+same way, so the search jumps past all of them at once. An episode where every sequence
+collides is an unavoidable collision; one where the search runs out of replays (``--budget``)
+counts as a collision too (reported apart).
+
+This is an upper bound on what the observation allows, not a policy: it sees the whole
+episode, every HV not yet spawned, every HV's route and its future reaction to the ego.
+
+``--horizon H`` limits the foresight to H decisions (H seconds at 1 Hz), as a receding
+horizon: at each decision the driver searches the fastest-first sequences of its next H
+actions, replaying the episode up to H decisions ahead, takes the first action of the first
+one that does not collide within them, and moves on; when every sequence collides within
+H, it plays the fastest. It is the `gap` rule's question (will I conflict within the
+horizon?) answered with the simulator's future instead of a constant-velocity guess.
+
+    python benchmarks/hindsight.py --tasks left straight right --episodes 2000
+    python benchmarks/hindsight.py --tasks left straight --episodes 500 --horizon 1 2 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.rollout import eval_episode_seed, run_episode, summarize
+from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE
+
+PREFERENCE = (ACCELERATE, CONSTANT, DECELERATE)  # fastest first
+
+
+def plan_policy(plan: list[int]):
+    """Plays ``plan``, then accelerates (the fastest continuation); records what it played."""
+    played: list[int] = []
+
+    def policy(obs, rng):
+        action = plan[len(played)] if len(played) < len(plan) else ACCELERATE
+        played.append(action)
+        return action
+
+    return policy, played
+
+
+def search(env, seed: int, budget: int):
+    """The lexicographically first (fastest-first) collision-free sequence of ``seed``'s
+    episode: (its result, replays used, 'found' | 'unavoidable' | 'budget')."""
+    rng = np.random.default_rng(0)
+    plan: list[int] = []
+    first = None
+    for replay in range(1, budget + 1):
+        policy, played = plan_policy(plan)
+        result = run_episode(env, policy, seed, rng)
+        first = first or result
+        if not result.crashed:
+            return result, replay, "found"
+        # every sequence starting with `played` collides the same way: advance the last
+        # decision that has a slower alternative, drop the decisions after it
+        rank = [PREFERENCE.index(a) for a in played]
+        i = len(rank) - 1
+        while i >= 0 and rank[i] == len(PREFERENCE) - 1:
+            i -= 1
+        if i < 0:
+            return result, replay, "unavoidable"
+        plan = played[:i] + [PREFERENCE[rank[i] + 1]]
+    return result, budget, "budget"
+
+
+def replay(env, seed: int, plan: list[int], stop: int) -> tuple[list[int], bool, bool]:
+    """Plays ``plan`` (then the fastest action) from ``seed``'s reset for at most ``stop``
+    decisions: (the actions played, crashed, episode over)."""
+    env.reset(seed=seed)
+    played: list[int] = []
+    while len(played) < stop:
+        action = plan[len(played)] if len(played) < len(plan) else ACCELERATE
+        played.append(action)
+        _, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return played, bool(info["crashed"]), True
+    return played, False, False
+
+
+def receding(env, seed: int, horizon: int, budget: int):
+    """The receding-horizon driver with ``horizon`` decisions of perfect foresight:
+    (its episode's result, replays used, 'found' | 'unavoidable' | 'budget')."""
+    committed: list[int] = []
+    replays, kind = 0, "found"
+    while kind == "found":
+        t = len(committed)
+        plan, chosen = list(committed), None
+        while chosen is None and kind == "found":
+            if replays >= budget:
+                kind = "budget"
+                break
+            played, crashed, over = replay(env, seed, plan, t + horizon)
+            replays += 1
+            if not crashed:
+                chosen = played
+                break
+            rank = [PREFERENCE.index(a) for a in played]
+            i = len(rank) - 1
+            while i >= t and rank[i] == len(PREFERENCE) - 1:
+                i -= 1
+            if i < t:  # every way on collides within the horizon: the driver drives on, fastest
+                kind = "unavoidable"
+            else:
+                plan = played[:i] + [PREFERENCE[rank[i] + 1]]
+        if chosen is None:
+            break
+        if over:  # the episode ends inside the window, collision-free: the rest of the plan is the re-plans'
+            committed = chosen
+            break
+        committed.append(chosen[t])
+    policy, _ = plan_policy(committed)
+    return run_episode(env, policy, seed, np.random.default_rng(0)), replays, kind
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", default=["left", "straight", "right"])
+    parser.add_argument("--episodes", type=int, default=2000, help="held-out episodes of `evaluate --seed 0` (default 2000)")
+    parser.add_argument("--budget", type=int, default=400, help="replays per episode before giving up (default 400)")
+    parser.add_argument("--backend", default="sumo")
+    parser.add_argument("--horizon", type=int, nargs="*", default=[],
+                        help="decisions of foresight of a receding-horizon driver (default: the whole episode)")
+    args = parser.parse_args()
+    print("| task | foresight | episodes | `constant` C.R. % | `constant` A.V. m/s | hindsight C.R. % | of which no way out when foreseen % "
+          "| out of budget % | hindsight A.V. m/s | arrival % | replays per episode (mean / max) | seconds |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |")
+    for task, horizon in [(t, h) for t in args.tasks for h in (args.horizon or [None])]:
+        env = make_env(backend=args.backend, scenario=task)
+        start = time.perf_counter()
+        constant, best, replays, kinds = [], [], [], []
+        try:
+            for i in range(args.episodes):
+                seed = eval_episode_seed(0, i)
+                if horizon is None:
+                    result, used, kind = search(env, seed, args.budget)
+                else:
+                    result, used, kind = receding(env, seed, horizon, args.budget)
+                constant.append(run_episode(env, plan_policy([CONSTANT] * 64)[0], seed, np.random.default_rng(0)))
+                best.append(result)
+                replays.append(used)
+                kinds.append(kind)
+        finally:
+            env.close()
+        c, b = summarize(constant), summarize(best)
+        n = len(kinds)
+        sight = "whole episode" if horizon is None else f"{horizon} decisions"
+        print(f"| {task} | {sight} | {n} | {c['collision_pct']:.2f} | {c['avg_speed']:.2f} | {b['collision_pct']:.2f} "
+              f"| {100 * kinds.count('unavoidable') / n:.2f} | {100 * kinds.count('budget') / n:.2f} | {b['avg_speed']:.2f} "
+              f"| {b['arrival_pct']:.1f} | {np.mean(replays):.1f} / {max(replays)} | {time.perf_counter() - start:.0f} |",
+              flush=True)
+
+
+if __name__ == "__main__":
+    main()
