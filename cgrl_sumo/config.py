@@ -221,12 +221,17 @@ class GraphConfig:
     # its route (highway-env's observe_intentions). A real ego sees indicators at best: this is
     # information it may or may not have; all zero when the backend does not know a route.
     intentions: bool = False
+    # + [accel] per row: each vehicle's longitudinal acceleration over the last simulation step,
+    # in units of accel_scale (whether an HV is braking, e.g. to yield): what an ego could
+    # estimate from two frames of its sensors; highway-env's Kinematics has no such column.
+    accelerations: bool = False
+    accel_scale: float = 5.0  # [m/s^2] accelerations mapped to [-1, 1] by this
 
     def __post_init__(self) -> None:
         _require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
         _require(self.rule in GRAPH_RULES, "rule", f"must be one of {GRAPH_RULES}, got {self.rule!r}")
         _require(self.frame in FRAMES, "frame", f"must be one of {FRAMES}, got {self.frame!r}")
-        _positive(self, "dx", "dy", "radius", "conflict_scale", "conflict_radius")
+        _positive(self, "dx", "dy", "radius", "conflict_scale", "conflict_radius", "accel_scale")
 
 
 # --------------------------------------------------------------------------- learning

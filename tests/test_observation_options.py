@@ -134,3 +134,42 @@ def test_gap_rule_acts_the_same_in_either_frame():
     absolute = simulate_policy(scenario, "gap", 20, 0, "sumo", {}, heldout=True)
     ego = simulate_policy(scenario, "gap", 20, 0, "sumo", {"graph__frame": "ego", "graph__map_features": "true"}, heldout=True)
     assert absolute["collision_pct"] == ego["collision_pct"] and absolute["avg_speed"] == pytest.approx(ego["avg_speed"], abs=1e-3)
+
+
+@pytest.mark.unit
+def test_accelerations_are_the_last_column_in_units_of_their_scale():
+    graph = GraphConfig(map_features=True, intentions=True, accelerations=True, accel_scale=4.0)
+    assert feature_names(graph)[-4:] == ("turn_left", "turn_straight", "turn_right", "accel")
+    rows = [(2, -10, 9, NORTH), (20, 5, 8, WEST), (-2, 19, 8, SOUTH)]
+    state = Vehicles.from_rows(["a", "b", "c"], rows, [0, 1, -1], accel=[-2.0, 1.0, -9.0])
+    g = build_graph(state, graph, ENV, ROAD)
+    assert g.features[:3, -1] == pytest.approx(np.clip(np.array([-2.0, 1.0, -9.0])[g.rows] / 4.0, -1, 1))
+    assert g.features[:3, -4:-1].sum() == 2  # the intentions before it, one-hot where known
+    with pytest.raises(ValueError, match="accelerations"):
+        build_graph(vehicles(rows), GraphConfig(accelerations=True), ENV)
+
+
+@pytest.mark.parametrize("backend", ["sumo", "highway"])
+def test_each_backend_reports_accelerations_over_the_last_step(backend):
+    """SUMO's own (getAcceleration) on the SUMO backend, the speed change of the last step
+    on highway-env; the ego brakes at about its controller's rate when it decelerates."""
+    from cgrl_sumo.mdp.env import make_env
+    from cgrl_sumo.mdp.graph import Road
+
+    env = make_env(backend=backend, scenario="left", graph__accelerations=True)
+    try:
+        assert env.observation_space["features"].shape == (15, 11)
+        env.reset(seed=4)
+        braked = []
+        for action in (2, 2, 0, 1):
+            obs, *_ = env.step(action)
+            state = env.backend.vehicles()
+            if backend == "sumo":
+                assert state.accel.tolist() == [env.backend.sumo.vehicle.getAcceleration(v) for v in state.ids]
+            assert np.isfinite(state.accel).all()
+            graph = build_graph(state, env.scenario.graph, env.scenario.env, Road.of(env.scenario))
+            np.testing.assert_array_equal(obs["features"], graph.features)
+            braked.append(state.accel[0])
+        assert braked[0] < -1.0 and braked[3] > 0.5  # decelerate from 9 m/s, then accelerate back
+    finally:
+        env.close()

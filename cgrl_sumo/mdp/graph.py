@@ -23,11 +23,13 @@ from cgrl_sumo.sim.vehicles import Vehicles
 FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")
 MAP_FEATURES = ("crosses", "to_conflict", "ego_to_conflict")  # GraphConfig.map_features
 INTENTION_FEATURES = ("turn_left", "turn_straight", "turn_right")  # GraphConfig.intentions
+ACCEL_FEATURES = ("accel",)  # GraphConfig.accelerations
 
 
 def feature_names(graph: GraphConfig) -> tuple[str, ...]:
     """The observation's columns under a graph config (7 by default)."""
-    return FEATURES + (MAP_FEATURES if graph.map_features else ()) + (INTENTION_FEATURES if graph.intentions else ())
+    return (FEATURES + (MAP_FEATURES if graph.map_features else ()) + (INTENTION_FEATURES if graph.intentions else ())
+            + (ACCEL_FEATURES if graph.accelerations else ()))
 
 
 class Graph(NamedTuple):
@@ -168,10 +170,16 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     if graph.map_features:
         _map_features(features[:n, column : column + 3], x, y, vehicles.heading[rows], road.path, graph.conflict_scale)
         column += 3
-    if graph.intentions and vehicles.turns is not None:
-        turns = vehicles.turns[rows]
-        known = turns >= 0
-        features[np.flatnonzero(known), column + turns[known]] = 1.0
+    if graph.intentions:
+        if vehicles.turns is not None:
+            turns = vehicles.turns[rows]
+            known = turns >= 0
+            features[np.flatnonzero(known), column + turns[known]] = 1.0
+        column += 3
+    if graph.accelerations:
+        if vehicles.accel is None:
+            raise ValueError("graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)")
+        features[:n, column] = np.clip(vehicles.accel[rows] / graph.accel_scale, -1.0, 1.0)
 
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)

@@ -26,16 +26,20 @@ class Vehicles(NamedTuple):
     # (V,) the SUMO lane id each vehicle is on (internal junction lanes ":<node>_<k>_<i>"), in
     # the bundled net's ids on the highway backend; None when not asked for (graph.rule="conflict" asks)
     lanes: tuple[str, ...] | None = None
+    # (V,) [m/s^2] each vehicle's longitudinal acceleration over the last simulation step; None
+    # when not asked for (graph.accelerations asks)
+    accel: np.ndarray | None = None
 
     @classmethod
     def from_rows(cls, ids: list[str], rows: list[tuple[float, float, float, float]], turns: list[int] | None = None,
-                  lanes: list[str] | None = None) -> Vehicles:
-        """From (x, y, speed, heading) rows (and turn codes and lanes, when the backend reports them)."""
+                  lanes: list[str] | None = None, accel: list[float] | None = None) -> Vehicles:
+        """From (x, y, speed, heading) rows (and turn codes, lanes and accelerations, when the
+        backend reports them)."""
         array = np.asarray(rows, dtype=np.float64).reshape(-1, 4)  # (V, 4)
         x, y, speed, heading = array.T
         turn_codes = None if turns is None else np.asarray(turns, dtype=np.int8)
         return cls(tuple(ids), x, y, speed * np.cos(heading), speed * np.sin(heading), heading, turn_codes,
-                   None if lanes is None else tuple(lanes))
+                   None if lanes is None else tuple(lanes), None if accel is None else np.asarray(accel, dtype=np.float64))
 
     @property
     def speed(self) -> np.ndarray:

@@ -226,6 +226,7 @@ class HighwayBackend:
             }
         )
         self._time = 0.0
+        self._speed_before: dict = {}  # id -> (vehicle, speed) before the last simulation step
         self._crossing_time = math.nan
         self.closed = False
 
@@ -319,6 +320,7 @@ class HighwayBackend:
     # ------------------------------------------------------------------ episode
 
     def reset(self, seed: int) -> None:
+        self._speed_before = {}  # accelerations read 0 at the reset
         self._rng = np.random.default_rng(seed)
         self._time = 0.0
         self._crossing_time = math.nan
@@ -331,6 +333,7 @@ class HighwayBackend:
         for _ in range(scenario.env.substeps):
             env.road.act()  # IDM for HVs; the ego's own controller steers along its route
             ego.action["acceleration"] = (next_speed(ego.speed, target_speed, dt, ego_cfg) - ego.speed) / dt
+            self._speed_before = {id(v): (v, v.speed) for v in env.road.vehicles}  # the last step's, for accelerations
             env.road.step(dt)
             self._clear_departed(env)
             self._arrivals(env)
@@ -356,7 +359,12 @@ class HighwayBackend:
             ego = self._turn_codes.get((self.scenario.ego.origin, self.scenario.ego.destination), -1)
             turns = [ego] + [getattr(v, "cgrl_turn", -1) for v in others]
         lanes = [self._sumo_lane(v.lane_index) for v in ordered] if self.scenario.graph.rule == "conflict" else None
-        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows, turns, lanes)
+        accel = None
+        if self.scenario.graph.accelerations:  # over the last simulation step, as SUMO's; 0 for a vehicle that just appeared
+            dt = self.scenario.env.step_length
+            before = [self._speed_before.get(id(v), (None, 0.0)) for v in ordered]  # (the vehicle, its speed): ids get reused
+            accel = [(v.speed - speed) / dt if seen is v else 0.0 for v, (seen, speed) in zip(ordered, before)]
+        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows, turns, lanes, accel)
 
     def _sumo_lane(self, lane_index) -> str:
         """highway-env's lane index as the bundled SUMO net's lane id (approach, exit, or the

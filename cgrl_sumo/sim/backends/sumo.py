@@ -112,6 +112,10 @@ class SumoBackend:
         if self._lanes:
             self._ego_vars += (self.tc.VAR_LANE_ID,)
             self._hv_vars += (self.tc.VAR_LANE_ID,)
+        self._accel = scenario.graph.accelerations
+        if self._accel:
+            self._ego_vars += (self.tc.VAR_ACCELERATION,)
+            self._hv_vars += (self.tc.VAR_ACCELERATION,)
         self._rng = np.random.default_rng(0)
         self._hv_serial = 0
         self._time = 0.0
@@ -316,7 +320,8 @@ class SumoBackend:
         if self._turns is not None:  # an HV placed on its exit drives route x_<edge>: no turn left
             turns = [self._turns.get(values.get(tc.VAR_ROUTE_ID, ""), -1) for _, values in ordered]
         lanes = [values.get(tc.VAR_LANE_ID, "") for _, values in ordered] if self._lanes else None
-        return Vehicles.from_rows(ids, rows, turns, lanes)
+        accel = [values.get(tc.VAR_ACCELERATION, 0.0) for _, values in ordered] if self._accel else None
+        return Vehicles.from_rows(ids, rows, turns, lanes, accel)
 
     def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
         """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of
