@@ -159,7 +159,7 @@ def cmd_bench(args) -> int:
         else:
             print(
                 f"env: {result['env_steps_per_s']:.0f} decision steps/s over {result['decision_steps']} steps; "
-                f"raw SUMO: {result['raw_sim_steps_per_s']:.0f} sim steps/s "
+                f"raw {'SUMO' if args.backend == 'sumo' else args.backend}: {result['raw_sim_steps_per_s']:.0f} sim steps/s "
                 f"({result['raw_decision_steps_per_s']:.0f} decisions/s, {result['sim_steps_per_decision']} sim steps each); "
                 f"env cost / raw cost = {result['env_over_raw']:.2f}"
             )

@@ -41,6 +41,12 @@ def test_bench_env_json(cli):
     assert result["env_steps_per_s"] > 0 and result["raw_sim_steps_per_s"] > 0
 
 
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_bench_env_names_the_backend_it_stepped(cli):
+    out = cli("bench", "env", "--backend", "highway", "--steps", "20", check=True).stdout
+    assert "raw highway:" in out and "SUMO" not in out
+
+
 @pytest.mark.slow
 def test_bench_learner_json(cli):
     result = json.loads(cli("bench", "learner", "--models", "gcn-dqn", "cgrl", "--repeats", "2", "--batch-size", "8", "--json", check=True).stdout)
