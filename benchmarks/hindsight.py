@@ -51,27 +51,30 @@ def plan_policy(plan: list[int]):
     return policy, played
 
 
+def next_plan(played: list[int], first: int) -> list[int] | None:
+    """After a collision with ``played``: every sequence that starts with it collides the same
+    way, so the next one to try advances the last decision from ``first`` on that has a slower
+    alternative and drops the decisions after it (None: no decision from ``first`` on has one)."""
+    rank = [PREFERENCE.index(a) for a in played]
+    i = len(rank) - 1
+    while i >= first and rank[i] == len(PREFERENCE) - 1:
+        i -= 1
+    return None if i < first else played[:i] + [PREFERENCE[rank[i] + 1]]
+
+
 def search(env, seed: int, budget: int):
     """The lexicographically first (fastest-first) collision-free sequence of ``seed``'s
     episode: (its result, replays used, 'found' | 'unavoidable' | 'budget')."""
     rng = np.random.default_rng(0)
     plan: list[int] = []
-    first = None
     for replay in range(1, budget + 1):
         policy, played = plan_policy(plan)
         result = run_episode(env, policy, seed, rng)
-        first = first or result
         if not result.crashed:
             return result, replay, "found"
-        # every sequence starting with `played` collides the same way: advance the last
-        # decision that has a slower alternative, drop the decisions after it
-        rank = [PREFERENCE.index(a) for a in played]
-        i = len(rank) - 1
-        while i >= 0 and rank[i] == len(PREFERENCE) - 1:
-            i -= 1
-        if i < 0:
+        plan = next_plan(played, 0)
+        if plan is None:
             return result, replay, "unavoidable"
-        plan = played[:i] + [PREFERENCE[rank[i] + 1]]
     return result, budget, "budget"
 
 
@@ -106,14 +109,9 @@ def receding(env, seed: int, horizon: int, budget: int):
             if not crashed:
                 chosen = played
                 break
-            rank = [PREFERENCE.index(a) for a in played]
-            i = len(rank) - 1
-            while i >= t and rank[i] == len(PREFERENCE) - 1:
-                i -= 1
-            if i < t:  # every way on collides within the horizon: the driver drives on, fastest
+            plan = next_plan(played, t)
+            if plan is None:  # every way on collides within the horizon: the driver drives on, fastest
                 kind = "unavoidable"
-            else:
-                plan = played[:i] + [PREFERENCE[rank[i] + 1]]
         if chosen is None:
             break
         if over:  # the episode ends inside the window, collision-free: the rest of the plan is the re-plans'
