@@ -162,7 +162,7 @@ class _ScenarioIntersection:
             net.add_lane(f"il{(corner - 1) % 4}", f"o{(corner - 1) % 4}", StraightLane(
                 rotation @ np.array([outer, width / 2]), rotation @ np.array([length + outer, width / 2]),
                 line_types=[n, c], priority=priority, speed_limit=10.0))
-        net.get_closest_lane_index = ClosestLane(net)  # every vehicle asks it every frame: the same answer, 3-4x faster
+        net.get_closest_lane_index = ClosestLane(net)  # every vehicle asks it every frame: the same answer, about 3x faster
         self.road = RegulatedRoad(
             network=net, np_random=self.np_random, record_history=False,
             neighbour_vehicles_connected_lanes=self.config["neighbour_vehicles_connected_lanes"],
@@ -226,6 +226,7 @@ class HighwayBackend:
             }
         )
         self._time = 0.0
+        self._accel = scenario.graph.accelerations  # the observation asks for accelerations
         self._speed_before: dict = {}  # id -> (vehicle, speed) before the last simulation step
         self._crossing_time = math.nan
         self.closed = False
@@ -333,7 +334,8 @@ class HighwayBackend:
         for _ in range(scenario.env.substeps):
             env.road.act()  # IDM for HVs; the ego's own controller steers along its route
             ego.action["acceleration"] = (next_speed(ego.speed, target_speed, dt, ego_cfg) - ego.speed) / dt
-            self._speed_before = {id(v): (v, v.speed) for v in env.road.vehicles}  # the last step's, for accelerations
+            if self._accel:  # each vehicle's speed before the step, for its acceleration over the last one
+                self._speed_before = {id(v): (v, v.speed) for v in env.road.vehicles}
             env.road.step(dt)
             self._clear_departed(env)
             self._arrivals(env)
@@ -360,7 +362,7 @@ class HighwayBackend:
             turns = [ego] + [getattr(v, "cgrl_turn", -1) for v in others]
         lanes = [self._sumo_lane(v.lane_index) for v in ordered] if self.scenario.graph.rule == "conflict" else None
         accel = None
-        if self.scenario.graph.accelerations:  # over the last simulation step, as SUMO's; 0 for a vehicle that just appeared
+        if self._accel:  # over the last simulation step, as SUMO's; 0 for a vehicle that just appeared
             dt = self.scenario.env.step_length
             before = [self._speed_before.get(id(v), (None, 0.0)) for v in ordered]  # (the vehicle, its speed): ids get reused
             accel = [(v.speed - speed) / dt if seen is v else 0.0 for v, (seen, speed) in zip(ordered, before)]
