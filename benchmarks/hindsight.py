@@ -33,7 +33,8 @@ import time
 import numpy as np
 
 from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.rollout import eval_episode_seed, run_episode, summarize
+from cgrl_sumo.mdp.policies import make_policy
+from cgrl_sumo.mdp.rollout import episode_steps, eval_episode_seed, run_episode, summarize
 from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE
 
 PREFERENCE = (ACCELERATE, CONSTANT, DECELERATE)  # fastest first
@@ -80,15 +81,13 @@ def search(env, seed: int, budget: int):
 
 def replay(env, seed: int, plan: list[int], stop: int) -> tuple[list[int], bool, bool]:
     """Plays ``plan`` (then the fastest action) from ``seed``'s reset for at most ``stop``
-    decisions: (the actions played, crashed, episode over)."""
-    env.reset(seed=seed)
-    played: list[int] = []
-    while len(played) < stop:
-        action = plan[len(played)] if len(played) < len(plan) else ACCELERATE
-        played.append(action)
-        _, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            return played, bool(info["crashed"]), True
+    decisions, through the package's episode loop: (the actions played, crashed, episode over)."""
+    policy, played = plan_policy(plan)
+    for step in episode_steps(env, policy, seed, np.random.default_rng(0)):
+        if step.terminated or step.truncated:
+            return played, bool(step.info["crashed"]), True
+        if len(played) >= stop:
+            break
     return played, False, False
 
 
@@ -145,7 +144,7 @@ def main() -> None:
                     result, used, kind = search(env, seed, args.budget)
                 else:
                     result, used, kind = receding(env, seed, horizon, args.budget)
-                constant.append(run_episode(env, plan_policy([CONSTANT] * 64)[0], seed, np.random.default_rng(0)))
+                constant.append(run_episode(env, make_policy("constant"), seed, np.random.default_rng(0)))
                 best.append(result)
                 replays.append(used)
                 kinds.append(kind)
