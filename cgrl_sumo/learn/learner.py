@@ -44,7 +44,7 @@ class ReplayBatch(NamedTuple):
         The buffer's batches come cropped (:meth:`ReplayBuffer.batch`), and pass through."""
         if self.rows is not None:
             return self
-        n, n_next = int(present_rows(self.features.numpy()).max()), int(present_rows(self.next_features.numpy()).max())
+        n, n_next = present_rows(self.features.numpy()), present_rows(self.next_features.numpy())
         return self._replace(rows=self.features.shape[1],
             features=self.features[:, :n].contiguous(), adjacency=self.adjacency[:, :n, :n].contiguous(),
             next_features=self.next_features[:, :n_next].contiguous(),
@@ -52,12 +52,11 @@ class ReplayBatch(NamedTuple):
             relevant=None if self.relevant is None else self.relevant[:, :n].contiguous())
 
 
-def present_rows(features: np.ndarray) -> np.ndarray:
-    """1 + the last present row of each graph (at least 1: the ego's row); a batch needs the
-    maximum. Shapes: features (K, N, F) with column 0 the presence flag -> (K,) int."""
-    present = features[..., 0] > 0.5  # (K, N)
-    last = features.shape[1] - np.argmax(present[:, ::-1], axis=1)  # 1 + the last present row
-    return np.where(present.any(1), last, 1)
+def present_rows(features: np.ndarray) -> int:
+    """The rows a batch needs: 1 + the last row present in any of its graphs (at least 1: the
+    ego's row). Shapes: features (B, N, F) with column 0 the presence flag."""
+    used = np.flatnonzero((features[..., 0] > 0.5).any(0))  # rows present in some graph
+    return int(used[-1]) + 1 if used.size else 1
 
 
 class ReplayBuffer:
@@ -121,8 +120,7 @@ class ReplayBuffer:
         gathered: the rows are found on the presence column alone, in numpy, before the rest
         is gathered, so no torch op is spent on them."""
         t = torch.from_numpy
-        n = int(present_rows(self.features[index, :, :1]).max())  # (B, N, 1) presence column
-        n_next = int(present_rows(self.next_features[index, :, :1]).max())
+        n, n_next = present_rows(self.features[index, :, :1]), present_rows(self.next_features[index, :, :1])  # presence columns
         return ReplayBatch(
             features=t(self.features[index, :n]),  # (B, n, F)
             adjacency=t(self.adjacency[index, :n, :n]).float(),  # (B, n, n)
