@@ -173,3 +173,27 @@ def test_each_backend_reports_accelerations_over_the_last_step(backend):
         assert braked[0] < -1.0 and braked[3] > 0.5  # decelerate from 9 m/s, then accelerate back
     finally:
         env.close()
+
+
+def test_highway_accelerations_are_each_vehicles_speed_change_over_the_step():
+    """With one simulation step per decision, each vehicle's acceleration on highway-env is
+    its speed change over that step, measured here from outside the backend."""
+    from cgrl_sumo.mdp.env import make_env
+
+    env = make_env(backend="highway", scenario="left", graph__accelerations=True, env__decision_interval=0.1)
+    try:
+        env.reset(seed=4)
+        checked = 0
+        for action in (2,) * 5 + (1,) * 5:
+            before = {id(v): (v, v.speed) for v in env.backend.env.road.vehicles}
+            env.step(action)
+            state = env.backend.vehicles()
+            ordered = [env.backend.ego] + [v for v in env.backend.env.road.vehicles if v is not env.backend.ego]
+            for vehicle, accel in zip(ordered, state.accel):
+                seen, speed = before.get(id(vehicle), (None, 0.0))
+                if seen is vehicle:
+                    assert accel == pytest.approx((vehicle.speed - speed) / 0.1)
+                    checked += 1
+        assert checked > 20
+    finally:
+        env.close()
