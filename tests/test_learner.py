@@ -354,3 +354,25 @@ def test_flat_adam_steps_as_adam_and_loads_a_per_parameter_state():
         opt.step()
     for p, q in zip(resumed.parameters(), theirs.parameters()):
         torch.testing.assert_close(p, q, rtol=1e-5, atol=1e-6)  # the fifth step used the loaded moments
+    assert int(optimizer.state[optimizer.param_groups[0]["params"][0]]["step"]) == 5
+
+
+def test_flat_adam_clips_as_clip_grad_norm():
+    """FlatAdam.clip_grad_norm scales the flat gradient as torch.nn.utils.clip_grad_norm_ scales
+    the parameters' (above the bound and below it), and returns the same norm."""
+    from cgrl_sumo.learn.learner import FlatAdam
+
+    torch.manual_seed(1)
+    make = lambda: torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.ReLU(), torch.nn.Linear(5, 2))  # noqa: E731
+    for max_norm in (0.5, 1e3):
+        ours, theirs = make(), make()
+        theirs.load_state_dict(ours.state_dict())
+        flat = FlatAdam(ours, lr=0.1)
+        x = torch.randn(8, 3)
+        for module in (ours, theirs):
+            module(x).square().sum().backward()
+        norm = flat.clip_grad_norm(max_norm)
+        expected = torch.nn.utils.clip_grad_norm_(theirs.parameters(), max_norm)
+        torch.testing.assert_close(norm, expected)
+        for p, q in zip(ours.parameters(), theirs.parameters()):
+            torch.testing.assert_close(p.grad, q.grad)

@@ -177,6 +177,33 @@ class FlatAdam(torch.optim.Adam):
         """Zeroes the flat gradient in place (never None: the parameters' .grad are its views)."""
         self.param_groups[0]["params"][0].grad.zero_()
 
+    @torch.no_grad()
+    def step(self, closure=None):
+        """torch's fused Adam kernel on the one flat tensor, without the optimiser's per-step
+        Python bookkeeping (about 0.35 ms of a 0.45 ms step here): the same call
+        ``torch.optim.Adam(fused=True)`` makes, for the one group and parameter we have. The
+        first step (state creation) and any torch without that kernel take Adam's own path."""
+        group = self.param_groups[0]
+        flat = group["params"][0]
+        state = self.state.get(flat)
+        kernel = getattr(torch, "_fused_adam_", None)
+        if closure is not None or not state or kernel is None or group["amsgrad"] or group["maximize"] or group["weight_decay"]:
+            return super().step(closure)
+        state["step"] += 1
+        kernel([flat], [flat.grad], [state["exp_avg"]], [state["exp_avg_sq"]], [], [state["step"]], amsgrad=False,
+               lr=group["lr"], beta1=group["betas"][0], beta2=group["betas"][1], weight_decay=0.0, eps=group["eps"],
+               maximize=False, grad_scale=None, found_inf=None)
+        return None
+
+    @torch.no_grad()
+    def clip_grad_norm(self, max_norm: float) -> Tensor:
+        """``torch.nn.utils.clip_grad_norm_`` on the flat gradient (the same maths in three ops):
+        scales it by min(1, max_norm / (norm + 1e-6)); returns the norm before clipping."""
+        grad = self.param_groups[0]["params"][0].grad
+        norm = torch.linalg.vector_norm(grad)
+        grad.mul_((max_norm / (norm + 1e-6)).clamp(max=1.0))
+        return norm
+
     def load_state_dict(self, state_dict: dict) -> None:
         group = state_dict["param_groups"][0]
         if len(group["params"]) == len(self.offsets) > 1:  # a per-parameter state: one moment per parameter
@@ -299,8 +326,10 @@ class DQNLearner:
 
         self.optimizer.zero_grad(set_to_none=False)  # FlatAdam: one zero_ of the flat gradient the parameters' .grad view
         loss.backward()
-        if c.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(self.optimizer.param_groups[0]["params"], c.max_grad_norm)
+        if c.max_grad_norm > 0 and isinstance(self.optimizer, FlatAdam):
+            self.optimizer.clip_grad_norm(c.max_grad_norm)
+        elif c.max_grad_norm > 0:  # an optimiser set from outside (tests swap in SGD)
+            torch.nn.utils.clip_grad_norm_([p for g in self.optimizer.param_groups for p in g["params"]], c.max_grad_norm)
         self.optimizer.step()
 
         self.updates += 1

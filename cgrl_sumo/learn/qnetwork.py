@@ -13,6 +13,7 @@ from torch import Tensor, nn
 
 from cgrl_sumo.config import CausalConfig, ModelConfig
 from cgrl_sumo.learn.causal.vgae import CausalOutputs, CausalVGAE
+from cgrl_sumo.learn.nn.fused import fused_q, fused_usable
 from cgrl_sumo.learn.nn.layers import (
     DenseGATv2Conv,
     DenseGCN2Conv,
@@ -53,6 +54,26 @@ class GraphEncoder(nn.Module):
             self.gat_b = DenseGATv2Conv(H, H // heads, heads)
         if self.kind == "gcn-gat":
             self.norm_b = nn.LayerNorm(H)
+
+    def fused_parameters(self) -> list[Tensor]:
+        """The parameters in the order of ``fused.cpp``'s ``qnet_forward``."""
+        def gat(layer: DenseGATv2Conv) -> list[Tensor]:
+            return [layer.lin_l.weight, layer.lin_l.bias, layer.lin_r.weight, layer.lin_r.bias, layer.att, layer.bias]
+
+        head = [self.project.weight, self.project.bias]
+        norm_a = [self.norm_a.weight, self.norm_a.bias]
+        if self.kind == "gcn":
+            return head + [self.conv_a.weight, self.conv_a.bias] + norm_a + [self.conv_b.weight, self.conv_b.bias]
+        if self.kind == "gat":
+            return head + gat(self.gat_a) + norm_a + gat(self.gat_b)
+        return (head + [self.conv_a.weight] + norm_a + [self.conv_b.weight] + gat(self.gat_a)
+                + [self.norm_b.weight, self.norm_b.bias] + gat(self.gat_b))
+
+    def fusable(self) -> bool:
+        """Whether the fused kernel may run this encoder: no GATv2 layer keeps its attention
+        (``inspect --relevance``) or was told to take the pure path."""
+        layers = [getattr(self, name) for name in ("gat_a", "gat_b") if hasattr(self, name)]
+        return all(layer.fused and not layer.keep_attention for layer in layers)
 
     def forward(self, features: Tensor, adjacency: Tensor, mask: Tensor, weighted: bool = True) -> Tensor:
         """``weighted=False`` promises a binary adjacency (the observed A): GATv2 then skips
@@ -99,6 +120,12 @@ class QHead(nn.Module):
         else:
             self.head = nn.Linear(F_, n_actions)
 
+    def fused_parameters(self) -> list[Tensor]:
+        """The parameters in the order of ``fused.cpp``'s ``qnet_forward``."""
+        last = [self.value.weight, self.value.bias, self.advantage.weight, self.advantage.bias] if self.dueling else [
+            self.head.weight, self.head.bias]
+        return [self.fc[0].weight, self.fc[0].bias, self.fc[2].weight, self.fc[2].bias] + last
+
     def forward(self, embedding: Tensor) -> Tensor:
         latent = self.fc(embedding)  # (B, F)
         if not self.dueling:
@@ -128,6 +155,17 @@ class QNetwork(nn.Module):
         self.encoder = GraphEncoder(config, in_features)
         self.head = QHead(config, n_actions)
 
+    fused = True  # run the encoder and head as one C++ op when the kernel is built and x is float32 (fused.py)
+
+    def fused_config(self) -> list[float]:
+        """The scalars of ``fused.cpp``'s ``qnet_forward`` (its ``cfg``)."""
+        e, c = self.encoder, self.config
+        kind = ("gcn", "gat", "gcn-gat").index(e.kind)
+        betas = (e.conv_a.beta, e.conv_b.beta) if e.kind == "gcn-gat" else (0.0, 0.0)
+        slope = e.gat_a.negative_slope if e.kind != "gcn" else 0.2
+        return [float(kind), float(c.heads), slope, e.norm_a.eps, c.gcnii_alpha, *betas,
+                float(c.readout == "ego-mean"), float(c.dueling), float(self.vgae is not None)]
+
     def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
         return self.forward_with_causal(features, adjacency, sample).q
 
@@ -153,6 +191,9 @@ class QNetwork(nn.Module):
         if self.vgae is not None:
             causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample, rows=rows)
             adjacency = causal.causal_adjacency
+        if self.fused and self.encoder.fusable() and fused_usable(features):  # the same maths as below, one op (fused.cpp)
+            params = self.encoder.fused_parameters() + self.head.fused_parameters()
+            return QOutputs(fused_q(self.fused_config(), features, adjacency.to(features.dtype), params), causal)
         nodes = self.encoder(features, adjacency, mask, weighted=self.vgae is not None)  # (B, N, H)
         embedding = masked_mean(nodes, mask)  # (B, H)
         if self.config.readout == "ego-mean":

@@ -1,15 +1,19 @@
-"""The fused GATv2 attention kernel: scores, softmax and aggregation of
-:class:`~cgrl_sumo.learn.nn.layers.DenseGATv2Conv` in one pass over each target's pairs,
-forward and backward, in C++ (``gatv2_fused.cpp``).
+"""The fused kernels (``fused.cpp``, C++): the GATv2 attention of
+:class:`~cgrl_sumo.learn.nn.layers.DenseGATv2Conv` (scores, softmax and aggregation in one
+pass over each target's pairs), and the whole Q-network of
+:class:`~cgrl_sumo.learn.qnetwork.QNetwork` (encoder, readout, head) as one op forward and
+one backward (:class:`FusedQNetwork`), forward and backward written by hand.
 
-At this size the layer's cost is memory traffic, not arithmetic: the pure PyTorch path
-materialises an (E, heads * C) pair tensor about ten times per update (gather, add,
-LeakyReLU, product, their gradients) and a dense logit tensor for the softmax; the kernel
-keeps each pair in registers. It is built on first use with ``torch.utils.cpp_extension``
-(gcc and ninja; about 25 s once per machine, cached under ``~/.cache/torch_extensions``)
-and used for float32 on the CPU; without a compiler, or with ``CGRL_SUMO_FUSED=0``, the
-layers run the pure PyTorch path, which computes the same values
-(``tests/nn/test_fused.py``).
+At this size the network's cost is the number of ops, not arithmetic: a pure forward is
+about 90 small ops (each 5-20 us here, with autograd's bookkeeping) around a few matrix
+products; the fused network is one op from Python, runs the graph-local work
+(normalisation, propagation, ReLU + LayerNorm, masks, pooling) as plain loops on the rows
+that matter (present ones; padding rows are skipped) and hands the weight products to
+at::mm. It is built on first use with ``torch.utils.cpp_extension`` (gcc and ninja; about
+25-70 s once per machine, cached under ``~/.cache/torch_extensions``) and used for float32
+on the CPU; without a compiler, or with ``CGRL_SUMO_FUSED=0``, the layers run the pure
+PyTorch path, which computes the same values (``tests/nn/test_fused.py``,
+``tests/nn/test_fused_qnetwork.py``).
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-SOURCE = Path(__file__).with_name("gatv2_fused.cpp")
+SOURCE = Path(__file__).with_name("fused.cpp")
 _state: dict = {}
 
 
@@ -149,3 +153,33 @@ class FusedGATv2(torch.autograd.Function):
         g_both, g_att, g_lw = fused_kernel().backward(grad_out.contiguous(), both, att, rowptr, source, alpha,
                                                       ctx.weighted, ctx.slope)
         return g_both, g_att, None, None, (g_lw if ctx.weighted else None), None
+
+
+class FusedQNetwork(torch.autograd.Function):
+    """The whole Q-network of :class:`~cgrl_sumo.learn.qnetwork.QNetwork` (encoder, readout,
+    head) as one op forward and one backward (``fused.cpp``'s ``qnet_forward`` and
+    ``qnet_backward``), with the gradient of every parameter and, when the adjacency needs
+    one (CGRL's A_c), of the adjacency.
+
+    Shapes: features (B, N, F) float32, adjacency (B, N, N) float32 -> Q (B, A)
+    """
+
+    @staticmethod
+    def forward(ctx, config: list, features: Tensor, adjacency: Tensor, *params: Tensor) -> Tensor:
+        out = fused_kernel().qnet_forward(config, features, adjacency, list(params), True)
+        ctx.config, ctx.saved, ctx.params = config, out, params
+        return out[0]
+
+    @staticmethod
+    def backward(ctx, grad_q: Tensor):
+        adjacency_grad = ctx.needs_input_grad[2]
+        *grads, g_adj = fused_kernel().qnet_backward(ctx.config, grad_q, ctx.saved, list(ctx.params), adjacency_grad)
+        ctx.saved = None
+        return (None, None, g_adj if adjacency_grad else None, *grads)
+
+
+def fused_q(config: list, features: Tensor, adjacency: Tensor, params: list[Tensor]) -> Tensor:
+    """Q of the fused network; outside autograd (no grad needed anywhere) one kernel call and no graph."""
+    if torch.is_grad_enabled() and (adjacency.requires_grad or any(p.requires_grad for p in params)):
+        return FusedQNetwork.apply(config, features, adjacency, *params)
+    return fused_kernel().qnet_forward(config, features, adjacency, params, False)[0]

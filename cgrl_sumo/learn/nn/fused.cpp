@@ -1,0 +1,665 @@
+#include <torch/extension.h>
+#include <cmath>
+#include <vector>
+
+// Fused GATv2 attention over the pairs of a batch of small graphs (forward and backward).
+// Pairs are sorted by target (rowptr gives each target's segment); every target has >= 1 pair.
+// both: (V, 2 H C) float32 contiguous, W_l x | W_r x per row (sources | targets); att: (H, C);
+// source: (E,) int64; log_weight: (E,) or empty. Row r of x_l is both + r * 2HC, of x_r both + r * 2HC + HC.
+
+std::vector<torch::Tensor> gatv2_forward(torch::Tensor both, torch::Tensor att, torch::Tensor rowptr, torch::Tensor source,
+                                         torch::Tensor log_weight, double slope) {
+  const int64_t V = both.size(0), H = att.size(0), C = att.size(1), E = source.size(0), R = 2 * H * C;
+  auto out = torch::zeros({V, H, C}, both.options());
+  auto alpha = torch::empty({E, H}, both.options());
+  const float* xl = both.data_ptr<float>();
+  const float* xr = xl + H * C;
+  const float* a = att.data_ptr<float>();
+  const int64_t* rp = rowptr.data_ptr<int64_t>();
+  const int64_t* src = source.data_ptr<int64_t>();
+  const bool weighted = log_weight.numel() > 0;
+  const float* lw = weighted ? log_weight.data_ptr<float>() : nullptr;
+  float* o = out.data_ptr<float>();
+  float* al = alpha.data_ptr<float>();
+  const float s = static_cast<float>(slope);
+  std::vector<float> score;
+  for (int64_t i = 0; i < V; ++i) {
+    const int64_t begin = rp[i], end = rp[i + 1];
+    score.resize(end - begin);
+    for (int64_t h = 0; h < H; ++h) {
+      const float* __restrict__ ri = xr + i * R + h * C;
+      const float* __restrict__ ah = a + h * C;
+      float peak = -INFINITY;
+      for (int64_t e = begin; e < end; ++e) {
+        const float* __restrict__ lj = xl + src[e] * R + h * C;
+        float acc = 0.f;
+#pragma omp simd reduction(+ : acc)
+        for (int64_t c = 0; c < C; ++c) {
+          const float u = ri[c] + lj[c];
+          acc += ah[c] * (u > 0.f ? u : s * u);
+        }
+        if (weighted) acc += lw[e];
+        score[e - begin] = acc;
+        peak = acc > peak ? acc : peak;
+      }
+      float total = 0.f;
+      for (int64_t e = begin; e < end; ++e) {
+        const float w = std::exp(score[e - begin] - peak);
+        score[e - begin] = w;
+        total += w;
+      }
+      float* __restrict__ oi = o + (i * H + h) * C;
+      for (int64_t e = begin; e < end; ++e) {
+        const float w = score[e - begin] / total;
+        al[e * H + h] = w;
+        const float* __restrict__ lj = xl + src[e] * R + h * C;
+#pragma omp simd
+        for (int64_t c = 0; c < C; ++c) oi[c] += w * lj[c];
+      }
+    }
+  }
+  return {out, alpha};
+}
+
+std::vector<torch::Tensor> gatv2_backward(torch::Tensor grad_out, torch::Tensor both, torch::Tensor att, torch::Tensor rowptr,
+                                          torch::Tensor source, torch::Tensor alpha, bool weighted, double slope) {
+  const int64_t V = both.size(0), H = att.size(0), C = att.size(1), E = source.size(0), R = 2 * H * C;
+  auto g_both = torch::zeros_like(both), g_att = torch::zeros_like(att);
+  auto g_lw = weighted ? torch::zeros({E}, both.options()) : torch::empty({0}, both.options());
+  const float* go = grad_out.data_ptr<float>();
+  const float* xl = both.data_ptr<float>();
+  const float* xr = xl + H * C;
+  const float* a = att.data_ptr<float>();
+  const int64_t* rp = rowptr.data_ptr<int64_t>();
+  const int64_t* src = source.data_ptr<int64_t>();
+  const float* al = alpha.data_ptr<float>();
+  float* gxl = g_both.data_ptr<float>();
+  float* gxr = gxl + H * C;
+  float* ga = g_att.data_ptr<float>();
+  float* glw = weighted ? g_lw.data_ptr<float>() : nullptr;
+  const float s = static_cast<float>(slope);
+  std::vector<float> galpha;
+  for (int64_t i = 0; i < V; ++i) {
+    const int64_t begin = rp[i], end = rp[i + 1];
+    galpha.resize(end - begin);
+    for (int64_t h = 0; h < H; ++h) {
+      const float* __restrict__ gi = go + (i * H + h) * C;
+      float dot = 0.f;  // sum_e alpha_e * galpha_e
+      for (int64_t e = begin; e < end; ++e) {
+        const int64_t j = src[e];
+        const float* __restrict__ lj = xl + j * R + h * C;
+        float* __restrict__ glj = gxl + j * R + h * C;
+        const float w = al[e * H + h];
+        float g = 0.f;
+#pragma omp simd reduction(+ : g)
+        for (int64_t c = 0; c < C; ++c) {
+          g += gi[c] * lj[c];
+          glj[c] += w * gi[c];
+        }
+        galpha[e - begin] = g;
+        dot += w * g;
+      }
+      const float* __restrict__ ri = xr + i * R + h * C;
+      float* __restrict__ gri = gxr + i * R + h * C;
+      const float* __restrict__ ah = a + h * C;
+      float* __restrict__ gah = ga + h * C;
+      for (int64_t e = begin; e < end; ++e) {
+        const int64_t j = src[e];
+        const float gs = al[e * H + h] * (galpha[e - begin] - dot);  // softmax backward
+        if (weighted) glw[e] += gs;
+        const float* __restrict__ lj = xl + j * R + h * C;
+        float* __restrict__ glj = gxl + j * R + h * C;
+#pragma omp simd
+        for (int64_t c = 0; c < C; ++c) {
+          const float u = ri[c] + lj[c];
+          const float slope_c = u > 0.f ? 1.f : s;
+          gah[c] += gs * slope_c * u;
+          const float d = gs * ah[c] * slope_c;
+          gri[c] += d;
+          glj[c] += d;
+        }
+      }
+    }
+  }
+  return {g_both, g_att, g_lw};
+}
+
+
+// ---------------------------------------------------------------------------------------------
+// The whole Q-network (encoder, masked-mean readout, FC layers, plain or dueling head) as one
+// forward and one backward (qnetwork.py's GraphEncoder and QHead, the same maths), so a forward
+// is one op from Python instead of ~90 and autograd records one node instead of ~90. Graph-local
+// work (normalisation, propagation, ReLU + LayerNorm, masks, pooling) runs as plain loops;
+// products of a layer's weights go to at::mm.
+//
+// cfg: {kind (0 gcn, 1 gat, 2 gcn-gat), heads, slope, ln_eps, gcnii_alpha, beta_1, beta_2,
+//       ego_mean, dueling, weighted}
+// params, by kind (qnetwork.py's fused_parameters): project W, b; then
+//   gcn:     conv_a W, b, norm_a w, b, conv_b W, b
+//   gat:     gat_a Wl, bl, Wr, br, att, bias, norm_a w, b, gat_b Wl, bl, Wr, br, att, bias
+//   gcn-gat: conv_a W, norm_a w, b, conv_b W, gat_a (6), norm_b w, b, gat_b (6)
+//   head:    fc1 W, b, fc2 W, b, then value W, b, advantage W, b (dueling) or head W, b
+// features (B, N, F) float32 with column 0 the presence flag; adjacency (B, N, N), no self-loops.
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+using torch::Tensor;
+
+// One batch's graph structure, on the rows the network computes: every present row, and any
+// absent row with an edge (none in an observation; the set is closed under "reads from", so
+// Q is exact whatever the adjacency). Rows are compact: row p of every (P, C) tensor is the
+// batch's flat row row[p] = b N + i, graph by graph in order.
+struct Graphs {
+  int64_t B, N, P;
+  Tensor row, first;  // (P,) b N + i of each computed row; (B + 1,) each graph's rows [first[b], first[b+1])
+  Tensor mask;        // (P,) 1 present, 0 absent
+  Tensor norm, inv_sqrt;  // Ã (P, N): column k is row first[b] + k of the same graph; d^-1/2 (P,)
+  Tensor rowptr, source, log_weight, weight;  // attention pairs over computed rows (self-loops included)
+};
+
+Graphs prepare(const Tensor& features, const Tensor& adjacency, bool gcn, bool gat, bool weighted, Tensor& f_rows) {
+  Graphs g;
+  g.B = features.size(0), g.N = features.size(1);
+  const int64_t B = g.B, N = g.N, F = features.size(2);
+  const float* f = features.data_ptr<float>();
+  const float* a = adjacency.data_ptr<float>();
+  std::vector<int64_t> row, first(B + 1, 0);
+  std::vector<float> mask;
+  for (int64_t b = 0; b < B; ++b) {
+    for (int64_t i = 0; i < N; ++i) {
+      const int64_t v = b * N + i;
+      bool used = f[v * F] > 0.5f;
+      for (int64_t j = 0; j < N && !used; ++j) used = a[v * N + j] != 0.f || a[(b * N + j) * N + i] != 0.f;
+      if (used) row.push_back(v), mask.push_back(f[v * F] > 0.5f ? 1.f : 0.f);
+    }
+    first[b + 1] = static_cast<int64_t>(row.size());
+  }
+  const int64_t P = g.P = static_cast<int64_t>(row.size());
+  auto longs = features.options().dtype(torch::kLong);
+  g.row = torch::empty({P}, longs), g.first = torch::empty({B + 1}, longs), g.mask = torch::empty({P}, features.options());
+  std::copy(row.begin(), row.end(), g.row.data_ptr<int64_t>());
+  std::copy(first.begin(), first.end(), g.first.data_ptr<int64_t>());
+  std::copy(mask.begin(), mask.end(), g.mask.data_ptr<float>());
+  f_rows = torch::empty({P, F}, features.options());
+  for (int64_t p = 0; p < P; ++p) std::copy(f + row[p] * F, f + (row[p] + 1) * F, f_rows.data_ptr<float>() + p * F);
+  std::vector<int64_t> graph(P);
+  for (int64_t b = 0; b < B; ++b)
+    for (int64_t p = first[b]; p < first[b + 1]; ++p) graph[p] = b;
+  if (gcn) {  // Ã = D^-1/2 (A + I) D^-1/2; a computed row's edges all lead to computed rows
+    g.norm = torch::zeros({P, N}, features.options());
+    g.inv_sqrt = torch::empty({P}, features.options());
+    float* n = g.norm.data_ptr<float>();
+    float* s = g.inv_sqrt.data_ptr<float>();
+    for (int64_t p = 0; p < P; ++p) {
+      float d = 1.f;
+      for (int64_t j = 0; j < N; ++j) d += a[row[p] * N + j];
+      s[p] = 1.f / std::sqrt(d);
+    }
+    for (int64_t p = 0; p < P; ++p) {
+      const int64_t b0 = first[graph[p]], n_b = first[graph[p] + 1] - b0;
+      for (int64_t k = 0; k < n_b; ++k) {
+        const int64_t q = b0 + k;
+        n[p * N + k] = s[p] * (a[row[p] * N + row[q] % N] + (q == p ? 1.f : 0.f)) * s[q];
+      }
+    }
+  }
+  if (gat) {  // pairs sorted by target, then source, as attention_pairs
+    std::vector<int64_t> src;
+    std::vector<float> lw, w;
+    g.rowptr = torch::empty({P + 1}, longs);
+    int64_t* rp = g.rowptr.data_ptr<int64_t>();
+    rp[0] = 0;
+    for (int64_t p = 0; p < P; ++p) {
+      const int64_t b0 = first[graph[p]], b1 = first[graph[p] + 1];
+      for (int64_t q = b0; q < b1; ++q) {
+        const float wpq = q == p ? 1.f : a[row[p] * N + row[q] % N];
+        if (wpq > 0.f) {
+          src.push_back(q);
+          if (weighted) lw.push_back(std::log(std::max(wpq, 1e-12f))), w.push_back(wpq);
+        }
+      }
+      rp[p + 1] = static_cast<int64_t>(src.size());
+    }
+    const int64_t E = static_cast<int64_t>(src.size());
+    g.source = torch::empty({E}, longs);
+    std::copy(src.begin(), src.end(), g.source.data_ptr<int64_t>());
+    g.log_weight = torch::empty({weighted ? E : 0}, features.options());
+    g.weight = torch::empty({weighted ? E : 0}, features.options());
+    if (weighted) {
+      std::copy(lw.begin(), lw.end(), g.log_weight.data_ptr<float>());
+      std::copy(w.begin(), w.end(), g.weight.data_ptr<float>());
+    }
+  }
+  return g;
+}
+
+Tensor linear(const Tensor& x, const Tensor& w, const Tensor& b) { return at::addmm(b, x, w.t()); }
+
+// the graph of each computed row and its graph's first row and row count
+struct RowGraph {
+  const int64_t* first;
+  std::vector<int64_t> graph;
+  RowGraph(const Graphs& g) : first(g.first.data_ptr<int64_t>()), graph(g.P) {
+    for (int64_t b = 0; b < g.B; ++b)
+      for (int64_t p = first[b]; p < first[b + 1]; ++p) graph[p] = b;
+  }
+  int64_t start(int64_t p) const { return first[graph[p]]; }
+  int64_t count(int64_t p) const { return first[graph[p] + 1] - first[graph[p]]; }
+};
+
+// y = scale * Ã x + shift * x0 per graph (x0 may be undefined); x (P, C)
+Tensor propagate(const Graphs& g, const RowGraph& rg, const Tensor& x, float scale, const Tensor& x0, float shift) {
+  const int64_t N = g.N, C = x.size(1);
+  Tensor y = x0.defined() ? x0 * shift : torch::zeros_like(x);
+  const float* n = g.norm.data_ptr<float>();
+  const float* xs = x.data_ptr<float>();
+  float* ys = y.data_ptr<float>();
+  for (int64_t p = 0; p < g.P; ++p) {
+    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    float* __restrict__ yp = ys + p * C;
+    for (int64_t k = 0; k < n_b; ++k) {
+      const float c = scale * n[p * N + k];
+      if (c == 0.f) continue;
+      const float* __restrict__ xq = xs + (b0 + k) * C;
+#pragma omp simd
+      for (int64_t i = 0; i < C; ++i) yp[i] += c * xq[i];
+    }
+  }
+  return y;
+}
+
+// scale * Ã^T dy per graph (the gradient of propagate's x); adds scale * dy x^T into g_norm when defined
+Tensor propagate_backward(const Graphs& g, const RowGraph& rg, const Tensor& dy, const Tensor& x, float scale, Tensor& g_norm) {
+  const int64_t N = g.N, C = dy.size(1);
+  Tensor dx = torch::zeros_like(dy);
+  const float* n = g.norm.data_ptr<float>();
+  const float* d = dy.data_ptr<float>();
+  const float* xs = x.data_ptr<float>();
+  float* dxs = dx.data_ptr<float>();
+  float* gn = g_norm.defined() ? g_norm.data_ptr<float>() : nullptr;
+  for (int64_t p = 0; p < g.P; ++p) {
+    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    const float* __restrict__ dp = d + p * C;
+    for (int64_t k = 0; k < n_b; ++k) {
+      if (gn) {
+        const float* __restrict__ xq = xs + (b0 + k) * C;
+        float acc = 0.f;
+#pragma omp simd reduction(+ : acc)
+        for (int64_t i = 0; i < C; ++i) acc += dp[i] * xq[i];
+        gn[p * N + k] += scale * acc;
+      }
+      const float c = scale * n[p * N + k];
+      if (c == 0.f) continue;
+      float* __restrict__ dxq = dxs + (b0 + k) * C;
+#pragma omp simd
+      for (int64_t i = 0; i < C; ++i) dxq[i] += c * dp[i];
+    }
+  }
+  return dx;
+}
+
+// dL/dA from dL/dÃ through Ã = s_p (A + I)_pq s_q, s = (rowsum(A + I))^-1/2, into g_adj's entries
+// between computed rows (every edge is there)
+void normalize_backward(const Graphs& g, const RowGraph& rg, const Tensor& adjacency, const Tensor& g_norm, Tensor& g_adj) {
+  const int64_t N = g.N, P = g.P;
+  const float* a = adjacency.data_ptr<float>();
+  const int64_t* row = g.row.data_ptr<int64_t>();
+  const float* s = g.inv_sqrt.data_ptr<float>();
+  const float* gn = g_norm.data_ptr<float>();
+  float* ga = g_adj.data_ptr<float>();
+  std::vector<float> g_s(P, 0.f);  // dL/ds
+  for (int64_t p = 0; p < P; ++p) {
+    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    for (int64_t k = 0; k < n_b; ++k) {
+      const int64_t q = b0 + k;
+      const float ahat = a[row[p] * N + row[q] % N] + (q == p ? 1.f : 0.f);
+      g_s[p] += gn[p * N + k] * ahat * s[q];
+      g_s[q] += gn[p * N + k] * ahat * s[p];
+    }
+  }
+  for (int64_t p = 0; p < P; ++p) {
+    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    const float g_d = -0.5f * s[p] * s[p] * s[p] * g_s[p];  // dL/dd_p, d_p = sum_q Â_pq
+    for (int64_t k = 0; k < n_b; ++k) ga[row[p] * N + row[b0 + k] % N] += gn[p * N + k] * s[p] * s[b0 + k] + g_d;
+  }
+}
+
+// LayerNorm(ReLU(x)) over rows; saves x_hat and 1/std (x itself gives the ReLU's mask)
+Tensor relu_norm(const Tensor& x, const Tensor& w, const Tensor& b, float eps, Tensor& x_hat, Tensor& rstd) {
+  const int64_t V = x.size(0), C = x.size(1);
+  Tensor y = torch::empty_like(x);
+  x_hat = torch::empty_like(x), rstd = torch::empty({V}, x.options());
+  const float* xs = x.data_ptr<float>();
+  const float* ws = w.data_ptr<float>();
+  const float* bs = b.data_ptr<float>();
+  float* ys = y.data_ptr<float>();
+  float* hs = x_hat.data_ptr<float>();
+  float* rs = rstd.data_ptr<float>();
+  for (int64_t v = 0; v < V; ++v) {
+    const float* __restrict__ xv = xs + v * C;
+    float* __restrict__ hv = hs + v * C;
+    float mean = 0.f;
+    for (int64_t k = 0; k < C; ++k) mean += std::max(xv[k], 0.f);
+    mean /= C;
+    float var = 0.f;
+    for (int64_t k = 0; k < C; ++k) {
+      const float u = std::max(xv[k], 0.f) - mean;
+      var += u * u;
+    }
+    const float r = 1.f / std::sqrt(var / C + eps);
+    rs[v] = r;
+    for (int64_t k = 0; k < C; ++k) {
+      hv[k] = (std::max(xv[k], 0.f) - mean) * r;
+      ys[v * C + k] = hv[k] * ws[k] + bs[k];
+    }
+  }
+  return y;
+}
+
+Tensor relu_norm_backward(const Tensor& dy, const Tensor& x, const Tensor& w, const Tensor& x_hat, const Tensor& rstd,
+                          Tensor& g_w, Tensor& g_b) {
+  const int64_t V = dy.size(0), C = dy.size(1);
+  Tensor dx = torch::empty_like(dy);
+  const float* d = dy.data_ptr<float>();
+  const float* xs = x.data_ptr<float>();
+  const float* ws = w.data_ptr<float>();
+  const float* hs = x_hat.data_ptr<float>();
+  const float* rs = rstd.data_ptr<float>();
+  float* dxs = dx.data_ptr<float>();
+  float* gw = g_w.data_ptr<float>();
+  float* gb = g_b.data_ptr<float>();
+  std::vector<float> dh(C);
+  for (int64_t v = 0; v < V; ++v) {
+    float m1 = 0.f, m2 = 0.f;
+    for (int64_t k = 0; k < C; ++k) {
+      const float dyk = d[v * C + k], hk = hs[v * C + k];
+      gw[k] += dyk * hk, gb[k] += dyk;
+      dh[k] = dyk * ws[k];
+      m1 += dh[k], m2 += dh[k] * hk;
+    }
+    m1 /= C, m2 /= C;
+    for (int64_t k = 0; k < C; ++k) {
+      const float g = rs[v] * (dh[k] - m1 - hs[v * C + k] * m2);
+      dxs[v * C + k] = xs[v * C + k] > 0.f ? g : 0.f;
+    }
+  }
+  return dx;
+}
+
+struct Gat {  // one GATv2 layer's weights: Wl, bl, Wr, br, att, bias at params[at..at+5]
+  Tensor w, b, att, bias;
+};
+
+Gat gat_weights(const std::vector<Tensor>& p, size_t at) {
+  return {torch::cat({p[at], p[at + 2]}), torch::cat({p[at + 1], p[at + 3]}), p[at + 4].contiguous(), p[at + 5]};
+}
+
+// both = x W^T + b (P, 2HC); out = attention(both) + bias (P, HC)
+Tensor gat_forward(const Graphs& g, const Tensor& x, const Gat& l, float slope, Tensor& both, Tensor& alpha) {
+  both = linear(x, l.w, l.b);
+  auto r = gatv2_forward(both, l.att, g.rowptr, g.source, g.log_weight, slope);
+  alpha = r[1];
+  return r[0].view({g.P, -1}).add_(l.bias);
+}
+
+// grads of Wl, bl, Wr, br, att, bias into grads[at..at+5]; adds dL/dlog w into g_lw when defined; returns dL/dx
+Tensor gat_backward(const Graphs& g, const Tensor& dout, const Tensor& x, const Gat& l, const Tensor& both, const Tensor& alpha,
+                    float slope, bool weighted, std::vector<Tensor>& grads, size_t at, Tensor& g_lw) {
+  const int64_t HC = l.att.numel();
+  grads[at + 5] = dout.sum(0);
+  auto r = gatv2_backward(dout.view({g.P, l.att.size(0), l.att.size(1)}), both, l.att, g.rowptr, g.source, alpha,
+                          weighted, slope);
+  const Tensor& g_both = r[0];
+  grads[at + 4] = r[1];
+  if (weighted && g_lw.defined()) g_lw.add_(r[2]);
+  Tensor g_w = at::mm(g_both.t(), x);  // (2HC, F)
+  Tensor g_b = g_both.sum(0);
+  grads[at] = g_w.narrow(0, 0, HC), grads[at + 1] = g_b.narrow(0, 0, HC);
+  grads[at + 2] = g_w.narrow(0, HC, HC), grads[at + 3] = g_b.narrow(0, HC, HC);
+  return at::mm(g_both, l.w);
+}
+
+void apply_mask(const Graphs& g, Tensor& x) {
+  const int64_t C = x.size(1);
+  const float* m = g.mask.data_ptr<float>();
+  float* xs = x.data_ptr<float>();
+  for (int64_t p = 0; p < g.P; ++p)
+    if (m[p] == 0.f)
+      for (int64_t k = 0; k < C; ++k) xs[p * C + k] = 0.f;
+}
+
+// masked mean over present rows (B, C), with the ego's row (flat row b N, zero when absent)
+// before it for the ego-mean readout
+Tensor readout(const Graphs& g, const Tensor& nodes, bool ego_mean) {
+  const int64_t N = g.N, C = nodes.size(1), W = ego_mean ? 2 * C : C;
+  Tensor e = torch::zeros({g.B, W}, nodes.options());
+  const float* m = g.mask.data_ptr<float>();
+  const int64_t* first = g.first.data_ptr<int64_t>();
+  const int64_t* row = g.row.data_ptr<int64_t>();
+  const float* x = nodes.data_ptr<float>();
+  float* es = e.data_ptr<float>();
+  for (int64_t b = 0; b < g.B; ++b) {
+    float count = 0.f;
+    float* __restrict__ eb = es + b * W + (ego_mean ? C : 0);
+    for (int64_t p = first[b]; p < first[b + 1]; ++p) {
+      count += m[p];
+      if (m[p] == 0.f) continue;
+      for (int64_t k = 0; k < C; ++k) eb[k] += m[p] * x[p * C + k];
+    }
+    const float inv = 1.f / std::max(count, 1.f);
+    for (int64_t k = 0; k < C; ++k) eb[k] *= inv;
+    if (ego_mean && first[b] < first[b + 1] && row[first[b]] == b * N)
+      for (int64_t k = 0; k < C; ++k) es[b * W + k] = x[first[b] * C + k];
+  }
+  return e;
+}
+
+Tensor readout_backward(const Graphs& g, const Tensor& de, int64_t C, bool ego_mean) {
+  const int64_t N = g.N, W = de.size(1);
+  Tensor dn = torch::zeros({g.P, C}, de.options());
+  const float* m = g.mask.data_ptr<float>();
+  const int64_t* first = g.first.data_ptr<int64_t>();
+  const int64_t* row = g.row.data_ptr<int64_t>();
+  const float* d = de.data_ptr<float>();
+  float* dns = dn.data_ptr<float>();
+  for (int64_t b = 0; b < g.B; ++b) {
+    float count = 0.f;
+    for (int64_t p = first[b]; p < first[b + 1]; ++p) count += m[p];
+    const float inv = 1.f / std::max(count, 1.f);
+    const float* __restrict__ db = d + b * W + (ego_mean ? C : 0);
+    for (int64_t p = first[b]; p < first[b + 1]; ++p)
+      if (m[p] != 0.f)
+        for (int64_t k = 0; k < C; ++k) dns[p * C + k] = m[p] * inv * db[k];
+    if (ego_mean && first[b] < first[b + 1] && row[first[b]] == b * N)  // the masked output's gradient is masked too
+      for (int64_t k = 0; k < C; ++k) dns[first[b] * C + k] += m[first[b]] * d[b * W + k];
+  }
+  return dn;
+}
+
+struct Cfg {
+  int64_t kind;
+  float slope, eps, alpha, beta1, beta2;
+  bool ego_mean, dueling, weighted;
+  Cfg(const std::vector<double>& c)
+      : kind(static_cast<int64_t>(c[0])), slope(c[2]), eps(c[3]), alpha(c[4]), beta1(c[5]), beta2(c[6]),
+        ego_mean(c[7] != 0.), dueling(c[8] != 0.), weighted(c[9] != 0.) {}
+};
+
+Tensor mapping(const Tensor& w, float beta) {  // (1 - beta) I + beta W
+  return at::add(torch::eye(w.size(0), w.options()).mul_(1.f - beta), w, beta);
+}
+
+}  // namespace
+
+// Q (B, A); with save, the tensors qnet_backward needs after it (none otherwise)
+std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor features, Tensor adjacency,
+                                 const std::vector<Tensor>& p, bool save) {
+  const Cfg c(config);
+  const bool gcn = c.kind != 1, gat = c.kind != 0;
+  features = features.contiguous(), adjacency = adjacency.contiguous();
+  Tensor f;
+  Graphs g = prepare(features, adjacency, gcn, gat, c.weighted, f);
+  const RowGraph rg(g);
+  Tensor x = linear(f, p[0], p[1]);  // (P, H)
+  std::vector<Tensor> s;  // saved, in the order qnet_backward reads them
+  Tensor nodes;
+  if (c.kind == 0) {  // gcn
+    Tensor p1 = at::mm(x, p[2].t());
+    Tensor o1 = propagate(g, rg, p1, 1.f, Tensor(), 0.f).add_(p[3]);
+    Tensor h1, r1;
+    Tensor x1 = relu_norm(o1, p[4], p[5], c.eps, h1, r1);
+    Tensor p2 = at::mm(x1, p[6].t());
+    nodes = propagate(g, rg, p2, 1.f, Tensor(), 0.f).add_(p[7]);
+    if (save) s = {x, p1, o1, h1, r1, x1, p2};
+  } else if (c.kind == 1) {  // gat
+    Gat la = gat_weights(p, 2), lb = gat_weights(p, 10);
+    Tensor both_a, al_a, both_b, al_b, h1, r1;
+    Tensor o1 = gat_forward(g, x, la, c.slope, both_a, al_a);
+    Tensor x1 = relu_norm(o1, p[8], p[9], c.eps, h1, r1);
+    nodes = gat_forward(g, x1, lb, c.slope, both_b, al_b);
+    if (save) s = {x, both_a, al_a, o1, h1, r1, x1, both_b, al_b};
+  } else {  // gcn-gat: GCNII, GCNII, GATv2, GATv2
+    Tensor ma = mapping(p[2], c.beta1), mb = mapping(p[5], c.beta2);
+    Gat la = gat_weights(p, 6), lb = gat_weights(p, 14);
+    Tensor hA = propagate(g, rg, x, 1.f - c.alpha, x, c.alpha);
+    Tensor o1 = at::mm(hA, ma);
+    Tensor n1, r1;
+    Tensor x1 = relu_norm(o1, p[3], p[4], c.eps, n1, r1);
+    Tensor hB = propagate(g, rg, x1, 1.f - c.alpha, x, c.alpha);
+    Tensor x2 = at::mm(hB, mb);
+    Tensor both_a, al_a, both_b, al_b, n3, r3;
+    Tensor o3 = gat_forward(g, x2, la, c.slope, both_a, al_a);
+    Tensor x3 = relu_norm(o3, p[12], p[13], c.eps, n3, r3);
+    nodes = gat_forward(g, x3, lb, c.slope, both_b, al_b);
+    if (save) s = {x, hA, ma, o1, n1, r1, x1, hB, mb, x2, both_a, al_a, o3, n3, r3, x3, both_b, al_b};
+  }
+  apply_mask(g, nodes);
+  const size_t h = p.size() - (c.dueling ? 8 : 6);  // the head's first parameter
+  Tensor e = readout(g, nodes, c.ego_mean);
+  Tensor z1 = linear(e, p[h], p[h + 1]).relu_();
+  Tensor z2 = linear(z1, p[h + 2], p[h + 3]).relu_();
+  Tensor q;
+  if (c.dueling) {
+    Tensor adv = linear(z2, p[h + 6], p[h + 7]);
+    q = adv.sub(adv.mean(1, true)).add_(linear(z2, p[h + 4], p[h + 5]));
+  } else {
+    q = linear(z2, p[h + 4], p[h + 5]);
+  }
+  std::vector<Tensor> out = {q};
+  if (save) {
+    const Tensor none = torch::empty({0}, features.options());
+    auto d = [&](const Tensor& t) { return t.defined() ? t : none; };
+    out.insert(out.end(), {f, adjacency, g.row, g.first, g.mask, d(g.norm), d(g.inv_sqrt), d(g.rowptr), d(g.source),
+                           d(g.log_weight), d(g.weight), nodes, e, z1, z2});
+    out.insert(out.end(), s.begin(), s.end());
+  }
+  return out;
+}
+
+// grads of every parameter (params' order), then dL/dA (B, N, N) when adjacency_grad (exact
+// on the entries between computed rows, where every edge is; 0 elsewhere), else an empty tensor
+std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad_q, const std::vector<Tensor>& saved,
+                                  const std::vector<Tensor>& p, bool adjacency_grad) {
+  const Cfg c(config);
+  const Tensor& f = saved[1];
+  const Tensor& adjacency = saved[2];
+  Graphs g;
+  g.B = adjacency.size(0), g.N = adjacency.size(1), g.P = f.size(0);
+  g.row = saved[3], g.first = saved[4], g.mask = saved[5], g.norm = saved[6], g.inv_sqrt = saved[7];
+  g.rowptr = saved[8], g.source = saved[9], g.log_weight = saved[10], g.weight = saved[11];
+  const RowGraph rg(g);
+  const Tensor &nodes = saved[12], &e = saved[13], &z1 = saved[14], &z2 = saved[15];
+  const auto s = [&](size_t k) -> const Tensor& { return saved[16 + k]; };
+  std::vector<Tensor> grads(p.size());
+  const size_t h = p.size() - (c.dueling ? 8 : 6);
+  grad_q = grad_q.contiguous();
+  Tensor dz2;
+  if (c.dueling) {  // q = v + a - mean a
+    Tensor dv = grad_q.sum(1, true);
+    Tensor da = grad_q - grad_q.mean(1, true);
+    grads[h + 4] = at::mm(dv.t(), z2), grads[h + 5] = dv.sum(0);
+    grads[h + 6] = at::mm(da.t(), z2), grads[h + 7] = da.sum(0);
+    dz2 = at::addmm(at::mm(da, p[h + 6]), dv, p[h + 4]);
+  } else {
+    grads[h + 4] = at::mm(grad_q.t(), z2), grads[h + 5] = grad_q.sum(0);
+    dz2 = at::mm(grad_q, p[h + 4]);
+  }
+  dz2.mul_(z2 > 0);
+  grads[h + 2] = at::mm(dz2.t(), z1), grads[h + 3] = dz2.sum(0);
+  Tensor dz1 = at::mm(dz2, p[h + 2]).mul_(z1 > 0);
+  grads[h] = at::mm(dz1.t(), e), grads[h + 1] = dz1.sum(0);
+  Tensor de = at::mm(dz1, p[h]);
+  Tensor dnodes = readout_backward(g, de, nodes.size(1), c.ego_mean);  // masked: absent rows get 0
+  Tensor g_norm = adjacency_grad && c.kind != 1 ? torch::zeros_like(g.norm) : Tensor();
+  Tensor g_lw = adjacency_grad && c.weighted && c.kind != 0 ? torch::zeros_like(g.log_weight) : Tensor();
+  Tensor dx;  // dL/d(projected features)
+  if (c.kind == 0) {
+    const Tensor &x = s(0), &p1 = s(1), &o1 = s(2), &h1 = s(3), &r1 = s(4), &x1 = s(5), &p2 = s(6);
+    grads[7] = dnodes.sum(0);
+    Tensor dp2 = propagate_backward(g, rg, dnodes, p2, 1.f, g_norm);
+    grads[6] = at::mm(dp2.t(), x1);
+    Tensor dx1 = at::mm(dp2, p[6]);
+    grads[4] = torch::zeros_like(p[4]), grads[5] = torch::zeros_like(p[5]);
+    Tensor do1 = relu_norm_backward(dx1, o1, p[4], h1, r1, grads[4], grads[5]);
+    grads[3] = do1.sum(0);
+    Tensor dp1 = propagate_backward(g, rg, do1, p1, 1.f, g_norm);
+    grads[2] = at::mm(dp1.t(), x);
+    dx = at::mm(dp1, p[2]);
+  } else if (c.kind == 1) {
+    const Tensor &x = s(0), &both_a = s(1), &al_a = s(2), &o1 = s(3), &h1 = s(4), &r1 = s(5), &x1 = s(6), &both_b = s(7), &al_b = s(8);
+    Gat la = gat_weights(p, 2), lb = gat_weights(p, 10);
+    Tensor dx1 = gat_backward(g, dnodes, x1, lb, both_b, al_b, c.slope, c.weighted, grads, 10, g_lw);
+    grads[8] = torch::zeros_like(p[8]), grads[9] = torch::zeros_like(p[9]);
+    Tensor do1 = relu_norm_backward(dx1, o1, p[8], h1, r1, grads[8], grads[9]);
+    dx = gat_backward(g, do1, x, la, both_a, al_a, c.slope, c.weighted, grads, 2, g_lw);
+  } else {
+    const Tensor &x = s(0), &hA = s(1), &ma = s(2), &o1 = s(3), &n1 = s(4), &r1 = s(5), &x1 = s(6), &hB = s(7), &mb = s(8),
+                 &x2 = s(9), &both_a = s(10), &al_a = s(11), &o3 = s(12), &n3 = s(13), &r3 = s(14), &x3 = s(15),
+                 &both_b = s(16), &al_b = s(17);
+    Gat la = gat_weights(p, 6), lb = gat_weights(p, 14);
+    Tensor dx3 = gat_backward(g, dnodes, x3, lb, both_b, al_b, c.slope, c.weighted, grads, 14, g_lw);
+    grads[12] = torch::zeros_like(p[12]), grads[13] = torch::zeros_like(p[13]);
+    Tensor do3 = relu_norm_backward(dx3, o3, p[12], n3, r3, grads[12], grads[13]);
+    Tensor dx2 = gat_backward(g, do3, x2, la, both_a, al_a, c.slope, c.weighted, grads, 6, g_lw);
+    // x2 = hB mb, hB = (1 - a) Ã x1 + a x
+    grads[5] = at::mm(hB.t(), dx2).mul_(c.beta2);
+    Tensor dhB = at::mm(dx2, mb.t());
+    dx = dhB * c.alpha;
+    Tensor dx1 = propagate_backward(g, rg, dhB, x1, 1.f - c.alpha, g_norm);
+    grads[3] = torch::zeros_like(p[3]), grads[4] = torch::zeros_like(p[4]);
+    Tensor do1 = relu_norm_backward(dx1, o1, p[3], n1, r1, grads[3], grads[4]);
+    grads[2] = at::mm(hA.t(), do1).mul_(c.beta1);
+    Tensor dhA = at::mm(do1, ma.t());
+    dx.add_(dhA, c.alpha);
+    dx.add_(propagate_backward(g, rg, dhA, x, 1.f - c.alpha, g_norm));
+  }
+  grads[0] = at::mm(dx.t(), f), grads[1] = dx.sum(0);
+  Tensor g_adj = torch::empty({0}, f.options());
+  if (adjacency_grad) {
+    g_adj = torch::zeros_like(adjacency);
+    if (g_norm.defined()) normalize_backward(g, rg, adjacency, g_norm, g_adj);
+    if (g_lw.defined()) {  // log w of each pair but the self-loops; the clamp at 1e-12 passes no gradient below it
+      const int64_t N = g.N;
+      const int64_t* rp = g.rowptr.data_ptr<int64_t>();
+      const int64_t* src = g.source.data_ptr<int64_t>();
+      const int64_t* row = g.row.data_ptr<int64_t>();
+      const float* w = g.weight.data_ptr<float>();
+      const float* gl = g_lw.data_ptr<float>();
+      float* ga = g_adj.data_ptr<float>();
+      for (int64_t q = 0; q < g.P; ++q)
+        for (int64_t k = rp[q]; k < rp[q + 1]; ++k)
+          if (src[k] != q && w[k] >= 1e-12f) ga[row[q] * N + row[src[k]] % N] += gl[k] / w[k];
+    }
+  }
+  for (auto& t : grads) t = t.contiguous();
+  grads.push_back(g_adj);
+  return grads;
+}
+
+PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
+  m.def("forward", &gatv2_forward, "fused GATv2 attention, forward");
+  m.def("backward", &gatv2_backward, "fused GATv2 attention, backward");
+  m.def("qnet_forward", &qnet_forward, "the Q-network, forward");
+  m.def("qnet_backward", &qnet_backward, "the Q-network, backward");
+}

@@ -1,0 +1,110 @@
+"""The fused Q-network (``fused.cpp``'s qnet_forward / qnet_backward) computes what the pure
+PyTorch network computes: Q and the gradient of every parameter, for every encoder, both
+readouts and both heads, on padded graphs; the gradient of a weighted adjacency (CGRL's A_c)
+on its edges; with and without autograd; and with an edge that breaks the "absent rows have
+no edges" convention, where it still computes the pure network's Q."""
+
+import pytest
+import torch
+
+from cgrl_sumo.config import CausalConfig, ModelConfig
+from cgrl_sumo.learn.nn import fused
+from cgrl_sumo.learn.qnetwork import QNetwork
+
+pytestmark = pytest.mark.skipif(fused.fused_kernel() is None, reason="the fused kernel could not be built here")
+
+MODELS = [  # (encoder, dueling): the six baselines' networks and CGRL's
+    ("gcn", False), ("gcn", True), ("gat", True), ("gcn-gat", True), ("gcn-gat", False)]
+
+
+def graphs(B=12, N=9, seed=0):
+    """Padded observations: the ego present, 0-7 other present rows, absent rows all zero and edgeless."""
+    g = torch.Generator().manual_seed(seed)
+    features = torch.randn(B, N, 7, generator=g)
+    present = torch.rand(B, N, generator=g) < 0.6
+    present[:, 0] = True
+    present[-1, 1:] = False  # a graph of the ego alone
+    features[..., 0] = present.float()
+    features[~present] = 0.0
+    upper = torch.triu(torch.rand(B, N, N, generator=g) < 0.4, 1)
+    adjacency = (upper | upper.transpose(1, 2)).float() * present.unsqueeze(1) * present.unsqueeze(2)
+    return features, adjacency
+
+
+def q_and_grads(net, features, adjacency, use_fused, weights=None):
+    """Q, every parameter's gradient and (for a weighted adjacency) the adjacency's, of a fixed loss."""
+    net.fused = use_fused
+    net.zero_grad()
+    adjacency = adjacency.clone().requires_grad_(weights is not None)
+    a = adjacency if weights is None else adjacency * weights  # weighted: A_c-like values in (0, 1] on the edges
+    q = net(features, a, sample=False)
+    (q * torch.tensor([1.0, -2.0, 0.5])).sum().backward()
+    grads = [p.grad.clone() if p.grad is not None else torch.zeros_like(p) for p in net.parameters()]
+    return q.detach(), grads, (adjacency.grad * (adjacency > 0) if weights is not None else None)
+
+
+@pytest.mark.parametrize("encoder,dueling", MODELS)
+@pytest.mark.parametrize("readout", ["mean", "ego-mean"])
+def test_fused_network_equals_pure(encoder, dueling, readout):
+    torch.manual_seed(3)
+    net = QNetwork(ModelConfig(encoder=encoder, dueling=dueling, readout=readout))
+    features, adjacency = graphs()
+    q_pure, grads_pure, _ = q_and_grads(net, features, adjacency, use_fused=False)
+    q_fused, grads_fused, _ = q_and_grads(net, features, adjacency, use_fused=True)
+    torch.testing.assert_close(q_fused, q_pure, rtol=1e-5, atol=1e-5)
+    for (name, _), ours, theirs in zip(net.named_parameters(), grads_fused, grads_pure):
+        torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5 * max(1.0, theirs.abs().max().item()), msg=name)
+    with torch.no_grad():  # outside autograd: one kernel call, the same Q
+        torch.testing.assert_close(net(features, adjacency, sample=False), q_pure, rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("encoder", ["gcn", "gat", "gcn-gat"])
+def test_fused_weighted_adjacency_gradient(encoder):
+    """A weighted adjacency (as CGRL's A_c) enters the GCN normalisation and GATv2's log-weights;
+    its gradient on the edges (where A_c's own gradient is read) is the pure network's."""
+    torch.manual_seed(4)
+    net = QNetwork(ModelConfig(encoder=encoder, dueling=True))
+    net.vgae = None
+    features, adjacency = graphs(seed=5)
+    weights = torch.rand(adjacency.shape, generator=torch.Generator().manual_seed(6)) * 0.9 + 0.1
+    # a network reads log-weights when it has a VGAE; this one is told to without one
+    original = net.fused_config
+    net.fused_config = lambda: original()[:-1] + [1.0]
+    pure_encoder = net.encoder.forward
+    net.encoder.forward = lambda f, a, m, weighted=True: pure_encoder(f, a, m, weighted=True)
+    q_pure, grads_pure, adj_pure = q_and_grads(net, features, adjacency, use_fused=False, weights=weights)
+    q_fused, grads_fused, adj_fused = q_and_grads(net, features, adjacency, use_fused=True, weights=weights)
+    torch.testing.assert_close(q_fused, q_pure, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(adj_fused, adj_pure, rtol=1e-4, atol=1e-5 * max(1.0, adj_pure.abs().max().item()))
+    for ours, theirs in zip(grads_fused, grads_pure):
+        torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5 * max(1.0, theirs.abs().max().item()))
+
+
+def test_fused_cgrl_gradients_reach_the_vgae():
+    """CGRL: the Q-network runs fused on A_c, and A_c's gradient reaches the VGAE's parameters as in the pure path."""
+    torch.manual_seed(7)
+    net = QNetwork(ModelConfig(causal=True), CausalConfig())
+    torch.nn.init.normal_(net.vgae.gate.out.weight)  # it starts at 0, which blocks the gradient to the gate's hidden layer
+    features, adjacency = graphs(seed=8)
+    _, grads_pure, _ = q_and_grads(net, features, adjacency, use_fused=False)
+    _, grads_fused, _ = q_and_grads(net, features, adjacency, use_fused=True)
+    vgae = {id(p) for p in net.vgae.parameters()}
+    checked = 0
+    for p, ours, theirs in zip(net.parameters(), grads_fused, grads_pure):
+        torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5 * max(1.0, theirs.abs().max().item()))
+        checked += id(p) in vgae and theirs.abs().sum().item() > 0
+    assert checked >= 4  # the gate's and the VGAE's weights had a gradient from Q
+
+
+def test_fused_edge_to_an_absent_row():
+    """An absent row with an edge is computed (and read) as in the pure network, so Q stays exact
+    even when the convention that absent rows are edgeless is broken."""
+    torch.manual_seed(9)
+    net = QNetwork(ModelConfig(encoder="gcn-gat", dueling=True))
+    features, adjacency = graphs(seed=10)
+    absent = (features[0, :, 0] == 0).nonzero()[0].item()
+    features[0, absent, 1:] = 0.3  # an absent row with features
+    adjacency[0, 0, absent] = adjacency[0, absent, 0] = 1.0
+    q_pure, _, _ = q_and_grads(net, features, adjacency, use_fused=False)
+    q_fused, _, _ = q_and_grads(net, features, adjacency, use_fused=True)
+    torch.testing.assert_close(q_fused, q_pure, rtol=1e-5, atol=1e-5)
