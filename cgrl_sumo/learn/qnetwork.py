@@ -13,7 +13,7 @@ from torch import Tensor, nn
 
 from cgrl_sumo.config import CausalConfig, ModelConfig
 from cgrl_sumo.learn.causal.vgae import CausalOutputs, CausalVGAE
-from cgrl_sumo.learn.nn.fused import fused_q, fused_usable
+from cgrl_sumo.learn.nn.fused import FusedCausalVGAE, fused_causal_adjacency, fused_q, fused_usable
 from cgrl_sumo.learn.nn.layers import (
     DenseGATv2Conv,
     DenseGCN2Conv,
@@ -167,7 +167,39 @@ class QNetwork(nn.Module):
                 float(c.readout == "ego-mean"), float(c.dueling), float(self.vgae is not None)]
 
     def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
+        sampling = self.training if sample is None else bool(sample)
+        if self.vgae is not None and not sampling and not torch.is_grad_enabled() and self._fused_causal(features, gate=True):
+            # CGRL outside autograd (the target's and the greedy forwards): A_c and Q, two kernel calls
+            a_c = fused_causal_adjacency(self.vgae.fused_config(), features, adjacency.to(features.dtype),
+                                         self.vgae.fused_parameters())
+            return fused_q(self.fused_config(), features, a_c, self.encoder.fused_parameters() + self.head.fused_parameters())
         return self.forward_with_causal(features, adjacency, sample).q
+
+    def _fused_causal(self, features: Tensor, gate: bool = False, objective: bool = False) -> bool:
+        """Whether CGRL's VGAE may run fused: a gate mask (the objective: the unsupervised gate
+        with lambda_info = 0), and the network's own fused conditions."""
+        c = self.vgae.config
+        usable = c.mask in ("gate", "supervised") if gate else c.mask == "gate" and c.lambda_info == 0
+        return usable and self.fused and self.encoder.fusable() and fused_usable(features)
+
+    def forward_with_objective(self, features: Tensor, adjacency: Tensor, rows: int | None = None):
+        """CGRL's training forward, fused: Q with the training samples drawn for every graph,
+        the causal objective (objective.py's, for the gate mask and lambda_info = 0) and its
+        logged terms, as ``forward_with_causal(..., sample=True, rows=rows)`` followed by
+        ``causal_objective`` computes them (the same draws). None when it cannot run fused
+        (another mask, lambda_info > 0, a baseline, float64, no kernel): take that pair.
+
+        Shapes: features (B, N, F), adjacency (B, N, N) -> (Q (B, A), objective (), terms dict)"""
+        if self.vgae is None or not self._fused_causal(features, objective=True):
+            return None
+        B, N = features.shape[:2]
+        noise, uniforms = self.vgae.draws(B, rows or N)
+        adjacency = adjacency.to(features.dtype)
+        a_c, objective, terms = FusedCausalVGAE.apply(self.vgae.fused_config(), features, adjacency, noise, uniforms,
+                                                      *self.vgae.fused_parameters())
+        q = fused_q(self.fused_config(), features, a_c, self.encoder.fused_parameters() + self.head.fused_parameters())
+        vgae, sparsity, spread = terms.tolist()
+        return q, objective, {"sparsity": sparsity, "vgae": vgae, "spread": spread}
 
     def greedy_action(self, obs: dict) -> int:
         """argmax_a Q(obs, a) for one env observation: no autograd, no sampling (whatever the

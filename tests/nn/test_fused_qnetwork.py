@@ -108,3 +108,49 @@ def test_fused_edge_to_an_absent_row():
     q_pure, _, _ = q_and_grads(net, features, adjacency, use_fused=False)
     q_fused, _, _ = q_and_grads(net, features, adjacency, use_fused=True)
     torch.testing.assert_close(q_fused, q_pure, rtol=1e-5, atol=1e-5)
+
+
+def test_fused_cgrl_objective_equals_pure():
+    """CGRL's fused training forward (gated VGAE, objective, Q) gives what forward_with_causal and
+    causal_objective give on the same draws: Q, the objective, its logged terms and every
+    parameter's gradient; and the fused no-grad forward (the target's) the pure Q. The gate is
+    moved off its prior first, so its hidden layer has a gradient."""
+    from cgrl_sumo.learn.causal.objective import causal_objective
+
+    torch.manual_seed(11)
+    config = CausalConfig()
+    net = QNetwork(ModelConfig(causal=True), config)
+    torch.nn.init.normal_(net.vgae.gate.out.weight, std=0.5)
+    features, adjacency = graphs(B=16, N=8, seed=12)
+    results = []
+    for use_fused in (False, True):
+        net.fused = use_fused
+        net.zero_grad()
+        torch.manual_seed(13)  # the same draws
+        if use_fused:
+            q, objective, terms = net.forward_with_objective(features, adjacency, rows=11)
+        else:
+            q, causal = net.forward_with_causal(features, adjacency, sample=True, rows=11)
+            objective, terms = causal_objective(causal, q.detach().argmax(1), config)
+        (q * torch.tensor([1.0, -2.0, 0.5])).sum().add(3.0 * objective).backward()
+        with torch.no_grad():
+            target_q = net(features, adjacency, sample=False)
+        results.append((q.detach(), objective.detach(), terms, [p.grad.clone() for p in net.parameters()], target_q))
+    (q_p, obj_p, terms_p, grads_p, target_p), (q_f, obj_f, terms_f, grads_f, target_f) = results
+    torch.testing.assert_close(q_f, q_p, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(obj_f, obj_p, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(target_f, target_p, rtol=1e-5, atol=1e-5)
+    assert terms_f.keys() == terms_p.keys() == {"sparsity", "vgae", "spread"}
+    for key in terms_p:
+        assert abs(terms_f[key] - terms_p[key]) <= 1e-5 * max(1.0, abs(terms_p[key])), key
+    for (name, _), ours, theirs in zip(net.named_parameters(), grads_f, grads_p):
+        torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5 * max(1.0, theirs.abs().max().item()), msg=name)
+    assert all(g.abs().sum() > 0 for g in grads_p)  # every parameter, the VGAE's and the gate's included, was checked on a gradient
+
+
+@pytest.mark.parametrize("overrides", [{"mask": "paper", "lambda_info": 1.0}, {"lambda_info": 0.5}, {"mask": "supervised"}])
+def test_fused_objective_only_for_its_configuration(overrides):
+    """Other masks and lambda_info > 0 take the pure path (forward_with_objective returns None)."""
+    net = QNetwork(ModelConfig(causal=True), CausalConfig(**overrides))
+    features, adjacency = graphs(B=2, N=4)
+    assert net.forward_with_objective(features, adjacency) is None

@@ -119,6 +119,25 @@ class CausalVGAE(nn.Module):
             causal_adjacency = dense.index_put((b, i, j), kept_e * adjacency[b, i, j])
         return CausalOutputs(z_causal, z_spurious, z_sample, mu, logvar, probability, causal_adjacency, adjacency, mask)
 
+    def fused_parameters(self) -> list[Tensor]:
+        """The parameters in the order of ``fused.cpp``'s ``vgae_forward`` (gate masks only)."""
+        g = self.gate
+        return [self.gcn.weight, self.gcn.bias, self.gcn_mu.weight, self.gcn_mu.bias, self.gcn_logvar.weight,
+                self.gcn_logvar.bias, g.target.weight, g.target.bias, g.source.weight, g.out.weight, g.out.bias]
+
+    def fused_config(self) -> list[float]:
+        """The scalars of ``fused.cpp``'s ``vgae_forward`` (its ``vcfg``)."""
+        c = self.config
+        return [float(c.latent), float(c.causal_dim), self.gate.norm.eps, c.gate_prior, c.gate_temperature,
+                c.lambda_vgae, c.lambda_gate]
+
+    def draws(self, batch: int, rows: int) -> tuple[Tensor, Tensor]:
+        """The training samples' random draws for ``batch`` graphs of ``rows`` rows, made as
+        :meth:`forward` makes them (the same calls in the same order): the latent noise and the
+        gate's uniforms. Shapes: -> (batch, rows, L), (batch, rows, rows)"""
+        noise = torch.randn(batch, rows, self.config.latent)
+        return noise, torch.rand(batch, rows, rows)
+
     def __repr__(self) -> str:
         c = self.config
         return f"{self.__class__.__name__}(hidden={c.vgae_hidden}, latent={c.latent}, causal={c.causal_dim}, mask={c.mask})"

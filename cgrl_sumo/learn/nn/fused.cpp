@@ -657,9 +657,328 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
   return grads;
 }
 
+// ---------------------------------------------------------------------------------------------
+// CGRL's causal VGAE with the gate mask (vgae.py's CausalVGAE and EdgeGate) and, in training,
+// its objective for lambda_info = 0 (objective.py: lambda_vgae * (reconstruction + KL) +
+// lambda_gate * the gate's KL), forward and backward. The random draws are made by the caller
+// (the same torch calls as the pure path): noise (S, R, L) and uniforms (S, R, R) for the first
+// S graphs, R >= N the rows before a crop.
+//
+// vcfg: {latent L, causal Lc, ln_eps, gate_prior, gate_temperature, lambda_vgae, lambda_gate}
+// params: gcn W, b, gcn_mu W, b, gcn_logvar W, b, gate target W, b, gate source W, gate out W, b
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+struct Vcfg {
+  int64_t L, Lc;
+  float eps, prior, temperature, lambda_vgae, lambda_gate;
+  Vcfg(const std::vector<double>& c)
+      : L(static_cast<int64_t>(c[0])), Lc(static_cast<int64_t>(c[1])), eps(c[2]), prior(c[3]), temperature(c[4]),
+        lambda_vgae(c[5]), lambda_gate(c[6]) {}
+};
+
+float sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
+
+}  // namespace
+
+// A_c (B, N, N); with objective, the objective (scalar), the logged terms (vgae, sparsity,
+// spread) and the tensors vgae_backward needs
+std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor features, Tensor adjacency,
+                                 const std::vector<Tensor>& p, Tensor noise, Tensor uniforms, bool objective) {
+  const Vcfg c(config);
+  features = features.contiguous(), adjacency = adjacency.contiguous();
+  Tensor f;
+  Graphs g = prepare(features, adjacency, true, false, false, f);
+  const RowGraph rg(g);
+  const int64_t B = g.B, N = g.N, P = g.P, L = c.L, Lc = c.Lc;
+  const int64_t S = noise.numel() ? noise.size(0) : 0, R = noise.numel() ? noise.size(1) : N;
+  const float* a = adjacency.data_ptr<float>();
+  const int64_t* row = g.row.data_ptr<int64_t>();
+  const float* m = g.mask.data_ptr<float>();
+  // H0 = ReLU(Ã F W0^T + b0); O = (Ã H0 [Wmu; Wlv]^T + [bmu; blv]) * mask
+  Tensor p0 = at::mm(f, p[0].t());
+  Tensor h0 = propagate(g, rg, p0, 1.f, Tensor(), 0.f).add_(p[1]).relu_();
+  Tensor wcat = torch::cat({p[2], p[4]}), bcat = torch::cat({p[3], p[5]});
+  Tensor p1 = at::mm(h0, wcat.t());
+  Tensor o = propagate(g, rg, p1, 1.f, Tensor(), 0.f).add_(bcat);
+  apply_mask(g, o);
+  // the gate: LayerNorm(z_c) (no affine) -> target / source products
+  Tensor zc = o.narrow(1, 0, Lc).contiguous();
+  Tensor zn = torch::empty_like(zc), zr = torch::empty({P}, zc.options());
+  {
+    const float* z = zc.data_ptr<float>();
+    float* n = zn.data_ptr<float>();
+    float* r = zr.data_ptr<float>();
+    for (int64_t q = 0; q < P; ++q) {
+      float mean = 0.f, var = 0.f;
+      for (int64_t k = 0; k < Lc; ++k) mean += z[q * Lc + k];
+      mean /= Lc;
+      for (int64_t k = 0; k < Lc; ++k) var += (z[q * Lc + k] - mean) * (z[q * Lc + k] - mean);
+      r[q] = 1.f / std::sqrt(var / Lc + c.eps);
+      for (int64_t k = 0; k < Lc; ++k) n[q * Lc + k] = (z[q * Lc + k] - mean) * r[q];
+    }
+  }
+  Tensor t = linear(zn, p[6], p[7]), sg = at::mm(zn, p[8].t());
+  const int64_t Hg = t.size(1);
+  // the observed edges, in (b, i, j) order, between computed rows
+  std::vector<int64_t> e_target, e_source;
+  for (int64_t q = 0; q < P; ++q) {
+    const int64_t b0 = rg.start(q), n_b = rg.count(q);
+    for (int64_t k = 0; k < n_b; ++k)
+      if (a[row[q] * N + row[b0 + k] % N] > 0.f) e_target.push_back(q), e_source.push_back(b0 + k);
+  }
+  const int64_t E = static_cast<int64_t>(e_target.size());
+  auto longs = features.options().dtype(torch::kLong);
+  Tensor edges = torch::empty({2, E}, longs);
+  std::copy(e_target.begin(), e_target.end(), edges.data_ptr<int64_t>());
+  std::copy(e_source.begin(), e_source.end(), edges.data_ptr<int64_t>() + E);
+  Tensor prob = torch::empty({E}, features.options()), kept = torch::empty({E}, features.options());
+  Tensor a_c = torch::zeros_like(adjacency);
+  {
+    const float* ts = t.data_ptr<float>();
+    const float* ss = sg.data_ptr<float>();
+    const float* wo = p[9].data_ptr<float>();
+    const float bo = p[10].item<float>();
+    const float* u = S ? uniforms.data_ptr<float>() : nullptr;
+    float* pr = prob.data_ptr<float>();
+    float* kp = kept.data_ptr<float>();
+    float* ac = a_c.data_ptr<float>();
+    for (int64_t e = 0; e < E; ++e) {
+      const int64_t i = e_target[e], j = e_source[e];
+      float logit = bo;
+      for (int64_t k = 0; k < Hg; ++k) logit += wo[k] * std::max(ts[i * Hg + k] + ss[j * Hg + k], 0.f);
+      pr[e] = sigmoid(logit);
+      const int64_t b = row[i] / N, ii = row[i] % N, jj = row[j] % N;
+      if (b < S) {  // binary-concrete sample of the uniform drawn for (b, i, j)
+        const float uu = std::min(std::max(u[(b * R + ii) * R + jj], 1e-6f), 1.f - 1e-6f);
+        kp[e] = sigmoid((logit + std::log(uu) - std::log1p(-uu)) / c.temperature);
+      } else {
+        kp[e] = pr[e];
+      }
+      ac[row[i] * N + jj] = kp[e] * a[row[i] * N + jj];
+    }
+  }
+  std::vector<Tensor> out = {a_c};
+  if (!objective) return out;
+  // z = mu + eps exp(logvar / 2) on the sampled graphs' present rows, mu elsewhere
+  Tensor z = o.narrow(1, 0, L).contiguous(), lv = o.narrow(1, L, L).clamp(-10.f, 10.f).contiguous();
+  Tensor eps_rows = torch::zeros({P, L}, features.options());
+  {
+    const float* nz = S ? noise.data_ptr<float>() : nullptr;
+    const float* lvs = lv.data_ptr<float>();
+    float* zs = z.data_ptr<float>();
+    float* er = eps_rows.data_ptr<float>();
+    for (int64_t q = 0; q < P; ++q) {
+      const int64_t b = row[q] / N, i = row[q] % N;
+      if (b >= S || m[q] == 0.f) continue;
+      for (int64_t k = 0; k < L; ++k) {
+        er[q * L + k] = nz[(b * R + i) * L + k];
+        zs[q * L + k] += er[q * L + k] * std::exp(0.5f * lvs[q * L + k]) * m[q];
+      }
+    }
+  }
+  // reconstruction: weighted BCE of sigma(z_i . z_j) to A over pairs of present vehicles
+  double count = 0., positives = 0.;
+  const float* zs = z.data_ptr<float>();
+  for (int64_t q = 0; q < P; ++q) {
+    if (m[q] == 0.f) continue;
+    const int64_t b0 = rg.start(q), n_b = rg.count(q);
+    for (int64_t k = 0; k < n_b; ++k) {
+      const int64_t r2 = b0 + k;
+      if (r2 == q || m[r2] == 0.f) continue;
+      count += 1., positives += a[row[q] * N + row[r2] % N];
+    }
+  }
+  const float pos_weight = std::max(static_cast<float>((count - positives) / std::max(positives, 1.)), 1.f);
+  double bce = 0.;
+  for (int64_t q = 0; q < P; ++q) {
+    if (m[q] == 0.f) continue;
+    const int64_t b0 = rg.start(q), n_b = rg.count(q);
+    for (int64_t k = 0; k < n_b; ++k) {
+      const int64_t r2 = b0 + k;
+      if (r2 == q || m[r2] == 0.f) continue;
+      float x = 0.f;
+      for (int64_t l = 0; l < L; ++l) x += zs[q * L + l] * zs[r2 * L + l];
+      const float y = a[row[q] * N + row[r2] % N];
+      bce += (1.f - y) * x + (1.f + (pos_weight - 1.f) * y) * (std::log1p(std::exp(-std::abs(x))) + std::max(-x, 0.f));
+    }
+  }
+  const double reconstruction = bce / std::max(count, 1.);
+  // KL(q(Z) || N(0, I)) per graph over its n present nodes, / n^2, mean over graphs
+  double kl = 0.;
+  {
+    const float* ms = o.data_ptr<float>();
+    const float* lvs = lv.data_ptr<float>();
+    const int64_t* first = g.first.data_ptr<int64_t>();
+    for (int64_t b = 0; b < B; ++b) {
+      double n = 0., total = 0.;
+      for (int64_t q = first[b]; q < first[b + 1]; ++q) {
+        if (m[q] == 0.f) continue;
+        n += 1.;
+        for (int64_t l = 0; l < L; ++l) {
+          const float mu = ms[q * 2 * L + l], v = lvs[q * L + l];
+          total += 0.5 * (mu * mu + std::exp(v) - 1.f - v);
+        }
+      }
+      kl += total / std::pow(std::max(n, 1.), 2);
+    }
+    kl /= B;
+  }
+  // the gate's KL(Bernoulli(p) || Bernoulli(r)) over the observed edges; sparsity and spread for the log
+  double gate_kl = 0., p_sum = 0., kept_sum = 0., a_sum = 0.;
+  const float* pr = prob.data_ptr<float>();
+  for (int64_t e = 0; e < E; ++e) {
+    const float q = std::min(std::max(pr[e], 1e-6f), 1.f - 1e-6f);
+    gate_kl += q * std::log(q / c.prior) + (1.f - q) * std::log((1.f - q) / (1.f - c.prior));
+    p_sum += pr[e];
+  }
+  const float* ac = a_c.data_ptr<float>();
+  for (int64_t k = 0; k < adjacency.numel(); ++k) kept_sum += ac[k], a_sum += a[k];
+  const double p_mean = p_sum / std::max<double>(E, 1.);
+  double p_var = 0.;
+  for (int64_t e = 0; e < E; ++e) p_var += (pr[e] - p_mean) * (pr[e] - p_mean);
+  const double spread = E > 1 ? std::sqrt(p_var / (E - 1.)) : 0.;
+  gate_kl /= std::max<double>(E, 1.);
+  const double vgae = reconstruction + kl;
+  Tensor total = torch::full({}, static_cast<float>(c.lambda_vgae * vgae + c.lambda_gate * gate_kl), features.options());
+  Tensor terms = torch::tensor({vgae, kept_sum / std::max(a_sum, 1.), spread}, torch::kFloat64);
+  Tensor scalars = torch::tensor({pos_weight, static_cast<float>(std::max(count, 1.)), static_cast<float>(E)}, features.options());
+  out.insert(out.end(), {total, terms, f, adjacency, g.row, g.first, g.mask, g.norm, g.inv_sqrt, h0, o, lv, z, eps_rows,
+                         zn, zr, t, sg, edges, prob, kept, scalars, uniforms});
+  return out;
+}
+
+// grads of every parameter (params' order) from dL/dA_c (B, N, N) and dL/dobjective
+std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad_ac, double grad_objective,
+                                  const std::vector<Tensor>& saved, const std::vector<Tensor>& p) {
+  const Vcfg c(config);
+  const Tensor &f = saved[3], &adjacency = saved[4];
+  Graphs g;
+  g.B = adjacency.size(0), g.N = adjacency.size(1), g.P = f.size(0);
+  g.row = saved[5], g.first = saved[6], g.mask = saved[7], g.norm = saved[8], g.inv_sqrt = saved[9];
+  const Tensor &h0 = saved[10], &o = saved[11], &lv = saved[12], &z = saved[13], &eps_rows = saved[14], &zn = saved[15],
+               &zr = saved[16], &t = saved[17], &sg = saved[18], &edges = saved[19], &prob = saved[20], &kept = saved[21],
+               &scalars = saved[22], &uniforms = saved[23];
+  const RowGraph rg(g);
+  const int64_t B = g.B, N = g.N, P = g.P, L = c.L, Lc = c.Lc, Hg = t.size(1), E = prob.size(0);
+  const int64_t S = uniforms.numel() ? uniforms.size(0) : 0, R = uniforms.numel() ? uniforms.size(1) : N;
+  const float* a = adjacency.data_ptr<float>();
+  const int64_t* row = g.row.data_ptr<int64_t>();
+  const float* m = g.mask.data_ptr<float>();
+  const float pos_weight = scalars[0].item<float>(), count = scalars[1].item<float>();
+  grad_ac = grad_ac.defined() && grad_ac.numel() ? grad_ac.contiguous() : Tensor();
+  const float gobj = static_cast<float>(grad_objective);
+  std::vector<Tensor> grads(p.size());
+  // gate: dL/dlogit per edge, from A_c and the gate's KL
+  Tensor d_t = torch::zeros_like(t), d_s = torch::zeros_like(sg);
+  grads[9] = torch::zeros_like(p[9]);
+  double d_bo = 0.;
+  {
+    const int64_t* et = edges.data_ptr<int64_t>();
+    const int64_t* es = et + E;
+    const float* pr = prob.data_ptr<float>();
+    const float* kp = kept.data_ptr<float>();
+    const float* ts = t.data_ptr<float>();
+    const float* ss = sg.data_ptr<float>();
+    const float* wo = p[9].data_ptr<float>();
+    const float* gac = grad_ac.defined() ? grad_ac.data_ptr<float>() : nullptr;
+    float* dts = d_t.data_ptr<float>();
+    float* dss = d_s.data_ptr<float>();
+    float* dwo = grads[9].data_ptr<float>();
+    const float kl_scale = gobj * c.lambda_gate / std::max<float>(E, 1.f);
+    for (int64_t e = 0; e < E; ++e) {
+      const int64_t i = et[e], j = es[e], b = row[i] / N, jj = row[j] % N;
+      const float d_kept = gac ? gac[row[i] * N + jj] * a[row[i] * N + jj] : 0.f;
+      float d_logit = 0.f, d_prob = 0.f;
+      if (b < S) d_logit += d_kept * kp[e] * (1.f - kp[e]) / c.temperature;
+      else d_prob += d_kept;
+      if (pr[e] >= 1e-6f && pr[e] <= 1.f - 1e-6f)
+        d_prob += kl_scale * (std::log(pr[e] / c.prior) - std::log((1.f - pr[e]) / (1.f - c.prior)));
+      d_logit += d_prob * pr[e] * (1.f - pr[e]);
+      d_bo += d_logit;
+      for (int64_t k = 0; k < Hg; ++k) {
+        const float u = ts[i * Hg + k] + ss[j * Hg + k];
+        if (u <= 0.f) continue;
+        dwo[k] += d_logit * u;
+        dts[i * Hg + k] += d_logit * wo[k];
+        dss[j * Hg + k] += d_logit * wo[k];
+      }
+    }
+  }
+  grads[10] = torch::full({1}, static_cast<float>(d_bo), p[10].options());
+  grads[6] = at::mm(d_t.t(), zn), grads[7] = d_t.sum(0), grads[8] = at::mm(d_s.t(), zn);
+  Tensor d_zn = at::addmm(at::mm(d_t, p[6]), d_s, p[8]);
+  // dL/dO = [dmu | dlogvar_raw]
+  Tensor d_o = torch::zeros_like(o);
+  {
+    float* dos = d_o.data_ptr<float>();
+    const float* dn = d_zn.data_ptr<float>();
+    const float* n = zn.data_ptr<float>();
+    const float* r = zr.data_ptr<float>();
+    for (int64_t q = 0; q < P; ++q) {  // LayerNorm backward, no affine
+      float m1 = 0.f, m2 = 0.f;
+      for (int64_t k = 0; k < Lc; ++k) m1 += dn[q * Lc + k], m2 += dn[q * Lc + k] * n[q * Lc + k];
+      m1 /= Lc, m2 /= Lc;
+      for (int64_t k = 0; k < Lc; ++k) dos[q * 2 * L + k] = r[q] * (dn[q * Lc + k] - m1 - n[q * Lc + k] * m2);
+    }
+    // reconstruction -> dz
+    std::vector<float> dz(P * L, 0.f);
+    const float* zs = z.data_ptr<float>();
+    const float scale = gobj * c.lambda_vgae / count;
+    for (int64_t q = 0; q < P; ++q) {
+      if (m[q] == 0.f) continue;
+      const int64_t b0 = rg.start(q), n_b = rg.count(q);
+      for (int64_t k = 0; k < n_b; ++k) {
+        const int64_t r2 = b0 + k;
+        if (r2 == q || m[r2] == 0.f) continue;
+        float x = 0.f;
+        for (int64_t l = 0; l < L; ++l) x += zs[q * L + l] * zs[r2 * L + l];
+        const float y = a[row[q] * N + row[r2] % N];
+        const float dx = scale * ((1.f - y) - (1.f + (pos_weight - 1.f) * y) * sigmoid(-x));
+        for (int64_t l = 0; l < L; ++l) dz[q * L + l] += dx * zs[r2 * L + l], dz[r2 * L + l] += dx * zs[q * L + l];
+      }
+    }
+    // z = mu + eps exp(lv / 2) m; KL; the clamp of logvar
+    const float* os = o.data_ptr<float>();
+    const float* lvs = lv.data_ptr<float>();
+    const float* er = eps_rows.data_ptr<float>();
+    const int64_t* first = g.first.data_ptr<int64_t>();
+    for (int64_t b = 0; b < B; ++b) {
+      float n = 0.f;
+      for (int64_t q = first[b]; q < first[b + 1]; ++q) n += m[q];
+      const float kl_scale = gobj * c.lambda_vgae / (std::max(n, 1.f) * std::max(n, 1.f) * B);
+      for (int64_t q = first[b]; q < first[b + 1]; ++q) {
+        for (int64_t l = 0; l < L; ++l) {
+          const float v = lvs[q * L + l], raw = os[q * 2 * L + L + l];
+          float d_mu = dz[q * L + l], d_lv = dz[q * L + l] * er[q * L + l] * 0.5f * std::exp(0.5f * v) * m[q];
+          d_mu += kl_scale * m[q] * os[q * 2 * L + l];
+          d_lv += kl_scale * m[q] * 0.5f * (std::exp(v) - 1.f);
+          dos[q * 2 * L + l] += d_mu;
+          dos[q * 2 * L + L + l] = raw >= -10.f && raw <= 10.f ? d_lv : 0.f;
+        }
+      }
+    }
+  }
+  apply_mask(g, d_o);
+  Tensor none;
+  grads[3] = d_o.narrow(1, 0, L).sum(0), grads[5] = d_o.narrow(1, L, L).sum(0);
+  Tensor d_p1 = propagate_backward(g, rg, d_o, h0, 1.f, none);
+  Tensor g_w = at::mm(d_p1.t(), h0);
+  grads[2] = g_w.narrow(0, 0, L), grads[4] = g_w.narrow(0, L, L);
+  Tensor d_h0 = at::mm(d_p1, torch::cat({p[2], p[4]})).mul_(h0 > 0);
+  grads[1] = d_h0.sum(0);
+  Tensor d_p0 = propagate_backward(g, rg, d_h0, h0, 1.f, none);
+  grads[0] = at::mm(d_p0.t(), f);
+  for (auto& x : grads) x = x.contiguous();
+  return grads;
+}
+
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("forward", &gatv2_forward, "fused GATv2 attention, forward");
   m.def("backward", &gatv2_backward, "fused GATv2 attention, backward");
   m.def("qnet_forward", &qnet_forward, "the Q-network, forward");
   m.def("qnet_backward", &qnet_backward, "the Q-network, backward");
+  m.def("vgae_forward", &vgae_forward, "CGRL's gated VGAE and its objective, forward");
+  m.def("vgae_backward", &vgae_backward, "CGRL's gated VGAE and its objective, backward");
 }

@@ -183,3 +183,38 @@ def fused_q(config: list, features: Tensor, adjacency: Tensor, params: list[Tens
     if torch.is_grad_enabled() and (adjacency.requires_grad or any(p.requires_grad for p in params)):
         return FusedQNetwork.apply(config, features, adjacency, *params)
     return fused_kernel().qnet_forward(config, features, adjacency, params, False)[0]
+
+
+class FusedCausalVGAE(torch.autograd.Function):
+    """CGRL's gated VGAE and, in training, its objective (lambda_info = 0) as one op forward and
+    one backward (``fused.cpp``'s ``vgae_forward`` and ``vgae_backward``): the causal adjacency
+    A_c, the objective lambda_vgae (reconstruction + KL) + lambda_gate KL(gate || prior), and the
+    logged terms (vgae, sparsity, spread; no gradient). ``noise`` (S, R, L) and ``uniforms``
+    (S, R, R) are the training draws of the first S graphs, made by the caller as the pure path
+    makes them.
+
+    Shapes: features (B, N, F), adjacency (B, N, N) binary -> A_c (B, N, N), objective (), terms (3,)
+    """
+
+    @staticmethod
+    def forward(ctx, config: list, features: Tensor, adjacency: Tensor, noise: Tensor, uniforms: Tensor, *params: Tensor):
+        out = fused_kernel().vgae_forward(config, features, adjacency, list(params), noise, uniforms, True)
+        ctx.config, ctx.saved, ctx.params = config, out, params
+        ctx.mark_non_differentiable(out[2])
+        return out[0], out[1], out[2]
+
+    @staticmethod
+    def backward(ctx, grad_ac: Tensor | None, grad_objective: Tensor | None, _grad_terms):
+        grad_ac = grad_ac if grad_ac is not None else _EMPTY
+        g_obj = float(grad_objective) if grad_objective is not None else 0.0
+        grads = fused_kernel().vgae_backward(ctx.config, grad_ac, g_obj, ctx.saved, list(ctx.params))
+        ctx.saved = None
+        return (None, None, None, None, None, *grads)
+
+
+_EMPTY = torch.empty(0)
+
+
+def fused_causal_adjacency(config: list, features: Tensor, adjacency: Tensor, params: list[Tensor]) -> Tensor:
+    """A_c of the gated VGAE from its posterior mean (no sampling), outside autograd: one kernel call."""
+    return fused_kernel().vgae_forward(config, features, adjacency, params, _EMPTY, _EMPTY, False)[0]
