@@ -236,6 +236,35 @@ Graphs prepare(const Tensor& features, const Tensor& adjacency, bool gcn, bool g
 
 Tensor linear(const Tensor& x, const Tensor& w, const Tensor& b) { return at::addmm(b, x, w.t()); }
 
+// Elementwise helpers as loops: a tensor-by-float op through ATen wraps the float as a double
+// tensor and converts it (two more ops, ~12 us here), a bool mask multiplies with a cast.
+Tensor& scale_(Tensor& t, float a) {  // t *= a
+  float* d = t.data_ptr<float>();
+  for (int64_t k = 0, n = t.numel(); k < n; ++k) d[k] *= a;
+  return t;
+}
+
+Tensor scaled(const Tensor& x, float a) {  // a * x
+  Tensor y = torch::empty_like(x);
+  const float* xs = x.data_ptr<float>();
+  float* ys = y.data_ptr<float>();
+  for (int64_t k = 0, n = x.numel(); k < n; ++k) ys[k] = a * xs[k];
+  return y;
+}
+
+void axpy_(Tensor& y, const Tensor& x, float a) {  // y += a x
+  const float* xs = x.data_ptr<float>();
+  float* ys = y.data_ptr<float>();
+  for (int64_t k = 0, n = y.numel(); k < n; ++k) ys[k] += a * xs[k];
+}
+
+Tensor& relu_grad_(Tensor& d, const Tensor& y) {  // d where y > 0, else 0 (y the ReLU's output or input)
+  const float* ys = y.data_ptr<float>();
+  float* ds = d.data_ptr<float>();
+  for (int64_t k = 0, n = d.numel(); k < n; ++k) ds[k] = ys[k] > 0.f ? ds[k] : 0.f;
+  return d;
+}
+
 // the graph of each computed row and its graph's first row and row count
 struct RowGraph {
   const int64_t* first;
@@ -251,7 +280,7 @@ struct RowGraph {
 // y = scale * Ã x + shift * x0 per graph (x0 may be undefined); x (P, C)
 Tensor propagate(const Graphs& g, const RowGraph& rg, const Tensor& x, float scale, const Tensor& x0, float shift) {
   const int64_t N = g.N, C = x.size(1);
-  Tensor y = x0.defined() ? x0 * shift : torch::zeros_like(x);
+  Tensor y = x0.defined() ? scaled(x0, shift) : torch::zeros_like(x);
   const float* n = g.norm.data_ptr<float>();
   const float* xs = x.data_ptr<float>();
   float* ys = y.data_ptr<float>();
@@ -487,7 +516,24 @@ struct Cfg {
 };
 
 Tensor mapping(const Tensor& w, float beta) {  // (1 - beta) I + beta W
-  return at::add(torch::eye(w.size(0), w.options()).mul_(1.f - beta), w, beta);
+  Tensor m = scaled(w.contiguous(), beta);
+  float* ms = m.data_ptr<float>();
+  for (int64_t k = 0, n = m.size(0); k < n; ++k) ms[k * n + k] += 1.f - beta;
+  return m;
+}
+
+// the dueling head: Q = V + A - mean_a A (value (B, 1), advantage (B, A), in place in advantage)
+Tensor dueling(const Tensor& value, Tensor advantage) {
+  const int64_t B = advantage.size(0), A = advantage.size(1);
+  const float* v = value.data_ptr<float>();
+  float* a = advantage.data_ptr<float>();
+  for (int64_t b = 0; b < B; ++b) {
+    float mean = 0.f;
+    for (int64_t k = 0; k < A; ++k) mean += a[b * A + k];
+    mean /= A;
+    for (int64_t k = 0; k < A; ++k) a[b * A + k] += v[b] - mean;
+  }
+  return advantage;
 }
 
 }  // namespace
@@ -541,8 +587,7 @@ std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor featu
   Tensor z2 = linear(z1, p[h + 2], p[h + 3]).relu_();
   Tensor q;
   if (c.dueling) {
-    Tensor adv = linear(z2, p[h + 6], p[h + 7]);
-    q = adv.sub(adv.mean(1, true)).add_(linear(z2, p[h + 4], p[h + 5]));
+    q = dueling(linear(z2, p[h + 4], p[h + 5]), linear(z2, p[h + 6], p[h + 7]));
   } else {
     q = linear(z2, p[h + 4], p[h + 5]);
   }
@@ -576,8 +621,17 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
   grad_q = grad_q.contiguous();
   Tensor dz2;
   if (c.dueling) {  // q = v + a - mean a
-    Tensor dv = grad_q.sum(1, true);
-    Tensor da = grad_q - grad_q.mean(1, true);
+    const int64_t B = grad_q.size(0), A = grad_q.size(1);
+    Tensor dv = torch::empty({B, 1}, grad_q.options()), da = torch::empty_like(grad_q);
+    const float* gq = grad_q.data_ptr<float>();
+    float* dvs = dv.data_ptr<float>();
+    float* das = da.data_ptr<float>();
+    for (int64_t b = 0; b < B; ++b) {
+      float total = 0.f;
+      for (int64_t k = 0; k < A; ++k) total += gq[b * A + k];
+      dvs[b] = total;
+      for (int64_t k = 0; k < A; ++k) das[b * A + k] = gq[b * A + k] - total / A;
+    }
     grads[h + 4] = at::mm(dv.t(), z2), grads[h + 5] = dv.sum(0);
     grads[h + 6] = at::mm(da.t(), z2), grads[h + 7] = da.sum(0);
     dz2 = at::addmm(at::mm(da, p[h + 6]), dv, p[h + 4]);
@@ -585,9 +639,10 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
     grads[h + 4] = at::mm(grad_q.t(), z2), grads[h + 5] = grad_q.sum(0);
     dz2 = at::mm(grad_q, p[h + 4]);
   }
-  dz2.mul_(z2 > 0);
+  relu_grad_(dz2, z2);
   grads[h + 2] = at::mm(dz2.t(), z1), grads[h + 3] = dz2.sum(0);
-  Tensor dz1 = at::mm(dz2, p[h + 2]).mul_(z1 > 0);
+  Tensor dz1 = at::mm(dz2, p[h + 2]);
+  relu_grad_(dz1, z1);
   grads[h] = at::mm(dz1.t(), e), grads[h + 1] = dz1.sum(0);
   Tensor de = at::mm(dz1, p[h]);
   Tensor dnodes = readout_backward(g, de, nodes.size(1), c.ego_mean);  // masked: absent rows get 0
@@ -623,15 +678,17 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
     Tensor do3 = relu_norm_backward(dx3, o3, p[12], n3, r3, grads[12], grads[13]);
     Tensor dx2 = gat_backward(g, do3, x2, la, both_a, al_a, c.slope, c.weighted, grads, 6, g_lw);
     // x2 = hB mb, hB = (1 - a) Ã x1 + a x
-    grads[5] = at::mm(hB.t(), dx2).mul_(c.beta2);
+    grads[5] = at::mm(hB.t(), dx2);
+    scale_(grads[5], c.beta2);
     Tensor dhB = at::mm(dx2, mb.t());
-    dx = dhB * c.alpha;
+    dx = scaled(dhB, c.alpha);
     Tensor dx1 = propagate_backward(g, rg, dhB, x1, 1.f - c.alpha, g_norm);
     grads[3] = torch::zeros_like(p[3]), grads[4] = torch::zeros_like(p[4]);
     Tensor do1 = relu_norm_backward(dx1, o1, p[3], n1, r1, grads[3], grads[4]);
-    grads[2] = at::mm(hA.t(), do1).mul_(c.beta1);
+    grads[2] = at::mm(hA.t(), do1);
+    scale_(grads[2], c.beta1);
     Tensor dhA = at::mm(do1, ma.t());
-    dx.add_(dhA, c.alpha);
+    axpy_(dx, dhA, c.alpha);
     dx.add_(propagate_backward(g, rg, dhA, x, 1.f - c.alpha, g_norm));
   }
   grads[0] = at::mm(dx.t(), f), grads[1] = dx.sum(0);
@@ -966,7 +1023,8 @@ std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad
   Tensor d_p1 = propagate_backward(g, rg, d_o, h0, 1.f, none);
   Tensor g_w = at::mm(d_p1.t(), h0);
   grads[2] = g_w.narrow(0, 0, L), grads[4] = g_w.narrow(0, L, L);
-  Tensor d_h0 = at::mm(d_p1, torch::cat({p[2], p[4]})).mul_(h0 > 0);
+  Tensor d_h0 = at::mm(d_p1, torch::cat({p[2], p[4]}));
+  relu_grad_(d_h0, h0);
   grads[1] = d_h0.sum(0);
   Tensor d_p0 = propagate_backward(g, rg, d_h0, h0, 1.f, none);
   grads[0] = at::mm(d_p0.t(), f);
