@@ -3,6 +3,7 @@ its ~1,300-2,600 small ops, not its matrix products), for whichever cgrl_sumo is
 PYTHONPATH:
 
     python benchmarks/update_ops.py gcn-gat-d3qn cgrl
+    python benchmarks/update_ops.py gcn-gat-d3qn --profile 50    # where the time goes (self CPU)
 
 Counts, not times (torch.profiler's aten:: events, nested ones included, so a composite op
 counts with its parts): they do not depend on the machine or its load, and a lever that
@@ -29,9 +30,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("models", nargs="+")
     parser.add_argument("--cache", default="/tmp/cgrl-sumo-learner-ab.pkl")
+    parser.add_argument("--profile", type=int, default=0, metavar="UPDATES",
+                        help="instead of the counts, torch.profiler's self-time table over this many updates")
+    parser.add_argument("--rows", type=int, default=25, help="rows of the --profile table")
     args = parser.parse_args()
     torch.set_num_threads(1)
     transitions = recorded_transitions(args.cache)
+    if args.profile:
+        for name in args.models:
+            profile_updates(name, transitions, args.profile, args.rows)
+        return
     print("| model | sample | crop | target on s' | online on s' | online on s | losses | backward | clip + step | total |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name in args.models:
@@ -53,11 +61,18 @@ def update_ops(name: str, transitions: list) -> dict[str, int]:
     with torch.no_grad():
         _, counts["target s'"] = aten_ops(lambda: learner.q_target(batch.next_features, batch.next_adjacency, sample=False))
         _, counts["online s'"] = aten_ops(lambda: learner.q_online(batch.next_features, batch.next_adjacency, sample=False))
-    (q, causal), counts["online s"] = aten_ops(
-        lambda: learner.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=uncropped))
+    fused_forward = getattr(learner.q_online, "forward_with_objective", None)  # builds before 2026-12-17: none
+    fused, counts["online s"] = aten_ops(lambda: fused_forward(batch.features, batch.adjacency, rows=uncropped) if fused_forward else None)
+    if fused is None:  # the pure path (or a baseline, whose forward is fused inside forward_with_causal)
+        (q, causal), counts["online s"] = aten_ops(
+            lambda: learner.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=uncropped))
+    else:  # CGRL's fused forward computed its objective
+        (q, objective, _), causal = fused, None
 
     def losses():
         td_loss = F.mse_loss(q.gather(1, batch.actions.unsqueeze(1)).squeeze(1), batch.rewards)
+        if fused is not None:
+            return td_loss + objective
         if causal is None:
             return td_loss
         return td_loss + causal_objective(causal, q.detach().argmax(1), learner.causal_config, batch.relevant)[0]
@@ -65,8 +80,22 @@ def update_ops(name: str, transitions: list) -> dict[str, int]:
     loss, counts["losses"] = aten_ops(losses)
     _, counts["backward"] = aten_ops(loss.backward)
     params = learner.optimizer.param_groups[0]["params"]
-    _, counts["step"] = aten_ops(lambda: (torch.nn.utils.clip_grad_norm_(params, 10.0), learner.optimizer.step()))
+    clip = getattr(learner.optimizer, "clip_grad_norm", None) or (lambda norm: torch.nn.utils.clip_grad_norm_(params, norm))
+    _, counts["step"] = aten_ops(lambda: (clip(10.0), learner.optimizer.step()))
     return counts
+
+
+def profile_updates(name: str, transitions: list, updates: int, rows: int) -> None:
+    """torch.profiler's table (self CPU time) over ``updates`` whole updates of ``name``."""
+    learner = filled_learner(name, transitions)
+    for _ in range(10):
+        learner.update(learner.buffer.sample(64, learner.rng))
+    batches = [learner.buffer.sample(64, learner.rng) for _ in range(updates)]
+    with profile(activities=[ProfilerActivity.CPU]) as prof:
+        for batch in batches:
+            learner.update(batch)
+    print(f"{name}: {updates} updates")
+    print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=rows))
 
 
 if __name__ == "__main__":
