@@ -7,6 +7,7 @@ over all edges, and on the ego's edges alone: its mean on relevant / other HVs, 
 the labels' (a perfect gate's spread there).
 
     python benchmarks/causal_premise.py "backbone, box=sweeps/a:gcn-gat-d3qn" "gate, box=sweeps/a:cgrl" ... [--episodes 200]
+    python benchmarks/causal_premise.py ... --paired LABEL --no-relevance     # C.R., A.V., arrival and the pairs only
 
 Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's rows of it;
 SWEEP_FOLDER may also be a results CSV of the same columns without its runs (a published
@@ -77,6 +78,8 @@ def main() -> None:
     parser.add_argument("--models", nargs="*", default=None, help="only these models' rows (default: all)")
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
     parser.add_argument("--paired", default=None, help="LABEL: C.R. and A.V. differences to this variant, paired by seed")
+    parser.add_argument("--no-relevance", action="store_true",
+                        help="C.R., A.V. and arrival only: no inspect --relevance of each run (its columns stay empty)")
     args = parser.parse_args()
     groups: dict[tuple[str, str], list[dict]] = {}  # (variant, task) -> its rows
     for item in args.sweeps:  # a label given twice (seeds 0-2 and 3-5 in two folders) is one variant
@@ -94,7 +97,8 @@ def main() -> None:
     for (name, task), mine in groups.items():
         collision[(name, task)] = {r["seed"]: (float(r["collision_pct"]), float(r["avg_speed"])) for r in mine}
         # a published table's rows have no runs here; a sweep's cells name theirs
-        reports = [_relevance(Path(r["run_dir"]), args.episodes) for r in mine if r.get("run_dir") and Path(r["run_dir"]).is_dir()]
+        reports = [] if args.no_relevance else [
+            _relevance(Path(r["run_dir"]), args.episodes) for r in mine if r.get("run_dir") and Path(r["run_dir"]).is_dir()]
         auc = [rep["auc"].get("a_c") for rep in reports]
         auc_adj = [rep["auc_adjacent"].get("a_c") for rep in reports]
         print(f"| {name} | {task} | {len(mine)} | {_fmt([float(r['collision_pct']) for r in mine])} | "
