@@ -168,18 +168,18 @@ class QNetwork(nn.Module):
 
     def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
         sampling = self.training if sample is None else bool(sample)
-        if self.vgae is not None and not sampling and not torch.is_grad_enabled() and self._fused_causal(features, gate=True):
+        if self.vgae is not None and not sampling and not torch.is_grad_enabled() and self._fused_causal(features, objective=False):
             # CGRL outside autograd (the target's and the greedy forwards): A_c and Q, two kernel calls
             a_c = fused_causal_adjacency(self.vgae.fused_config(), features, adjacency.to(features.dtype),
                                          self.vgae.fused_parameters())
             return fused_q(self.fused_config(), features, a_c, self.encoder.fused_parameters() + self.head.fused_parameters())
         return self.forward_with_causal(features, adjacency, sample).q
 
-    def _fused_causal(self, features: Tensor, gate: bool = False, objective: bool = False) -> bool:
-        """Whether CGRL's VGAE may run fused: a gate mask (the objective: the unsupervised gate
-        with lambda_info = 0), and the network's own fused conditions."""
+    def _fused_causal(self, features: Tensor, objective: bool) -> bool:
+        """Whether CGRL's VGAE may run fused: a gate mask (with ``objective``, the training
+        forward: the unsupervised gate with lambda_info = 0), and the network's own fused conditions."""
         c = self.vgae.config
-        usable = c.mask in ("gate", "supervised") if gate else c.mask == "gate" and c.lambda_info == 0
+        usable = c.mask == "gate" and c.lambda_info == 0 if objective else c.mask in ("gate", "supervised")
         return usable and self.fused and self.encoder.fusable() and fused_usable(features)
 
     def forward_with_objective(self, features: Tensor, adjacency: Tensor, rows: int | None = None):

@@ -150,7 +150,15 @@ def test_fused_cgrl_objective_equals_pure():
 
 @pytest.mark.parametrize("overrides", [{"mask": "paper", "lambda_info": 1.0}, {"lambda_info": 0.5}, {"mask": "supervised"}])
 def test_fused_objective_only_for_its_configuration(overrides):
-    """Other masks and lambda_info > 0 take the pure path (forward_with_objective returns None)."""
+    """Other masks and lambda_info > 0 train on the pure path (forward_with_objective returns
+    None); their no-grad forward (fused for both gate masks, pure for the paper's) gives the pure Q."""
+    torch.manual_seed(14)
     net = QNetwork(ModelConfig(causal=True), CausalConfig(**overrides))
-    features, adjacency = graphs(B=2, N=4)
+    if net.vgae.gate is not None:
+        torch.nn.init.normal_(net.vgae.gate.out.weight, std=0.5)
+    features, adjacency = graphs(B=6, N=6, seed=15)
     assert net.forward_with_objective(features, adjacency) is None
+    with torch.no_grad():
+        fused_q = net(features, adjacency, sample=False)
+        net.fused = False
+        torch.testing.assert_close(fused_q, net(features, adjacency, sample=False), rtol=1e-5, atol=1e-5)
