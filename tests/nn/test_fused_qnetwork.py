@@ -162,3 +162,28 @@ def test_fused_objective_only_for_its_configuration(overrides):
         fused_q = net(features, adjacency, sample=False)
         net.fused = False
         torch.testing.assert_close(fused_q, net(features, adjacency, sample=False), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("causal", [False, True])
+def test_fused_forward_without_backward_frees_its_outputs(causal):
+    """A forward with autograd on and no backward (a probe, an inspection) frees its outputs
+    when they are dropped, with the garbage collector off: no output is held by its own node."""
+    import gc
+    import weakref
+
+    net = QNetwork(ModelConfig(causal=causal), CausalConfig() if causal else None)
+    features, adjacency = graphs(B=4, N=5)
+    gc.disable()
+    try:
+        if causal:
+            q, objective, _ = net.forward_with_objective(features, adjacency)
+            refs = [weakref.ref(q), weakref.ref(objective)]
+            del q, objective
+        else:
+            q = net(features, adjacency, sample=False)
+            assert q.grad_fn is not None  # the fused Function recorded a node
+            refs = [weakref.ref(q)]
+            del q
+        assert all(ref() is None for ref in refs)
+    finally:
+        gc.enable()

@@ -538,7 +538,8 @@ Tensor dueling(const Tensor& value, Tensor advantage) {
 
 }  // namespace
 
-// Q (B, A); with save, the tensors qnet_backward needs after it (none otherwise)
+// Q (B, A); with save, the tensors qnet_backward needs after it (none otherwise; the caller hands
+// qnet_backward the list without Q, so no output is held by its own backward)
 std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor features, Tensor adjacency,
                                  const std::vector<Tensor>& p, bool save) {
   const Cfg c(config);
@@ -607,15 +608,15 @@ std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor featu
 std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad_q, const std::vector<Tensor>& saved,
                                   const std::vector<Tensor>& p, bool adjacency_grad) {
   const Cfg c(config);
-  const Tensor& f = saved[1];
-  const Tensor& adjacency = saved[2];
+  const Tensor& f = saved[0];
+  const Tensor& adjacency = saved[1];
   Graphs g;
   g.B = adjacency.size(0), g.N = adjacency.size(1), g.P = f.size(0);
-  g.row = saved[3], g.first = saved[4], g.mask = saved[5], g.norm = saved[6], g.inv_sqrt = saved[7];
-  g.rowptr = saved[8], g.source = saved[9], g.log_weight = saved[10], g.weight = saved[11];
+  g.row = saved[2], g.first = saved[3], g.mask = saved[4], g.norm = saved[5], g.inv_sqrt = saved[6];
+  g.rowptr = saved[7], g.source = saved[8], g.log_weight = saved[9], g.weight = saved[10];
   const RowGraph rg(g);
-  const Tensor &nodes = saved[12], &e = saved[13], &z1 = saved[14], &z2 = saved[15];
-  const auto s = [&](size_t k) -> const Tensor& { return saved[16 + k]; };
+  const Tensor &nodes = saved[11], &e = saved[12], &z1 = saved[13], &z2 = saved[14];
+  const auto s = [&](size_t k) -> const Tensor& { return saved[15 + k]; };
   std::vector<Tensor> grads(p.size());
   const size_t h = p.size() - (c.dueling ? 8 : 6);
   grad_q = grad_q.contiguous();
@@ -740,7 +741,7 @@ float sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
 }  // namespace
 
 // A_c (B, N, N); with objective, the objective (scalar), the logged terms (vgae, sparsity,
-// spread) and the tensors vgae_backward needs
+// spread) and the tensors vgae_backward needs (handed to it without the three outputs)
 std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor features, Tensor adjacency,
                                  const std::vector<Tensor>& p, Tensor noise, Tensor uniforms, bool objective) {
   const Vcfg c(config);
@@ -910,13 +911,13 @@ std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor featu
 std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad_ac, double grad_objective,
                                   const std::vector<Tensor>& saved, const std::vector<Tensor>& p) {
   const Vcfg c(config);
-  const Tensor &f = saved[3], &adjacency = saved[4];
+  const Tensor &f = saved[0], &adjacency = saved[1];
   Graphs g;
   g.B = adjacency.size(0), g.N = adjacency.size(1), g.P = f.size(0);
-  g.row = saved[5], g.first = saved[6], g.mask = saved[7], g.norm = saved[8], g.inv_sqrt = saved[9];
-  const Tensor &h0 = saved[10], &o = saved[11], &lv = saved[12], &z = saved[13], &eps_rows = saved[14], &zn = saved[15],
-               &zr = saved[16], &t = saved[17], &sg = saved[18], &edges = saved[19], &prob = saved[20], &kept = saved[21],
-               &scalars = saved[22], &uniforms = saved[23];
+  g.row = saved[2], g.first = saved[3], g.mask = saved[4], g.norm = saved[5], g.inv_sqrt = saved[6];
+  const Tensor &h0 = saved[7], &o = saved[8], &lv = saved[9], &z = saved[10], &eps_rows = saved[11], &zn = saved[12],
+               &zr = saved[13], &t = saved[14], &sg = saved[15], &edges = saved[16], &prob = saved[17], &kept = saved[18],
+               &scalars = saved[19], &uniforms = saved[20];
   const RowGraph rg(g);
   const int64_t B = g.B, N = g.N, P = g.P, L = c.L, Lc = c.Lc, Hg = t.size(1), E = prob.size(0);
   const int64_t S = uniforms.numel() ? uniforms.size(0) : 0, R = uniforms.numel() ? uniforms.size(1) : N;

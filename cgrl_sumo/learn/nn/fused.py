@@ -166,9 +166,9 @@ class FusedQNetwork(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, config: list, features: Tensor, adjacency: Tensor, *params: Tensor) -> Tensor:
-        out = fused_kernel().qnet_forward(config, features, adjacency, list(params), True)
-        ctx.config, ctx.saved, ctx.params = config, out, params
-        return out[0]
+        q, *saved = fused_kernel().qnet_forward(config, features, adjacency, list(params), True)
+        ctx.config, ctx.saved, ctx.params = config, saved, params  # not Q: an output held by its own node is a cycle
+        return q
 
     @staticmethod
     def backward(ctx, grad_q: Tensor):
@@ -198,10 +198,10 @@ class FusedCausalVGAE(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, config: list, features: Tensor, adjacency: Tensor, noise: Tensor, uniforms: Tensor, *params: Tensor):
-        out = fused_kernel().vgae_forward(config, features, adjacency, list(params), noise, uniforms, True)
-        ctx.config, ctx.saved, ctx.params = config, out, params
-        ctx.mark_non_differentiable(out[2])
-        return out[0], out[1], out[2]
+        a_c, objective, terms, *saved = fused_kernel().vgae_forward(config, features, adjacency, list(params), noise, uniforms, True)
+        ctx.config, ctx.saved, ctx.params = config, saved, params  # not the outputs: each would hold its own node
+        ctx.mark_non_differentiable(terms)
+        return a_c, objective, terms
 
     @staticmethod
     def backward(ctx, grad_ac: Tensor | None, grad_objective: Tensor | None, _grad_terms):
