@@ -305,12 +305,13 @@ class DQNLearner:
                 next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
             else:  # DQN: max over the target network
                 next_action = next_q_target.argmax(1, keepdim=True)
+        objective, causal_terms, causal = None, {}, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
         fused = fused_forward(batch.features, batch.adjacency, rows=rows) if fused_forward else None  # CGRL in one op, or None
-        if fused is None:
-            q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=rows)  # (B, A), CGRL's terms or None
+        if fused is not None:
+            q, objective, causal_terms = fused
         else:
-            (q, fused_objective, causal_terms), causal = fused, None
+            q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=rows)  # (B, A), CGRL's terms or None
         with torch.no_grad():
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
@@ -322,16 +323,11 @@ class DQNLearner:
             errors = q_taken - td_target
             td_loss = (batch.weights * errors.square()).mean()
             self.buffer.update_priorities(batch.index, errors.detach().numpy())
-        loss = td_loss
-        if fused is not None:  # CGRL's objective, computed in its forward
-            loss = td_loss + self.causal_config.beta * fused_objective
-        elif causal is not None:  # CGRL: paper eq. 29, A* = the online network's greedy action
+        if causal is not None:  # CGRL on the pure path: paper eq. 29, A* = the online network's greedy action
             from cgrl_sumo.learn.causal.objective import causal_objective
 
             objective, causal_terms = causal_objective(causal, q.detach().argmax(1), self.causal_config, batch.relevant)
-            loss = td_loss + self.causal_config.beta * objective
-        else:
-            causal_terms = {}
+        loss = td_loss if objective is None else td_loss + self.causal_config.beta * objective
 
         self.optimizer.zero_grad(set_to_none=False)  # FlatAdam: one zero_ of the flat gradient the parameters' .grad view
         loss.backward()

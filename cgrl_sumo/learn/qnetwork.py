@@ -172,15 +172,23 @@ class QNetwork(nn.Module):
             # CGRL outside autograd (the target's and the greedy forwards): A_c and Q, two kernel calls
             a_c = fused_causal_adjacency(self.vgae.fused_config(), features, adjacency.to(features.dtype),
                                          self.vgae.fused_parameters())
-            return fused_q(self.fused_config(), features, a_c, self.encoder.fused_parameters() + self.head.fused_parameters())
+            return fused_q(self.fused_config(), features, a_c, self.fused_parameters())
         return self.forward_with_causal(features, adjacency, sample).q
+
+    def fused_parameters(self) -> list[Tensor]:
+        """The encoder's and the head's parameters in the order of ``fused.cpp``'s ``qnet_forward``."""
+        return self.encoder.fused_parameters() + self.head.fused_parameters()
+
+    def _fusable(self, features: Tensor) -> bool:
+        """Whether the encoder and head may run as the fused op on these features."""
+        return self.fused and self.encoder.fusable() and fused_usable(features)
 
     def _fused_causal(self, features: Tensor, objective: bool) -> bool:
         """Whether CGRL's VGAE may run fused: a gate mask (with ``objective``, the training
         forward: the unsupervised gate with lambda_info = 0), and the network's own fused conditions."""
         c = self.vgae.config
         usable = c.mask == "gate" and c.lambda_info == 0 if objective else c.mask in ("gate", "supervised")
-        return usable and self.fused and self.encoder.fusable() and fused_usable(features)
+        return usable and self._fusable(features)
 
     def forward_with_objective(self, features: Tensor, adjacency: Tensor, rows: int | None = None):
         """CGRL's training forward, fused: Q with the training samples drawn for every graph,
@@ -197,7 +205,7 @@ class QNetwork(nn.Module):
         adjacency = adjacency.to(features.dtype)
         a_c, objective, terms = FusedCausalVGAE.apply(self.vgae.fused_config(), features, adjacency, noise, uniforms,
                                                       *self.vgae.fused_parameters())
-        q = fused_q(self.fused_config(), features, a_c, self.encoder.fused_parameters() + self.head.fused_parameters())
+        q = fused_q(self.fused_config(), features, a_c, self.fused_parameters())
         vgae, sparsity, spread = terms.tolist()
         return q, objective, {"sparsity": sparsity, "vgae": vgae, "spread": spread}
 
@@ -218,14 +226,14 @@ class QNetwork(nn.Module):
         the batch only (the learner's [s; s'] batch samples s alone); None: in training mode.
         ``rows``: the graphs' row count before a crop (:meth:`ReplayBatch.cropped`), so the
         samples drawn are those of the uncropped graphs."""
-        mask = features[..., 0] > 0.5  # (B, N) presence column
         causal = None
         if self.vgae is not None:
+            mask = features[..., 0] > 0.5  # (B, N) presence column
             causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample, rows=rows)
             adjacency = causal.causal_adjacency
-        if self.fused and self.encoder.fusable() and fused_usable(features):  # the same maths as below, one op (fused.cpp)
-            params = self.encoder.fused_parameters() + self.head.fused_parameters()
-            return QOutputs(fused_q(self.fused_config(), features, adjacency.to(features.dtype), params), causal)
+        if self._fusable(features):  # the same maths as below, one op (fused.cpp), which reads presence itself
+            return QOutputs(fused_q(self.fused_config(), features, adjacency.to(features.dtype), self.fused_parameters()), causal)
+        mask = features[..., 0] > 0.5 if causal is None else causal.mask
         nodes = self.encoder(features, adjacency, mask, weighted=self.vgae is not None)  # (B, N, H)
         embedding = masked_mean(nodes, mask)  # (B, H)
         if self.config.readout == "ego-mean":

@@ -99,7 +99,8 @@ class CausalVGAE(nn.Module):
         mu, logvar = both[..., :L], both[..., L:].clamp(-10.0, 10.0)
         z_sample = mu
         if sampled:
-            noise = torch.randn(sampled, R, L, dtype=mu.dtype)[:, :N] * torch.exp(0.5 * logvar[:sampled])
+            noise, uniforms = self.draws(sampled, R, mu.dtype)
+            noise = noise[:, :N] * torch.exp(0.5 * logvar[:sampled])
             z_sample = torch.cat([mu[:sampled] + noise * weights[:sampled], mu[sampled:]]) if sampled < B else mu + noise * weights
         Lc = self.config.causal_dim
         z_causal, z_spurious = mu[..., :Lc], mu[..., Lc:]  # (B, N, Lc), (B, N, L - Lc); zero on absent nodes
@@ -112,7 +113,7 @@ class CausalVGAE(nn.Module):
             probability_e = torch.sigmoid(logits)
             kept_e = probability_e
             if sampled:  # the uniforms drawn for every (i, j) of the sampled graphs, as a dense gate would
-                u = torch.rand(sampled, R, R, dtype=adjacency.dtype)[b.clamp(max=sampled - 1), i, j]
+                u = uniforms.to(adjacency.dtype)[b.clamp(max=sampled - 1), i, j]
                 kept_e = torch.where(b < sampled, relaxed_bernoulli(logits, self.config.gate_temperature, u), probability_e)
             dense = adjacency.new_zeros(adjacency.shape)
             probability = dense.index_put((b, i, j), probability_e)  # 0 off the observed edges
@@ -131,12 +132,13 @@ class CausalVGAE(nn.Module):
         return [float(c.latent), float(c.causal_dim), self.gate.norm.eps, c.gate_prior, c.gate_temperature,
                 c.lambda_vgae, c.lambda_gate]
 
-    def draws(self, batch: int, rows: int) -> tuple[Tensor, Tensor]:
-        """The training samples' random draws for ``batch`` graphs of ``rows`` rows, made as
-        :meth:`forward` makes them (the same calls in the same order): the latent noise and the
-        gate's uniforms. Shapes: -> (batch, rows, L), (batch, rows, rows)"""
-        noise = torch.randn(batch, rows, self.config.latent)
-        return noise, torch.rand(batch, rows, rows)
+    def draws(self, batch: int, rows: int, dtype: torch.dtype = torch.float32) -> tuple[Tensor, Tensor | None]:
+        """The training samples' random draws for ``batch`` graphs of ``rows`` rows, in this
+        order, for :meth:`forward` and the fused path alike: the latent noise and, with a gate,
+        its uniforms (None for the paper's mask, which draws none).
+        Shapes: -> (batch, rows, L), (batch, rows, rows)"""
+        noise = torch.randn(batch, rows, self.config.latent, dtype=dtype)
+        return noise, torch.rand(batch, rows, rows, dtype=dtype) if self.gate is not None else None
 
     def __repr__(self) -> str:
         c = self.config

@@ -156,6 +156,17 @@ struct Graphs {
   Tensor mask;        // (P,) 1 present, 0 absent
   Tensor norm, inv_sqrt;  // Ã (P, N): column k is row first[b] + k of the same graph; d^-1/2 (P,)
   Tensor rowptr, source, log_weight, weight;  // attention pairs over computed rows (self-loops included)
+  std::vector<int64_t> graph;  // the graph of each computed row (index() fills it from first)
+  const int64_t* offsets = nullptr;  // first's data
+
+  void index() {
+    offsets = first.data_ptr<int64_t>();
+    graph.assign(P, 0);
+    for (int64_t b = 0; b < B; ++b)
+      for (int64_t p = offsets[b]; p < offsets[b + 1]; ++p) graph[p] = b;
+  }
+  int64_t start(int64_t p) const { return offsets[graph[p]]; }  // its graph's first row
+  int64_t count(int64_t p) const { return offsets[graph[p] + 1] - offsets[graph[p]]; }  // its graph's rows
 };
 
 Graphs prepare(const Tensor& features, const Tensor& adjacency, bool gcn, bool gat, bool weighted, Tensor& f_rows) {
@@ -183,9 +194,7 @@ Graphs prepare(const Tensor& features, const Tensor& adjacency, bool gcn, bool g
   std::copy(mask.begin(), mask.end(), g.mask.data_ptr<float>());
   f_rows = torch::empty({P, F}, features.options());
   for (int64_t p = 0; p < P; ++p) std::copy(f + row[p] * F, f + (row[p] + 1) * F, f_rows.data_ptr<float>() + p * F);
-  std::vector<int64_t> graph(P);
-  for (int64_t b = 0; b < B; ++b)
-    for (int64_t p = first[b]; p < first[b + 1]; ++p) graph[p] = b;
+  g.index();
   if (gcn) {  // Ã = D^-1/2 (A + I) D^-1/2; a computed row's edges all lead to computed rows
     g.norm = torch::zeros({P, N}, features.options());
     g.inv_sqrt = torch::empty({P}, features.options());
@@ -197,7 +206,7 @@ Graphs prepare(const Tensor& features, const Tensor& adjacency, bool gcn, bool g
       s[p] = 1.f / std::sqrt(d);
     }
     for (int64_t p = 0; p < P; ++p) {
-      const int64_t b0 = first[graph[p]], n_b = first[graph[p] + 1] - b0;
+      const int64_t b0 = g.start(p), n_b = g.count(p);
       for (int64_t k = 0; k < n_b; ++k) {
         const int64_t q = b0 + k;
         n[p * N + k] = s[p] * (a[row[p] * N + row[q] % N] + (q == p ? 1.f : 0.f)) * s[q];
@@ -211,7 +220,7 @@ Graphs prepare(const Tensor& features, const Tensor& adjacency, bool gcn, bool g
     int64_t* rp = g.rowptr.data_ptr<int64_t>();
     rp[0] = 0;
     for (int64_t p = 0; p < P; ++p) {
-      const int64_t b0 = first[graph[p]], b1 = first[graph[p] + 1];
+      const int64_t b0 = g.start(p), b1 = b0 + g.count(p);
       for (int64_t q = b0; q < b1; ++q) {
         const float wpq = q == p ? 1.f : a[row[p] * N + row[q] % N];
         if (wpq > 0.f) {
@@ -265,27 +274,15 @@ Tensor& relu_grad_(Tensor& d, const Tensor& y) {  // d where y > 0, else 0 (y th
   return d;
 }
 
-// the graph of each computed row and its graph's first row and row count
-struct RowGraph {
-  const int64_t* first;
-  std::vector<int64_t> graph;
-  RowGraph(const Graphs& g) : first(g.first.data_ptr<int64_t>()), graph(g.P) {
-    for (int64_t b = 0; b < g.B; ++b)
-      for (int64_t p = first[b]; p < first[b + 1]; ++p) graph[p] = b;
-  }
-  int64_t start(int64_t p) const { return first[graph[p]]; }
-  int64_t count(int64_t p) const { return first[graph[p] + 1] - first[graph[p]]; }
-};
-
 // y = scale * Ã x + shift * x0 per graph (x0 may be undefined); x (P, C)
-Tensor propagate(const Graphs& g, const RowGraph& rg, const Tensor& x, float scale, const Tensor& x0, float shift) {
+Tensor propagate(const Graphs& g, const Tensor& x, float scale, const Tensor& x0, float shift) {
   const int64_t N = g.N, C = x.size(1);
   Tensor y = x0.defined() ? scaled(x0, shift) : torch::zeros_like(x);
   const float* n = g.norm.data_ptr<float>();
   const float* xs = x.data_ptr<float>();
   float* ys = y.data_ptr<float>();
   for (int64_t p = 0; p < g.P; ++p) {
-    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    const int64_t b0 = g.start(p), n_b = g.count(p);
     float* __restrict__ yp = ys + p * C;
     for (int64_t k = 0; k < n_b; ++k) {
       const float c = scale * n[p * N + k];
@@ -298,17 +295,18 @@ Tensor propagate(const Graphs& g, const RowGraph& rg, const Tensor& x, float sca
   return y;
 }
 
-// scale * Ã^T dy per graph (the gradient of propagate's x); adds scale * dy x^T into g_norm when defined
-Tensor propagate_backward(const Graphs& g, const RowGraph& rg, const Tensor& dy, const Tensor& x, float scale, Tensor& g_norm) {
+// scale * Ã^T dy per graph (the gradient of propagate's x); adds scale * dy x^T into g_norm when
+// defined (x is read for that only)
+Tensor propagate_backward(const Graphs& g, const Tensor& dy, const Tensor& x, float scale, Tensor& g_norm) {
   const int64_t N = g.N, C = dy.size(1);
   Tensor dx = torch::zeros_like(dy);
   const float* n = g.norm.data_ptr<float>();
   const float* d = dy.data_ptr<float>();
-  const float* xs = x.data_ptr<float>();
   float* dxs = dx.data_ptr<float>();
   float* gn = g_norm.defined() ? g_norm.data_ptr<float>() : nullptr;
+  const float* xs = gn ? x.data_ptr<float>() : nullptr;
   for (int64_t p = 0; p < g.P; ++p) {
-    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    const int64_t b0 = g.start(p), n_b = g.count(p);
     const float* __restrict__ dp = d + p * C;
     for (int64_t k = 0; k < n_b; ++k) {
       if (gn) {
@@ -330,7 +328,7 @@ Tensor propagate_backward(const Graphs& g, const RowGraph& rg, const Tensor& dy,
 
 // dL/dA from dL/dÃ through Ã = s_p (A + I)_pq s_q, s = (rowsum(A + I))^-1/2, into g_adj's entries
 // between computed rows (every edge is there)
-void normalize_backward(const Graphs& g, const RowGraph& rg, const Tensor& adjacency, const Tensor& g_norm, Tensor& g_adj) {
+void normalize_backward(const Graphs& g, const Tensor& adjacency, const Tensor& g_norm, Tensor& g_adj) {
   const int64_t N = g.N, P = g.P;
   const float* a = adjacency.data_ptr<float>();
   const int64_t* row = g.row.data_ptr<int64_t>();
@@ -339,7 +337,7 @@ void normalize_backward(const Graphs& g, const RowGraph& rg, const Tensor& adjac
   float* ga = g_adj.data_ptr<float>();
   std::vector<float> g_s(P, 0.f);  // dL/ds
   for (int64_t p = 0; p < P; ++p) {
-    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    const int64_t b0 = g.start(p), n_b = g.count(p);
     for (int64_t k = 0; k < n_b; ++k) {
       const int64_t q = b0 + k;
       const float ahat = a[row[p] * N + row[q] % N] + (q == p ? 1.f : 0.f);
@@ -348,13 +346,25 @@ void normalize_backward(const Graphs& g, const RowGraph& rg, const Tensor& adjac
     }
   }
   for (int64_t p = 0; p < P; ++p) {
-    const int64_t b0 = rg.start(p), n_b = rg.count(p);
+    const int64_t b0 = g.start(p), n_b = g.count(p);
     const float g_d = -0.5f * s[p] * s[p] * s[p] * g_s[p];  // dL/dd_p, d_p = sum_q Â_pq
     for (int64_t k = 0; k < n_b; ++k) ga[row[p] * N + row[b0 + k] % N] += gn[p * N + k] * s[p] * s[b0 + k] + g_d;
   }
 }
 
-// LayerNorm(ReLU(x)) over rows; saves x_hat and 1/std (x itself gives the ReLU's mask)
+// One row's LayerNorm without affine, of ReLU(x) when relu: writes x_hat, returns 1/std
+float norm_row(const float* __restrict__ x, int64_t C, float eps, bool relu, float* __restrict__ x_hat) {
+  const auto in = [&](int64_t k) { return relu ? std::max(x[k], 0.f) : x[k]; };
+  float mean = 0.f, var = 0.f;
+  for (int64_t k = 0; k < C; ++k) mean += in(k);
+  mean /= C;
+  for (int64_t k = 0; k < C; ++k) var += (in(k) - mean) * (in(k) - mean);
+  const float r = 1.f / std::sqrt(var / C + eps);
+  for (int64_t k = 0; k < C; ++k) x_hat[k] = (in(k) - mean) * r;
+  return r;
+}
+
+// LayerNorm(ReLU(x)) over rows (affine w, b); saves x_hat and 1/std (x itself gives the ReLU's mask)
 Tensor relu_norm(const Tensor& x, const Tensor& w, const Tensor& b, float eps, Tensor& x_hat, Tensor& rstd) {
   const int64_t V = x.size(0), C = x.size(1);
   Tensor y = torch::empty_like(x);
@@ -399,6 +409,9 @@ Tensor relu_norm_backward(const Tensor& dy, const Tensor& x, const Tensor& w, co
   float* gw = g_w.data_ptr<float>();
   float* gb = g_b.data_ptr<float>();
   std::vector<float> dh(C);
+  // one loop for the grads and both means, the mask in the same store: restructured (a helper
+  // shared with the gate's LayerNorm) the compiler contracts other products into FMAs, and a
+  // closed training loop drifts past tests/test_fast_learner.py's free-run tolerance (gat-d3qn)
   for (int64_t v = 0; v < V; ++v) {
     float m1 = 0.f, m2 = 0.f;
     for (int64_t k = 0; k < C; ++k) {
@@ -414,6 +427,18 @@ Tensor relu_norm_backward(const Tensor& dy, const Tensor& x, const Tensor& w, co
     }
   }
   return dx;
+}
+
+// f(q, r) for every ordered pair of distinct present rows of one graph (the VGAE's reconstruction pairs)
+template <typename Fn>
+void for_present_pairs(const Graphs& g, Fn&& f) {
+  const float* m = g.mask.data_ptr<float>();
+  for (int64_t q = 0; q < g.P; ++q) {
+    if (m[q] == 0.f) continue;
+    const int64_t b0 = g.start(q), n_b = g.count(q);
+    for (int64_t r = b0; r < b0 + n_b; ++r)
+      if (r != q && m[r] != 0.f) f(q, r);
+  }
 }
 
 struct Gat {  // one GATv2 layer's weights: Wl, bl, Wr, br, att, bias at params[at..at+5]
@@ -547,17 +572,16 @@ std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor featu
   features = features.contiguous(), adjacency = adjacency.contiguous();
   Tensor f;
   Graphs g = prepare(features, adjacency, gcn, gat, c.weighted, f);
-  const RowGraph rg(g);
   Tensor x = linear(f, p[0], p[1]);  // (P, H)
   std::vector<Tensor> s;  // saved, in the order qnet_backward reads them
   Tensor nodes;
   if (c.kind == 0) {  // gcn
     Tensor p1 = at::mm(x, p[2].t());
-    Tensor o1 = propagate(g, rg, p1, 1.f, Tensor(), 0.f).add_(p[3]);
+    Tensor o1 = propagate(g, p1, 1.f, Tensor(), 0.f).add_(p[3]);
     Tensor h1, r1;
     Tensor x1 = relu_norm(o1, p[4], p[5], c.eps, h1, r1);
     Tensor p2 = at::mm(x1, p[6].t());
-    nodes = propagate(g, rg, p2, 1.f, Tensor(), 0.f).add_(p[7]);
+    nodes = propagate(g, p2, 1.f, Tensor(), 0.f).add_(p[7]);
     if (save) s = {x, p1, o1, h1, r1, x1, p2};
   } else if (c.kind == 1) {  // gat
     Gat la = gat_weights(p, 2), lb = gat_weights(p, 10);
@@ -569,11 +593,11 @@ std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor featu
   } else {  // gcn-gat: GCNII, GCNII, GATv2, GATv2
     Tensor ma = mapping(p[2], c.beta1), mb = mapping(p[5], c.beta2);
     Gat la = gat_weights(p, 6), lb = gat_weights(p, 14);
-    Tensor hA = propagate(g, rg, x, 1.f - c.alpha, x, c.alpha);
+    Tensor hA = propagate(g, x, 1.f - c.alpha, x, c.alpha);
     Tensor o1 = at::mm(hA, ma);
     Tensor n1, r1;
     Tensor x1 = relu_norm(o1, p[3], p[4], c.eps, n1, r1);
-    Tensor hB = propagate(g, rg, x1, 1.f - c.alpha, x, c.alpha);
+    Tensor hB = propagate(g, x1, 1.f - c.alpha, x, c.alpha);
     Tensor x2 = at::mm(hB, mb);
     Tensor both_a, al_a, both_b, al_b, n3, r3;
     Tensor o3 = gat_forward(g, x2, la, c.slope, both_a, al_a);
@@ -614,7 +638,7 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
   g.B = adjacency.size(0), g.N = adjacency.size(1), g.P = f.size(0);
   g.row = saved[2], g.first = saved[3], g.mask = saved[4], g.norm = saved[5], g.inv_sqrt = saved[6];
   g.rowptr = saved[7], g.source = saved[8], g.log_weight = saved[9], g.weight = saved[10];
-  const RowGraph rg(g);
+  g.index();
   const Tensor &nodes = saved[11], &e = saved[12], &z1 = saved[13], &z2 = saved[14];
   const auto s = [&](size_t k) -> const Tensor& { return saved[15 + k]; };
   std::vector<Tensor> grads(p.size());
@@ -653,13 +677,13 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
   if (c.kind == 0) {
     const Tensor &x = s(0), &p1 = s(1), &o1 = s(2), &h1 = s(3), &r1 = s(4), &x1 = s(5), &p2 = s(6);
     grads[7] = dnodes.sum(0);
-    Tensor dp2 = propagate_backward(g, rg, dnodes, p2, 1.f, g_norm);
+    Tensor dp2 = propagate_backward(g, dnodes, p2, 1.f, g_norm);
     grads[6] = at::mm(dp2.t(), x1);
     Tensor dx1 = at::mm(dp2, p[6]);
     grads[4] = torch::zeros_like(p[4]), grads[5] = torch::zeros_like(p[5]);
     Tensor do1 = relu_norm_backward(dx1, o1, p[4], h1, r1, grads[4], grads[5]);
     grads[3] = do1.sum(0);
-    Tensor dp1 = propagate_backward(g, rg, do1, p1, 1.f, g_norm);
+    Tensor dp1 = propagate_backward(g, do1, p1, 1.f, g_norm);
     grads[2] = at::mm(dp1.t(), x);
     dx = at::mm(dp1, p[2]);
   } else if (c.kind == 1) {
@@ -683,20 +707,20 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
     scale_(grads[5], c.beta2);
     Tensor dhB = at::mm(dx2, mb.t());
     dx = scaled(dhB, c.alpha);
-    Tensor dx1 = propagate_backward(g, rg, dhB, x1, 1.f - c.alpha, g_norm);
+    Tensor dx1 = propagate_backward(g, dhB, x1, 1.f - c.alpha, g_norm);
     grads[3] = torch::zeros_like(p[3]), grads[4] = torch::zeros_like(p[4]);
     Tensor do1 = relu_norm_backward(dx1, o1, p[3], n1, r1, grads[3], grads[4]);
     grads[2] = at::mm(hA.t(), do1);
     scale_(grads[2], c.beta1);
     Tensor dhA = at::mm(do1, ma.t());
     axpy_(dx, dhA, c.alpha);
-    dx.add_(propagate_backward(g, rg, dhA, x, 1.f - c.alpha, g_norm));
+    dx.add_(propagate_backward(g, dhA, x, 1.f - c.alpha, g_norm));
   }
   grads[0] = at::mm(dx.t(), f), grads[1] = dx.sum(0);
   Tensor g_adj = torch::empty({0}, f.options());
   if (adjacency_grad) {
     g_adj = torch::zeros_like(adjacency);
-    if (g_norm.defined()) normalize_backward(g, rg, adjacency, g_norm, g_adj);
+    if (g_norm.defined()) normalize_backward(g, adjacency, g_norm, g_adj);
     if (g_lw.defined()) {  // log w of each pair but the self-loops; the clamp at 1e-12 passes no gradient below it
       const int64_t N = g.N;
       const int64_t* rp = g.rowptr.data_ptr<int64_t>();
@@ -748,7 +772,6 @@ std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor featu
   features = features.contiguous(), adjacency = adjacency.contiguous();
   Tensor f;
   Graphs g = prepare(features, adjacency, true, false, false, f);
-  const RowGraph rg(g);
   const int64_t B = g.B, N = g.N, P = g.P, L = c.L, Lc = c.Lc;
   const int64_t S = noise.numel() ? noise.size(0) : 0, R = noise.numel() ? noise.size(1) : N;
   const float* a = adjacency.data_ptr<float>();
@@ -756,10 +779,10 @@ std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor featu
   const float* m = g.mask.data_ptr<float>();
   // H0 = ReLU(Ã F W0^T + b0); O = (Ã H0 [Wmu; Wlv]^T + [bmu; blv]) * mask
   Tensor p0 = at::mm(f, p[0].t());
-  Tensor h0 = propagate(g, rg, p0, 1.f, Tensor(), 0.f).add_(p[1]).relu_();
+  Tensor h0 = propagate(g, p0, 1.f, Tensor(), 0.f).add_(p[1]).relu_();
   Tensor wcat = torch::cat({p[2], p[4]}), bcat = torch::cat({p[3], p[5]});
   Tensor p1 = at::mm(h0, wcat.t());
-  Tensor o = propagate(g, rg, p1, 1.f, Tensor(), 0.f).add_(bcat);
+  Tensor o = propagate(g, p1, 1.f, Tensor(), 0.f).add_(bcat);
   apply_mask(g, o);
   // the gate: LayerNorm(z_c) (no affine) -> target / source products
   Tensor zc = o.narrow(1, 0, Lc).contiguous();
@@ -768,21 +791,14 @@ std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor featu
     const float* z = zc.data_ptr<float>();
     float* n = zn.data_ptr<float>();
     float* r = zr.data_ptr<float>();
-    for (int64_t q = 0; q < P; ++q) {
-      float mean = 0.f, var = 0.f;
-      for (int64_t k = 0; k < Lc; ++k) mean += z[q * Lc + k];
-      mean /= Lc;
-      for (int64_t k = 0; k < Lc; ++k) var += (z[q * Lc + k] - mean) * (z[q * Lc + k] - mean);
-      r[q] = 1.f / std::sqrt(var / Lc + c.eps);
-      for (int64_t k = 0; k < Lc; ++k) n[q * Lc + k] = (z[q * Lc + k] - mean) * r[q];
-    }
+    for (int64_t q = 0; q < P; ++q) r[q] = norm_row(z + q * Lc, Lc, c.eps, false, n + q * Lc);
   }
   Tensor t = linear(zn, p[6], p[7]), sg = at::mm(zn, p[8].t());
   const int64_t Hg = t.size(1);
   // the observed edges, in (b, i, j) order, between computed rows
   std::vector<int64_t> e_target, e_source;
   for (int64_t q = 0; q < P; ++q) {
-    const int64_t b0 = rg.start(q), n_b = rg.count(q);
+    const int64_t b0 = g.start(q), n_b = g.count(q);
     for (int64_t k = 0; k < n_b; ++k)
       if (a[row[q] * N + row[b0 + k] % N] > 0.f) e_target.push_back(q), e_source.push_back(b0 + k);
   }
@@ -839,29 +855,15 @@ std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor featu
   // reconstruction: weighted BCE of sigma(z_i . z_j) to A over pairs of present vehicles
   double count = 0., positives = 0.;
   const float* zs = z.data_ptr<float>();
-  for (int64_t q = 0; q < P; ++q) {
-    if (m[q] == 0.f) continue;
-    const int64_t b0 = rg.start(q), n_b = rg.count(q);
-    for (int64_t k = 0; k < n_b; ++k) {
-      const int64_t r2 = b0 + k;
-      if (r2 == q || m[r2] == 0.f) continue;
-      count += 1., positives += a[row[q] * N + row[r2] % N];
-    }
-  }
+  for_present_pairs(g, [&](int64_t q, int64_t r) { count += 1., positives += a[row[q] * N + row[r] % N]; });
   const float pos_weight = std::max(static_cast<float>((count - positives) / std::max(positives, 1.)), 1.f);
   double bce = 0.;
-  for (int64_t q = 0; q < P; ++q) {
-    if (m[q] == 0.f) continue;
-    const int64_t b0 = rg.start(q), n_b = rg.count(q);
-    for (int64_t k = 0; k < n_b; ++k) {
-      const int64_t r2 = b0 + k;
-      if (r2 == q || m[r2] == 0.f) continue;
-      float x = 0.f;
-      for (int64_t l = 0; l < L; ++l) x += zs[q * L + l] * zs[r2 * L + l];
-      const float y = a[row[q] * N + row[r2] % N];
-      bce += (1.f - y) * x + (1.f + (pos_weight - 1.f) * y) * (std::log1p(std::exp(-std::abs(x))) + std::max(-x, 0.f));
-    }
-  }
+  for_present_pairs(g, [&](int64_t q, int64_t r) {
+    float x = 0.f;
+    for (int64_t l = 0; l < L; ++l) x += zs[q * L + l] * zs[r * L + l];
+    const float y = a[row[q] * N + row[r] % N];
+    bce += (1.f - y) * x + (1.f + (pos_weight - 1.f) * y) * (std::log1p(std::exp(-std::abs(x))) + std::max(-x, 0.f));
+  });
   const double reconstruction = bce / std::max(count, 1.);
   // KL(q(Z) || N(0, I)) per graph over its n present nodes, / n^2, mean over graphs
   double kl = 0.;
@@ -915,10 +917,10 @@ std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad
   Graphs g;
   g.B = adjacency.size(0), g.N = adjacency.size(1), g.P = f.size(0);
   g.row = saved[2], g.first = saved[3], g.mask = saved[4], g.norm = saved[5], g.inv_sqrt = saved[6];
+  g.index();
   const Tensor &h0 = saved[7], &o = saved[8], &lv = saved[9], &z = saved[10], &eps_rows = saved[11], &zn = saved[12],
                &zr = saved[13], &t = saved[14], &sg = saved[15], &edges = saved[16], &prob = saved[17], &kept = saved[18],
                &scalars = saved[19], &uniforms = saved[20];
-  const RowGraph rg(g);
   const int64_t B = g.B, N = g.N, P = g.P, L = c.L, Lc = c.Lc, Hg = t.size(1), E = prob.size(0);
   const int64_t S = uniforms.numel() ? uniforms.size(0) : 0, R = uniforms.numel() ? uniforms.size(1) : N;
   const float* a = adjacency.data_ptr<float>();
@@ -984,19 +986,13 @@ std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad
     std::vector<float> dz(P * L, 0.f);
     const float* zs = z.data_ptr<float>();
     const float scale = gobj * c.lambda_vgae / count;
-    for (int64_t q = 0; q < P; ++q) {
-      if (m[q] == 0.f) continue;
-      const int64_t b0 = rg.start(q), n_b = rg.count(q);
-      for (int64_t k = 0; k < n_b; ++k) {
-        const int64_t r2 = b0 + k;
-        if (r2 == q || m[r2] == 0.f) continue;
-        float x = 0.f;
-        for (int64_t l = 0; l < L; ++l) x += zs[q * L + l] * zs[r2 * L + l];
-        const float y = a[row[q] * N + row[r2] % N];
-        const float dx = scale * ((1.f - y) - (1.f + (pos_weight - 1.f) * y) * sigmoid(-x));
-        for (int64_t l = 0; l < L; ++l) dz[q * L + l] += dx * zs[r2 * L + l], dz[r2 * L + l] += dx * zs[q * L + l];
-      }
-    }
+    for_present_pairs(g, [&](int64_t q, int64_t r) {
+      float x = 0.f;
+      for (int64_t l = 0; l < L; ++l) x += zs[q * L + l] * zs[r * L + l];
+      const float y = a[row[q] * N + row[r] % N];
+      const float dx = scale * ((1.f - y) - (1.f + (pos_weight - 1.f) * y) * sigmoid(-x));
+      for (int64_t l = 0; l < L; ++l) dz[q * L + l] += dx * zs[r * L + l], dz[r * L + l] += dx * zs[q * L + l];
+    });
     // z = mu + eps exp(lv / 2) m; KL; the clamp of logvar
     const float* os = o.data_ptr<float>();
     const float* lvs = lv.data_ptr<float>();
@@ -1021,13 +1017,13 @@ std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad
   apply_mask(g, d_o);
   Tensor none;
   grads[3] = d_o.narrow(1, 0, L).sum(0), grads[5] = d_o.narrow(1, L, L).sum(0);
-  Tensor d_p1 = propagate_backward(g, rg, d_o, h0, 1.f, none);
+  Tensor d_p1 = propagate_backward(g, d_o, Tensor(), 1.f, none);
   Tensor g_w = at::mm(d_p1.t(), h0);
   grads[2] = g_w.narrow(0, 0, L), grads[4] = g_w.narrow(0, L, L);
   Tensor d_h0 = at::mm(d_p1, torch::cat({p[2], p[4]}));
   relu_grad_(d_h0, h0);
   grads[1] = d_h0.sum(0);
-  Tensor d_p0 = propagate_backward(g, rg, d_h0, h0, 1.f, none);
+  Tensor d_p0 = propagate_backward(g, d_h0, Tensor(), 1.f, none);
   grads[0] = at::mm(d_p0.t(), f);
   for (auto& x : grads) x = x.contiguous();
   return grads;
