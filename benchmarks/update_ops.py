@@ -4,6 +4,8 @@ PYTHONPATH:
 
     python benchmarks/update_ops.py gcn-gat-d3qn cgrl
     python benchmarks/update_ops.py gcn-gat-d3qn --profile 50    # where the time goes (self CPU)
+    python benchmarks/update_ops.py gcn-gat-d3qn cgrl --greedy    # a batch-of-one greedy forward, fused and pure
+    python benchmarks/update_ops.py --matmul                     # MKL's rate on the update's product shapes
 
 Counts, not times (torch.profiler's aten:: events, nested ones included, so a composite op
 counts with its parts): they do not depend on the machine or its load, and a lever that
@@ -12,6 +14,7 @@ random-policy transitions of the bundled left task, --cache); batch 64, after 5 
 """
 
 import argparse
+import time
 
 import torch
 import torch.nn.functional as F
@@ -28,14 +31,22 @@ def aten_ops(fn):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("models", nargs="+")
+    parser.add_argument("models", nargs="*")
     parser.add_argument("--cache", default="/tmp/cgrl-sumo-learner-ab.pkl")
     parser.add_argument("--profile", type=int, default=0, metavar="UPDATES",
                         help="instead of the counts, torch.profiler's self-time table over this many updates")
     parser.add_argument("--rows", type=int, default=25, help="rows of the --profile table")
+    parser.add_argument("--greedy", action="store_true", help="instead: us per greedy_action, fused and pure, in one process")
+    parser.add_argument("--matmul", action="store_true", help="instead: us and GFLOP/s of (M, 64) x (64, 128) products")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.matmul:
+        return matmul_rates()
     transitions = recorded_transitions(args.cache)
+    if args.greedy:
+        for name in args.models:
+            greedy_times(name, transitions)
+        return
     if args.profile:
         for name in args.models:
             profile_updates(name, transitions, args.profile, args.rows)
@@ -83,6 +94,34 @@ def update_ops(name: str, transitions: list) -> dict[str, int]:
     clip = getattr(learner.optimizer, "clip_grad_norm", None) or (lambda norm: torch.nn.utils.clip_grad_norm_(params, norm))
     _, counts["step"] = aten_ops(lambda: (clip(10.0), learner.optimizer.step()))
     return counts
+
+
+def _per_call_us(fn, calls: int, warmup: int = 20) -> float:
+    for _ in range(warmup):
+        fn()
+    start = time.perf_counter()
+    for _ in range(calls):
+        fn()
+    return (time.perf_counter() - start) / calls * 1e6
+
+
+def matmul_rates() -> None:
+    """The (M, 64) x (64, 128) product of a GATv2 layer's W_l | W_r at M rows, into a preallocated output."""
+    for rows in (1, 16, 64, 200, 400, 800):
+        x, w, out = torch.randn(rows, 64), torch.randn(128, 64), torch.empty(rows, 128)
+        us = _per_call_us(lambda: torch.mm(x, w.t(), out=out), 1000, 50)  # noqa: B023
+        print(f"M = {rows:4d}: {us:7.1f} us, {2 * rows * 64 * 128 / us / 1e3:5.1f} GFLOP/s", flush=True)
+
+
+def greedy_times(name: str, transitions: list) -> None:
+    """us per QNetwork.greedy_action on 300 recorded observations, the fused kernel against the pure layers."""
+    learner = filled_learner(name, transitions)
+    net, observations = learner.q_online, [t[0] for t in transitions[:300]]
+    for fused in (True, False):
+        net.fused = fused
+        us = _per_call_us(lambda: [net.greedy_action(o) for o in observations], 3, 1) / len(observations)
+        print(f"{name} greedy_action, {'fused' if fused else 'pure'}: {us:.0f} us", flush=True)
+    net.fused = True
 
 
 def profile_updates(name: str, transitions: list, updates: int, rows: int) -> None:
