@@ -19,5 +19,5 @@
     <!-- Paper eq. 4-8, all weights 1 -->
     <reward collision_reward="-2.0" speed_range="7 9" speed_reward_range="0 1" arrived_reward="1.0"
             w_collision="1.0" w_high_speed="1.0" w_task="1.0" w_on_road="1.0"/>
-    <graph rows="15" dx="10.0" dy="30.0" frame="ego" map_features="true"/>
+    <graph rows="15" dx="10.0" dy="30.0" frame="ego" map_features="true" accelerations="true"/>
 </scenario>

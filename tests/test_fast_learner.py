@@ -23,7 +23,8 @@ def transitions():
     the trainer adds (obs, action, reward, next_obs, terminated, truncated)."""
     import cgrl_sumo
 
-    env = cgrl_sumo.make_env(scenario="left", graph__frame="absolute", graph__map_features=False)  # the 7 columns the reference knows
+    env = cgrl_sumo.make_env(scenario="left", graph__frame="absolute", graph__map_features=False,
+                             graph__accelerations=False)  # the 7 columns the reference knows
     policy, rng = make_policy("random"), np.random.default_rng(0)
     steps = []
     try:

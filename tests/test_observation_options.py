@@ -82,7 +82,8 @@ def test_sumo_reports_each_hvs_turn_from_its_route():
     from cgrl_sumo.mdp.env import make_env
     from cgrl_sumo.sim.network import route_turns
 
-    env = make_env(backend="sumo", scenario="left", graph__intentions=True, graph__map_features=True)
+    env = make_env(backend="sumo", scenario="left", graph__intentions=True, graph__map_features=True,
+                   graph__accelerations=False)
     try:
         assert env.observation_space["features"].shape == (15, 13)
         turns = route_turns(env.scenario.net_file, env.scenario.junction)

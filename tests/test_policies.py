@@ -15,7 +15,8 @@ SEEDS = [eval_episode_seed(0, i) for i in range(60)]
 
 def test_gap_acceptance_reads_only_the_observation():
     """Built from the scenario's map; deciding needs nothing but the observation dict."""
-    scenario = load_scenario("left").with_overrides(graph__frame="absolute", graph__map_features=False)  # the paper's 7 columns
+    scenario = load_scenario("left").with_overrides(graph__frame="absolute", graph__map_features=False,
+                                                    graph__accelerations=False)  # the paper's 7 columns
     gap = GapAcceptance(scenario)
     features = np.zeros((15, 7), dtype=np.float32)
     features[0] = [1, 0.02, -0.3, 0, 0.45, 0, 1]  # ego on the south arm, 9 m/s north

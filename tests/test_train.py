@@ -290,19 +290,19 @@ def test_a_run_keeps_its_observation_when_the_bundled_scenario_changes(tmp_path,
     columns they trained on, not on today's XML."""
     config = make_train_config("gcn-dqn", {"episodes": 2, "out": str(tmp_path), "scenario": "right"},
                                {"learner.learning_starts": 4, "learner.batch_size": 4})
-    trainer = Trainer.create(config, {"graph__frame": "absolute", "graph__map_features": "false"}, progress=False)
+    trainer = Trainer.create(config, {"graph__frame": "absolute", "graph__map_features": "false", "graph__accelerations": "false"}, progress=False)
     trainer.run()
     path = trainer.run_dir / "config.json"
     saved = json.loads(path.read_text())
     saved["scenario_overrides"] = {}  # as written then: the bundled XML had no such fields
-    for field in ("frame", "map_features", "conflict_scale", "intentions", "conflict_radius"):
+    for field in ("frame", "map_features", "conflict_scale", "intentions", "conflict_radius", "accelerations", "accel_scale"):
         del saved["scenario"]["graph"][field]
     path.write_text(json.dumps(saved))
     from cgrl_sumo.learn.runs import run_scenario
     from cgrl_sumo.mdp.graph import feature_names
     from cgrl_sumo.sim.scenario import load_scenario
 
-    assert len(feature_names(load_scenario("right").graph)) == 10  # today's bundled observation
+    assert len(feature_names(load_scenario("right").graph)) == 11  # today's bundled observation
     assert len(feature_names(run_scenario(saved).graph)) == 7  # the run's own
     done = cli("evaluate", str(trainer.run_dir), "--episodes", "2", "--json")
     assert done.returncode == 0, done.stderr

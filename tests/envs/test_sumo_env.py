@@ -23,7 +23,7 @@ def test_registered_with_gymnasium():
     env = gymnasium.make(cgrl_sumo.ENV_ID, scenario="right")
     try:
         obs, info = env.reset(seed=3)
-        assert obs["features"].shape == (15, 10) and env.action_space.n == 3  # the bundled tasks: 7 + map features
+        assert obs["features"].shape == (15, 11) and env.action_space.n == 3  # the bundled tasks: 7 + map features + accel
         obs, reward, terminated, truncated, info = env.step(0)
         assert set(info["reward_terms"]) == {"collision", "high_speed", "on_road", "task"}
         for key in ("crashed", "arrived", "on_road", "speed"):
