@@ -56,6 +56,51 @@ def test_same_seed_same_trajectory(make):
     assert not np.array_equal(first[0], other[0])
 
 
+def _episodes(env, seeds):
+    """Every observation, reward and flag of one random-action episode per seed."""
+    episodes = {}
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        record, done = [obs["features"].copy(), obs["adjacency"].copy()], False
+        actions = iter(np.random.default_rng(seed).integers(0, 3, 13))
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(int(next(actions)))
+            record += [obs["features"].copy(), obs["adjacency"].copy(), (reward, info["crashed"], info["arrived"])]
+            done = terminated or truncated
+        episodes[seed] = record
+    return episodes
+
+
+@pytest.mark.parametrize("scenario,demand", [("left", "flow"), ("straight", "flow"), ("right", "keep")])
+def test_a_reset_from_the_saved_state_gives_the_episodes_of_a_reload(make, scenario, demand):
+    """Resets restore the time-0 state instead of reloading SUMO; the episodes are bitwise
+    those of a reload with each episode's seed, in any order (SUMO's own RNG, which a
+    reload reseeds and a restore does not, decides nothing in them)."""
+    env = make(scenario=scenario, traffic__demand=demand)
+    assert env.backend.fast_reset
+    seeds = list(range(100, 120))
+    restored = _episodes(env, seeds[::-1])
+    assert env.backend._state_file.exists()
+    env.backend.fast_reset = False  # simulation.load(seed) at every reset, as before
+    reloaded = _episodes(env, seeds)
+    for seed in seeds:
+        a, b = restored[seed], reloaded[seed]
+        assert len(a) == len(b), seed
+        assert all(np.array_equal(x, y) for x, y in zip(a, b)), seed
+    if demand == "flow":  # collisions and arrivals are among the compared episodes
+        flags = [step[1:] for record in reloaded.values() for step in record[4::3]]
+        assert any(crashed for crashed, _ in flags) and any(arrived for _, arrived in flags)
+
+
+def test_hvs_drawn_speeds_reload_at_each_reset(make):
+    """With speed_dev > 0 SUMO draws each HV's speed factor from its RNG, which only a
+    reload seeds: those scenarios keep reloading, and a seed still gives its episode."""
+    env = make(scenario="left", traffic__speed_dev=0.1)
+    assert not env.backend.fast_reset
+    first, second = _episodes(env, [7])[7], _episodes(env, [8, 7])[7]
+    assert len(first) == len(second) and all(np.array_equal(x, y) for x, y in zip(first, second))
+
+
 def test_fifteen_hvs_and_observation_contents(make):
     env = make(scenario="straight", traffic__demand="keep")
     present = []

@@ -62,7 +62,16 @@ def _sumo_module(traci: bool):
 
 
 class SumoBackend:
-    """One SUMO simulation of a scenario, restarted at every reset with the episode seed."""
+    """One SUMO simulation of a scenario, restarted at every reset with the episode seed.
+
+    A reset restores the state saved right after the first load (``simulation.loadState``)
+    instead of reloading the net and routes: ``simulation.load`` re-registers every SUMO
+    option and re-parses both files, most of a reset's time. The two give the same episodes
+    as long as nothing SUMO draws at random matters, which holds unless the HVs' speed
+    factors are drawn (``traffic.speed_dev`` > 0, seeded by ``--seed`` at a load): those
+    scenarios reload at every reset (``fast_reset`` says which; tests/envs/test_sumo_env.py
+    checks the episodes equal bitwise).
+    """
 
     name = "sumo"
 
@@ -85,6 +94,8 @@ class SumoBackend:
         self._remove_dir = weakref.finalize(self, shutil.rmtree, self._dir, ignore_errors=True)
         self._routes_file = self._dir / "traffic.rou.xml"
         self._write_routes()
+        self._state_file = self._dir / "start.xml"  # the simulation at time 0, empty
+        self.fast_reset = scenario.traffic.speed_dev == 0
         self._started = False
         self.closed = False
         if not self.traci:
@@ -188,6 +199,10 @@ class SumoBackend:
             except Exception as error:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
+            if self.fast_reset:
+                self.sumo.simulation.saveState(str(self._state_file))
+        elif self.fast_reset:
+            self.sumo.simulation.loadState(str(self._state_file))
         else:
             self.sumo.load(self._options(seed))
 
