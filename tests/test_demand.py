@@ -40,6 +40,26 @@ def test_the_cap_drops_arrivals():
         assert len(demand.arrivals(rng, DT, in_scene=1)) <= 2
 
 
+def test_arrivals_draw_what_the_array_form_draws():
+    """arrivals() runs every simulation step on plain floats; it must take the same draws and
+    give the same HVs as the one-line numpy form it replaced (the episodes depend on it)."""
+    demand = Demand(TrafficConfig(hv_count=3, main_rate=2.0, minor_rate=0.5), NET)
+    mine, theirs = np.random.default_rng(5), np.random.default_rng(5)
+    total = 0
+    for step in range(5_000):
+        in_scene = step % 5  # the cap binds at 3 and 4
+        got = demand.arrivals(mine, DT, in_scene)
+        expected = []
+        if demand.traffic.hv_count - in_scene > 0:
+            hits = np.flatnonzero(theirs.random(len(demand.entries)) < demand.rates * DT)
+            if hits.size > demand.traffic.hv_count - in_scene:
+                hits = theirs.permutation(hits)[: demand.traffic.hv_count - in_scene]
+            expected = [(demand.entries[i], demand.random_exit(demand.entries[i], theirs)) for i in hits]
+        assert got == expected
+        total += len(got)
+    assert total > 1_000 and mine.random() == theirs.random()
+
+
 def test_initial_placement_is_the_free_flow_steady_state():
     traffic = TrafficConfig(hv_count=100, main_rate=0.2, minor_rate=0.1, arm_rates=("s_in=0",))
     demand = Demand(traffic, NET)

@@ -62,6 +62,7 @@ class Demand:
         self.entries = net.entries
         self.rates = np.array([entry_rate(net, e, traffic) for e in net.entries])  # (E,) [veh/s]
         self.exits = {e: net.exits_of(e) for e in net.entries}
+        self._chances: tuple[float, list[float]] = (np.nan, [])  # (dt, rate * dt per entry), for arrivals()
 
     def exit_inflow(self, exit: str) -> float:
         """[veh/s] into an exit edge: each entry's rate split evenly over its exits."""
@@ -82,9 +83,16 @@ class Demand:
         if self.traffic.demand == "keep":
             picks = rng.integers(len(self.entries), size=room)
             return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in picks]
-        hits = np.flatnonzero(rng.random(len(self.entries)) < self.rates * dt)  # one trial per arm
-        if hits.size > room:
-            hits = rng.permutation(hits)[:room]
+        # One trial per arm, every simulation step: plain floats, as numpy's per-call cost
+        # on 4 values is most of a step's Python (the draws are the same either way).
+        if self._chances[0] != dt:
+            self._chances = (dt, (self.rates * dt).tolist())
+        draws = rng.random(len(self.entries)).tolist()
+        hits = [i for i, (u, chance) in enumerate(zip(draws, self._chances[1])) if u < chance]
+        if not hits:
+            return []
+        if len(hits) > room:
+            hits = rng.permutation(np.array(hits))[:room].tolist()
         return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in hits]
 
     def initial(self, rng: np.random.Generator) -> list[Placement]:
