@@ -82,3 +82,17 @@ def test_radius_rule_sees_crossing_traffic_the_paper_box_misses():
     assert (radius.adjacency == radius.adjacency.T).all() and not radius.adjacency.diagonal().any()
     with pytest.raises(ValueError, match="rule"):
         GraphConfig(rule="knn")
+
+
+def test_the_clip_and_scale_helpers_round_as_numpy_does():
+    """build_graph clips with ufuncs and scales the ego's row in Python floats (numpy's
+    wrappers cost more than the work on one graph); the values must be np.clip's bitwise."""
+    from cgrl_sumo.mdp.graph import _clip, _scale, _scale_one
+
+    values = np.concatenate([np.random.default_rng(0).normal(0, 80, 5000), [np.nan, np.inf, -np.inf, -100.0, 100.0, 0.0]])
+    assert np.array_equal(_clip(values), np.clip(values, -1.0, 1.0), equal_nan=True)
+    assert np.array_equal(_clip(values / 50, 0.0, 1.0), np.clip(values / 50, 0.0, 1.0), equal_nan=True)
+    for bounds in ((-100.0, 100.0), (-20.0, 20.0)):
+        expected = np.clip(2.0 * (values[:-6] - bounds[0]) / (bounds[1] - bounds[0]) - 1.0, -1.0, 1.0)
+        assert np.array_equal(_scale(values[:-6], bounds), expected)
+        assert all(_scale_one(v, bounds) == e for v, e in zip(values[:-6], expected))

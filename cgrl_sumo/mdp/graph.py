@@ -60,7 +60,7 @@ class EgoPath:
     def project(self, x: float, y: float) -> tuple[float, np.ndarray]:
         """Arc length of a point's projection on the path, and the segment's direction there."""
         lengths2 = self.lengths**2
-        along = np.clip(((np.array([x, y]) - self.start) * self.segments).sum(axis=1) / lengths2, 0.0, 1.0)  # (S,)
+        along = _clip(((np.array([x, y]) - self.start) * self.segments).sum(axis=1) / lengths2, 0.0, 1.0)  # (S,)
         foot = self.start + along[:, None] * self.segments
         k = int(np.argmin(np.hypot(*(foot - [x, y]).T)))
         return float(self.arc[k] + along[k] * self.lengths[k]), self.segments[k]
@@ -106,14 +106,26 @@ def needs_road(graph: GraphConfig) -> bool:
     return graph.map_features or graph.rule == "conflict"
 
 
+def _clip(values, low: float = -1.0, high: float = 1.0):
+    """``np.clip``'s values (NaN kept) without its Python wrapper, which costs more than the
+    clip itself on the few values of one graph (build_graph runs at every decision)."""
+    return np.minimum(np.maximum(values, low), high)
+
+
 def _scale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     low, high = bounds
-    return np.clip(2.0 * (values - low) / (high - low) - 1.0, -1.0, 1.0)
+    return _clip(2.0 * (values - low) / (high - low) - 1.0)
+
+
+def _scale_one(value: float, bounds: tuple[float, float]) -> float:
+    """:func:`_scale` of one number, in Python floats (the same IEEE operations)."""
+    low, high = bounds
+    return min(max(2.0 * (float(value) - low) / (high - low) - 1.0, -1.0), 1.0)
 
 
 def _scale_offset(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
     low, high = bounds
-    return np.clip(2.0 * values / (high - low), -1.0, 1.0)
+    return _clip(2.0 * values / (high - low))
 
 
 def unscale(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
@@ -154,7 +166,8 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     features = np.zeros((N, len(feature_names(graph))), dtype=np.float32)
     features[:n, 0] = 1.0
     if graph.frame == "ego":
-        features[0, 1:5] = _scale(x[0], env.x_range), _scale(y[0], env.y_range), _scale(vx[0], env.v_range), _scale(vy[0], env.v_range)
+        ranges = (env.x_range, env.y_range, env.v_range, env.v_range)
+        features[0, 1:5] = [_scale_one(value, bounds) for value, bounds in zip((x[0], y[0], vx[0], vy[0]), ranges)]
         features[1:n, 1] = _scale_offset(x[1:] - x[0], env.x_range)
         features[1:n, 2] = _scale_offset(y[1:] - y[0], env.y_range)
         features[1:n, 3] = _scale_offset(vx[1:] - vx[0], env.v_range)
@@ -179,7 +192,7 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     if graph.accelerations:
         if vehicles.accel is None:
             raise ValueError("graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)")
-        features[:n, column] = np.clip(vehicles.accel[rows] / graph.accel_scale, -1.0, 1.0)
+        features[:n, column] = _clip(vehicles.accel[rows] / graph.accel_scale)
 
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
@@ -216,11 +229,11 @@ def _conflict_edges(vehicles: Vehicles, rows: np.ndarray, road: Road, radius: fl
 def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray, path: EgoPath, scale: float) -> None:
     """Fills (n, 3) [crosses, to_conflict, ego_to_conflict] (see GraphConfig.map_features)."""
     ego_arc, _ = path.project(x[0], y[0])
-    out[0, 1] = np.clip((path.stop_line - ego_arc) / scale, -1.0, 1.0)  # the ego: its distance to the stop line
+    out[0, 1] = min(max((path.stop_line - ego_arc) / scale, -1.0), 1.0)  # the ego: its distance to the stop line
     if x.size == 1:
         return
     distance, arc = path.crossings(x[1:], y[1:], heading[1:])
     crosses = np.isfinite(distance) & (distance < 2.0 * scale)
     out[1:, 0] = crosses
-    out[1:, 1] = np.where(crosses, np.clip(np.nan_to_num(distance) / scale, -1.0, 1.0), 0.0)
-    out[1:, 2] = np.where(crosses, np.clip((np.nan_to_num(arc) - ego_arc) / scale, -1.0, 1.0), 0.0)
+    out[1:, 1] = np.where(crosses, _clip(distance / scale), 0.0)  # NaN where it does not cross, not taken
+    out[1:, 2] = np.where(crosses, _clip((arc - ego_arc) / scale), 0.0)
