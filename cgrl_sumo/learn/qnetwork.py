@@ -103,6 +103,15 @@ class QOutputs(NamedTuple):
     causal: CausalOutputs | None  # None for the six baselines
 
 
+class FusedInputs(NamedTuple):
+    """What the fused ops read besides the graphs (:meth:`QNetwork.fused_inputs`)."""
+
+    config: list[float]  # qnet_forward's cfg
+    parameters: list[Tensor]  # the encoder's and head's, in its order
+    vgae_config: list[float] | None  # vgae_forward's vcfg (CGRL)
+    vgae_parameters: list[Tensor] | None
+
+
 class QHead(nn.Module):
     """Two fully connected layers with ReLU, then a plain or dueling head (paper eq. 14).
 
@@ -154,6 +163,7 @@ class QNetwork(nn.Module):
             self.vgae = CausalVGAE(in_features, causal or CausalConfig())
         self.encoder = GraphEncoder(config, in_features)
         self.head = QHead(config, n_actions)
+        self._fused_cache: FusedInputs | None = None
 
     fused = True  # run the encoder and head as one C++ op when the kernel is built and x is float32 (fused.py)
 
@@ -170,14 +180,34 @@ class QNetwork(nn.Module):
         sampling = self.training if sample is None else bool(sample)
         if self.vgae is not None and not sampling and not torch.is_grad_enabled() and self._fused_causal(features, objective=False):
             # CGRL outside autograd (the target's and the greedy forwards): A_c and Q, two kernel calls
-            a_c = fused_causal_adjacency(self.vgae.fused_config(), features, adjacency.to(features.dtype),
-                                         self.vgae.fused_parameters())
-            return fused_q(self.fused_config(), features, a_c, self.fused_parameters())
+            inputs = self.fused_inputs()
+            a_c = fused_causal_adjacency(inputs.vgae_config, features, adjacency.to(features.dtype), inputs.vgae_parameters)
+            return fused_q(inputs.config, features, a_c, inputs.parameters)
         return self.forward_with_causal(features, adjacency, sample).q
 
     def fused_parameters(self) -> list[Tensor]:
         """The encoder's and the head's parameters in the order of ``fused.cpp``'s ``qnet_forward``."""
         return self.encoder.fused_parameters() + self.head.fused_parameters()
+
+    def fused_inputs(self) -> FusedInputs:
+        """The fused ops' scalars and parameter lists, built once: rebuilding them took a
+        quarter of a batch-of-one greedy forward (28 module lookups and lists per call). The
+        lists hold the modules' own Parameter objects, which the optimiser updates in place;
+        a conversion (``.to``, ``.double``) or ``load_state_dict`` rebuilds them."""
+        if self._fused_cache is None:
+            vgae = self.vgae if self.vgae is not None and self.vgae.gate is not None else None  # the gate masks run fused
+            self._fused_cache = FusedInputs(self.fused_config(), self.fused_parameters(),
+                                            vgae.fused_config() if vgae is not None else None,
+                                            vgae.fused_parameters() if vgae is not None else None)
+        return self._fused_cache
+
+    def _apply(self, fn, *args, **kwargs):
+        self._fused_cache = None
+        return super()._apply(fn, *args, **kwargs)
+
+    def load_state_dict(self, *args, **kwargs):
+        self._fused_cache = None
+        return super().load_state_dict(*args, **kwargs)
 
     def _fusable(self, features: Tensor) -> bool:
         """Whether the encoder and head may run as the fused op on these features."""
@@ -203,9 +233,9 @@ class QNetwork(nn.Module):
         B, N = features.shape[:2]
         noise, uniforms = self.vgae.draws(B, rows or N)
         adjacency = adjacency.to(features.dtype)
-        a_c, objective, terms = FusedCausalVGAE.apply(self.vgae.fused_config(), features, adjacency, noise, uniforms,
-                                                      *self.vgae.fused_parameters())
-        q = fused_q(self.fused_config(), features, a_c, self.fused_parameters())
+        inputs = self.fused_inputs()
+        a_c, objective, terms = FusedCausalVGAE.apply(inputs.vgae_config, features, adjacency, noise, uniforms, *inputs.vgae_parameters)
+        q = fused_q(inputs.config, features, a_c, inputs.parameters)
         vgae, sparsity, spread = terms.tolist()
         return q, objective, {"sparsity": sparsity, "vgae": vgae, "spread": spread}
 
@@ -232,7 +262,8 @@ class QNetwork(nn.Module):
             causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample, rows=rows)
             adjacency = causal.causal_adjacency
         if self._fusable(features):  # the same maths as below, one op (fused.cpp), which reads presence itself
-            return QOutputs(fused_q(self.fused_config(), features, adjacency.to(features.dtype), self.fused_parameters()), causal)
+            inputs = self.fused_inputs()
+            return QOutputs(fused_q(inputs.config, features, adjacency.to(features.dtype), inputs.parameters), causal)
         mask = features[..., 0] > 0.5 if causal is None else causal.mask
         nodes = self.encoder(features, adjacency, mask, weighted=self.vgae is not None)  # (B, N, H)
         embedding = masked_mean(nodes, mask)  # (B, H)

@@ -187,3 +187,23 @@ def test_fused_forward_without_backward_frees_its_outputs(causal):
         assert all(ref() is None for ref in refs)
     finally:
         gc.enable()
+
+
+@pytest.mark.parametrize("causal", [False, True])
+def test_the_fused_inputs_follow_new_parameters(causal):
+    """The fused ops' parameter lists are built once; a load_state_dict that assigns new
+    Parameter objects (or a dtype round trip) must not leave the kernel reading the old ones."""
+    torch.manual_seed(11)
+    net = QNetwork(ModelConfig(encoder="gcn-gat", dueling=True, causal=causal), CausalConfig() if causal else None).eval()
+    other = QNetwork(ModelConfig(encoder="gcn-gat", dueling=True, causal=causal), CausalConfig() if causal else None).eval()
+    features, adjacency = graphs(seed=12)
+    with torch.no_grad():
+        net(features, adjacency)  # the lists built
+        net.load_state_dict(other.state_dict(), assign=True)
+        torch.testing.assert_close(net(features, adjacency), other(features, adjacency), rtol=0, atol=0)
+        net.double().float()
+        with torch.no_grad():
+            for p in other.parameters():
+                p.mul_(0.5)
+        net.load_state_dict(other.state_dict())
+        torch.testing.assert_close(net(features, adjacency), other(features, adjacency), rtol=0, atol=0)
