@@ -161,7 +161,7 @@ def cmd_bench(args) -> int:
                 f"env: {result['env_steps_per_s']:.0f} decision steps/s over {result['decision_steps']} steps; "
                 f"raw {'SUMO' if args.backend == 'sumo' else args.backend}: {result['raw_sim_steps_per_s']:.0f} sim steps/s "
                 f"({result['raw_decision_steps_per_s']:.0f} decisions/s, {result['sim_steps_per_decision']} sim steps each); "
-                f"env cost / raw cost = {result['env_over_raw']:.2f}"
+                f"env cost / raw cost = {result['env_over_raw']:.2f}; a reset {result['reset_ms']:.1f} ms"
             )
         return 0
     if args.what == "cell":

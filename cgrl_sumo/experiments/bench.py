@@ -37,8 +37,11 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
     substeps = env.scenario.env.substeps
     backend_sim = env.backend
     start = time.perf_counter()
+    reset_time = 0.0
     for backend_seed, length in episodes:
+        before = time.perf_counter()
         backend_sim.reset(backend_seed)
+        reset_time += time.perf_counter() - before
         backend_sim.simulate_raw(length * substeps)
     raw_time = time.perf_counter() - start
     env.close()
@@ -53,6 +56,7 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
         "raw_decision_steps_per_s": done_steps / raw_time,
         "sim_steps_per_decision": substeps,
         "env_over_raw": env_time / raw_time,
+        "reset_ms": reset_time / len(episodes) * 1e3,  # the backend's reset alone (restart, warm-up, the ego's entry)
     }
 
 
