@@ -376,3 +376,39 @@ def test_flat_adam_clips_as_clip_grad_norm():
         torch.testing.assert_close(norm, expected)
         for p, q in zip(ours.parameters(), theirs.parameters()):
             torch.testing.assert_close(p.grad, q.grad)
+
+
+@pytest.mark.parametrize("prioritized", [False, True])
+@pytest.mark.parametrize("encoder,dueling", [("gcn-gat", True), ("gcn", False)])
+def test_a_baseline_update_without_autograd_is_the_autograd_update(prioritized, encoder, dueling):
+    """A baseline on the fused kernel updates with dL/dQ written out and no autograd; its
+    losses, parameters, Adam moments and priorities after several updates are bitwise those
+    of loss.backward() through the fused op (batch 64: every scale a power of two)."""
+    from cgrl_sumo.learn.nn.fused import fused_kernel
+
+    if fused_kernel() is None:
+        pytest.skip("the fused kernel could not be built here")
+    config = LearnerConfig(prioritized=prioritized, n_step=1, learning_starts=0, batch_size=64, max_grad_norm=10.0)
+    learners = []
+    for by_hand in (True, False):
+        torch.manual_seed(3)
+        learner = DQNLearner(ModelConfig(encoder=encoder, dueling=dueling), config, CausalConfig(), N)
+        rng = np.random.default_rng(4)
+        for k in range(200):
+            learner.buffer.add(graph(int(rng.integers(1, 7)), rng), k % 3, float(rng.normal()), graph(int(rng.integers(1, 7)), rng),
+                               bool(k % 9 == 0), 0.95)
+        if not by_hand:
+            learner._by_hand = lambda batch: False
+        learners.append(learner)
+    mine, autograd = learners
+    assert mine._by_hand(mine._sample()) and not autograd._by_hand(autograd._sample())
+    for learner in learners:
+        learner.rng = np.random.default_rng(5)
+    for _ in range(6):
+        ours, theirs = mine.update(mine._sample()), autograd.update(autograd._sample())
+        assert ours.td_loss == theirs.td_loss and ours.loss == theirs.loss
+    for a, b in zip(mine.q_online.parameters(), autograd.q_online.parameters()):
+        assert torch.equal(a, b)
+    state_a, state_b = mine.optimizer.state_dict()["state"][0], autograd.optimizer.state_dict()["state"][0]
+    assert torch.equal(state_a["exp_avg"], state_b["exp_avg"]) and torch.equal(state_a["exp_avg_sq"], state_b["exp_avg_sq"])
+    assert np.array_equal(mine.buffer.priority[:200], autograd.buffer.priority[:200])

@@ -16,6 +16,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
+from cgrl_sumo.learn.nn.fused import fused_kernel
 from cgrl_sumo.learn.qnetwork import QNetwork
 
 
@@ -305,6 +306,11 @@ class DQNLearner:
                 next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
             else:  # DQN: max over the target network
                 next_action = next_q_target.argmax(1, keepdim=True)
+        if self._by_hand(batch):  # a baseline on the fused kernel: no autograd (the same gradients)
+            with torch.no_grad():
+                next_q = next_q_target.gather(1, next_action).squeeze(1)
+                td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16
+            return self._td_update_by_hand(batch, td_target)
         objective, causal_terms, causal = None, {}, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
         fused = fused_forward(batch.features, batch.adjacency, rows=rows) if fused_forward else None  # CGRL in one op, or None
@@ -337,10 +343,52 @@ class DQNLearner:
             torch.nn.utils.clip_grad_norm_([p for g in self.optimizer.param_groups for p in g["params"]], c.max_grad_norm)
         self.optimizer.step()
 
+        return self._finish_update(loss, td_loss, causal_terms)
+
+    def _finish_update(self, loss: Tensor, td_loss: Tensor, causal_terms: dict) -> UpdateStats:
+        c = self.config
         self.updates += 1
         if self.updates % c.target_update == 0:  # hard sync (Table II: every 5000)
             self.q_target.load_state_dict(self.q_online.state_dict())
         return UpdateStats(loss.item(), td_loss.item(), causal_terms)
+
+    def _by_hand(self, batch: ReplayBatch) -> bool:
+        """Whether the update may skip autograd: a baseline QNetwork (no VGAE) on the fused
+        kernel, with the flat optimiser."""
+        net = self.q_online
+        return (type(net) is QNetwork and net.vgae is None and isinstance(self.optimizer, FlatAdam)
+                and net._fusable(batch.features))
+
+    def _td_update_by_hand(self, batch: ReplayBatch, td_target: Tensor) -> UpdateStats:
+        """The TD update of a baseline without autograd, for the per-update cost of its graph
+        and engine: the fused forward keeps what its backward needs, dL/dQ is written out
+        (the MSE's 2 (Q(s,a) - y) / B on the taken actions, times the importance weights under
+        prioritized replay), and the kernel's parameter gradients are copied into the flat
+        gradient in one op. What ``loss.backward()`` through :class:`FusedQNetwork` computes,
+        bitwise for a power-of-two batch (tests/test_fast_learner.py, tests/test_learner.py)."""
+        c, kernel, inputs = self.config, fused_kernel(), self.q_online.fused_inputs()
+        adjacency = batch.adjacency.to(batch.features.dtype)
+        with torch.no_grad():
+            q, *saved = kernel.qnet_forward(inputs.config, batch.features, adjacency, inputs.parameters, True)
+            actions = batch.actions.unsqueeze(1)
+            q_taken = q.gather(1, actions).squeeze(1)
+            errors = q_taken - td_target
+            scale = 2.0 / errors.shape[0]
+            if batch.weights is None:
+                td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
+                grad_taken = errors * scale
+            else:  # prioritized replay, as in update()
+                td_loss = (batch.weights * errors.square()).mean()
+                grad_taken = batch.weights * scale * errors
+                self.buffer.update_priorities(batch.index, errors.numpy())
+            grad_q = torch.zeros_like(q).scatter_(1, actions, grad_taken.unsqueeze(1))
+            *grads, _ = kernel.qnet_backward(inputs.config, grad_q, saved, inputs.parameters, False)
+            self.optimizer.zero_grad()
+            torch._foreach_copy_([p.grad for p in inputs.parameters], grads)  # the flat gradient's views
+        if c.max_grad_norm > 0:
+            self.optimizer.clip_grad_norm(c.max_grad_norm)
+        self.optimizer.step()
+        return self._finish_update(td_loss, td_loss, {})
 
     # ------------------------------------------------------------------ checkpoints
 
