@@ -379,11 +379,12 @@ def test_flat_adam_clips_as_clip_grad_norm():
 
 
 @pytest.mark.parametrize("prioritized", [False, True])
-@pytest.mark.parametrize("encoder,dueling", [("gcn-gat", True), ("gcn", False)])
-def test_a_baseline_update_without_autograd_is_the_autograd_update(prioritized, encoder, dueling):
-    """A baseline on the fused kernel updates with dL/dQ written out and no autograd; its
-    losses, parameters, Adam moments and priorities after several updates are bitwise those
-    of loss.backward() through the fused op (batch 64: every scale a power of two)."""
+@pytest.mark.parametrize("encoder,dueling,causal", [("gcn-gat", True, False), ("gcn", False, False), ("gcn-gat", True, True)])
+def test_an_update_without_autograd_is_the_autograd_update(prioritized, encoder, dueling, causal):
+    """On the fused kernels the update writes dL/dQ out and runs no autograd (CGRL: A_c's
+    gradient and beta into the VGAE's backward); its losses, logged terms, parameters, Adam
+    moments and priorities after several updates are bitwise those of loss.backward()
+    through the fused ops (batch 64: every scale a power of two)."""
     from cgrl_sumo.learn.nn.fused import fused_kernel
 
     if fused_kernel() is None:
@@ -392,7 +393,7 @@ def test_a_baseline_update_without_autograd_is_the_autograd_update(prioritized, 
     learners = []
     for by_hand in (True, False):
         torch.manual_seed(3)
-        learner = DQNLearner(ModelConfig(encoder=encoder, dueling=dueling), config, CausalConfig(), N)
+        learner = DQNLearner(ModelConfig(encoder=encoder, dueling=dueling, causal=causal), config, CausalConfig(beta=0.3), N)
         rng = np.random.default_rng(4)
         for k in range(200):
             learner.buffer.add(graph(int(rng.integers(1, 7)), rng), k % 3, float(rng.normal()), graph(int(rng.integers(1, 7)), rng),
@@ -405,8 +406,11 @@ def test_a_baseline_update_without_autograd_is_the_autograd_update(prioritized, 
     for learner in learners:
         learner.rng = np.random.default_rng(5)
     for _ in range(6):
-        ours, theirs = mine.update(mine._sample()), autograd.update(autograd._sample())
-        assert ours.td_loss == theirs.td_loss and ours.loss == theirs.loss
+        draws = torch.get_rng_state()  # CGRL's samples: the same draws for both
+        ours = mine.update(mine._sample())
+        torch.set_rng_state(draws)
+        theirs = autograd.update(autograd._sample())
+        assert ours.td_loss == theirs.td_loss and ours.loss == theirs.loss and ours.causal == theirs.causal
     for a, b in zip(mine.q_online.parameters(), autograd.q_online.parameters()):
         assert torch.equal(a, b)
     state_a, state_b = mine.optimizer.state_dict()["state"][0], autograd.optimizer.state_dict()["state"][0]

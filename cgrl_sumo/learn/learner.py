@@ -306,7 +306,7 @@ class DQNLearner:
                 next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
             else:  # DQN: max over the target network
                 next_action = next_q_target.argmax(1, keepdim=True)
-        if self._by_hand(batch):  # a baseline on the fused kernel: no autograd (the same gradients)
+        if self._by_hand(batch):  # the fused kernels without autograd (the same gradients)
             with torch.no_grad():
                 next_q = next_q_target.gather(1, next_action).squeeze(1)
                 td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16
@@ -353,23 +353,32 @@ class DQNLearner:
         return UpdateStats(loss.item(), td_loss.item(), causal_terms)
 
     def _by_hand(self, batch: ReplayBatch) -> bool:
-        """Whether the update may skip autograd: a baseline QNetwork (no VGAE) on the fused
-        kernel, with the flat optimiser."""
+        """Whether the update may skip autograd: a QNetwork on the fused kernel (CGRL where its
+        training forward is fused: the gate mask, lambda_info 0), with the flat optimiser."""
         net = self.q_online
-        return (type(net) is QNetwork and net.vgae is None and isinstance(self.optimizer, FlatAdam)
-                and net._fusable(batch.features))
+        if type(net) is not QNetwork or not isinstance(self.optimizer, FlatAdam):
+            return False
+        return net._fusable(batch.features) if net.vgae is None else net._fused_causal(batch.features, objective=True)
 
     def _td_update_by_hand(self, batch: ReplayBatch, td_target: Tensor) -> UpdateStats:
-        """The TD update of a baseline without autograd, for the per-update cost of its graph
-        and engine: the fused forward keeps what its backward needs, dL/dQ is written out
-        (the MSE's 2 (Q(s,a) - y) / B on the taken actions, times the importance weights under
-        prioritized replay), and the kernel's parameter gradients are copied into the flat
-        gradient in one op. What ``loss.backward()`` through :class:`FusedQNetwork` computes,
-        bitwise for a power-of-two batch (tests/test_fast_learner.py, tests/test_learner.py)."""
-        c, kernel, inputs = self.config, fused_kernel(), self.q_online.fused_inputs()
-        adjacency = batch.adjacency.to(batch.features.dtype)
+        """The update without autograd, for the per-update cost of its graph and engine: the
+        fused forwards keep what their backwards need, dL/dQ is written out (the MSE's
+        2 (Q(s,a) - y) / B on the taken actions, times the importance weights under
+        prioritized replay), CGRL's A_c gradient from the Q-network's backward and beta (its
+        objective's weight) go to the VGAE's, and the kernels' parameter gradients are copied
+        into the flat gradient in one op. What ``loss.backward()`` through
+        :class:`FusedQNetwork` and :class:`FusedCausalVGAE` computes, bitwise for a
+        power-of-two batch (tests/test_fast_learner.py, tests/test_learner.py)."""
+        c, kernel, net = self.config, fused_kernel(), self.q_online
+        inputs = net.fused_inputs()
+        features, adjacency = batch.features, batch.adjacency.to(batch.features.dtype)
+        causal = net.vgae is not None
         with torch.no_grad():
-            q, *saved = kernel.qnet_forward(inputs.config, batch.features, adjacency, inputs.parameters, True)
+            if causal:  # CGRL: the gated VGAE and its objective, then Q on A_c (forward_with_objective's calls)
+                noise, uniforms = net.vgae.draws(features.shape[0], batch.rows or features.shape[1])
+                adjacency, objective, terms, *vgae_saved = kernel.vgae_forward(
+                    inputs.vgae_config, features, adjacency, inputs.vgae_parameters, noise, uniforms, True)
+            q, *saved = kernel.qnet_forward(inputs.config, features, adjacency, inputs.parameters, True)
             actions = batch.actions.unsqueeze(1)
             q_taken = q.gather(1, actions).squeeze(1)
             errors = q_taken - td_target
@@ -382,13 +391,23 @@ class DQNLearner:
                 grad_taken = batch.weights * scale * errors
                 self.buffer.update_priorities(batch.index, errors.numpy())
             grad_q = torch.zeros_like(q).scatter_(1, actions, grad_taken.unsqueeze(1))
-            *grads, _ = kernel.qnet_backward(inputs.config, grad_q, saved, inputs.parameters, False)
+            *grads, grad_ac = kernel.qnet_backward(inputs.config, grad_q, saved, inputs.parameters, causal)
             self.optimizer.zero_grad()
             torch._foreach_copy_([p.grad for p in inputs.parameters], grads)  # the flat gradient's views
+            loss, causal_terms = td_loss, {}
+            if causal:
+                beta = self.causal_config.beta
+                loss = td_loss + beta * objective
+                # autograd hands the objective d loss / d objective = beta as a float32 scalar
+                vgae_grads = kernel.vgae_backward(inputs.vgae_config, grad_ac, float(torch.tensor(beta, dtype=loss.dtype)),
+                                                  vgae_saved, inputs.vgae_parameters)
+                torch._foreach_copy_([p.grad for p in inputs.vgae_parameters], vgae_grads)
+                vgae, sparsity, spread = terms.tolist()
+                causal_terms = {"sparsity": sparsity, "vgae": vgae, "spread": spread}
         if c.max_grad_norm > 0:
             self.optimizer.clip_grad_norm(c.max_grad_norm)
         self.optimizer.step()
-        return self._finish_update(td_loss, td_loss, {})
+        return self._finish_update(loss, td_loss, causal_terms)
 
     # ------------------------------------------------------------------ checkpoints
 
