@@ -306,11 +306,10 @@ class DQNLearner:
                 next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
             else:  # DQN: max over the target network
                 next_action = next_q_target.argmax(1, keepdim=True)
-        if self._by_hand(batch):  # the fused kernels without autograd (the same gradients)
-            with torch.no_grad():
-                next_q = next_q_target.gather(1, next_action).squeeze(1)
-                td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16
-            return self._td_update_by_hand(batch, td_target)
+            next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
+            td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
+        if self._by_hand(batch):  # on the fused kernels: the same loss and gradients without autograd
+            return self._update_by_hand(batch, td_target)
         objective, causal_terms, causal = None, {}, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
         fused = fused_forward(batch.features, batch.adjacency, rows=rows) if fused_forward else None  # CGRL in one op, or None
@@ -318,10 +317,6 @@ class DQNLearner:
             q, objective, causal_terms = fused
         else:
             q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=rows)  # (B, A), CGRL's terms or None
-        with torch.no_grad():
-            next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
-            td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
-
         q_taken = q.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
         if batch.weights is None:
             td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
@@ -360,7 +355,7 @@ class DQNLearner:
             return False
         return net._fusable(batch.features) if net.vgae is None else net._fused_causal(batch.features, objective=True)
 
-    def _td_update_by_hand(self, batch: ReplayBatch, td_target: Tensor) -> UpdateStats:
+    def _update_by_hand(self, batch: ReplayBatch, td_target: Tensor) -> UpdateStats:
         """The update without autograd, for the per-update cost of its graph and engine: the
         fused forwards keep what their backwards need, dL/dQ is written out (the MSE's
         2 (Q(s,a) - y) / B on the taken actions, times the importance weights under
