@@ -208,14 +208,15 @@ def test_traci_path_gives_the_libsumo_trajectory(make):
 
     libsumo_env = make(scenario="left")
     actions = [1, 2, 0, 1, 1, 2, 0, 0, 1, 1, 1, 1, 1]
-    expected, rewards = _trajectory(libsumo_env, 5, actions)
+    expected = [_trajectory(libsumo_env, seed, actions) for seed in (5, 6)]  # the second from the saved state
     traci_env = IntersectionEnv(libsumo_env.scenario, backend=SumoBackend(libsumo_env.scenario, traci=True))
     try:
-        got, traci_rewards = _trajectory(traci_env, 5, actions)
+        got = [_trajectory(traci_env, seed, actions) for seed in (5, 6)]
     finally:
         traci_env.close()
-    assert rewards == traci_rewards
-    assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(expected, got))
+    for (features, rewards), (traci_features, traci_rewards) in zip(expected, got):
+        assert rewards == traci_rewards
+        assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(features, traci_features))
 
 
 def _features_trajectory(env, seed=3):
