@@ -17,8 +17,9 @@ from cgrl_sumo.learn.nn.layers import DenseGATv2Conv, attention_pairs
 B, N, F = 64, 15, 64
 
 
-def timed_us(fn, repeats: int = 100) -> float:
-    for _ in range(5):
+def timed_us(fn, repeats: int = 100, warmup: int = 5) -> float:
+    """us per call of ``fn`` over ``repeats`` calls, after ``warmup`` untimed ones."""
+    for _ in range(warmup):
         fn()
     start = time.perf_counter()
     for _ in range(repeats):

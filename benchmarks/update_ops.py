@@ -14,10 +14,10 @@ random-policy transitions of the bundled left task, --cache); batch 64, after 5 
 """
 
 import argparse
-import time
 
 import torch
 import torch.nn.functional as F
+from gatv2_layer import timed_us  # this folder
 from learner_ab import filled_learner, recorded_transitions  # this folder: the same recorded buffer
 from torch.profiler import ProfilerActivity, profile
 
@@ -96,20 +96,11 @@ def update_ops(name: str, transitions: list) -> dict[str, int]:
     return counts
 
 
-def _per_call_us(fn, calls: int, warmup: int = 20) -> float:
-    for _ in range(warmup):
-        fn()
-    start = time.perf_counter()
-    for _ in range(calls):
-        fn()
-    return (time.perf_counter() - start) / calls * 1e6
-
-
 def matmul_rates() -> None:
     """The (M, 64) x (64, 128) product of a GATv2 layer's W_l | W_r at M rows, into a preallocated output."""
     for rows in (1, 16, 64, 200, 400, 800):
         x, w, out = torch.randn(rows, 64), torch.randn(128, 64), torch.empty(rows, 128)
-        us = _per_call_us(lambda: torch.mm(x, w.t(), out=out), 1000, 50)  # noqa: B023
+        us = timed_us(lambda: torch.mm(x, w.t(), out=out), 1000, 50)  # noqa: B023
         print(f"M = {rows:4d}: {us:7.1f} us, {2 * rows * 64 * 128 / us / 1e3:5.1f} GFLOP/s", flush=True)
 
 
@@ -119,7 +110,7 @@ def greedy_times(name: str, transitions: list) -> None:
     net, observations = learner.q_online, [t[0] for t in transitions[:300]]
     for fused in (True, False):
         net.fused = fused
-        us = _per_call_us(lambda: [net.greedy_action(o) for o in observations], 3, 1) / len(observations)
+        us = timed_us(lambda: [net.greedy_action(o) for o in observations], 3, 1) / len(observations)
         print(f"{name} greedy_action, {'fused' if fused else 'pure'}: {us:.0f} us", flush=True)
     net.fused = True
 
