@@ -16,7 +16,6 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
-from cgrl_sumo.learn.nn.fused import fused_kernel
 from cgrl_sumo.learn.qnetwork import QNetwork
 
 
@@ -351,31 +350,21 @@ class DQNLearner:
         """Whether the update may skip autograd: a QNetwork on the fused kernel (CGRL where its
         training forward is fused: the gate mask, lambda_info 0), with the flat optimiser."""
         net = self.q_online
-        if type(net) is not QNetwork or not isinstance(self.optimizer, FlatAdam):
-            return False
-        return net._fusable(batch.features) if net.vgae is None else net._fused_causal(batch.features, objective=True)
+        return type(net) is QNetwork and isinstance(self.optimizer, FlatAdam) and net.fused_step_usable(batch.features)
 
     def _update_by_hand(self, batch: ReplayBatch, td_target: Tensor) -> UpdateStats:
         """The update without autograd, for the per-update cost of its graph and engine: the
-        fused forwards keep what their backwards need, dL/dQ is written out (the MSE's
-        2 (Q(s,a) - y) / B on the taken actions, times the importance weights under
-        prioritized replay), CGRL's A_c gradient from the Q-network's backward and beta (its
-        objective's weight) go to the VGAE's, and the kernels' parameter gradients are copied
-        into the flat gradient in one op. What ``loss.backward()`` through
-        :class:`FusedQNetwork` and :class:`FusedCausalVGAE` computes, bitwise for a
-        power-of-two batch (tests/test_fast_learner.py, tests/test_learner.py)."""
-        c, kernel, net = self.config, fused_kernel(), self.q_online
-        inputs = net.fused_inputs()
-        features, adjacency = batch.features, batch.adjacency.to(batch.features.dtype)
-        causal = net.vgae is not None
+        fused forward keeps what its backward needs (:meth:`QNetwork.fused_step_forward`),
+        dL/dQ is written out (the MSE's 2 (Q(s,a) - y) / B on the taken actions, times the
+        importance weights under prioritized replay), and the kernels write the parameters'
+        gradients into the flat gradient, CGRL's with its objective at weight beta. What
+        ``loss.backward()`` through :class:`FusedQNetwork` and :class:`FusedCausalVGAE`
+        computes, bitwise for a power-of-two batch (tests/test_learner.py)."""
+        c, net = self.config, self.q_online
         with torch.no_grad():
-            if causal:  # CGRL: the gated VGAE and its objective, then Q on A_c (forward_with_objective's calls)
-                noise, uniforms = net.vgae.draws(features.shape[0], batch.rows or features.shape[1])
-                adjacency, objective, terms, *vgae_saved = kernel.vgae_forward(
-                    inputs.vgae_config, features, adjacency, inputs.vgae_parameters, noise, uniforms, True)
-            q, *saved = kernel.qnet_forward(inputs.config, features, adjacency, inputs.parameters, True)
+            step = net.fused_step_forward(batch.features, batch.adjacency, rows=batch.rows)
             actions = batch.actions.unsqueeze(1)
-            q_taken = q.gather(1, actions).squeeze(1)
+            q_taken = step.q.gather(1, actions).squeeze(1)
             errors = q_taken - td_target
             scale = 2.0 / errors.shape[0]
             if batch.weights is None:
@@ -385,24 +374,18 @@ class DQNLearner:
                 td_loss = (batch.weights * errors.square()).mean()
                 grad_taken = batch.weights * scale * errors
                 self.buffer.update_priorities(batch.index, errors.numpy())
-            grad_q = torch.zeros_like(q).scatter_(1, actions, grad_taken.unsqueeze(1))
-            *grads, grad_ac = kernel.qnet_backward(inputs.config, grad_q, saved, inputs.parameters, causal)
-            self.optimizer.zero_grad()
-            torch._foreach_copy_([p.grad for p in inputs.parameters], grads)  # the flat gradient's views
-            loss, causal_terms = td_loss, {}
-            if causal:
+            grad_q = torch.zeros_like(step.q).scatter_(1, actions, grad_taken.unsqueeze(1))
+            loss, weight = td_loss, 0.0
+            if step.objective is not None:
                 beta = self.causal_config.beta
-                loss = td_loss + beta * objective
-                # autograd hands the objective d loss / d objective = beta as a float32 scalar
-                vgae_grads = kernel.vgae_backward(inputs.vgae_config, grad_ac, float(torch.tensor(beta, dtype=loss.dtype)),
-                                                  vgae_saved, inputs.vgae_parameters)
-                torch._foreach_copy_([p.grad for p in inputs.vgae_parameters], vgae_grads)
-                vgae, sparsity, spread = terms.tolist()
-                causal_terms = {"sparsity": sparsity, "vgae": vgae, "spread": spread}
+                loss = td_loss + beta * step.objective
+                weight = float(torch.tensor(beta, dtype=loss.dtype))  # autograd hands the objective beta as a float32 scalar
+            self.optimizer.zero_grad()
+            net.fused_step_backward(step, grad_q, weight)
         if c.max_grad_norm > 0:
             self.optimizer.clip_grad_norm(c.max_grad_norm)
         self.optimizer.step()
-        return self._finish_update(loss, td_loss, causal_terms)
+        return self._finish_update(loss, td_loss, step.terms)
 
     # ------------------------------------------------------------------ checkpoints
 

@@ -13,7 +13,7 @@ from torch import Tensor, nn
 
 from cgrl_sumo.config import CausalConfig, ModelConfig
 from cgrl_sumo.learn.causal.vgae import CausalOutputs, CausalVGAE
-from cgrl_sumo.learn.nn.fused import FusedCausalVGAE, fused_causal_adjacency, fused_q, fused_usable
+from cgrl_sumo.learn.nn.fused import FusedCausalVGAE, fused_causal_adjacency, fused_kernel, fused_q, fused_usable
 from cgrl_sumo.learn.nn.layers import (
     DenseGATv2Conv,
     DenseGCN2Conv,
@@ -110,6 +110,23 @@ class FusedInputs(NamedTuple):
     parameters: list[Tensor]  # the encoder's and head's, in its order
     vgae_config: list[float] | None  # vgae_forward's vcfg (CGRL)
     vgae_parameters: list[Tensor] | None
+
+
+def _logged_terms(terms: Tensor) -> dict[str, float]:
+    """vgae_forward's (vgae, sparsity, spread) as the learner logs them."""
+    vgae, sparsity, spread = terms.tolist()
+    return {"sparsity": sparsity, "vgae": vgae, "spread": spread}
+
+
+class FusedStep(NamedTuple):
+    """A training forward on the fused kernels outside autograd, with what its backward
+    needs (:meth:`QNetwork.fused_step_forward`)."""
+
+    q: Tensor  # (B, A)
+    saved: list  # qnet_forward's tensors for qnet_backward
+    objective: Tensor | None  # CGRL's causal objective (); None for the baselines
+    terms: dict[str, float]  # its logged terms (empty for the baselines)
+    vgae_saved: list | None  # vgae_forward's tensors for vgae_backward
 
 
 class QHead(nn.Module):
@@ -220,6 +237,40 @@ class QNetwork(nn.Module):
         usable = c.mask == "gate" and c.lambda_info == 0 if objective else c.mask in ("gate", "supervised")
         return usable and self._fusable(features)
 
+    def fused_step_usable(self, features: Tensor) -> bool:
+        """Whether :meth:`fused_step_forward` may run on these features: the fused kernel, and
+        for CGRL the configuration its fused objective covers (the gate mask, lambda_info 0)."""
+        return self._fusable(features) if self.vgae is None else self._fused_causal(features, objective=True)
+
+    def fused_step_forward(self, features: Tensor, adjacency: Tensor, rows: int | None = None) -> FusedStep:
+        """The training forward of :meth:`forward_with_objective` (CGRL: the same draws) or of
+        a baseline, as kernel calls outside autograd that keep what
+        :meth:`fused_step_backward` needs; for the learner's update without autograd. Call
+        it where :meth:`fused_step_usable` holds."""
+        kernel, inputs = fused_kernel(), self.fused_inputs()
+        adjacency = adjacency.to(features.dtype)
+        objective, terms, vgae_saved = None, {}, None
+        if self.vgae is not None:  # CGRL: the gated VGAE and its objective, then Q on A_c
+            noise, uniforms = self.vgae.draws(features.shape[0], rows or features.shape[1])
+            adjacency, objective, logged, *vgae_saved = kernel.vgae_forward(
+                inputs.vgae_config, features, adjacency, inputs.vgae_parameters, noise, uniforms, True)
+            terms = _logged_terms(logged)
+        q, *saved = kernel.qnet_forward(inputs.config, features, adjacency, inputs.parameters, True)
+        return FusedStep(q, saved, objective, terms, vgae_saved)
+
+    def fused_step_backward(self, step: FusedStep, grad_q: Tensor, objective_weight: float = 0.0) -> None:
+        """The parameters' gradients of ``grad_q . Q + objective_weight * objective`` for a
+        :meth:`fused_step_forward`, written into their ``.grad`` (which must exist, as
+        FlatAdam's views do; they are overwritten, not accumulated). CGRL: A_c's gradient
+        from the Q-network's backward enters the VGAE's."""
+        kernel, inputs = fused_kernel(), self.fused_inputs()
+        causal = step.vgae_saved is not None
+        *grads, grad_ac = kernel.qnet_backward(inputs.config, grad_q, step.saved, inputs.parameters, causal)
+        torch._foreach_copy_([p.grad for p in inputs.parameters], grads)
+        if causal:
+            vgae_grads = kernel.vgae_backward(inputs.vgae_config, grad_ac, objective_weight, step.vgae_saved, inputs.vgae_parameters)
+            torch._foreach_copy_([p.grad for p in inputs.vgae_parameters], vgae_grads)
+
     def forward_with_objective(self, features: Tensor, adjacency: Tensor, rows: int | None = None):
         """CGRL's training forward, fused: Q with the training samples drawn for every graph,
         the causal objective (objective.py's, for the gate mask and lambda_info = 0) and its
@@ -236,8 +287,7 @@ class QNetwork(nn.Module):
         inputs = self.fused_inputs()
         a_c, objective, terms = FusedCausalVGAE.apply(inputs.vgae_config, features, adjacency, noise, uniforms, *inputs.vgae_parameters)
         q = fused_q(inputs.config, features, a_c, inputs.parameters)
-        vgae, sparsity, spread = terms.tolist()
-        return q, objective, {"sparsity": sparsity, "vgae": vgae, "spread": spread}
+        return q, objective, _logged_terms(terms)
 
     def greedy_action(self, obs: dict) -> int:
         """argmax_a Q(obs, a) for one env observation: no autograd, no sampling (whatever the
