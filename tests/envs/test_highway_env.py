@@ -141,6 +141,23 @@ def test_unhonoured_fields_warn_once(tmp_path):
     assert sum("speed_dev is ignored" in m for m in messages) == 1
 
 
+def _episodes(env, n: int = 6) -> list:
+    """Every vehicle's position at every decision of n random-action episodes, with the
+    MDP's observation, reward and flags."""
+    rng = np.random.default_rng(0)
+    out = []
+    for seed in range(n):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(int(rng.integers(3)))
+            out.append((np.array([v.position for v in env.backend.env.road.vehicles]).tolist(),
+                        obs["features"].tolist(), obs["adjacency"].tolist(), reward, terminated, truncated,
+                        info["crashed"], info["arrived"]))
+            done = terminated or truncated
+    return out
+
+
 def test_the_fast_closest_lane_is_highway_envs_own(make, monkeypatch):
     """ClosestLane (the backend's replacement of RoadNetwork.get_closest_lane_index) gives
     bitwise highway-env's distances on random points, and the same episodes: each vehicle's
@@ -149,20 +166,8 @@ def test_the_fast_closest_lane_is_highway_envs_own(make, monkeypatch):
 
     from cgrl_sumo.sim.backends import highway
 
-    def episodes(env):
-        rng = np.random.default_rng(0)
-        out = []
-        for seed in range(6):
-            env.reset(seed=seed)
-            done = False
-            while not done:
-                _, _, terminated, truncated, _ = env.step(int(rng.integers(3)))
-                out.append(np.array([v.position for v in env.backend.env.road.vehicles]).tolist())
-                done = terminated or truncated
-        return out
-
     env = make(backend="highway", scenario="left")
-    fast = episodes(env)
+    fast = _episodes(env)
     network = env.backend.env.road.network
     assert isinstance(network.get_closest_lane_index, highway.ClosestLane)
     lanes = [lane for targets in network.graph.values() for parallel in targets.values() for lane in parallel]
@@ -175,5 +180,22 @@ def test_the_fast_closest_lane_is_highway_envs_own(make, monkeypatch):
                                       [lane.distance(point) for lane in lanes])
         assert network.get_closest_lane_index(point, heading) == RoadNetwork.get_closest_lane_index(network, point, heading)
     monkeypatch.setattr(highway, "ClosestLane", lambda net: RoadNetwork.get_closest_lane_index.__get__(net))
-    slow = episodes(make(backend="highway", scenario="left"))
+    slow = _episodes(make(backend="highway", scenario="left"))
     assert len(fast) > 30 and fast == slow
+
+
+def test_skipping_highway_envs_own_observation_changes_no_episode(make, monkeypatch):
+    """A reset no longer builds highway-env's Kinematics table (nothing reads it): the same
+    episodes, observations and rewards as with highway-env's own observation type."""
+    from highway_env.envs.common.observation import KinematicObservation
+
+    from cgrl_sumo.sim.backends import highway
+
+    env = make(backend="highway", scenario="straight")
+    assert isinstance(env.backend.env.observation_type, highway._NoObservation)
+    fast = _episodes(env)
+    monkeypatch.delattr(highway._ScenarioIntersection, "define_spaces")
+    slow_env = make(backend="highway", scenario="straight")
+    assert isinstance(slow_env.backend.env.observation_type, KinematicObservation)
+    slow = _episodes(slow_env)
+    assert len(fast) > 30 and sum(step[6] for step in fast) > 0 and fast == slow

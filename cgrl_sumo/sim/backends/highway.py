@@ -31,6 +31,8 @@ import math
 import warnings
 
 import numpy as np
+from gymnasium import spaces
+from highway_env.envs.common.observation import ObservationType
 from highway_env.envs.intersection_env import ConnectedLaneIntersectionEnv
 from highway_env.road.lane import CircularLane, LineType, StraightLane
 from highway_env.road.regulation import RegulatedRoad
@@ -126,10 +128,28 @@ class ClosestLane:
         return self.indexes[int(np.argmin(self.distances(position, heading)))]
 
 
+class _NoObservation(ObservationType):
+    """highway-env's own observation, which nothing reads: the MDP builds its graph from
+    :meth:`HighwayBackend.vehicles`. Empty, so a reset skips the Kinematics table highway-env
+    would build and normalise with pandas (about 40 % of a reset); it draws no random numbers
+    either way (the table's order is ``sorted``)."""
+
+    def space(self) -> spaces.Space:
+        return spaces.Box(0.0, 0.0, shape=(0,), dtype=np.float32)
+
+    def observe(self) -> np.ndarray:
+        return np.zeros(0, dtype=np.float32)
+
+
 class _ScenarioIntersection:
     """Mixin over highway-env's intersection env: scenario-sized arms, scenario traffic."""
 
     backend: HighwayBackend
+
+    def define_spaces(self) -> None:
+        super().define_spaces()  # the action type: highway-env's reset samples from its space
+        self.observation_type = _NoObservation(self)
+        self.observation_space = self.observation_type.space()
 
     def _make_road(self) -> None:
         """highway-env's four-way road (same nodes, lanes, priorities and regulation),
