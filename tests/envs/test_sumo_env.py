@@ -101,6 +101,30 @@ def test_hvs_drawn_speeds_reload_at_each_reset(make):
     assert len(first) == len(second) and all(np.array_equal(x, y) for x, y in zip(first, second))
 
 
+def test_sumos_own_driver_reloads_at_each_reset(make):
+    """SUMO draws the speed factor of its own driver for the ego (the ``sumo`` reference)
+    from its RNG, which only a reload seeds (a reset from the saved state changed 172 of 300
+    of its left episodes): that env reloads, and an episode does not depend on the ones
+    before it."""
+    env = make(scenario="left", ego_driver="sumo")
+    assert not env.backend.fast_reset
+
+    def speeds(seeds):
+        out = {}
+        for seed in seeds:
+            env.reset(seed=seed)
+            record, done = [], False
+            while not done:
+                _, _, terminated, truncated, info = env.step(0)
+                record.append((info["speed"], info["crashed"], info["arrived"]))
+                done = terminated or truncated
+            out[seed] = record
+        return out
+
+    alone, after_others = speeds([2, 5]), speeds([9, 7, 5, 3, 2])
+    assert alone[2] == after_others[2] and alone[5] == after_others[5]
+
+
 def test_fifteen_hvs_and_observation_contents(make):
     env = make(scenario="straight", traffic__demand="keep")
     present = []

@@ -67,10 +67,12 @@ class SumoBackend:
     A reset restores the state saved right after the first load (``simulation.loadState``)
     instead of reloading the net and routes: ``simulation.load`` re-registers every SUMO
     option and re-parses both files, most of a reset's time. The two give the same episodes
-    as long as nothing SUMO draws at random matters, which holds unless the HVs' speed
-    factors are drawn (``traffic.speed_dev`` > 0, seeded by ``--seed`` at a load): those
-    scenarios reload at every reset (``fast_reset`` says which; tests/envs/test_sumo_env.py
-    checks the episodes equal bitwise).
+    as long as nothing SUMO draws at random matters. Two things it draws do, and only a
+    load seeds them (``--seed``), so those envs reload at every reset (``fast_reset`` says
+    which; tests/envs/test_sumo_env.py checks the episodes equal bitwise): the HVs' speed
+    factors when ``traffic.speed_dev`` > 0, and SUMO's own driver for the ego
+    (``ego_driver="sumo"``), whose speed factor SUMO draws at its insertion (its vType keeps
+    SUMO's default speed distribution, as the published references were measured).
     """
 
     name = "sumo"
@@ -95,7 +97,7 @@ class SumoBackend:
         self._routes_file = self._dir / "traffic.rou.xml"
         self._write_routes()
         self._state_file = self._dir / "start.xml"  # the simulation at time 0, empty
-        self.fast_reset = scenario.traffic.speed_dev == 0
+        self.fast_reset = scenario.traffic.speed_dev == 0 and ego_driver == "agent"  # see the class docstring
         self._started = False
         self.closed = False
         if not self.traci:
