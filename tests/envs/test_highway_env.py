@@ -199,3 +199,28 @@ def test_skipping_highway_envs_own_observation_changes_no_episode(make, monkeypa
     assert isinstance(slow_env.backend.env.observation_type, KinematicObservation)
     slow = _episodes(slow_env)
     assert len(fast) > 30 and sum(step[6] for step in fast) > 0 and fast == slow
+
+
+def test_predicting_each_trajectory_once_changes_no_episode(make, monkeypatch):
+    """The regulation's trajectory predictions, kept per vehicle state (_PredictOnce), are
+    highway-env's own: the same episodes, observations and rewards as predicting them anew
+    for every pair; and the kept ones are used (fewer predictions)."""
+    from highway_env.vehicle.controller import ControlledVehicle
+
+    from cgrl_sumo.sim.backends import highway
+
+    calls = {"n": 0}
+    original = ControlledVehicle.predict_trajectory_constant_speed
+
+    def counted(self, times):
+        calls["n"] += 1
+        return original(self, times)
+
+    monkeypatch.setattr(ControlledVehicle, "predict_trajectory_constant_speed", counted)
+    kept = _episodes(make(backend="highway", scenario="left"), 4)
+    kept_calls, calls["n"] = calls["n"], 0
+    monkeypatch.setattr(highway._PredictOnce, "predict_trajectory_constant_speed",
+                        lambda self, times: ControlledVehicle.predict_trajectory_constant_speed(self, times))
+    anew = _episodes(make(backend="highway", scenario="left"), 4)
+    assert len(kept) > 20 and kept == anew
+    assert 0 < kept_calls < calls["n"] / 2

@@ -141,6 +141,25 @@ class _NoObservation(ObservationType):
         return np.zeros(0, dtype=np.float32)
 
 
+class _PredictOnce:
+    """A vehicle that predicts its constant-speed trajectory once per state. highway-env's
+    regulation (``RegulatedRoad.enforce_road_rules``) checks every pair of vehicles and
+    predicts both trajectories for each pair, so each vehicle's n - 1 times with the same
+    inputs; the prediction is a function of the vehicle's position, speed, lane, route and the
+    prediction times (on a fixed road), which key the kept one. Bitwise the same predictions,
+    so the same episodes (``tests/envs/test_highway_env.py``)."""
+
+    def predict_trajectory_constant_speed(self, times: np.ndarray):
+        key = (float(self.position[0]), float(self.position[1]), float(self.speed), self.lane_index,
+               tuple(self.route or ()), times.tobytes())
+        kept = getattr(self, "_predicted", None)
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        predicted = super().predict_trajectory_constant_speed(times)
+        self._predicted = (key, predicted)
+        return predicted
+
+
 class _ScenarioIntersection:
     """Mixin over highway-env's intersection env: scenario-sized arms, scenario traffic."""
 
@@ -257,7 +276,7 @@ class HighwayBackend:
         traffic, ego = self.scenario.traffic, self.scenario.ego
         hv_class = type(
             "ScenarioIDMVehicle",
-            (IDMVehicle,),
+            (_PredictOnce, IDMVehicle),
             {
                 "COMFORT_ACC_MAX": traffic.accel,
                 "COMFORT_ACC_MIN": -traffic.decel,
@@ -268,7 +287,7 @@ class HighwayBackend:
                 "WIDTH": traffic.width,
             },
         )
-        return hv_class, type("ScenarioEgo", (ControlledVehicle,), {"LENGTH": ego.length, "WIDTH": ego.width})
+        return hv_class, type("ScenarioEgo", (_PredictOnce, ControlledVehicle), {"LENGTH": ego.length, "WIDTH": ego.width})
 
     # ------------------------------------------------------------------ traffic
 
