@@ -93,12 +93,15 @@ def plot_budget(rows: list[dict], out: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     from cgrl_sumo.experiments.plot import save_figure
 
     fig, (ax_cr, ax_av) = plt.subplots(1, 2, figsize=(11, 4))
+    ticks: set[int] = set()
     for (model, task), by_budget in _groups(rows).items():
         budgets = sorted(by_budget)
+        ticks.update(budgets)
         for ax, key in ((ax_cr, "collision_pct"), (ax_av, "avg_speed")):
             values = [[r[key] for r in by_budget[b]] for b in budgets]
             mean = [sum(v) / len(v) for v in values]
@@ -108,6 +111,8 @@ def plot_budget(rows: list[dict], out: Path) -> Path:
     ax_av.set(xlabel="training episodes", ylabel="held-out A.V. m/s", xscale="log", title="A.V. against budget")
     for ax in (ax_cr, ax_av):
         ax.grid(alpha=0.3)
+        ax.set_xticks(sorted(ticks), [str(t) for t in sorted(ticks)])  # the budgets themselves, not 10^k
+        ax.xaxis.set_minor_formatter(NullFormatter())
     ax_cr.legend(fontsize=7)
     return save_figure(fig, out, dpi=110)
 
