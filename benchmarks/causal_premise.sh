@@ -5,9 +5,13 @@
 # 2000 held-out episodes per cell; then `inspect --relevance` (200 held-out episodes) on
 # every run and one markdown table (benchmarks/causal_premise.py).
 #
-#     benchmarks/causal_premise.sh [SWEEPS_DIR]        # default: sweeps
+#     benchmarks/causal_premise.sh [SWEEPS_DIR] [TABLE3_SWEEP]    # default: sweeps
 #
-# 93 cells: an estimated 2.5 hours on 2 cores at earlier days' cell times (not run whole). Resumable: rerun the same command; finished cells
+# TABLE3_SWEEP: a finished Table III sweep on the same defaults (its run folders kept): its
+# gcn-gat-d3qn and cgrl cells are the backbone and the gate on the box, so those 18 cells are
+# not trained again (the relevance reports are made in its runs' evaluation/ folders).
+#
+# 93 cells (75 with TABLE3_SWEEP): an estimated 2.5 hours on 2 cores at earlier days' cell times (not run whole). Resumable: rerun the same command; finished cells
 # and relevance reports are skipped. The oracle runs once: its ego row is SUMO's relevant set
 # whatever the rule, and the conflict rule's HV-HV edges are the box's, so the oracle on the
 # conflict graph is the same observation (tests/causal/test_privileged_masks.py).
@@ -17,7 +21,8 @@ S="cgrl-sumo sweep --no-references"
 C="--set graph.rule=conflict"
 $S --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle"
 $S --models cgrl --set causal.mask=supervised $C --out "$OUT/premise-supervised-conflict"
-$S --models gcn-gat-d3qn cgrl --out "$OUT/premise-box"                          # backbone and gate (Table III's cells)
+BOX=${2:-$OUT/premise-box}
+[ -n "${2:-}" ] || $S --models gcn-gat-d3qn cgrl --out "$BOX"                  # backbone and gate (Table III's cells)
 $S --models gcn-gat-d3qn cgrl $C --out "$OUT/premise-conflict"
 $S --models cgrl --set causal.mask=supervised --out "$OUT/premise-supervised-box"
 # the supervised gate's two fixes for straight (docs/RESULTS.md): more weight on the labels, turn indicators
@@ -30,7 +35,7 @@ $S $X --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle-straight
 $S $X --models gcn-gat-d3qn $C --out "$OUT/premise-conflict-straight-s345"
 $S $X --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5-straight-s345"
 python "$(dirname "$0")/causal_premise.py" \
-    "backbone, box=$OUT/premise-box:gcn-gat-d3qn" "gate (cgrl default), box=$OUT/premise-box:cgrl" \
+    "backbone, box=$BOX:gcn-gat-d3qn" "gate (cgrl default), box=$BOX:cgrl" \
     "backbone, box=$OUT/premise-box-straight-s345:gcn-gat-d3qn" "gate (cgrl default), box=$OUT/premise-box-straight-s345:cgrl" \
     "oracle (privileged at evaluation)=$OUT/premise-oracle-straight-s345:cgrl" \
     "backbone, conflict graph=$OUT/premise-conflict-straight-s345:gcn-gat-d3qn" \
