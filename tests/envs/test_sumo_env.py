@@ -92,37 +92,18 @@ def test_a_reset_from_the_saved_state_gives_the_episodes_of_a_reload(make, scena
         assert any(crashed for crashed, _ in flags) and any(arrived for _, arrived in flags)
 
 
-def test_hvs_drawn_speeds_reload_at_each_reset(make):
-    """With speed_dev > 0 SUMO draws each HV's speed factor from its RNG, which only a
-    reload seeds: those scenarios keep reloading, and a seed still gives its episode."""
-    env = make(scenario="left", traffic__speed_dev=0.1)
+@pytest.mark.parametrize("settings", [{"traffic__speed_dev": 0.1}, {"ego_driver": "sumo"}], ids=["hv-speeds", "sumo-driver"])
+def test_what_sumo_draws_reloads_at_each_reset(make, settings):
+    """Two things SUMO draws from its RNG, which only a reload seeds, decide episodes: each
+    HV's speed factor when speed_dev > 0, and the speed factor of SUMO's own driver for the
+    ego (the ``sumo`` reference; a reset from the saved state changed 172 of 300 of its left
+    episodes). Those envs reload, and an episode does not depend on the ones before it."""
+    env = make(scenario="left", **settings)
     assert not env.backend.fast_reset
-    first, second = _episodes(env, [7])[7], _episodes(env, [8, 7])[7]
-    assert len(first) == len(second) and all(np.array_equal(x, y) for x, y in zip(first, second))
-
-
-def test_sumos_own_driver_reloads_at_each_reset(make):
-    """SUMO draws the speed factor of its own driver for the ego (the ``sumo`` reference)
-    from its RNG, which only a reload seeds (a reset from the saved state changed 172 of 300
-    of its left episodes): that env reloads, and an episode does not depend on the ones
-    before it."""
-    env = make(scenario="left", ego_driver="sumo")
-    assert not env.backend.fast_reset
-
-    def speeds(seeds):
-        out = {}
-        for seed in seeds:
-            env.reset(seed=seed)
-            record, done = [], False
-            while not done:
-                _, _, terminated, truncated, info = env.step(0)
-                record.append((info["speed"], info["crashed"], info["arrived"]))
-                done = terminated or truncated
-            out[seed] = record
-        return out
-
-    alone, after_others = speeds([2, 5]), speeds([9, 7, 5, 3, 2])
-    assert alone[2] == after_others[2] and alone[5] == after_others[5]
+    alone, after_others = _episodes(env, [7, 2]), _episodes(env, [9, 8, 2, 3, 7])
+    for seed in (7, 2):
+        first, second = alone[seed], after_others[seed]
+        assert len(first) == len(second) and all(np.array_equal(x, y) for x, y in zip(first, second)), seed
 
 
 def test_fifteen_hvs_and_observation_contents(make):
