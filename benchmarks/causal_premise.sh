@@ -19,14 +19,17 @@ set -euo pipefail
 OUT=${1:-sweeps}
 S="cgrl-sumo sweep --no-references"
 C="--set graph.rule=conflict"
-$S --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle"
-$S --models cgrl --set causal.mask=supervised $C --out "$OUT/premise-supervised-conflict"
+# In the order that answers the question soonest: the bound (oracle), the best gate without
+# privileged input at evaluation (supervised, weight 5, conflict graph), the conflict graph's
+# own backbone and gate, then the rest of the grid.
 BOX=${2:-$OUT/premise-box}
 [ -n "${2:-}" ] || $S --models gcn-gat-d3qn cgrl --out "$BOX"                  # backbone and gate (Table III's cells)
+$S --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle"
+$S --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5"
 $S --models gcn-gat-d3qn cgrl $C --out "$OUT/premise-conflict"
 $S --models cgrl --set causal.mask=supervised --out "$OUT/premise-supervised-box"
-# the supervised gate's two fixes for straight (docs/RESULTS.md): more weight on the labels, turn indicators
-$S --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5"
+$S --models cgrl --set causal.mask=supervised $C --out "$OUT/premise-supervised-conflict"
+# the supervised gate's second fix for straight (docs/RESULTS.md): turn indicators
 $S --models cgrl --set causal.mask=supervised $C --set graph.intentions=true --out "$OUT/premise-supervised-conflict-intent"
 # straight needed six seeds to resolve (docs/RESULTS.md): seeds 3-5 of the rows it compares
 X="--tasks straight --seeds 3 4 5"
