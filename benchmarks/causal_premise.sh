@@ -20,23 +20,23 @@ OUT=${1:-sweeps}
 S="cgrl-sumo sweep --no-references"
 C="--set graph.rule=conflict"
 # In the order that answers the question soonest: the bound (oracle), the best gate without
-# privileged input at evaluation (supervised, weight 5, conflict graph), the conflict graph's
-# own backbone and gate, then the rest of the grid.
+# privileged input at evaluation (supervised, weight 5, conflict graph), straight's seeds 3-5
+# of the rows it compares (straight needed six seeds to resolve, docs/RESULTS.md), the
+# conflict graph's own backbone and gate, then the rest of the grid.
 BOX=${2:-$OUT/premise-box}
 [ -n "${2:-}" ] || $S --models gcn-gat-d3qn cgrl --out "$BOX"                  # backbone and gate (Table III's cells)
 $S --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle"
 $S --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5"
-$S --models gcn-gat-d3qn cgrl $C --out "$OUT/premise-conflict"
-$S --models cgrl --set causal.mask=supervised --out "$OUT/premise-supervised-box"
-$S --models cgrl --set causal.mask=supervised $C --out "$OUT/premise-supervised-conflict"
-# the supervised gate's second fix for straight (docs/RESULTS.md): turn indicators
-$S --models cgrl --set causal.mask=supervised $C --set graph.intentions=true --out "$OUT/premise-supervised-conflict-intent"
-# straight needed six seeds to resolve (docs/RESULTS.md): seeds 3-5 of the rows it compares
 X="--tasks straight --seeds 3 4 5"
 $S $X --models gcn-gat-d3qn cgrl --out "$OUT/premise-box-straight-s345"
 $S $X --models cgrl --set causal.mask=oracle --out "$OUT/premise-oracle-straight-s345"
 $S $X --models gcn-gat-d3qn $C --out "$OUT/premise-conflict-straight-s345"
 $S $X --models cgrl --set causal.mask=supervised $C --set causal.lambda_supervised=5 --out "$OUT/premise-supervised-conflict-l5-straight-s345"
+$S --models gcn-gat-d3qn cgrl $C --out "$OUT/premise-conflict"
+$S --models cgrl --set causal.mask=supervised --out "$OUT/premise-supervised-box"
+$S --models cgrl --set causal.mask=supervised $C --out "$OUT/premise-supervised-conflict"
+# the supervised gate's second fix for straight (docs/RESULTS.md): turn indicators
+$S --models cgrl --set causal.mask=supervised $C --set graph.intentions=true --out "$OUT/premise-supervised-conflict-intent"
 python "$(dirname "$0")/causal_premise.py" \
     "backbone, box=$BOX:gcn-gat-d3qn" "gate (cgrl default), box=$BOX:cgrl" \
     "backbone, box=$OUT/premise-box-straight-s345:gcn-gat-d3qn" "gate (cgrl default), box=$OUT/premise-box-straight-s345:cgrl" \
