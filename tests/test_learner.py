@@ -379,12 +379,14 @@ def test_flat_adam_clips_as_clip_grad_norm():
 
 
 @pytest.mark.parametrize("prioritized", [False, True])
-@pytest.mark.parametrize("encoder,dueling,causal", [("gcn-gat", True, False), ("gcn", False, False), ("gcn-gat", True, True)])
+@pytest.mark.parametrize("encoder,dueling,causal", [("gcn-gat", True, None), ("gcn", False, None), ("gcn-gat", True, "gate"),
+                                                    ("gcn-gat", True, "supervised")])
 def test_an_update_without_autograd_is_the_autograd_update(prioritized, encoder, dueling, causal):
     """On the fused kernels the update writes dL/dQ out and runs no autograd (CGRL: A_c's
-    gradient and beta into the VGAE's backward); its losses, logged terms, parameters, Adam
-    moments and priorities after several updates are bitwise those of loss.backward()
-    through the fused ops (batch 64: every scale a power of two)."""
+    gradient and beta into the VGAE's backward, the supervised mask's BCE to the stored labels
+    with it); its losses, logged terms, parameters, Adam moments and priorities after several
+    updates are bitwise those of loss.backward() through the fused ops (batch 64: every scale a
+    power of two)."""
     from cgrl_sumo.learn.nn.fused import fused_kernel
 
     if fused_kernel() is None:
@@ -393,11 +395,12 @@ def test_an_update_without_autograd_is_the_autograd_update(prioritized, encoder,
     learners = []
     for by_hand in (True, False):
         torch.manual_seed(3)
-        learner = DQNLearner(ModelConfig(encoder=encoder, dueling=dueling, causal=causal), config, CausalConfig(beta=0.3), N)
+        learner = DQNLearner(ModelConfig(encoder=encoder, dueling=dueling, causal=causal is not None), config,
+                             CausalConfig(beta=0.3, mask=causal or "gate"), N)
         rng = np.random.default_rng(4)
         for k in range(200):
             learner.buffer.add(graph(int(rng.integers(1, 7)), rng), k % 3, float(rng.normal()), graph(int(rng.integers(1, 7)), rng),
-                               bool(k % 9 == 0), 0.95)
+                               bool(k % 9 == 0), 0.95, rng.integers(0, 2, N).astype(np.uint8))
         if not by_hand:
             learner._by_hand = lambda batch: False
         learners.append(learner)

@@ -311,7 +311,8 @@ class DQNLearner:
             return self._update_by_hand(batch, td_target)
         objective, causal_terms, causal = None, {}, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
-        fused = fused_forward(batch.features, batch.adjacency, rows=rows) if fused_forward else None  # CGRL in one op, or None
+        fused = (fused_forward(batch.features, batch.adjacency, rows=rows, relevant=batch.relevant)
+                 if fused_forward else None)  # CGRL in one op, or None
         if fused is not None:
             q, objective, causal_terms = fused
         else:
@@ -348,7 +349,7 @@ class DQNLearner:
 
     def _by_hand(self, batch: ReplayBatch) -> bool:
         """Whether the update may skip autograd: a QNetwork on the fused kernel (CGRL where its
-        training forward is fused: the gate mask, lambda_info 0), with the flat optimiser."""
+        training forward is fused: a gate mask, lambda_info 0), with the flat optimiser."""
         net = self.q_online
         return type(net) is QNetwork and isinstance(self.optimizer, FlatAdam) and net.fused_step_usable(batch.features)
 
@@ -362,7 +363,7 @@ class DQNLearner:
         computes, bitwise for a power-of-two batch (tests/test_learner.py)."""
         c, net = self.config, self.q_online
         with torch.no_grad():
-            step = net.fused_step_forward(batch.features, batch.adjacency, rows=batch.rows)
+            step = net.fused_step_forward(batch.features, batch.adjacency, rows=batch.rows, relevant=batch.relevant)
             actions = batch.actions.unsqueeze(1)
             q_taken = step.q.gather(1, actions).squeeze(1)
             errors = q_taken - td_target

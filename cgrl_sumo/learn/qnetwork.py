@@ -112,10 +112,23 @@ class FusedInputs(NamedTuple):
     vgae_parameters: list[Tensor] | None
 
 
-def _logged_terms(terms: Tensor) -> dict[str, float]:
-    """vgae_forward's (vgae, sparsity, spread) as the learner logs them."""
-    vgae, sparsity, spread = terms.tolist()
-    return {"sparsity": sparsity, "vgae": vgae, "spread": spread}
+def _logged_terms(terms: Tensor, supervised: bool) -> dict[str, float]:
+    """vgae_forward's (vgae, sparsity, spread, supervised) as the learner logs them (the
+    supervised BCE for the supervised mask only, as causal_objective logs it)."""
+    vgae, sparsity, spread, bce = terms.tolist()
+    return {"sparsity": sparsity, "vgae": vgae, "spread": spread} | ({"supervised": bce} if supervised else {})
+
+
+_EMPTY = torch.empty(0)
+
+
+def _labels(config: CausalConfig, relevant: Tensor | None) -> Tensor:
+    """The supervised mask's relevance labels for vgae_forward (empty for the gate mask)."""
+    if config.mask != "supervised":
+        return _EMPTY
+    if relevant is None:
+        raise ValueError("causal.mask=supervised needs the batch's relevance labels")
+    return relevant.to(torch.float32)
 
 
 class FusedStep(NamedTuple):
@@ -231,30 +244,32 @@ class QNetwork(nn.Module):
         return self.fused and self.encoder.fusable() and fused_usable(features)
 
     def _fused_causal(self, features: Tensor, objective: bool) -> bool:
-        """Whether CGRL's VGAE may run fused: a gate mask (with ``objective``, the training
-        forward: the unsupervised gate with lambda_info = 0), and the network's own fused conditions."""
+        """Whether CGRL's VGAE may run fused: a gate mask (the gate or the supervised one; with
+        ``objective``, the training forward, lambda_info = 0 too), and the network's own fused conditions."""
         c = self.vgae.config
-        usable = c.mask == "gate" and c.lambda_info == 0 if objective else c.mask in ("gate", "supervised")
+        usable = c.mask in ("gate", "supervised") and (c.lambda_info == 0 or not objective)
         return usable and self._fusable(features)
 
     def fused_step_usable(self, features: Tensor) -> bool:
         """Whether :meth:`fused_step_forward` may run on these features: the fused kernel, and
-        for CGRL the configuration its fused objective covers (the gate mask, lambda_info 0)."""
+        for CGRL the configuration its fused objective covers (a gate mask, lambda_info 0)."""
         return self._fusable(features) if self.vgae is None else self._fused_causal(features, objective=True)
 
-    def fused_step_forward(self, features: Tensor, adjacency: Tensor, rows: int | None = None) -> FusedStep:
+    def fused_step_forward(self, features: Tensor, adjacency: Tensor, rows: int | None = None,
+                           relevant: Tensor | None = None) -> FusedStep:
         """The training forward of :meth:`forward_with_objective` (CGRL: the same draws) or of
         a baseline, as kernel calls outside autograd that keep what
         :meth:`fused_step_backward` needs; for the learner's update without autograd. Call
-        it where :meth:`fused_step_usable` holds."""
+        it where :meth:`fused_step_usable` holds. ``relevant``: the supervised mask's labels."""
         kernel, inputs = fused_kernel(), self.fused_inputs()
         adjacency = adjacency.to(features.dtype)
         objective, terms, vgae_saved = None, {}, None
         if self.vgae is not None:  # CGRL: the gated VGAE and its objective, then Q on A_c
             noise, uniforms = self.vgae.draws(features.shape[0], rows or features.shape[1])
+            labels = _labels(self.vgae.config, relevant)
             adjacency, objective, logged, *vgae_saved = kernel.vgae_forward(
-                inputs.vgae_config, features, adjacency, inputs.vgae_parameters, noise, uniforms, True)
-            terms = _logged_terms(logged)
+                inputs.vgae_config, features, adjacency, inputs.vgae_parameters, noise, uniforms, labels, True)
+            terms = _logged_terms(logged, labels.numel() > 0)
         q, *saved = kernel.qnet_forward(inputs.config, features, adjacency, inputs.parameters, True)
         return FusedStep(q, saved, objective, terms, vgae_saved)
 
@@ -271,23 +286,27 @@ class QNetwork(nn.Module):
             vgae_grads = kernel.vgae_backward(inputs.vgae_config, grad_ac, objective_weight, step.vgae_saved, inputs.vgae_parameters)
             torch._foreach_copy_([p.grad for p in inputs.vgae_parameters], vgae_grads)
 
-    def forward_with_objective(self, features: Tensor, adjacency: Tensor, rows: int | None = None):
+    def forward_with_objective(self, features: Tensor, adjacency: Tensor, rows: int | None = None,
+                               relevant: Tensor | None = None):
         """CGRL's training forward, fused: Q with the training samples drawn for every graph,
-        the causal objective (objective.py's, for the gate mask and lambda_info = 0) and its
-        logged terms, as ``forward_with_causal(..., sample=True, rows=rows)`` followed by
-        ``causal_objective`` computes them (the same draws). None when it cannot run fused
-        (another mask, lambda_info > 0, a baseline, float64, no kernel): take that pair.
+        the causal objective (objective.py's, for the gate and supervised masks and
+        lambda_info = 0) and its logged terms, as ``forward_with_causal(..., sample=True,
+        rows=rows)`` followed by ``causal_objective(..., relevant)`` computes them (the same
+        draws). None when it cannot run fused (the paper's mask, lambda_info > 0, a baseline,
+        float64, no kernel): take that pair. ``relevant``: the supervised mask's labels.
 
-        Shapes: features (B, N, F), adjacency (B, N, N) -> (Q (B, A), objective (), terms dict)"""
+        Shapes: features (B, N, F), adjacency (B, N, N), relevant (B, N) -> (Q (B, A), objective (), terms dict)"""
         if self.vgae is None or not self._fused_causal(features, objective=True):
             return None
         B, N = features.shape[:2]
         noise, uniforms = self.vgae.draws(B, rows or N)
         adjacency = adjacency.to(features.dtype)
         inputs = self.fused_inputs()
-        a_c, objective, terms = FusedCausalVGAE.apply(inputs.vgae_config, features, adjacency, noise, uniforms, *inputs.vgae_parameters)
+        labels = _labels(self.vgae.config, relevant)
+        a_c, objective, terms = FusedCausalVGAE.apply(inputs.vgae_config, features, adjacency, noise, uniforms, labels,
+                                                      *inputs.vgae_parameters)
         q = fused_q(inputs.config, features, a_c, inputs.parameters)
-        return q, objective, _logged_terms(terms)
+        return q, objective, _logged_terms(terms, labels.numel() > 0)
 
     def greedy_action(self, obs: dict) -> int:
         """argmax_a Q(obs, a) for one env observation: no autograd, no sampling (whatever the

@@ -110,28 +110,35 @@ def test_fused_edge_to_an_absent_row():
     torch.testing.assert_close(q_fused, q_pure, rtol=1e-5, atol=1e-5)
 
 
-def test_fused_cgrl_objective_equals_pure():
+@pytest.mark.parametrize("mask", ["gate", "supervised"])
+def test_fused_cgrl_objective_equals_pure(mask):
     """CGRL's fused training forward (gated VGAE, objective, Q) gives what forward_with_causal and
     causal_objective give on the same draws: Q, the objective, its logged terms and every
     parameter's gradient; and the fused no-grad forward (the target's) the pure Q. The gate is
-    moved off its prior first, so its hidden layer has a gradient."""
+    moved off its prior first, so its hidden layer has a gradient. The supervised mask: its BCE
+    to relevance labels (some of the ego's edges relevant, some not) in place of the gate's KL."""
     from cgrl_sumo.learn.causal.objective import causal_objective
 
     torch.manual_seed(11)
-    config = CausalConfig()
+    config = CausalConfig(mask=mask, lambda_supervised=2.0)
     net = QNetwork(ModelConfig(causal=True), config)
     torch.nn.init.normal_(net.vgae.gate.out.weight, std=0.5)
     features, adjacency = graphs(B=16, N=8, seed=12)
+    relevant = None
+    if mask == "supervised":
+        relevant = (torch.rand(16, 8, generator=torch.Generator().manual_seed(16)) < 0.5).to(torch.uint8)
+        ego_edges = adjacency[:, 0] > 0
+        assert 0 < (relevant.bool() & ego_edges).sum() < ego_edges.sum()
     results = []
     for use_fused in (False, True):
         net.fused = use_fused
         net.zero_grad()
         torch.manual_seed(13)  # the same draws
         if use_fused:
-            q, objective, terms = net.forward_with_objective(features, adjacency, rows=11)
+            q, objective, terms = net.forward_with_objective(features, adjacency, rows=11, relevant=relevant)
         else:
             q, causal = net.forward_with_causal(features, adjacency, sample=True, rows=11)
-            objective, terms = causal_objective(causal, q.detach().argmax(1), config)
+            objective, terms = causal_objective(causal, q.detach().argmax(1), config, relevant)
         (q * torch.tensor([1.0, -2.0, 0.5])).sum().add(3.0 * objective).backward()
         with torch.no_grad():
             target_q = net(features, adjacency, sample=False)
@@ -140,7 +147,7 @@ def test_fused_cgrl_objective_equals_pure():
     torch.testing.assert_close(q_f, q_p, rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(obj_f, obj_p, rtol=1e-5, atol=1e-6)
     torch.testing.assert_close(target_f, target_p, rtol=1e-5, atol=1e-5)
-    assert terms_f.keys() == terms_p.keys() == {"sparsity", "vgae", "spread"}
+    assert terms_f.keys() == terms_p.keys() == {"sparsity", "vgae", "spread"} | ({"supervised"} if relevant is not None else set())
     for key in terms_p:
         assert abs(terms_f[key] - terms_p[key]) <= 1e-5 * max(1.0, abs(terms_p[key])), key
     for (name, _), ours, theirs in zip(net.named_parameters(), grads_f, grads_p):
@@ -148,9 +155,10 @@ def test_fused_cgrl_objective_equals_pure():
     assert all(g.abs().sum() > 0 for g in grads_p)  # every parameter, the VGAE's and the gate's included, was checked on a gradient
 
 
-@pytest.mark.parametrize("overrides", [{"mask": "paper", "lambda_info": 1.0}, {"lambda_info": 0.5}, {"mask": "supervised"}])
+@pytest.mark.parametrize("overrides", [{"mask": "paper", "lambda_info": 1.0}, {"lambda_info": 0.5},
+                                       {"mask": "supervised", "lambda_info": 0.5}])
 def test_fused_objective_only_for_its_configuration(overrides):
-    """Other masks and lambda_info > 0 train on the pure path (forward_with_objective returns
+    """The paper's mask and lambda_info > 0 train on the pure path (forward_with_objective returns
     None); their no-grad forward (fused for both gate masks, pure for the paper's) gives the pure Q."""
     torch.manual_seed(14)
     net = QNetwork(ModelConfig(causal=True), CausalConfig(**overrides))

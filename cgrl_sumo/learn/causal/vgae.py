@@ -130,7 +130,7 @@ class CausalVGAE(nn.Module):
         """The scalars of ``fused.cpp``'s ``vgae_forward`` (its ``vcfg``)."""
         c = self.config
         return [float(c.latent), float(c.causal_dim), self.gate.norm.eps, c.gate_prior, c.gate_temperature,
-                c.lambda_vgae, c.lambda_gate]
+                c.lambda_vgae, c.lambda_gate, c.lambda_supervised, float(c.mask == "supervised")]
 
     def draws(self, batch: int, rows: int, dtype: torch.dtype = torch.float32) -> tuple[Tensor, Tensor | None]:
         """The training samples' random draws for ``batch`` graphs of ``rows`` rows, in this

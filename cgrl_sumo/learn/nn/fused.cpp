@@ -740,13 +740,15 @@ std::vector<Tensor> qnet_backward(const std::vector<double>& config, Tensor grad
 }
 
 // ---------------------------------------------------------------------------------------------
-// CGRL's causal VGAE with the gate mask (vgae.py's CausalVGAE and EdgeGate) and, in training,
+// CGRL's causal VGAE with a gate mask (vgae.py's CausalVGAE and EdgeGate) and, in training,
 // its objective for lambda_info = 0 (objective.py: lambda_vgae * (reconstruction + KL) +
-// lambda_gate * the gate's KL), forward and backward. The random draws are made by the caller
-// (the same torch calls as the pure path): noise (S, R, L) and uniforms (S, R, R) for the first
-// S graphs, R >= N the rows before a crop.
+// lambda_gate * the gate's KL, or for the supervised mask lambda_supervised * the BCE of the
+// ego's gates to the relevance labels), forward and backward. The random draws are made by the
+// caller (the same torch calls as the pure path): noise (S, R, L) and uniforms (S, R, R) for the
+// first S graphs, R >= N the rows before a crop; labels (B, N) the supervised mask's, else empty.
 //
-// vcfg: {latent L, causal Lc, ln_eps, gate_prior, gate_temperature, lambda_vgae, lambda_gate}
+// vcfg: {latent L, causal Lc, ln_eps, gate_prior, gate_temperature, lambda_vgae, lambda_gate,
+//        lambda_supervised, supervised (1 or 0)}
 // params: gcn W, b, gcn_mu W, b, gcn_logvar W, b, gate target W, b, gate source W, gate out W, b
 // ---------------------------------------------------------------------------------------------
 
@@ -754,10 +756,11 @@ namespace {
 
 struct Vcfg {
   int64_t L, Lc;
-  float eps, prior, temperature, lambda_vgae, lambda_gate;
+  float eps, prior, temperature, lambda_vgae, lambda_gate, lambda_supervised;
+  bool supervised;
   Vcfg(const std::vector<double>& c)
       : L(static_cast<int64_t>(c[0])), Lc(static_cast<int64_t>(c[1])), eps(c[2]), prior(c[3]), temperature(c[4]),
-        lambda_vgae(c[5]), lambda_gate(c[6]) {}
+        lambda_vgae(c[5]), lambda_gate(c[6]), lambda_supervised(c[7]), supervised(c[8] > 0.) {}
 };
 
 float sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
@@ -765,10 +768,13 @@ float sigmoid(float x) { return 1.f / (1.f + std::exp(-x)); }
 }  // namespace
 
 // A_c (B, N, N); with objective, the objective (scalar), the logged terms (vgae, sparsity,
-// spread) and the tensors vgae_backward needs (handed to it without the three outputs)
+// spread, supervised) and the tensors vgae_backward needs (handed to it without the three outputs)
 std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor features, Tensor adjacency,
-                                 const std::vector<Tensor>& p, Tensor noise, Tensor uniforms, bool objective) {
+                                 const std::vector<Tensor>& p, Tensor noise, Tensor uniforms, Tensor labels,
+                                 bool objective) {
   const Vcfg c(config);
+  TORCH_CHECK(!objective || !c.supervised || labels.numel() == adjacency.size(0) * adjacency.size(1),
+              "vgae_forward: the supervised mask's objective needs (B, N) labels");
   features = features.contiguous(), adjacency = adjacency.contiguous();
   Tensor f;
   Graphs g = prepare(features, adjacency, true, false, false, f);
@@ -900,12 +906,29 @@ std::vector<Tensor> vgae_forward(const std::vector<double>& config, Tensor featu
   for (int64_t e = 0; e < E; ++e) p_var += (pr[e] - p_mean) * (pr[e] - p_mean);
   const double spread = E > 1 ? std::sqrt(p_var / (E - 1.)) : 0.;
   gate_kl /= std::max<double>(E, 1.);
+  // the supervised mask: BCE of the ego's gates p_0j (clamped) to the labels, over the ego's observed edges
+  double supervised = 0., ego_edges = 0.;
+  if (c.supervised) {
+    labels = labels.to(features.options()).contiguous();
+    const float* y = labels.data_ptr<float>();
+    const int64_t* et = edges.data_ptr<int64_t>();
+    const int64_t* es = et + E;
+    for (int64_t e = 0; e < E; ++e) {
+      if (row[et[e]] % N != 0) continue;
+      const float q = std::min(std::max(pr[e], 1e-6f), 1.f - 1e-6f), yy = y[(row[et[e]] / N) * N + row[es[e]] % N];
+      supervised += -(yy * std::log(q) + (1.f - yy) * std::log1p(-q));
+      ego_edges += 1.;
+    }
+    supervised /= std::max(ego_edges, 1.);
+  }
   const double vgae = reconstruction + kl;
-  Tensor total = torch::full({}, static_cast<float>(c.lambda_vgae * vgae + c.lambda_gate * gate_kl), features.options());
-  Tensor terms = torch::tensor({vgae, kept_sum / std::max(a_sum, 1.), spread}, torch::kFloat64);
-  Tensor scalars = torch::tensor({pos_weight, static_cast<float>(std::max(count, 1.)), static_cast<float>(E)}, features.options());
+  const double regulariser = c.supervised ? c.lambda_supervised * supervised : c.lambda_gate * gate_kl;
+  Tensor total = torch::full({}, static_cast<float>(c.lambda_vgae * vgae + regulariser), features.options());
+  Tensor terms = torch::tensor({vgae, kept_sum / std::max(a_sum, 1.), spread, supervised}, torch::kFloat64);
+  Tensor scalars = torch::tensor({pos_weight, static_cast<float>(std::max(count, 1.)), static_cast<float>(E),
+                                  static_cast<float>(std::max(ego_edges, 1.))}, features.options());
   out.insert(out.end(), {total, terms, f, adjacency, g.row, g.first, g.mask, g.norm, g.inv_sqrt, h0, o, lv, z, eps_rows,
-                         zn, zr, t, sg, edges, prob, kept, scalars, uniforms});
+                         zn, zr, t, sg, edges, prob, kept, scalars, uniforms, c.supervised ? labels : torch::empty({0}, features.options())});
   return out;
 }
 
@@ -920,17 +943,17 @@ std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad
   g.index();
   const Tensor &h0 = saved[7], &o = saved[8], &lv = saved[9], &z = saved[10], &eps_rows = saved[11], &zn = saved[12],
                &zr = saved[13], &t = saved[14], &sg = saved[15], &edges = saved[16], &prob = saved[17], &kept = saved[18],
-               &scalars = saved[19], &uniforms = saved[20];
+               &scalars = saved[19], &uniforms = saved[20], &labels = saved[21];
   const int64_t B = g.B, N = g.N, P = g.P, L = c.L, Lc = c.Lc, Hg = t.size(1), E = prob.size(0);
   const int64_t S = uniforms.numel() ? uniforms.size(0) : 0, R = uniforms.numel() ? uniforms.size(1) : N;
   const float* a = adjacency.data_ptr<float>();
   const int64_t* row = g.row.data_ptr<int64_t>();
   const float* m = g.mask.data_ptr<float>();
-  const float pos_weight = scalars[0].item<float>(), count = scalars[1].item<float>();
+  const float pos_weight = scalars[0].item<float>(), count = scalars[1].item<float>(), ego_edges = scalars[3].item<float>();
   grad_ac = grad_ac.defined() && grad_ac.numel() ? grad_ac.contiguous() : Tensor();
   const float gobj = static_cast<float>(grad_objective);
   std::vector<Tensor> grads(p.size());
-  // gate: dL/dlogit per edge, from A_c and the gate's KL
+  // gate: dL/dlogit per edge, from A_c and the gate's KL (or the supervised mask's BCE)
   Tensor d_t = torch::zeros_like(t), d_s = torch::zeros_like(sg);
   grads[9] = torch::zeros_like(p[9]);
   double d_bo = 0.;
@@ -946,15 +969,21 @@ std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad
     float* dts = d_t.data_ptr<float>();
     float* dss = d_s.data_ptr<float>();
     float* dwo = grads[9].data_ptr<float>();
-    const float kl_scale = gobj * c.lambda_gate / std::max<float>(E, 1.f);
+    const float kl_scale = c.supervised ? 0.f : gobj * c.lambda_gate / std::max<float>(E, 1.f);
+    const float bce_scale = c.supervised ? gobj * c.lambda_supervised / ego_edges : 0.f;
+    const float* y = c.supervised ? labels.data_ptr<float>() : nullptr;
     for (int64_t e = 0; e < E; ++e) {
       const int64_t i = et[e], j = es[e], b = row[i] / N, jj = row[j] % N;
       const float d_kept = gac ? gac[row[i] * N + jj] * a[row[i] * N + jj] : 0.f;
       float d_logit = 0.f, d_prob = 0.f;
       if (b < S) d_logit += d_kept * kp[e] * (1.f - kp[e]) / c.temperature;
       else d_prob += d_kept;
-      if (pr[e] >= 1e-6f && pr[e] <= 1.f - 1e-6f)
-        d_prob += kl_scale * (std::log(pr[e] / c.prior) - std::log((1.f - pr[e]) / (1.f - c.prior)));
+      if (pr[e] >= 1e-6f && pr[e] <= 1.f - 1e-6f) {
+        if (y == nullptr)
+          d_prob += kl_scale * (std::log(pr[e] / c.prior) - std::log((1.f - pr[e]) / (1.f - c.prior)));
+        else if (row[i] % N == 0)  // the ego's edge: d BCE / dp
+          d_prob += bce_scale * ((1.f - y[b * N + jj]) / (1.f - pr[e]) - y[b * N + jj] / pr[e]);
+      }
       d_logit += d_prob * pr[e] * (1.f - pr[e]);
       d_bo += d_logit;
       for (int64_t k = 0; k < Hg; ++k) {

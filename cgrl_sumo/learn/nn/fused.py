@@ -188,17 +188,20 @@ def fused_q(config: list, features: Tensor, adjacency: Tensor, params: list[Tens
 class FusedCausalVGAE(torch.autograd.Function):
     """CGRL's gated VGAE and, in training, its objective (lambda_info = 0) as one op forward and
     one backward (``fused.cpp``'s ``vgae_forward`` and ``vgae_backward``): the causal adjacency
-    A_c, the objective lambda_vgae (reconstruction + KL) + lambda_gate KL(gate || prior), and the
-    logged terms (vgae, sparsity, spread; no gradient). ``noise`` (S, R, L) and ``uniforms``
-    (S, R, R) are the training draws of the first S graphs, made by the caller as the pure path
-    makes them.
+    A_c, the objective lambda_vgae (reconstruction + KL) + lambda_gate KL(gate || prior) (the
+    supervised mask: + lambda_supervised BCE(ego's gates, ``labels``) instead of the KL), and the
+    logged terms (vgae, sparsity, spread, supervised; no gradient). ``noise`` (S, R, L) and
+    ``uniforms`` (S, R, R) are the training draws of the first S graphs, made by the caller as the
+    pure path makes them; ``labels`` (B, N) the relevance labels (empty for the gate mask).
 
-    Shapes: features (B, N, F), adjacency (B, N, N) binary -> A_c (B, N, N), objective (), terms (3,)
+    Shapes: features (B, N, F), adjacency (B, N, N) binary -> A_c (B, N, N), objective (), terms (4,)
     """
 
     @staticmethod
-    def forward(ctx, config: list, features: Tensor, adjacency: Tensor, noise: Tensor, uniforms: Tensor, *params: Tensor):
-        a_c, objective, terms, *saved = fused_kernel().vgae_forward(config, features, adjacency, list(params), noise, uniforms, True)
+    def forward(ctx, config: list, features: Tensor, adjacency: Tensor, noise: Tensor, uniforms: Tensor, labels: Tensor,
+                *params: Tensor):
+        a_c, objective, terms, *saved = fused_kernel().vgae_forward(config, features, adjacency, list(params), noise, uniforms,
+                                                                     labels, True)
         ctx.config, ctx.saved, ctx.params = config, saved, params  # not the outputs: each would hold its own node
         ctx.mark_non_differentiable(terms)
         return a_c, objective, terms
@@ -209,7 +212,7 @@ class FusedCausalVGAE(torch.autograd.Function):
         g_obj = float(grad_objective) if grad_objective is not None else 0.0
         grads = fused_kernel().vgae_backward(ctx.config, grad_ac, g_obj, ctx.saved, list(ctx.params))
         ctx.saved = None
-        return (None, None, None, None, None, *grads)
+        return (None, None, None, None, None, None, *grads)
 
 
 _EMPTY = torch.empty(0)
@@ -217,4 +220,4 @@ _EMPTY = torch.empty(0)
 
 def fused_causal_adjacency(config: list, features: Tensor, adjacency: Tensor, params: list[Tensor]) -> Tensor:
     """A_c of the gated VGAE from its posterior mean (no sampling), outside autograd: one kernel call."""
-    return fused_kernel().vgae_forward(config, features, adjacency, params, _EMPTY, _EMPTY, False)[0]
+    return fused_kernel().vgae_forward(config, features, adjacency, params, _EMPTY, _EMPTY, _EMPTY, False)[0]
