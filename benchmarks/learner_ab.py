@@ -3,12 +3,15 @@ builds can be timed in turn on the same data (issue 16's before/after pairs):
 
     PYTHONPATH=/path/to/old python benchmarks/learner_ab.py gcn-gat-d3qn cgrl
     PYTHONPATH=.            python benchmarks/learner_ab.py gcn-gat-d3qn cgrl
+    PYTHONPATH=.            python benchmarks/learner_ab.py cgrl --set causal.mask=supervised
 
 The buffer is 1000 transitions of random-policy episodes on the bundled left task (its own
 rows and feature columns), recorded on the first call into --cache (default
 /tmp/cgrl-sumo-learner-ab.pkl; record it with this build, since older ones lack
 ``bench.record_transitions``) and reused after, so both builds see the same graphs. Batch
-64, 1 torch thread, --updates timed updates after 10 warm-up.
+64, 1 torch thread, --updates timed updates after 10 warm-up. ``--set SECTION.FIELD=VALUE``
+(repeatable) sets a learner field for every model timed; the supervised mask's labels are
+the buffer's zeros (what is timed is the same whatever their values).
 """
 
 import argparse
@@ -30,12 +33,13 @@ def recorded_transitions(cache: str) -> list:
         return pickle.load(f)
 
 
-def filled_learner(name: str, transitions: list):
-    """A fresh batch-64 learner of ``name`` (seed 0) with ``transitions`` in its buffer."""
+def filled_learner(name: str, transitions: list, settings: dict | None = None):
+    """A fresh batch-64 learner of ``name`` (seed 0, ``settings`` over its preset) with
+    ``transitions`` in its buffer."""
     from cgrl_sumo.learn.learner import DQNLearner
     from cgrl_sumo.learn.runs import make_train_config
 
-    config = make_train_config(name, {}, {"learner.batch_size": 64})
+    config = make_train_config(name, {}, {"learner.batch_size": 64} | (settings or {}))
     learner = DQNLearner(config.model, config.learner, config.causal, rows=transitions[0][0]["features"].shape[0],
                          seed=0, n_features=transitions[0][0]["features"].shape[1])
     for obs, action, reward, next_obs, terminated in transitions:
@@ -48,11 +52,13 @@ def main() -> None:
     parser.add_argument("models", nargs="+")
     parser.add_argument("--updates", type=int, default=300)
     parser.add_argument("--cache", default="/tmp/cgrl-sumo-learner-ab.pkl")
+    parser.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     args = parser.parse_args()
+    settings = dict(item.split("=", 1) for item in args.set)
     torch.set_num_threads(1)
     transitions = recorded_transitions(args.cache)
     for name in args.models:
-        learner = filled_learner(name, transitions)
+        learner = filled_learner(name, transitions, settings)
         for _ in range(10):
             learner.update(learner.buffer.sample(64, learner.rng))
         start = time.perf_counter()
