@@ -54,7 +54,9 @@ def main() -> None:
     parser.add_argument("--cache", default="/tmp/cgrl-sumo-learner-ab.pkl")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE")
     args = parser.parse_args()
-    settings = dict(item.split("=", 1) for item in args.set)
+    from cgrl_sumo.config import split_settings
+
+    settings = split_settings(args.set, train=True)[0]  # the CLI's parser; scenario sections do not apply here
     torch.set_num_threads(1)
     transitions = recorded_transitions(args.cache)
     for name in args.models:
