@@ -269,7 +269,7 @@ class QNetwork(nn.Module):
             labels = _labels(self.vgae.config, relevant)
             adjacency, objective, logged, *vgae_saved = kernel.vgae_forward(
                 inputs.vgae_config, features, adjacency, inputs.vgae_parameters, noise, uniforms, labels, True)
-            terms = _logged_terms(logged, labels.numel() > 0)
+            terms = _logged_terms(logged, self.vgae.config.mask == "supervised")
         q, *saved = kernel.qnet_forward(inputs.config, features, adjacency, inputs.parameters, True)
         return FusedStep(q, saved, objective, terms, vgae_saved)
 
@@ -306,7 +306,7 @@ class QNetwork(nn.Module):
         a_c, objective, terms = FusedCausalVGAE.apply(inputs.vgae_config, features, adjacency, noise, uniforms, labels,
                                                       *inputs.vgae_parameters)
         q = fused_q(inputs.config, features, a_c, inputs.parameters)
-        return q, objective, _logged_terms(terms, labels.numel() > 0)
+        return q, objective, _logged_terms(terms, self.vgae.config.mask == "supervised")
 
     def greedy_action(self, obs: dict) -> int:
         """argmax_a Q(obs, a) for one env observation: no autograd, no sampling (whatever the
