@@ -80,6 +80,22 @@ def test_run_folder_is_self_describing(tmp_path):
     assert state["episode"] == 2 and state["learner"]["buffer"]["size"] == trainer.learner.env_steps
 
 
+def test_a_loaded_policy_runs_on_the_runs_torch_threads(tmp_path):
+    """evaluate, inspect --relevance and render play a loaded policy: on the run's thread
+    count (small forwards run 40-70x slower on 2 threads here), not torch's default."""
+    from cgrl_sumo.learn.evaluate import load_policy
+
+    trainer = Trainer.create(make(tmp_path, 2), progress=False)
+    trainer.run()
+    before = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        loaded = load_policy(trainer.run_dir)
+        assert loaded.config.run.torch_threads == 1 and torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_resume_of_a_log_with_fewer_or_other_columns(tmp_path, cli):
     trainer = Trainer.create(make(tmp_path, 2, model="cgrl"), progress=False)
     trainer.run()

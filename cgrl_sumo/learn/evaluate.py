@@ -30,8 +30,12 @@ class LoadedPolicy(NamedTuple):
 
 def load_policy(run_dir: Path, snapshot: int | None = None) -> LoadedPolicy:
     """The run's online Q-network in eval mode, its TrainConfig and config.json; from the
-    snapshot after ``snapshot`` episodes (``run.snapshots``) instead of the last checkpoint."""
+    snapshot after ``snapshot`` episodes (``run.snapshots``) instead of the last checkpoint.
+    Sets torch's thread count to the run's ``run.torch_threads``, as training did: every
+    command that plays a loaded policy (evaluate, inspect, relevance, render) runs its small
+    forwards on it, not on torch's default of every core."""
     config, saved = read_run_config(run_dir)
+    torch.set_num_threads(config.run.torch_threads)
     path = Path(run_dir) / CHECKPOINT if snapshot is None else snapshot_path(run_dir, snapshot)
     state = load_checkpoint(path)
     q = QNetwork(config.model, config.causal, in_features=len(feature_names(run_scenario(saved).graph)))
@@ -99,7 +103,6 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     policy = load_policy(run_dir, snapshot)
     config, saved, trained = policy.config, policy.saved, policy.episode
     target = evaluation_scenario(saved, scenario, overrides)
-    torch.set_num_threads(config.run.torch_threads)
     backend = backend or config.run.backend
     seeds = [eval_episode_seed(seed, i) for i in range(episodes)]
     bar = None
@@ -157,7 +160,6 @@ def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: S
 def _worker_share(run_dir: str, backend: str, seeds: list[int], scenario: Scenario, snapshot: int | None) -> list:
     """One worker process's share of an evaluation (top level, so it pickles for spawn)."""
     policy = load_policy(Path(run_dir), snapshot)
-    torch.set_num_threads(policy.config.run.torch_threads)
     return _run_seeds(policy, backend, seeds, scenario)
 
 
