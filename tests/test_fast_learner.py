@@ -17,6 +17,17 @@ N = 15
 SETTINGS = {"learner.batch_size": 32, "learner.learning_starts": 32, "learner.target_update": 10}
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One torch thread, as training runs (``run.torch_threads``): on more, MKL's products may
+    split their sums by the machine's load, and a free run's float drift, which Adam
+    amplifies, then differs from process to process."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.fixture(scope="module")
 def transitions():
     """Eight left-turn episodes of real SUMO under a random policy, with the collision penalty
@@ -37,9 +48,17 @@ def transitions():
     return steps
 
 
-def _train(learner_class, name, steps):
+def _train(learner_class, name, steps, nudge=None):
+    """A free run of ``steps``; ``nudge`` (a seed): every initial weight first moved by one
+    float32 epsilon, up or down at random, to see how far float noise alone carries a run."""
     config = make_train_config(name, {}, SETTINGS)
     learner = learner_class(config.model, config.learner, config.causal, N, seed=3)
+    if nudge is not None:
+        generator = torch.Generator().manual_seed(nudge)
+        with torch.no_grad():
+            for p in learner.q_online.parameters():
+                p.mul_(1 + torch.finfo(torch.float32).eps * (2 * torch.randint(0, 2, p.shape, generator=generator) - 1))
+        learner.q_target.load_state_dict(learner.q_online.state_dict())
     initial = {k: v.clone() for k, v in learner.q_online.state_dict().items()}
     losses, causal = [], []
     for step in steps:
@@ -106,7 +125,12 @@ def test_a_free_run_learns_what_the_reference_learns(transitions, name):
     assert len(loss_ref) == len(loss_new) > 30
     np.testing.assert_allclose(loss_new[:10], loss_ref[:10], rtol=1e-4, atol=1e-6)
     np.testing.assert_allclose(loss_new, loss_ref, rtol=2e-2, atol=1e-4)
-    torch.testing.assert_close(q_new, q_ref, rtol=2e-2, atol=2e-2)
+    gap = (q_new - q_ref).abs().max().item()
+    if gap > 2e-2:  # more than the usual drift: no more than float noise moves the reference itself?
+        # (2026-12-17, a Zen-1 machine: one-epsilon nudges of the reference's start moved its Q by
+        # up to 0.048 of 3.0 for gcn-gat-d3qn, and 0.0014 or 0.040 for gat-d3qn, by the nudge)
+        noise = max((_train(ReferenceLearner, name, transitions, nudge=k)[3] - q_ref).abs().max().item() for k in range(6))
+        assert gap <= 1.5 * noise, f"fast run {gap:.4f} from the reference; one-epsilon nudges of its start move it {noise:.4f}"
     top2 = q_ref.topk(2, dim=1).values
     clear = (top2[:, 0] - top2[:, 1]) > 0.01  # actions whose argmax is not a near tie
     assert clear.float().mean() > 0.5
