@@ -249,7 +249,8 @@ def cmd_sweep(args) -> int:
     for task in spec.tasks:
         load_scenario(task).with_overrides(**scenario_overrides)
     make_train_config(spec.models[0], {"preset": spec.preset}, settings)
-    out = run_sweep(spec, args.out, address=args.address, workers=args.workers, progress=not args.no_progress)
+    out = run_sweep(spec, args.out, address=args.address, workers=args.workers, progress=not args.no_progress,
+                    results_from=args.results_from)
     print((out / "table3.md").read_text())
     return 0
 
@@ -558,6 +559,9 @@ def _add_sweep(sub) -> None:
     p.add_argument("--workers", type=int, default=None, help="CPUs of the local cluster (default: all cores)")
     p.add_argument("--checkpoint-every", type=int, default=grid["checkpoint_every"].default, help="episodes between a cell's checkpoints")
     p.add_argument("--no-references", action="store_true", help="skip the constant/gap/sumo reference cells")
+    p.add_argument("--results-from", action="append", default=[], metavar="CSV",
+                   help="results.csv of the same grid run elsewhere (another session or machine): its cells count as "
+                        "finished and are not rerun; backend and episode counts are checked (repeatable)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep)
 

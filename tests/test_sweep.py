@@ -66,6 +66,89 @@ def test_bad_grids_are_one_line_and_write_nothing(cli, tmp_path):
     assert json.loads((out / "sweep.json").read_text())["grid"]["seeds"] == [7]  # untouched
 
 
+def _results_csv(path, rows):
+    from cgrl_sumo.experiments.sweep.results import RESULT_COLUMNS
+
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=RESULT_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow(row.csv_row())
+
+
+def _result(model, seed, cr, episodes=40, eval_episodes=20, kind="model", task="right"):
+    return ResultRow.from_json({"kind": kind, "model": model, "task": task, "seed": seed, "backend": "sumo",
+                                "collision_pct": cr, "arrival_pct": 90.0 - cr, "avg_reward": 6.25, "avg_speed": 8.5,
+                                "crossing_time": None if kind == "reference" else 5.5, "train_episodes": episodes,
+                                "eval_episodes": eval_episodes, "wall_time": 12.5})
+
+
+def test_results_from_another_session_count_as_finished(tmp_path):
+    """A results.csv written elsewhere: its rows of this grid's cells are read back exactly,
+    the others left out; once imported, the driver counts the cells finished and the table
+    holds them; a row whose budget differs from the grid's is one line naming it."""
+    from dataclasses import replace
+
+    from cgrl_sumo.errors import InputError
+    from cgrl_sumo.experiments.sweep import cells_of, collect
+    from cgrl_sumo.experiments.sweep.cell import finished_row
+    from cgrl_sumo.experiments.sweep.results import read_results_csv, write_imported
+
+    spec = SweepSpec(models=("gcn-dqn",), tasks=("right",), seeds=(0, 1), episodes=40, eval_episodes=20)
+    cells = cells_of(spec)
+    theirs = [_result("gcn-dqn", 0, 3.5), _result("cgrl", 0, 1.0), _result("gcn-dqn", 7, 2.0),
+              _result("constant", None, 4.85, episodes=0, kind="reference"), _result("gcn-dqn", 1, 9.0, task="left")]
+    source = tmp_path / "results.csv"
+    _results_csv(source, theirs)
+    found = read_results_csv(source, spec, cells)
+    assert {c.name: r for c, r in found.items()} == {"right__gcn-dqn__s0": theirs[0], "right__constant": theirs[3]}
+    out = tmp_path / "sweep"
+    assert all(finished_row(c, spec, out) is None for c in cells)
+    write_imported(out, found)
+    assert finished_row(cells[0], spec, out) == theirs[0] and finished_row(cells[1], spec, out) is None
+    assert sorted(collect(out), key=lambda r: r.label) == sorted(found.values(), key=lambda r: r.label)
+    write_imported(out, {cells[0]: replace(theirs[0], collision_pct=50.0)})  # an imported row is never overwritten
+    assert finished_row(cells[0], spec, out) == theirs[0]
+
+    for row, words in ((_result("gcn-dqn", 1, 3.5, eval_episodes=2000), ["line 3", "eval_episodes", "2000", "20"]),
+                       (_result("gcn-dqn", 1, 3.5, episodes=1000), ["line 3", "train_episodes", "1000"]),
+                       (replace(_result("gcn-dqn", 1, 3.5), backend="highway"), ["line 3", "backend", "highway"]),
+                       (theirs[0], ["line 3", "second row", "right__gcn-dqn__s0"])):
+        _results_csv(source, [theirs[0], row])
+        with pytest.raises(InputError) as error:
+            read_results_csv(source, spec, cells)
+        assert str(source) in str(error.value) and all(w in str(error.value) for w in words), error.value
+    source.write_text("kind,model,task\nmodel,gcn-dqn,right\n")
+    with pytest.raises(InputError, match="column 'seed': missing"):
+        read_results_csv(source, spec, cells)
+
+
+def test_bad_results_from_is_one_line_and_writes_nothing(cli, tmp_path):
+    out, source = tmp_path / "sweep", tmp_path / "results.csv"
+    _results_csv(source, [ResultRow.from_json({**_result("gcn-dqn", 0, 3.5).to_json(), "avg_speed": "fast"})])
+    for path, words in ((source, ["line 2", "avg_speed", "'fast'", "not a number"]), (tmp_path / "none.csv", ["none.csv", "cannot be read"])):
+        done = cli("sweep", "--out", str(out), *TINY, "--episodes", "40", "--eval-episodes", "20", "--results-from", str(path))
+        assert done.returncode == 2 and done.stderr.count("\n") == 1 and all(w in done.stderr for w in words), done.stderr
+        assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_sweep_runs_only_the_cells_another_session_did_not_finish(cli, tmp_path):
+    out, source = tmp_path / "sweep", tmp_path / "results.csv"
+    _results_csv(source, [_result("gcn-dqn", 0, 3.5, episodes=10, eval_episodes=5)])
+    grid = ["--models", "gcn-dqn", "--tasks", "right", "--seeds", "0", "1", "--no-references", "--episodes", "10",
+            "--eval-episodes", "5", "--workers", "1", "--out", str(out)]
+    done = cli("sweep", *grid, "--results-from", str(source))
+    assert done.returncode == 0, done.stderr
+    assert "1 cell imported" in done.stderr
+    assert sorted(p.name for p in (out / "runs").iterdir()) == ["sumo__right__gcn-dqn__s1"]  # seed 0 was not rerun
+    rows = {r["seed"]: r for r in csv.DictReader(open(out / "results.csv"))}
+    assert rows["0"]["collision_pct"] == "3.5" and rows["1"]["train_episodes"] == "10"
+    assert "2 of 2 learner cells finished (1 of them imported" in (out / "table3.md").read_text()
+    again = cli("sweep", *grid)  # without the CSV: the imported cell stays finished
+    assert again.returncode == 0 and "2 of 2 cells finished before, 0 to run" in again.stderr, again.stderr
+
+
 def _csv_episodes(run_dir):
     return [int(r["episode"]) for r in csv.DictReader(open(run_dir / "episodes.csv"))]
 

@@ -14,6 +14,7 @@ Layout of the output folder::
     runs/<run name>/      one run folder per cell (config.json, episodes.csv, checkpoint.pt,
                           evaluation/, result.json)
     references/<task>__<policy>.json
+    imported/<cell>.json  rows of the same grid finished elsewhere (--results-from CSV)
     results.csv           one row per cell
     table3.md             the paper's Table III layout, mean +- 95% CI over seeds
 

@@ -9,13 +9,14 @@ import os
 import time
 from pathlib import Path
 
-from cgrl_sumo.experiments.sweep.results import RESULT, ResultRow
+from cgrl_sumo.experiments.sweep.results import IMPORTED, RESULT, ResultRow
 from cgrl_sumo.experiments.sweep.spec import Cell, SweepSpec, settings_of
 from cgrl_sumo.files import write_json
 
 
 def finished_row(cell: Cell, spec: SweepSpec, out: Path) -> ResultRow | None:
-    """A finished cell's results row, read on the driver (so a rerun submits nothing for it)."""
+    """A finished cell's results row, read on the driver (so a rerun submits nothing for it):
+    its own result, else a row imported from another session's results.csv."""
     if cell.policy:
         path = out / "references" / f"{cell.name}.json"
     else:
@@ -25,6 +26,8 @@ def finished_row(cell: Cell, spec: SweepSpec, out: Path) -> ResultRow | None:
         run = {"backend": spec.backend, "scenario": cell.task, "seed": cell.seed, "preset": spec.preset}
         config = make_train_config(cell.model, run, settings)
         path = out / "runs" / run_name(config, scenario_of(config, scenario_overrides)) / RESULT
+    if not path.is_file():
+        path = out / IMPORTED / f"{cell.name}.json"
     return ResultRow.from_json(json.loads(path.read_text())) if path.is_file() else None
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.experiments.sweep.cell import finished_row, run_cell
-from cgrl_sumo.experiments.sweep.results import ResultRow, write_results
+from cgrl_sumo.experiments.sweep.results import ResultRow, read_results_csv, write_imported, write_results
 from cgrl_sumo.experiments.sweep.spec import Cell, SweepSpec, cells_of
 from cgrl_sumo.files import write_json
 
@@ -84,14 +84,23 @@ def _interrupt(signum, frame) -> None:
 
 
 def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, workers: int | None = None,
-              max_retries: int = 3, progress: bool = True) -> Path:
-    """Runs every unfinished cell on Ray, then writes results.csv and table3.md."""
+              max_retries: int = 3, progress: bool = True, results_from: list[Path] = ()) -> Path:
+    """Runs every unfinished cell on Ray, then writes results.csv and table3.md.
+    ``results_from``: results.csv files of the same grid run elsewhere (another session or
+    machine); their cells count as finished and are not rerun (a cell finished here keeps
+    its own row)."""
     out = Path(out).resolve()
     _check_grid(spec, out)
     cells = cells_of(spec)
+    imported: dict[Cell, ResultRow] = {}
+    for path in results_from:  # all read and checked before anything is written
+        for cell, row in read_results_csv(Path(path), spec, cells).items():
+            imported.setdefault(cell, row)
     import ray
 
     finished = {cell: finished_row(cell, spec, out) for cell in cells}
+    imported = {cell: row for cell, row in imported.items() if finished[cell] is None}
+    finished |= imported
     done = [row for row in finished.values() if row is not None]
     todo = [cell for cell, row in finished.items() if row is None]
     cpus = _connect(address, workers)
@@ -106,6 +115,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     # scheduler's SIGTERM (Slurm, kill) takes the Ctrl-C path instead, every cell resumable
     signal.signal(signal.SIGTERM, _interrupt)
     _write_grid(spec, out)
+    write_imported(out, imported)
+    if progress and imported:
+        sources = ", ".join(map(str, results_from))
+        print(f"sweep: {len(imported)} cell{'s' * (len(imported) != 1)} imported from {sources}", file=sys.stderr, flush=True)
     if progress and done:
         print(f"sweep: {len(done)} of {len(cells)} cells finished before, {len(todo)} to run", file=sys.stderr, flush=True)
     start = time.perf_counter()

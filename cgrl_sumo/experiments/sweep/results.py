@@ -6,14 +6,17 @@ import csv
 import io
 import json
 from dataclasses import asdict, dataclass, fields
+from functools import partial
 from pathlib import Path
 
-from cgrl_sumo.experiments.sweep.spec import REFERENCES, SweepSpec
-from cgrl_sumo.files import write_text
+from cgrl_sumo.errors import InputError
+from cgrl_sumo.experiments.sweep.spec import REFERENCES, Cell, SweepSpec
+from cgrl_sumo.files import write_json, write_text
 from cgrl_sumo.sim.scenario import TASKS
 from cgrl_sumo.stats import mean_ci
 
 RESULT = "result.json"
+IMPORTED = "imported"  # rows of other sessions' results.csv, one JSON per cell (--results-from)
 RESULT_COLUMNS = (
     "kind", "model", "task", "seed", "backend", "collision_pct", "arrival_pct", "avg_reward", "avg_speed",
     "crossing_time", "train_episodes", "eval_episodes", "wall_time",
@@ -77,9 +80,74 @@ class ResultRow:
 
 
 def collect(out: Path) -> list[ResultRow]:
-    """Every finished cell of a sweep folder."""
-    paths = sorted((out / "runs").glob(f"*/{RESULT}")) + sorted((out / "references").glob("*.json"))
+    """Every finished cell of a sweep folder, its imported rows included."""
+    paths = (sorted((out / "runs").glob(f"*/{RESULT}")) + sorted((out / "references").glob("*.json"))
+             + sorted((out / IMPORTED).glob("*.json")))
     return [ResultRow.from_json(json.loads(p.read_text())) for p in paths]
+
+
+_NUMBERS = ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "crossing_time", "wall_time")
+
+
+def read_results_csv(path: Path, spec: SweepSpec, cells: list[Cell]) -> dict[Cell, ResultRow]:
+    """The rows of another session's (or machine's) results.csv that are cells of this grid,
+    checked against it: its backend, training and held-out episode counts must be the grid's
+    (a row that differs is one line naming the file, line and field). Rows of other models,
+    tasks or seeds are left out. The CSV does not record the grid's preset or ``--set``
+    pairs: those are the user's to match (the same command, run elsewhere)."""
+    by_key = {(c.task, c.policy or c.model, None if c.policy else c.seed): c for c in cells}
+    try:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in RESULT_COLUMNS if c not in (reader.fieldnames or [])]
+            if missing:
+                raise InputError(f"{path}: column {missing[0]!r}: missing (expected a sweep's results.csv)")
+            raw = list(reader)
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise InputError(f"{path}: --results-from: cannot be read ({getattr(error, 'strerror', None) or error})") from None
+    found: dict[Cell, ResultRow] = {}
+    for line, data in enumerate(raw, start=2):  # line 1 is the header
+        number = partial(_number, path, line, data)
+        if data["kind"] not in ("model", "reference"):
+            raise InputError(f"{path}: line {line}: kind: {data['kind']!r} (expected model or reference)")
+        seed = None if data["kind"] == "reference" else number("seed", int)
+        cell = by_key.get((data["task"], data["model"], seed))
+        if cell is None:
+            continue
+        expected = {"backend": spec.backend, "eval_episodes": spec.eval_episodes,
+                    "train_episodes": 0 if cell.policy else spec.episodes}
+        for field, value in expected.items():
+            got = data[field] if field == "backend" else number(field, int)
+            if got != value:
+                raise InputError(f"{path}: line {line}: {field}: {got!r}, this grid's is {value!r}")
+        if cell in found:
+            raise InputError(f"{path}: line {line}: a second row for cell {cell.name}")
+        row = {"kind": data["kind"], "task": data["task"], "backend": data["backend"], "seed": seed,
+               "train_episodes": number("train_episodes", int), "eval_episodes": number("eval_episodes", int),
+               **{k: number(k) for k in _NUMBERS}}
+        row["policy" if cell.policy else "model"] = data["model"]
+        found[cell] = ResultRow.from_json(row)
+    return found
+
+
+def _number(path: Path, line: int, data: dict, field: str, kind=float):
+    value = data[field]
+    if value == "" and field == "crossing_time":  # no episode crossed
+        return None
+    try:
+        return kind(value)
+    except (TypeError, ValueError):  # TypeError: a short line (csv gives None)
+        raise InputError(f"{path}: line {line}: {field}: {value!r} is not a number") from None
+
+
+def write_imported(out: Path, rows: dict[Cell, ResultRow]) -> None:
+    """The imported rows as IMPORTED/<cell>.json, so a rerun without --results-from still
+    counts their cells finished; an existing file is kept."""
+    for cell, row in rows.items():
+        path = out / IMPORTED / f"{cell.name}.json"
+        if not path.is_file():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_json(path, row.to_json())
 
 
 def write_results(out: Path, spec: SweepSpec) -> None:
@@ -90,7 +158,8 @@ def write_results(out: Path, spec: SweepSpec) -> None:
     for row in sorted(rows, key=lambda r: (r.kind, r.label, r.task, str(r.seed))):
         writer.writerow(row.csv_row())
     write_text(out / "results.csv", text.getvalue())
-    write_text(out / "table3.md", table3_markdown(rows, spec))
+    imported = sum(json.loads(p.read_text()).get("kind") == "model" for p in (out / IMPORTED).glob("*.json"))
+    write_text(out / "table3.md", table3_markdown(rows, spec, imported))
 
 
 METRICS = (("collision_pct", "C.R. %", min), ("avg_reward", "A.R.", max), ("avg_speed", "A.V. m/s", max))
@@ -100,15 +169,16 @@ def _digits(key: str) -> int:
     return 1 if key == "collision_pct" else 2
 
 
-def table3_markdown(rows: list[ResultRow], spec: SweepSpec) -> str:
+def table3_markdown(rows: list[ResultRow], spec: SweepSpec, imported: int = 0) -> str:
     """Rows the models (and references), column groups the tasks: C.R. % / A.R. / A.V.; then
-    arrival rates and the paper's own Table III."""
+    arrival rates and the paper's own Table III. ``imported``: how many of the learner rows
+    came from another session's results.csv (said in the header)."""
     tasks = [t for t in TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(TASKS))
     learners = [r for r in rows if r.kind == "model"]
     models = [m for m in spec.models if any(r.model == m for r in learners)]
     references = sorted({r.policy for r in rows if r.kind == "reference"},
                         key=lambda p: REFERENCES.index(p) if p in REFERENCES else 99)
-    lines = _table3_header(spec, tasks, finished=len(learners))
+    lines = _table3_header(spec, tasks, finished=len(learners), imported=imported)
     lines += _learner_lines(learners, models, tasks)
     lines += _reference_lines([r for r in rows if r.kind == "reference"], references, tasks)
     lines += _arrival_lines(rows, models + references, tasks)
@@ -116,7 +186,7 @@ def table3_markdown(rows: list[ResultRow], spec: SweepSpec) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _table3_header(spec: SweepSpec, tasks: list[str], finished: int) -> list[str]:
+def _table3_header(spec: SweepSpec, tasks: list[str], finished: int, imported: int = 0) -> list[str]:
     expected = len(spec.models) * len(spec.tasks) * len(spec.seeds)
     return [
         f"# Table III on the {spec.backend} backend",
@@ -125,6 +195,7 @@ def _table3_header(spec: SweepSpec, tasks: list[str], finished: int) -> list[str
         f"seeds {', '.join(map(str, spec.seeds))}, learner preset `{spec.preset}`"
         + (f", settings {' '.join(spec.settings)}" if spec.settings else "")
         + f". {finished} of {expected} learner cells finished"
+        + (f" ({imported} of them imported from another session's results.csv)" if imported else "")
         + ("" if finished == expected else " (an entry without +- is one seed; rerun the same command to finish the rest)")
         + ". Mean +- 95% CI over seeds (Student t); best learner per column in bold; "
         "reference drivers below the rule (one run on the same held-out seeds).",
