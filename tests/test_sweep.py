@@ -238,6 +238,7 @@ def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path, signum, inter
     driver.send_signal(signum)
     _, stderr = driver.communicate(timeout=120)
     assert driver.returncode == 130 and "Traceback" not in stderr and "resumes from its checkpoint" in stderr
+    assert "0 of 1 learner cells finished" in (out / "table3.md").read_text()  # the tables of what finished
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert _csv_episodes(log.parent) == list(range(40))

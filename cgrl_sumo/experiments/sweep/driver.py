@@ -122,7 +122,11 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     if progress and done:
         print(f"sweep: {len(done)} of {len(cells)} cells finished before, {len(todo)} to run", file=sys.stderr, flush=True)
     start = time.perf_counter()
-    failed = _run_cells(todo, spec, out, done, len(cells), cpus, max_retries, progress)
+    try:
+        failed = _run_cells(todo, spec, out, done, len(cells), cpus, max_retries, progress)
+    except KeyboardInterrupt:  # the tables of what finished, so an interrupted sweep's folder is current
+        write_results(out, spec)
+        raise
     wall = time.perf_counter() - start
     write_results(out, spec)
     saved = json.loads((out / "sweep.json").read_text())
