@@ -83,6 +83,7 @@ def _result(model, seed, cr, episodes=40, eval_episodes=20, kind="model", task="
                                 "eval_episodes": eval_episodes, "wall_time": 12.5})
 
 
+@pytest.mark.unit
 def test_results_from_another_session_count_as_finished(tmp_path):
     """A results.csv written elsewhere: its rows of this grid's cells are read back exactly,
     the others left out; once imported, the driver counts the cells finished and the table
