@@ -1,12 +1,14 @@
 """The transfer table of issue 17: runs trained on one backend, evaluated on the other.
 
-Reads, for each run of the two sweeps (the same models, tasks and seeds), its own held-out
-result (``result.json``, its training backend) and the report of ``cgrl-sumo evaluate RUN
---backend OTHER --episodes 2000`` (the newest ``evaluation/*__<other>*.json`` of the run),
-and prints one markdown table: per model and direction, C.R. / A.V. / arrival on the
-training backend and on the other, mean +- 95 % t-CI over seeds.
+Reads, for each run of the sweep folders (their runs trained on either backend, the
+backend read from the run's name; a grid split over several folders is merged), its own
+held-out result (``result.json``, its training backend) and the report of ``cgrl-sumo
+evaluate RUN --backend OTHER --episodes N`` (the newest report of the run on the other
+backend), and prints one markdown table: per model and direction, C.R. / A.V. / arrival on
+the training backend and on the other (with the episodes evaluated there), mean +- 95 %
+t-CI over seeds.
 
-    python benchmarks/transfer_table.py SUMO_SWEEP HIGHWAY_SWEEP [--models gcn-gat-d3qn cgrl] [--task left]
+    python benchmarks/transfer_table.py SWEEP [SWEEP ...] [--models gcn-gat-d3qn cgrl] [--task left]
 """
 
 from __future__ import annotations
@@ -34,27 +36,28 @@ def _cell(values: list[float], digits: int) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sumo_sweep", type=Path)
-    parser.add_argument("highway_sweep", type=Path)
+    parser.add_argument("sweeps", type=Path, nargs="+")
     parser.add_argument("--models", nargs="+", default=["gcn-gat-d3qn", "cgrl"])
     parser.add_argument("--task", default="left")
     args = parser.parse_args()
-    lines = ["| model | trained on | seeds | C.R. % there | A.V. m/s there | arrival % there | evaluated on | "
-             "C.R. % | A.V. m/s | arrival % |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = ["| model | trained on | seeds | C.R. % there | A.V. m/s there | arrival % there | evaluated on | episodes | "
+             "C.R. % | A.V. m/s | arrival % |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for model in args.models:
-        for sweep, trained, other in ((args.sumo_sweep, "sumo", "highway"), (args.highway_sweep, "highway", "sumo")):
+        for trained, other in (("sumo", "highway"), ("highway", "sumo")):
             own, moved = [], []
-            for run in sorted((sweep / "runs").glob(f"{trained}__{args.task}__{model}__s*")):
+            runs = sorted((run for sweep in args.sweeps for run in (sweep / "runs").glob(f"{trained}__{args.task}__{model}__s*")),
+                          key=lambda run: run.name)
+            for run in runs:
                 report = _other_report(run, other)
                 if (run / "result.json").is_file() and report is not None:
                     own.append(json.loads((run / "result.json").read_text()))
                     moved.append(report)
             if not own:
-                print(f"no {model} run of {sweep} has both results", file=sys.stderr)
+                print(f"no {model} run trained on {trained} has both results", file=sys.stderr)
                 continue
             lines.append(f"| {model} | {trained} | {len(own)} | "
                          + " | ".join(_cell([r[k] for r in own], d) for k, d in (("collision_pct", 1), ("avg_speed", 2), ("arrival_pct", 1)))
-                         + f" | {other} | "
+                         + f" | {other} | {'/'.join(sorted({str(r['episodes']) for r in moved}))} | "
                          + " | ".join(_cell([r[k] for r in moved], d) for k, d in (("collision_pct", 1), ("avg_speed", 2), ("arrival_pct", 1)))
                          + " |")
     print("\n".join(lines))
