@@ -124,6 +124,54 @@ def test_results_from_another_session_count_as_finished(tmp_path):
         read_results_csv(source, spec, cells)
 
 
+def _scenario_file(path, task):
+    """The bundled left task as the user's own file at ``path``, named ``task`` (or by its file name if None)."""
+    from cgrl_sumo.sim.scenario import NETWORK_DIR, SCENARIO_DIR
+
+    text = (SCENARIO_DIR / "left.xml").read_text()
+    text = text.replace("../networks/intersection.net.xml", str(NETWORK_DIR / "intersection.net.xml"))
+    text = text.replace('<scenario task="left">', f'<scenario task="{task}">' if task else "<scenario>")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.unit
+def test_a_grid_of_scenario_files_goes_by_their_task_names(tmp_path):
+    """Scenario paths in --tasks: cells, rows and imports go by each scenario's task name,
+    never its path (an absolute path in a cell's file name wrote outside the sweep folder);
+    two files of one name in a grid, a CSV with no row of the grid and an unusable name are
+    refused with one line."""
+    from cgrl_sumo.errors import InputError
+    from cgrl_sumo.experiments.sweep import cells_of
+    from cgrl_sumo.experiments.sweep.results import read_results_csv
+    from cgrl_sumo.sim.scenario import load_scenario
+
+    dense, plain = _scenario_file(tmp_path / "a" / "dense.xml", "dense-left"), _scenario_file(tmp_path / "plain.xml", None)
+    spec = SweepSpec(models=("gcn-dqn",), tasks=(dense, plain), seeds=(0,), episodes=40, eval_episodes=20)
+    cells = cells_of(spec)
+    assert [c.name for c in cells] == ["dense-left__gcn-dqn__s0", "plain__gcn-dqn__s0", "dense-left__constant",
+                                       "dense-left__gap", "dense-left__sumo", "plain__constant", "plain__gap", "plain__sumo"]
+    source = tmp_path / "results.csv"
+    theirs = [_result("gcn-dqn", 0, 3.5, task="dense-left"), _result("gcn-dqn", 0, 7.0, task="left")]
+    _results_csv(source, theirs)
+    assert {c.name: r for c, r in read_results_csv(source, spec, cells).items()} == {"dense-left__gcn-dqn__s0": theirs[0]}
+
+    _results_csv(source, theirs[1:])  # rows, none of them this grid's: the wrong file, most likely
+    with pytest.raises(InputError) as error:
+        read_results_csv(source, spec, cells)
+    assert all(w in str(error.value) for w in (str(source), "none of its 1 rows", "its tasks: left", "dense-left, plain"))
+    _results_csv(source, [])  # a header only (a sweep stopped before any cell finished): nothing to import
+    assert read_results_csv(source, spec, cells) == {}
+
+    twin = _scenario_file(tmp_path / "b" / "dense.xml", "dense-left")
+    with pytest.raises(InputError, match="both task 'dense-left'"):
+        SweepSpec(tasks=(dense, twin))
+    for bad in ("a/b", "..", " "):
+        with pytest.raises(InputError, match="<scenario> task: .*not a usable name"):
+            load_scenario(_scenario_file(tmp_path / f"bad{len(bad)}{bad == '..'}.xml", bad))
+
+
 def test_bad_results_from_is_one_line_and_writes_nothing(cli, tmp_path):
     out, source = tmp_path / "sweep", tmp_path / "results.csv"
     _results_csv(source, [ResultRow.from_json({**_result("gcn-dqn", 0, 3.5).to_json(), "avg_speed": "fast"})])

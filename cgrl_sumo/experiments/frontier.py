@@ -19,7 +19,7 @@ from pathlib import Path
 
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_json, write_text
-from cgrl_sumo.sim.scenario import TASKS
+from cgrl_sumo.sim.scenario import TASKS, task_name
 
 DISTANCES = (2.0, 3.0, 4.5, 6.0)  # [m] the gap rule's safe distance
 HORIZONS = (2.5, 4.0, 6.0)  # [s] its prediction horizon
@@ -53,7 +53,7 @@ def _rule_job(task: str, policy: str, distance: float, horizon: float, episodes:
 
 def _job_name(task: str, policy: str, distance: float, horizon: float, episodes: int, backend: str) -> str:
     setting = f"_d{distance:g}_h{horizon:g}" if policy == "gap" else ""
-    return f"{backend}__{Path(task).stem}__{policy}{setting}__n{episodes}.json"
+    return f"{backend}__{task_name(task)}__{policy}{setting}__n{episodes}.json"
 
 
 def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS,
@@ -99,7 +99,7 @@ def learner_points(sweeps: list[tuple[str, Path]], task: str) -> list[Point]:
         if not path.is_file():
             raise InputError(f"{path}: sweep: results.csv not found (run the sweep first)")
         with path.open() as stream:
-            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and Path(r["task"]).stem == Path(task).stem]
+            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and r["task"] == task_name(task)]
         for model in dict.fromkeys(r["model"] for r in rows):
             mine = [r for r in rows if r["model"] == model]
             cr = [float(r["collision_pct"]) for r in mine]
@@ -163,18 +163,18 @@ def plot_frontier(task: str, rules: list[Point], references: list[Point], learne
             xerr = p.speed_spread if key == "avg_speed" else None
             ax.errorbar(getattr(p, key), p.collision_pct, xerr=xerr, yerr=p.collision_spread, fmt="o", ms=5, capsize=2, color=colour,
                         label=f"{p.label} ({p.seeds} seed{'s' if p.seeds > 1 else ''}, n={p.eval_episodes})", zorder=4)
-        ax.set(xlabel=name, ylabel="C.R. %", title=f"{Path(task).stem}: C.R. against {name}")
+        ax.set(xlabel=name, ylabel="C.R. %", title=f"{task_name(task)}: C.R. against {name}")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=6, loc="upper left")
     episodes = rules[0].eval_episodes if rules else 0
-    fig.suptitle(f"{Path(task).stem}: the gap rule's grid and references on {episodes} held-out episodes, learners on the first n "
+    fig.suptitle(f"{task_name(task)}: the gap rule's grid and references on {episodes} held-out episodes, learners on the first n "
                  "of the same (mean over seeds, bars half the seed range)", fontsize=9)
     return save_figure(fig, out, dpi=110)
 
 
 def frontier_table(task: str, rules: list[Point], references: list[Point], learners: list[Point]) -> str:
     front = rule_front(rules)
-    lines = [f"# Frontier on {Path(task).stem}", "",
+    lines = [f"# Frontier on {task_name(task)}", "",
              "C.R. / A.V. / arrival on the held-out episodes of `evaluate --seed 0`; `front C.R.` is the gap rule's "
              "front at the point's A.V. (linear between its points; blank outside them).", "",
              "| policy | kind | seeds | episodes | C.R. % | +- | A.V. m/s | arrival % | front C.R. at its A.V. |",
@@ -204,7 +204,7 @@ def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episo
     for task in tasks:
         rules, references = _points_of(rows[task])
         learners = learner_points(labelled, task)
-        stem = Path(task).stem
+        stem = task_name(task)
         write_text(Path(out) / f"frontier-{stem}.md", frontier_table(task, rules, references, learners))
         written.append(plot_frontier(task, rules, references, learners, Path(out) / f"frontier-{stem}.png"))
     return written

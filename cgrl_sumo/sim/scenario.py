@@ -19,6 +19,7 @@ Every attribute is a field of the config dataclass of the same element name
 from __future__ import annotations
 
 import dataclasses
+import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -86,6 +87,14 @@ class Scenario:
         return scenario
 
 
+@functools.cache
+def task_name(name_or_path: str) -> str:
+    """The name a task's runs, rows and figures go by: a bundled task's own, else the
+    scenario's ``<scenario task=...>`` (its file name if none). Raises InputError as
+    :func:`load_scenario`."""
+    return name_or_path if name_or_path in TASKS else load_scenario(name_or_path).task
+
+
 def resolve_path(name_or_path: str | Path) -> Path:
     """A bundled task name (``left``) or a path to the user's own scenario XML."""
     text = str(name_or_path)
@@ -126,6 +135,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     if unknown:
         raise InputError(f"{where}: <scenario> {sorted(unknown)[0]}: unknown attribute (known: task)")
     task = root.attrib.get("task", path.stem)
+    if not task.strip() or task in (".", "..") or "/" in task or "\\" in task:
+        raise InputError(f"{where}: <scenario> task: {task!r}: not a usable name (it names the run folders: no slash or backslash)")
 
     net_file = None
     junction = None

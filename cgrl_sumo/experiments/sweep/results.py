@@ -95,7 +95,9 @@ def read_results_csv(path: Path, spec: SweepSpec, cells: list[Cell]) -> dict[Cel
     (a row that differs is one line naming the file, line and field). Rows of other models,
     tasks or seeds are left out. The CSV does not record the grid's preset or ``--set``
     pairs: those are the user's to match (the same command, run elsewhere)."""
-    by_key = {(c.task, c.policy or c.model, None if c.policy else c.seed): c for c in cells}
+    from cgrl_sumo.sim.scenario import task_name
+
+    by_key = {(task_name(c.task), c.policy or c.model, None if c.policy else c.seed): c for c in cells}
     try:
         with open(path, newline="") as f:
             reader = csv.DictReader(f)
@@ -127,6 +129,10 @@ def read_results_csv(path: Path, spec: SweepSpec, cells: list[Cell]) -> dict[Cel
                **{k: number(k) for k in _NUMBERS}}
         row["policy" if cell.policy else "model"] = data["model"]
         found[cell] = ResultRow.from_json(row)
+    if raw and not found:  # most likely the wrong file, or another grid's tasks
+        tasks, models = (", ".join(sorted({str(r.get(key)) for r in raw})) for key in ("task", "model"))
+        raise InputError(f"{path}: --results-from: none of its {len(raw)} rows is a cell of this grid (its tasks: {tasks}; "
+                         f"models: {models}; the grid's tasks: {', '.join(sorted({key[0] for key in by_key}))})")
     return found
 
 

@@ -30,13 +30,18 @@ class SweepSpec:
 
     def __post_init__(self) -> None:
         from cgrl_sumo.sim.backends import check_backend
-        from cgrl_sumo.sim.scenario import resolve_path
+        from cgrl_sumo.sim.scenario import task_name
 
         for model in self.models:
             if model not in MODELS:
                 raise InputError(f"--models: unknown model {model!r} (known: {', '.join(MODELS)})")
-        for task in self.tasks:
-            resolve_path(task)  # a bundled task or an existing scenario file
+        named: dict[str, str] = {}
+        for task in self.tasks:  # a bundled task or a valid scenario file, each under its own name
+            name = task_name(task)
+            if name in named:
+                raise InputError(f"--tasks: {named[name]} and {task} are both task {name!r} (the <scenario task=...> "
+                                 "attribute, else the file name): their runs and rows would mix; give each its own")
+            named[name] = task
         check_backend(self.backend, "--backend")
         if self.preset not in LEARNER_PRESETS:
             raise InputError(f"--preset: unknown preset {self.preset!r} (known: {', '.join(LEARNER_PRESETS)})")
@@ -60,7 +65,12 @@ class Cell:
 
     @property
     def name(self) -> str:
-        return f"{self.task}__{self.policy}" if self.policy else f"{self.task}__{self.model}__s{self.seed}"
+        """``<task>__<policy>`` or ``<task>__<model>__s<seed>``, by the task's name (a scenario
+        path's ``<scenario task=...>``), as its results rows record it."""
+        from cgrl_sumo.sim.scenario import task_name
+
+        task = task_name(self.task)
+        return f"{task}__{self.policy}" if self.policy else f"{task}__{self.model}__s{self.seed}"
 
 
 def cells_of(spec: SweepSpec) -> list[Cell]:
