@@ -32,6 +32,7 @@ def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli)
         writer.writerow(columns)
         for seed, (cr, av) in enumerate(((10.0, 7.0), (14.0, 7.4))):  # two seeds of one learner
             writer.writerow(["model", "gcn-gat-d3qn", "left", seed, "sumo", cr, 70.0, 6.0, av, 5.0, 1000, 2000, 100.0])
+        writer.writerow(["model", "cgrl", "left", 0, "highway", 30.0, 60.0, 5.0, 6.0, 5.0, 1000, 2000, 100.0])  # not SUMO's
     args = ["frontier", f"mine={sweep}", "--tasks", "left", "--episodes", "6", "--distances", "3", "6", "--horizons", "4",
             "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "figures"), "--workers", "2"]
     done = cli(*args)
@@ -41,9 +42,17 @@ def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli)
     table = (tmp_path / "figures" / "frontier-left.md").read_text()
     assert "| mine: gcn-gat-d3qn | learner | 2 | 2000 | 12.00 | 2.00 | 7.20 |" in table  # mean and half range over seeds
     assert "gap 3 m / 4 s" in table and "| constant | reference |" in table and "| sumo | reference |" in table
+    assert "cgrl" not in table  # evaluated on highway-env: not a point of SUMO's front
     assert len(list((tmp_path / "cache").glob("*.json"))) == 4
     again = cli(*args)
     assert again.returncode == 0 and "to run" not in again.stderr  # every point cached: nothing simulated again
+    highway = cli("frontier", f"mine={sweep}", "--backend", "highway", "--tasks", "left", "--episodes", "4", "--distances", "3",
+                  "--horizons", "4", "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "figures"))
+    assert highway.returncode == 0, highway.stderr
+    table = (tmp_path / "figures" / "frontier-highway-left.md").read_text()  # beside SUMO's, not over it
+    assert table.startswith("# Frontier on left (highway)") and "| mine: cgrl | learner | 1 | 2000 | 30.00 |" in table
+    assert "gcn-gat-d3qn" not in table and "| sumo | reference |" not in table and "gap 3 m / 4 s" in table
+    assert (tmp_path / "figures" / "frontier-left.md").read_text().startswith("# Frontier on left (sumo)")
     missing = cli("frontier", str(tmp_path / "nowhere"), "--tasks", "left", "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "x"))
     assert missing.returncode == 2 and "results.csv" in missing.stderr and "Traceback" not in missing.stderr
     assert not (tmp_path / "x").exists()

@@ -6,7 +6,8 @@ the same held-out episodes (the seeds of ``evaluate --seed 0``).
 The rule's points are cached as one JSON each under ``cache`` (a rerun computes only the
 missing ones, so the command resumes); they run over ``workers`` spawned processes, one SUMO
 each (default ``runs/frontier-cache``). ``cgrl-sumo frontier SWEEP ... --out docs/figures`` writes ``frontier-<task>.png`` and
-``frontier-<task>.md`` (every point as a table row).
+``frontier-<task>.md`` (every point as a table row); with ``--backend highway``,
+``frontier-highway-<task>.*``, and only the sweeps' rows evaluated on highway-env.
 """
 
 from __future__ import annotations
@@ -90,16 +91,17 @@ def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "su
     return by_task
 
 
-def learner_points(sweeps: list[tuple[str, Path]], task: str) -> list[Point]:
-    """Every learner of the sweeps on a task, mean over its finished seeds, spread = half the
-    min-max range."""
+def learner_points(sweeps: list[tuple[str, Path]], task: str, backend: str = "sumo") -> list[Point]:
+    """Every learner of the sweeps on a task, evaluated on ``backend``, mean over its finished
+    seeds, spread = half the min-max range."""
     points = []
     for label, sweep in sweeps:
         path = sweep / "results.csv"
         if not path.is_file():
             raise InputError(f"{path}: sweep: results.csv not found (run the sweep first)")
         with path.open() as stream:
-            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and r["task"] == task_name(task)]
+            rows = [r for r in csv.DictReader(stream) if r["kind"] == "model" and r["task"] == task_name(task)
+                    and r["backend"] == backend]
         for model in dict.fromkeys(r["model"] for r in rows):
             mine = [r for r in rows if r["model"] == model]
             cr = [float(r["collision_pct"]) for r in mine]
@@ -139,7 +141,8 @@ def _points_of(rows: list[dict]) -> tuple[list[Point], list[Point]]:
     return rules, references
 
 
-def plot_frontier(task: str, rules: list[Point], references: list[Point], learners: list[Point], out: Path) -> Path:
+def plot_frontier(task: str, rules: list[Point], references: list[Point], learners: list[Point], out: Path,
+                  backend: str = "sumo") -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -163,18 +166,18 @@ def plot_frontier(task: str, rules: list[Point], references: list[Point], learne
             xerr = p.speed_spread if key == "avg_speed" else None
             ax.errorbar(getattr(p, key), p.collision_pct, xerr=xerr, yerr=p.collision_spread, fmt="o", ms=5, capsize=2, color=colour,
                         label=f"{p.label} ({p.seeds} seed{'s' if p.seeds > 1 else ''}, n={p.eval_episodes})", zorder=4)
-        ax.set(xlabel=name, ylabel="C.R. %", title=f"{task_name(task)}: C.R. against {name}")
+        ax.set(xlabel=name, ylabel="C.R. %", title=f"{task_name(task)} ({backend}): C.R. against {name}")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=6, loc="upper left")
     episodes = rules[0].eval_episodes if rules else 0
-    fig.suptitle(f"{task_name(task)}: the gap rule's grid and references on {episodes} held-out episodes, learners on the first n "
+    fig.suptitle(f"{task_name(task)} on {backend}: the gap rule's grid and references on {episodes} held-out episodes, learners on the first n "
                  "of the same (mean over seeds, bars half the seed range)", fontsize=9)
     return save_figure(fig, out, dpi=110)
 
 
-def frontier_table(task: str, rules: list[Point], references: list[Point], learners: list[Point]) -> str:
+def frontier_table(task: str, rules: list[Point], references: list[Point], learners: list[Point], backend: str = "sumo") -> str:
     front = rule_front(rules)
-    lines = [f"# Frontier on {task_name(task)}", "",
+    lines = [f"# Frontier on {task_name(task)} ({backend})", "",
              "C.R. / A.V. / arrival on the held-out episodes of `evaluate --seed 0`; `front C.R.` is the gap rule's "
              "front at the point's A.V. (linear between its points; blank outside them).", "",
              "| policy | kind | seeds | episodes | C.R. % | +- | A.V. m/s | arrival % | front C.R. at its A.V. |",
@@ -188,7 +191,8 @@ def frontier_table(task: str, rules: list[Point], references: list[Point], learn
 
 def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episodes: int = 2000, cache: Path | None = None,
              workers: int = 1, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS, progress: bool = True) -> list[Path]:
-    """Writes frontier-<task>.png and .md for each task; returns the figures' paths."""
+    """Writes frontier-<task>.png and .md for each task (frontier-<backend>-<task> off SUMO; only
+    the sweeps' rows evaluated on ``backend`` drawn); returns the figures' paths."""
     labelled = []
     for item in sweeps:
         label, sep, path = item.partition("=")
@@ -203,8 +207,8 @@ def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episo
     Path(out).mkdir(parents=True, exist_ok=True)
     for task in tasks:
         rules, references = _points_of(rows[task])
-        learners = learner_points(labelled, task)
-        stem = task_name(task)
-        write_text(Path(out) / f"frontier-{stem}.md", frontier_table(task, rules, references, learners))
-        written.append(plot_frontier(task, rules, references, learners, Path(out) / f"frontier-{stem}.png"))
+        learners = learner_points(labelled, task, backend)
+        stem = task_name(task) if backend == "sumo" else f"{backend}-{task_name(task)}"  # beside SUMO's in one folder
+        write_text(Path(out) / f"frontier-{stem}.md", frontier_table(task, rules, references, learners, backend))
+        written.append(plot_frontier(task, rules, references, learners, Path(out) / f"frontier-{stem}.png", backend))
     return written
