@@ -49,10 +49,15 @@ def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli)
     highway = cli("frontier", f"mine={sweep}", "--backend", "highway", "--tasks", "left", "--episodes", "4", "--distances", "3",
                   "--horizons", "4", "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "figures"))
     assert highway.returncode == 0, highway.stderr
+    assert "no learner evaluated on highway" not in highway.stderr
     table = (tmp_path / "figures" / "frontier-highway-left.md").read_text()  # beside SUMO's, not over it
     assert table.startswith("# Frontier on left (highway)") and "| mine: cgrl | learner | 1 | 2000 | 30.00 |" in table
     assert "gcn-gat-d3qn" not in table and "| sumo | reference |" not in table and "gap 3 m / 4 s" in table
     assert (tmp_path / "figures" / "frontier-left.md").read_text().startswith("# Frontier on left (sumo)")
+    (sweep / "results.csv").write_text("\n".join(line for line in (sweep / "results.csv").read_text().splitlines() if "highway" not in line))
+    again = cli("frontier", str(sweep), "--backend", "highway", "--tasks", "left", "--episodes", "4", "--distances", "3",
+                "--horizons", "4", "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "figures"))
+    assert again.returncode == 0 and f"{sweep}: no learner evaluated on highway (its rows: sumo)" in again.stderr, again.stderr
     missing = cli("frontier", str(tmp_path / "nowhere"), "--tasks", "left", "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "x"))
     assert missing.returncode == 2 and "results.csv" in missing.stderr and "Traceback" not in missing.stderr
     assert not (tmp_path / "x").exists()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,7 +62,6 @@ def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "su
                 workers: int = 1, progress: bool = True) -> dict[str, list[dict]]:
     """The rule grid and the references per task, computed where not cached."""
     import multiprocessing
-    import sys
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     cache.mkdir(parents=True, exist_ok=True)
@@ -200,6 +200,11 @@ def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episo
     for _, path in labelled:
         if not (path / "results.csv").is_file():
             raise InputError(f"{path / 'results.csv'}: sweep: results.csv not found (run the sweep first)")
+        with (path / "results.csv").open() as stream:
+            backends = {r["backend"] for r in csv.DictReader(stream) if r["kind"] == "model"}
+        if progress and backend not in backends:  # drawn without learners: say why
+            print(f"frontier: {path}: no learner evaluated on {backend} (its rows: {', '.join(sorted(backends)) or 'none'})",
+                  file=sys.stderr, flush=True)
     tasks = list(tasks or TASKS)
     cache = Path(cache) if cache else Path("runs") / "frontier-cache"  # beside the runs: never in the figures' folder
     rows = rule_points(tasks, episodes, cache, backend, distances, horizons, workers, progress)
