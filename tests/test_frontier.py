@@ -52,7 +52,8 @@ def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli)
     assert "no learner evaluated on highway" not in highway.stderr
     table = (tmp_path / "figures" / "frontier-highway-left.md").read_text()  # beside SUMO's, not over it
     assert table.startswith("# Frontier on left (highway)") and "| mine: cgrl | learner | 1 | 2000 | 30.00 |" in table
-    assert "gcn-gat-d3qn" not in table and "| sumo | reference |" not in table and "gap 3 m / 4 s" in table
+    assert "| sumo | reference |" not in table and "gap 3 m / 4 s" in table and "| gcn-gat-d3qn | learner" not in table
+    assert "| paper: cgrl (its traffic) | paper |  | 2000 | 13.50 | 0.00 | 7.81 |  |" in table  # the paper's Table III beside it
     assert (tmp_path / "figures" / "frontier-left.md").read_text().startswith("# Frontier on left (sumo)")
     (sweep / "results.csv").write_text("\n".join(line for line in (sweep / "results.csv").read_text().splitlines() if "highway" not in line))
     again = cli("frontier", str(sweep), "--backend", "highway", "--tasks", "left", "--episodes", "4", "--distances", "3",

@@ -32,7 +32,7 @@ KEYS = ("collision_pct", "collision_pct_ci95", "arrival_pct", "avg_speed", "avg_
 class Point:
     """One policy's reading on a task: a rule setting, a reference or a learner over seeds."""
 
-    kind: str  # "gap", "reference" or "learner"
+    kind: str  # "gap", "reference", "learner" or "paper" (its Table III; its seeds not given: 0)
     label: str
     collision_pct: float
     avg_speed: float
@@ -113,6 +113,18 @@ def learner_points(sweeps: list[tuple[str, Path]], task: str, backend: str = "su
     return points
 
 
+def paper_points(task: str) -> list[Point]:
+    """The paper's Table III CGRL and GCN-GAT-D3QN on a bundled task (highway-env, its own
+    traffic): drawn beside highway-env's front; the paper gives no arrival rate."""
+    from cgrl_sumo.experiments.sweep.results import PAPER_TABLE3
+
+    if task_name(task) not in TASKS:
+        return []
+    column = TASKS.index(task_name(task))
+    return [Point("paper", f"paper: {model} (its traffic)", PAPER_TABLE3[model][column][0], PAPER_TABLE3[model][column][2],
+                  math.nan, seeds=0, eval_episodes=2000) for model in ("gcn-gat-d3qn", "cgrl")]
+
+
 def rule_front(points: list[Point]) -> list[Point]:
     """The non-dominated rule points (no other is both safer and faster), by speed."""
     front = [p for p in points if not any(q.collision_pct <= p.collision_pct and q.avg_speed >= p.avg_speed
@@ -142,7 +154,7 @@ def _points_of(rows: list[dict]) -> tuple[list[Point], list[Point]]:
 
 
 def plot_frontier(task: str, rules: list[Point], references: list[Point], learners: list[Point], out: Path,
-                  backend: str = "sumo") -> Path:
+                  backend: str = "sumo", paper: list[Point] = ()) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -166,6 +178,9 @@ def plot_frontier(task: str, rules: list[Point], references: list[Point], learne
             xerr = p.speed_spread if key == "avg_speed" else None
             ax.errorbar(getattr(p, key), p.collision_pct, xerr=xerr, yerr=p.collision_spread, fmt="o", ms=5, capsize=2, color=colour,
                         label=f"{p.label} ({p.seeds} seed{'s' if p.seeds > 1 else ''}, n={p.eval_episodes})", zorder=4)
+        if key == "avg_speed":
+            for p, marker in zip(paper, ("^", "*")):
+                ax.scatter(p.avg_speed, p.collision_pct, marker=marker, s=60, facecolors="none", edgecolors="k", label=p.label, zorder=3)
         ax.set(xlabel=name, ylabel="C.R. %", title=f"{task_name(task)} ({backend}): C.R. against {name}")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=6, loc="upper left")
@@ -175,17 +190,18 @@ def plot_frontier(task: str, rules: list[Point], references: list[Point], learne
     return save_figure(fig, out, dpi=110)
 
 
-def frontier_table(task: str, rules: list[Point], references: list[Point], learners: list[Point], backend: str = "sumo") -> str:
+def frontier_table(task: str, rules: list[Point], references: list[Point], learners: list[Point], backend: str = "sumo",
+                   paper: list[Point] = ()) -> str:
     front = rule_front(rules)
     lines = [f"# Frontier on {task_name(task)} ({backend})", "",
              "C.R. / A.V. / arrival on the held-out episodes of `evaluate --seed 0`; `front C.R.` is the gap rule's "
              "front at the point's A.V. (linear between its points; blank outside them).", "",
              "| policy | kind | seeds | episodes | C.R. % | +- | A.V. m/s | arrival % | front C.R. at its A.V. |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for p in references + sorted(rules, key=lambda p: p.avg_speed) + learners:
+    for p in references + sorted(rules, key=lambda p: p.avg_speed) + learners + list(paper):
         at = front_at(front, p.avg_speed)
-        lines.append(f"| {p.label} | {p.kind} | {p.seeds} | {p.eval_episodes} | {p.collision_pct:.2f} | {p.collision_spread:.2f} | "
-                     f"{p.avg_speed:.2f} | {p.arrival_pct:.1f} | {'' if math.isnan(at) else f'{at:.2f}'} |")
+        lines.append(f"| {p.label} | {p.kind} | {p.seeds or ''} | {p.eval_episodes} | {p.collision_pct:.2f} | {p.collision_spread:.2f} | "
+                     f"{p.avg_speed:.2f} | {'' if math.isnan(p.arrival_pct) else f'{p.arrival_pct:.1f}'} | {'' if math.isnan(at) else f'{at:.2f}'} |")
     return "\n".join(lines) + "\n"
 
 
@@ -214,6 +230,7 @@ def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episo
         rules, references = _points_of(rows[task])
         learners = learner_points(labelled, task, backend)
         stem = task_name(task) if backend == "sumo" else f"{backend}-{task_name(task)}"  # beside SUMO's in one folder
-        write_text(Path(out) / f"frontier-{stem}.md", frontier_table(task, rules, references, learners, backend))
-        written.append(plot_frontier(task, rules, references, learners, Path(out) / f"frontier-{stem}.png", backend))
+        paper = paper_points(task) if backend == "highway" else []  # the paper's simulator, not its traffic
+        write_text(Path(out) / f"frontier-{stem}.md", frontier_table(task, rules, references, learners, backend, paper))
+        written.append(plot_frontier(task, rules, references, learners, Path(out) / f"frontier-{stem}.png", backend, paper))
     return written
