@@ -21,13 +21,21 @@ one that does not collide within them, and moves on; when every sequence collide
 H, it plays the fastest. It is the `gap` rule's question (will I conflict within the
 horizon?) answered with the simulator's future instead of a constant-velocity guess.
 
+On highway-env (``--backend highway``) each play starts from a deep copy of the env after the
+decisions it shares with the play before, not from the reset: the same plays (a test checks
+it), at the cost of the decisions after the branch; ``--from-reset`` replays from the reset
+there too. Every episode found collision-free is replayed once more from its reset through
+the package's episode loop, and must end the same way.
+
     python benchmarks/hindsight.py --tasks left straight right --episodes 2000
     python benchmarks/hindsight.py --tasks left straight --episodes 500 --horizon 1 2 4
+    python benchmarks/hindsight.py --backend highway --tasks left straight right --episodes 500 --horizon 0 2
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import time
 
 import numpy as np
@@ -63,37 +71,96 @@ def next_plan(played: list[int], first: int) -> list[int] | None:
     return None if i < first else played[:i] + [PREFERENCE[rank[i] + 1]]
 
 
-def search(env, seed: int, budget: int):
+class FromReset:
+    """Plays action sequences of one episode, each from the episode's reset, through the
+    package's episode loop (any backend: SUMO's state lives in libsumo)."""
+
+    def __init__(self, env, seed: int):
+        self.env, self.seed = env, seed
+
+    def play(self, plan: list[int], stop: int) -> tuple[list[int], bool, bool]:
+        """Plays ``plan`` (then the fastest action) for at most ``stop`` decisions: (the
+        actions played, crashed, episode over)."""
+        policy, played = plan_policy(plan)
+        for step in episode_steps(self.env, policy, self.seed, np.random.default_rng(0)):
+            if step.terminated or step.truncated:
+                return played, bool(step.info["crashed"]), True
+            if len(played) >= stop:
+                break
+        return played, False, False
+
+
+class FromCopies:
+    """The same plays from a copy of the env after the last decision a sequence shares with the
+    one played before it: highway-env's state is plain Python objects, so ``copy.deepcopy`` of
+    the env is the whole state, and a backtrack costs the decisions after the branch instead of
+    the episode from its reset (a copy took 3.7 ms against 16 ms a decision on left)."""
+
+    def __init__(self, env, seed: int):
+        env.reset(seed=seed)
+        self.path: list[int] = []  # the sequence played last
+        self.states = [copy.deepcopy(env)]  # states[k]: the env after path[:k] (the last one absent if the path ended)
+        self.ending: tuple[bool, bool] | None = None  # (crashed, over) where the path ended the episode
+
+    def play(self, plan: list[int], stop: int) -> tuple[list[int], bool, bool]:
+        def action(i: int) -> int:
+            return plan[i] if i < len(plan) else ACCELERATE
+
+        k = 0  # the decisions this play shares with the last
+        while k < len(self.path) and action(k) == self.path[k]:
+            k += 1
+        if k >= stop:
+            return self.path[:stop], False, False
+        if k == len(self.path) and self.ending is not None:
+            return list(self.path), *self.ending  # the episode ended inside the shared part
+        del self.path[k:], self.states[k + 1:]
+        self.ending = None
+        env = copy.deepcopy(self.states[k])
+        while len(self.path) < stop:
+            a = action(len(self.path))
+            _, _, terminated, truncated, info = env.step(a)
+            self.path.append(a)
+            if terminated or truncated:
+                self.ending = (bool(info["crashed"]), True)
+                return list(self.path), *self.ending
+            self.states.append(copy.deepcopy(env))
+        return list(self.path), False, False
+
+
+def players(backend: str, from_reset: bool):
+    """Copies where the backend's state can be copied (highway-env), replays from the reset else."""
+    return FromReset if from_reset or backend != "highway" else FromCopies
+
+
+def checked(env, seed: int, played: list[int], crashed: bool):
+    """The episode of ``played`` through the package's own loop, from its reset; it must end as
+    the search saw it (a check that the plays from copies are the episode's)."""
+    policy, _ = plan_policy(played)
+    result = run_episode(env, policy, seed, np.random.default_rng(0))
+    if result.crashed != crashed:
+        raise RuntimeError(f"episode {seed}: the search saw crashed={crashed}, its replay from the reset {result.crashed}")
+    return result
+
+
+def search(env, seed: int, budget: int, player=FromReset):
     """The lexicographically first (fastest-first) collision-free sequence of ``seed``'s
     episode: (its result, replays used, 'found' | 'unavoidable' | 'budget')."""
-    rng = np.random.default_rng(0)
+    plays = player(env, seed)
     plan: list[int] = []
     for replay in range(1, budget + 1):
-        policy, played = plan_policy(plan)
-        result = run_episode(env, policy, seed, rng)
-        if not result.crashed:
-            return result, replay, "found"
+        played, crashed, _ = plays.play(plan, stop=10**9)
+        if not crashed:
+            return checked(env, seed, played, False), replay, "found"
         plan = next_plan(played, 0)
         if plan is None:
-            return result, replay, "unavoidable"
-    return result, budget, "budget"
+            return checked(env, seed, played, True), replay, "unavoidable"
+    return checked(env, seed, played, True), budget, "budget"
 
 
-def replay(env, seed: int, plan: list[int], stop: int) -> tuple[list[int], bool, bool]:
-    """Plays ``plan`` (then the fastest action) from ``seed``'s reset for at most ``stop``
-    decisions, through the package's episode loop: (the actions played, crashed, episode over)."""
-    policy, played = plan_policy(plan)
-    for step in episode_steps(env, policy, seed, np.random.default_rng(0)):
-        if step.terminated or step.truncated:
-            return played, bool(step.info["crashed"]), True
-        if len(played) >= stop:
-            break
-    return played, False, False
-
-
-def receding(env, seed: int, horizon: int, budget: int):
+def receding(env, seed: int, horizon: int, budget: int, player=FromReset):
     """The receding-horizon driver with ``horizon`` decisions of perfect foresight:
     (its episode's result, replays used, 'found' | 'unavoidable' | 'budget')."""
+    plays = player(env, seed)
     committed: list[int] = []
     replays, kind = 0, "found"
     while kind == "found":
@@ -103,7 +170,7 @@ def receding(env, seed: int, horizon: int, budget: int):
             if replays >= budget:
                 kind = "budget"
                 break
-            played, crashed, over = replay(env, seed, plan, t + horizon)
+            played, crashed, over = plays.play(plan, t + horizon)
             replays += 1
             if not crashed:
                 chosen = played
@@ -117,6 +184,8 @@ def receding(env, seed: int, horizon: int, budget: int):
             committed = chosen
             break
         committed.append(chosen[t])
+    if kind == "found":  # collision-free to the episode's end, as the last play saw it
+        return checked(env, seed, committed, False), replays, kind
     policy, _ = plan_policy(committed)
     return run_episode(env, policy, seed, np.random.default_rng(0)), replays, kind
 
@@ -127,12 +196,15 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=2000, help="held-out episodes of `evaluate --seed 0` (default 2000)")
     parser.add_argument("--budget", type=int, default=400, help="replays per episode before giving up (default 400)")
     parser.add_argument("--backend", default="sumo")
+    parser.add_argument("--from-reset", action="store_true",
+                        help="replay every sequence from the episode's reset, also on highway-env (default there: from copies)")
     parser.add_argument("--horizon", type=int, nargs="*", default=[],
-                        help="decisions of foresight of a receding-horizon driver (default: the whole episode)")
+                        help="decisions of foresight of a receding-horizon driver, 0 for the whole episode (default: 0)")
     args = parser.parse_args()
     print("| task | foresight | episodes | `constant` C.R. % | `constant` A.V. m/s | hindsight C.R. % | of which no way out when foreseen % "
           "| out of budget % | hindsight A.V. m/s | arrival % | replays per episode (mean / max) | seconds |")
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |")
+    player = players(args.backend, args.from_reset)
     for task, horizon in [(t, h) for t in args.tasks for h in (args.horizon or [None])]:
         env = make_env(backend=args.backend, scenario=task)
         start = time.perf_counter()
@@ -140,10 +212,10 @@ def main() -> None:
         try:
             for i in range(args.episodes):
                 seed = eval_episode_seed(0, i)
-                if horizon is None:
-                    result, used, kind = search(env, seed, args.budget)
+                if not horizon:
+                    result, used, kind = search(env, seed, args.budget, player)
                 else:
-                    result, used, kind = receding(env, seed, horizon, args.budget)
+                    result, used, kind = receding(env, seed, horizon, args.budget, player)
                 constant.append(run_episode(env, make_policy("constant"), seed, np.random.default_rng(0)))
                 best.append(result)
                 replays.append(used)
@@ -152,7 +224,7 @@ def main() -> None:
             env.close()
         c, b = summarize(constant), summarize(best)
         n = len(kinds)
-        sight = "whole episode" if horizon is None else f"{horizon} decisions"
+        sight = "whole episode" if not horizon else f"{horizon} decisions"
         print(f"| {task} | {sight} | {n} | {c['collision_pct']:.2f} | {c['avg_speed']:.2f} | {b['collision_pct']:.2f} "
               f"| {100 * kinds.count('unavoidable') / n:.2f} | {100 * kinds.count('budget') / n:.2f} | {b['avg_speed']:.2f} "
               f"| {b['arrival_pct']:.1f} | {np.mean(replays):.1f} / {max(replays)} | {time.perf_counter() - start:.0f} |",

@@ -224,3 +224,30 @@ def test_predicting_each_trajectory_once_changes_no_episode(make, monkeypatch):
     anew = _episodes(make(backend="highway", scenario="left"), 4)
     assert len(kept) > 20 and kept == anew
     assert 0 < kept_calls < calls["n"] / 2
+
+
+def test_a_copy_of_the_env_plays_on_as_the_episode_does(make):
+    """``benchmarks/hindsight.py`` searches highway-env episodes from deep copies of the env:
+    the same sequences, results and replay counts as replaying each from the reset, on an
+    episode whose search backtracks (held-out episode 1 of left runs out of a 12-play budget)
+    and on one found at once."""
+    import importlib.util
+    from pathlib import Path
+
+    from cgrl_sumo.mdp.rollout import eval_episode_seed
+
+    spec = importlib.util.spec_from_file_location("hindsight", Path(__file__).parents[2] / "benchmarks" / "hindsight.py")
+    hindsight = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hindsight)
+    env = make(backend="highway", scenario="left")
+    outcomes = {}
+    for player in (hindsight.FromReset, hindsight.FromCopies):
+        for i in (0, 1):
+            seed = eval_episode_seed(0, i)
+            for name, (result, used, kind) in (("search", hindsight.search(env, seed, 12, player)),
+                                               ("receding", hindsight.receding(env, seed, 2, 12, player))):
+                outcomes.setdefault((i, name), []).append((result.crashed, result.mean_speed, result.length, used, kind))
+    for key, (from_reset, from_copies) in outcomes.items():
+        assert from_reset == from_copies, key
+    assert outcomes[(1, "search")][0][3:] == (12, "budget")  # the search backtracked through all 12 plays
+    assert outcomes[(0, "search")][0][0] is False
