@@ -7,6 +7,7 @@ import math
 import pytest
 
 from cgrl_sumo.experiments.frontier import Point, front_at, rule_front
+from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
 
 
 def _p(cr, av):
@@ -46,6 +47,14 @@ def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli)
     assert len(list((tmp_path / "cache").glob("*.json"))) == 4
     again = cli(*args)
     assert again.returncode == 0 and "to run" not in again.stderr  # every point cached: nothing simulated again
+    edited = tmp_path / "edited.xml"  # left, one field changed: its cached points are not this scenario's
+    net = load_scenario("left").net_file
+    edited.write_text(SCENARIO_DIR.joinpath("left.xml").read_text().replace('file="../networks/intersection.net.xml"', f'file="{net}"')
+                      .replace('duration="13.0"', 'duration="12.0"'))
+    changed = cli("frontier", f"mine={sweep}", "--tasks", str(edited), "--episodes", "6", "--distances", "3", "--horizons", "4",
+                  "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "edited-figures"))
+    assert changed.returncode == 0, changed.stderr
+    assert "0 of 3 points cached, 3 to run" in changed.stderr and "3 of them cached for another version" in changed.stderr
     highway = cli("frontier", f"mine={sweep}", "--backend", "highway", "--tasks", "left", "--episodes", "4", "--distances", "3",
                   "--horizons", "4", "--cache", str(tmp_path / "cache"), "--out", str(tmp_path / "figures"))
     assert highway.returncode == 0, highway.stderr
@@ -53,7 +62,7 @@ def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli)
     table = (tmp_path / "figures" / "frontier-highway-left.md").read_text()  # beside SUMO's, not over it
     assert table.startswith("# Frontier on left (highway)") and "| mine: cgrl | learner | 1 | 2000 | 30.00 |" in table
     assert "| sumo | reference |" not in table and "gap 3 m / 4 s" in table and "| gcn-gat-d3qn | learner" not in table
-    assert "| paper: cgrl (its traffic) | paper |  | 2000 | 13.50 | 0.00 | 7.81 |  |" in table  # the paper's Table III beside it
+    assert "| paper: cgrl (its traffic) | paper |  | 2000 | 13.50 |  | 7.81 |  |" in table  # the paper's Table III, no spread given
     assert (tmp_path / "figures" / "frontier-left.md").read_text().startswith("# Frontier on left (sumo)")
     (sweep / "results.csv").write_text("\n".join(line for line in (sweep / "results.csv").read_text().splitlines() if "highway" not in line))
     again = cli("frontier", str(sweep), "--backend", "highway", "--tasks", "left", "--episodes", "4", "--distances", "3",

@@ -4,7 +4,8 @@ and ``sumo``, and of every learner cell of one or more sweeps with its seed spre
 the same held-out episodes (the seeds of ``evaluate --seed 0``).
 
 The rule's points are cached as one JSON each under ``cache`` (a rerun computes only the
-missing ones, so the command resumes); they run over ``workers`` spawned processes, one SUMO
+missing ones, so the command resumes), each with a digest of the scenario file and its net:
+a point cached for another version of either is computed again. They run over ``workers`` spawned processes, one SUMO
 each (default ``runs/frontier-cache``). ``cgrl-sumo frontier SWEEP ... --out docs/figures`` writes ``frontier-<task>.png`` and
 ``frontier-<task>.md`` (every point as a table row); with ``--backend highway``,
 ``frontier-highway-<task>.*``, and only the sweeps' rows evaluated on highway-env.
@@ -13,6 +14,7 @@ each (default ``runs/frontier-cache``). ``cgrl-sumo frontier SWEEP ... --out doc
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 import sys
@@ -21,7 +23,7 @@ from pathlib import Path
 
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_json, write_text
-from cgrl_sumo.sim.scenario import TASKS, task_name
+from cgrl_sumo.sim.scenario import TASKS, load_scenario, task_name
 
 DISTANCES = (2.0, 3.0, 4.5, 6.0)  # [m] the gap rule's safe distance
 HORIZONS = (2.5, 4.0, 6.0)  # [s] its prediction horizon
@@ -58,31 +60,53 @@ def _job_name(task: str, policy: str, distance: float, horizon: float, episodes:
     return f"{backend}__{task_name(task)}__{policy}{setting}__n{episodes}.json"
 
 
+def scenario_digest(task: str) -> str:
+    """What a cached point was computed on: the scenario file and its net, hashed (an edited
+    scenario or net, or another file of the same task name, is not the cached one)."""
+    scenario = load_scenario(task)
+    return hashlib.sha256(scenario.path.read_bytes() + b"\0" + scenario.net_file.read_bytes()).hexdigest()[:16]
+
+
+def _cached(path: Path, digest: str) -> bool:
+    try:
+        return json.loads(path.read_text()).get("scenario_digest") == digest
+    except (OSError, ValueError, AttributeError):
+        return False  # absent, unreadable or not a point: computed again
+
+
 def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS,
                 workers: int = 1, progress: bool = True) -> dict[str, list[dict]]:
-    """The rule grid and the references per task, computed where not cached."""
+    """The rule grid and the references per task, computed where not cached for the task's
+    scenario as it is now."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     cache.mkdir(parents=True, exist_ok=True)
+    digests = {task: scenario_digest(task) for task in tasks}
     jobs = []
     for task in tasks:
         jobs += [(task, "gap", d, h, episodes, backend) for d in distances for h in horizons]
         jobs += [(task, p, 0.0, 0.0, episodes, backend) for p in ("constant", "sumo") if p != "sumo" or backend == "sumo"]
-    todo = [job for job in jobs if not (cache / _job_name(*job)).is_file()]
+    todo = [job for job in jobs if not _cached(cache / _job_name(*job), digests[job[0]])]
+    stale = sum((cache / _job_name(*job)).is_file() for job in todo)
     if progress and todo:
-        print(f"frontier: {len(jobs) - len(todo)} of {len(jobs)} points cached, {len(todo)} to run on {workers} process(es)",
+        print(f"frontier: {len(jobs) - len(todo)} of {len(jobs)} points cached, {len(todo)} to run on {workers} process(es)"
+              + (f" ({stale} of them cached for another version of the scenario or its net: computed again)" if stale else ""),
               file=sys.stderr, flush=True)
+
+    def save(job, point):
+        write_json(cache / _job_name(*job), point | {"scenario_digest": digests[job[0]]})
+
     if workers == 1:
         for k, job in enumerate(todo):
-            write_json(cache / _job_name(*job), _rule_job(*job))
+            save(job, _rule_job(*job))
             if progress:
                 print(f"frontier: {k + 1}/{len(todo)} {_job_name(*job)}", file=sys.stderr, flush=True)
     elif todo:
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {pool.submit(_rule_job, *job): job for job in todo}
             for k, future in enumerate(as_completed(futures)):
-                write_json(cache / _job_name(*futures[future]), future.result())
+                save(futures[future], future.result())
                 if progress:
                     print(f"frontier: {k + 1}/{len(todo)} {_job_name(*futures[future])}", file=sys.stderr, flush=True)
     by_task: dict[str, list[dict]] = {}
@@ -115,14 +139,15 @@ def learner_points(sweeps: list[tuple[str, Path]], task: str, backend: str = "su
 
 def paper_points(task: str) -> list[Point]:
     """The paper's Table III CGRL and GCN-GAT-D3QN on a bundled task (highway-env, its own
-    traffic): drawn beside highway-env's front; the paper gives no arrival rate."""
+    traffic): drawn beside highway-env's front; the paper gives no spread and no arrival rate (NaN: blank in the table)."""
     from cgrl_sumo.experiments.sweep.results import PAPER_TABLE3
 
     if task_name(task) not in TASKS:
         return []
     column = TASKS.index(task_name(task))
     return [Point("paper", f"paper: {model} (its traffic)", PAPER_TABLE3[model][column][0], PAPER_TABLE3[model][column][2],
-                  math.nan, seeds=0, eval_episodes=2000) for model in ("gcn-gat-d3qn", "cgrl")]
+                  math.nan, collision_spread=math.nan, speed_spread=math.nan, seeds=0, eval_episodes=2000)
+            for model in ("gcn-gat-d3qn", "cgrl")]
 
 
 def rule_front(points: list[Point]) -> list[Point]:
@@ -200,8 +225,10 @@ def frontier_table(task: str, rules: list[Point], references: list[Point], learn
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for p in references + sorted(rules, key=lambda p: p.avg_speed) + learners + list(paper):
         at = front_at(front, p.avg_speed)
-        lines.append(f"| {p.label} | {p.kind} | {p.seeds or ''} | {p.eval_episodes} | {p.collision_pct:.2f} | {p.collision_spread:.2f} | "
-                     f"{p.avg_speed:.2f} | {'' if math.isnan(p.arrival_pct) else f'{p.arrival_pct:.1f}'} | {'' if math.isnan(at) else f'{at:.2f}'} |")
+        cells = (p.collision_spread, p.arrival_pct, at)
+        spread, arrival, front_cr = ("" if math.isnan(v) else f"{v:.{digits}f}" for v, digits in zip(cells, (2, 1, 2)))
+        lines.append(f"| {p.label} | {p.kind} | {p.seeds or ''} | {p.eval_episodes} | {p.collision_pct:.2f} | {spread} | "
+                     f"{p.avg_speed:.2f} | {arrival} | {front_cr} |")
     return "\n".join(lines) + "\n"
 
 
