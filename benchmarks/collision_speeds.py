@@ -15,19 +15,15 @@ import argparse
 
 import numpy as np
 
-from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.policies import ego_driver, make_policy
 from cgrl_sumo.mdp.rollout import episode_steps, eval_episode_seed
-from cgrl_sumo.sim.scenario import load_scenario
+from cgrl_sumo.mdp.simulate import policy_env
 
 BINS = (0.0, 1.0, 3.0, 6.0, 99.0)  # [m/s] the ego's speed at the collision
 
 
 def collision_speeds(backend: str, task: str, policy: str, episodes: int, **options) -> tuple[list[float], int]:
     """The ego's speed at each collision, and the episodes run."""
-    scenario = load_scenario(task)
-    chosen = make_policy(policy, scenario, backend, **options)
-    env = make_env(backend=backend, scenario=scenario, ego_driver=ego_driver(policy))
+    chosen, env = policy_env(task, policy, backend, **options)
     rng = np.random.default_rng(0)
     speeds = []
     try:

@@ -94,7 +94,7 @@ class FromCopies:
     """The same plays from a copy of the env after the last decision a sequence shares with the
     one played before it: highway-env's state is plain Python objects, so ``copy.deepcopy`` of
     the env is the whole state, and a backtrack costs the decisions after the branch instead of
-    the episode from its reset (a copy took 3.7 ms against 16 ms a decision on left)."""
+    the episode from its reset."""
 
     def __init__(self, env, seed: int):
         env.reset(seed=seed)
