@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# How much the learner gets out of the paper's 1000 episodes (issue 17, docs/RESULTS.md
+# "More learning from the same data"): the replay ratio (updates per env step, the target
+# period scaled with it so that it stays the same in env steps) and the batch size, on top of
+# today's defaults. gcn-gat-d3qn, left and straight, seed 0, 1000 training episodes, 2000
+# held-out episodes, one `cgrl-sumo sweep` per variant (2 workers); a finished cell is skipped.
+# The row to compare with is the same cell of docs/table3-sumo-rerun.csv (today's defaults).
+#
+#     benchmarks/data_levers.sh [OUT_DIR] [MODEL]    # default /tmp/cgrl-data-levers gcn-gat-d3qn
+# Prints one markdown row per variant and task.
+set -euo pipefail
+OUT=${1:-/tmp/cgrl-data-levers}
+MODEL=${2:-gcn-gat-d3qn}
+mkdir -p "$OUT"
+VARIANTS=(
+    "gs2|--set learner.gradient_steps=2 --set learner.target_update=1000"
+    "gs4|--set learner.gradient_steps=4 --set learner.target_update=2000"
+    "batch256|--set learner.batch_size=256"
+)
+for v in "${VARIANTS[@]}"; do
+    name=${v%%|*}
+    # shellcheck disable=SC2086
+    cgrl-sumo sweep --models "$MODEL" --tasks left straight --seeds 0 --no-references --workers 2 \
+        --no-progress --out "$OUT/$MODEL-$name" ${v#*|} > "$OUT/$MODEL-$name.log" 2>&1
+done
+echo "| variant | settings | task | C.R. % | A.V. m/s | arrival % | cell s |"
+echo "| --- | --- | --- | --- | --- | --- | --- |"
+for v in "${VARIANTS[@]}"; do
+    for result in "$OUT/$MODEL-${v%%|*}"/runs/*/result.json; do
+        python - "${v%%|*}" "${v#*|}" "$result" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[3]))
+print(f"| {sys.argv[1]} | `{sys.argv[2]}` | {r['task']} | {r['collision_pct']:.2f} | {r['avg_speed']:.2f} | "
+      f"{r['arrival_pct']:.1f} | {r['wall_time']:.0f} |")
+PY
+    done
+done
