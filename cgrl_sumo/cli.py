@@ -317,7 +317,8 @@ def cmd_budget(args) -> int:
 
     if args.workers < 1 or args.episodes < 1:
         raise InputError("--workers/--episodes: must be >= 1")
-    figure = budget(args.runs, Path(args.out), args.episodes, args.workers, progress=not args.no_progress)
+    figure = budget(args.runs, Path(args.out), args.episodes, args.workers, progress=not args.no_progress,
+                    tasks=args.tasks, models=args.models)
     print(f"wrote {figure} and {figure.with_suffix('.md')}")
     return 0
 
@@ -614,6 +615,8 @@ def _add_budget(sub) -> None:
     p.add_argument("--episodes", type=int, default=2000, help="held-out episodes per point (cached in each run's evaluation/)")
     p.add_argument("--workers", type=int, default=1, help="processes per evaluation, one SUMO each")
     p.add_argument("--out", default="budget.png", help="PNG path; the table is written beside it as .md")
+    p.add_argument("--tasks", nargs="+", help="only the runs of these tasks (the scenario's task name; default: all)")
+    p.add_argument("--models", nargs="+", help="only the runs of these models (default: all)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_budget)
 

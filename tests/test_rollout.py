@@ -129,3 +129,9 @@ def test_snapshots_feed_budget_curves(tmp_path, cli):
     assert again.returncode == 0 and "held-out episodes" not in again.stderr
     bad = cli("budget", str(tmp_path / "figures"), "--out", str(tmp_path / "b.png"))
     assert bad.returncode == 2 and "neither a run" in bad.stderr and not (tmp_path / "b.png").exists()
+    kept = cli("budget", str(run_dir), "--episodes", "2", "--tasks", "right", "--models", "gcn-dqn", "--out", str(tmp_path / "r.png"))
+    assert kept.returncode == 0 and (tmp_path / "r.png").is_file(), kept.stderr
+    for flag, name in (("--tasks", "left"), ("--models", "cgrl")):
+        none = cli("budget", str(run_dir), "--episodes", "2", flag, name, "--out", str(tmp_path / "n.png"))
+        assert none.returncode == 2 and f"{flag}: no run of '{name}'" in none.stderr and "Traceback" not in none.stderr
+        assert len(none.stderr.strip().splitlines()) == 1 and not (tmp_path / "n.png").exists()

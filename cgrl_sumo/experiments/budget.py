@@ -5,7 +5,8 @@ checkpoint. Each point is an ordinary ``evaluate`` of one snapshot (saved in the
 
 ``cgrl-sumo budget SWEEP_OR_RUN ... --episodes 2000 --out docs/figures/budget-left.png``
 writes the figure and a markdown table beside it: per model and task, the mean over its
-runs (seeds) at each budget, the band their min-max.
+runs (seeds) at each budget, the band their min-max. ``--tasks`` / ``--models`` keep the runs
+of those tasks / models only (one figure per task from a sweep of several).
 """
 
 from __future__ import annotations
@@ -32,6 +33,24 @@ def run_folders(paths: list[str]) -> list[Path]:
     if not runs:
         raise InputError(f"{paths[0]}: sweep: holds no runs yet")
     return runs
+
+
+def select_runs(runs: list[Path], tasks: list[str] | None = None, models: list[str] | None = None) -> list[Path]:
+    """The runs of those tasks and models (all when None); a name no run has is an InputError."""
+    from cgrl_sumo.learn.runs import read_run_config
+
+    if not tasks and not models:
+        return runs
+    found = []
+    for run_dir in runs:
+        config, saved = read_run_config(run_dir)
+        found.append((run_dir, saved["scenario"]["task"], config.run.model))
+    for flag, names, column in (("--tasks", tasks, 1), ("--models", models, 2)):
+        have = sorted({row[column] for row in found})
+        for name in names or ():
+            if name not in have:
+                raise InputError(f"{flag}: no run of {name!r} among the runs given (they have {', '.join(have)})")
+    return [run_dir for run_dir, task, model in found if (not tasks or task in tasks) and (not models or model in models)]
 
 
 def _budgets(run_dir: Path) -> list[int | None]:
@@ -117,9 +136,11 @@ def plot_budget(rows: list[dict], out: Path) -> Path:
     return save_figure(fig, out, dpi=110)
 
 
-def budget(paths: list[str], out: Path, episodes: int = 2000, workers: int = 1, progress: bool = True) -> Path:
-    """Evaluates every snapshot of the runs (or sweeps) and writes the figure and its table."""
-    rows = budget_points(run_folders(paths), episodes, workers, progress)
+def budget(paths: list[str], out: Path, episodes: int = 2000, workers: int = 1, progress: bool = True,
+           tasks: list[str] | None = None, models: list[str] | None = None) -> Path:
+    """Evaluates every snapshot of the runs (or sweeps; those of ``tasks`` / ``models`` only
+    when given) and writes the figure and its table."""
+    rows = budget_points(select_runs(run_folders(paths), tasks, models), episodes, workers, progress)
     out = Path(out)
     figure = plot_budget(rows, out)
     write_text(out.with_suffix(".md"), budget_table(rows))
