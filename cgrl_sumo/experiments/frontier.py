@@ -67,11 +67,13 @@ def scenario_digest(task: str) -> str:
     return hashlib.sha256(scenario.path.read_bytes() + b"\0" + scenario.net_file.read_bytes()).hexdigest()[:16]
 
 
-def _cached(path: Path, digest: str) -> bool:
+def _cached(path: Path, digest: str) -> dict | None:
+    """The point cached at ``path`` for the scenario of ``digest``, else None."""
     try:
-        return json.loads(path.read_text()).get("scenario_digest") == digest
+        point = json.loads(path.read_text())
+        return point if point.get("scenario_digest") == digest else None
     except (OSError, ValueError, AttributeError):
-        return False  # absent, unreadable or not a point: computed again
+        return None  # absent, unreadable or not a point: computed again
 
 
 def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS,
@@ -87,7 +89,8 @@ def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "su
     for task in tasks:
         jobs += [(task, "gap", d, h, episodes, backend) for d in distances for h in horizons]
         jobs += [(task, p, 0.0, 0.0, episodes, backend) for p in ("constant", "sumo") if p != "sumo" or backend == "sumo"]
-    todo = [job for job in jobs if not _cached(cache / _job_name(*job), digests[job[0]])]
+    points = {job: _cached(cache / _job_name(*job), digests[job[0]]) for job in jobs}
+    todo = [job for job in jobs if points[job] is None]
     stale = sum((cache / _job_name(*job)).is_file() for job in todo)
     if progress and todo:
         print(f"frontier: {len(jobs) - len(todo)} of {len(jobs)} points cached, {len(todo)} to run on {workers} process(es)"
@@ -95,7 +98,8 @@ def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "su
               file=sys.stderr, flush=True)
 
     def save(job, point):
-        write_json(cache / _job_name(*job), point | {"scenario_digest": digests[job[0]]})
+        points[job] = point | {"scenario_digest": digests[job[0]]}
+        write_json(cache / _job_name(*job), points[job])
 
     if workers == 1:
         for k, job in enumerate(todo):
@@ -111,7 +115,7 @@ def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "su
                     print(f"frontier: {k + 1}/{len(todo)} {_job_name(*futures[future])}", file=sys.stderr, flush=True)
     by_task: dict[str, list[dict]] = {}
     for job in jobs:
-        by_task.setdefault(job[0], []).append(json.loads((cache / _job_name(*job)).read_text()))
+        by_task.setdefault(job[0], []).append(points[job])
     return by_task
 
 
