@@ -21,9 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
-from cgrl_sumo.learn.runs import privileged_env, run_scenario
-from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.learn.evaluate import load_policy, run_seeds
+from cgrl_sumo.learn.runs import run_scenario
 from cgrl_sumo.mdp.rollout import eval_episode_seed, run_episodes
 from cgrl_sumo.mdp.simulate import policy_env
 
@@ -43,12 +42,7 @@ def policy_outcomes(scenario, seeds: list[int], policy: str = "constant", **opti
 def learner_outcomes(run_dir: Path, seeds: list[int]) -> tuple[np.ndarray, np.ndarray, object]:
     policy = load_policy(run_dir)
     scenario = run_scenario(policy.saved)
-    env = make_env(scenario=scenario, **privileged_env(policy.config, training=False))
-    try:
-        crashed, speed = _outcomes(run_episodes(env, greedy_policy(policy.q), seeds))
-    finally:
-        env.close()
-    return crashed, speed, scenario
+    return (*_outcomes(run_seeds(policy, "sumo", seeds, scenario)), scenario)
 
 
 def main() -> None:

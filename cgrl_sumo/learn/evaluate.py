@@ -120,7 +120,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
 
     try:
         if workers == 1:
-            results = _run_seeds(policy, backend, seeds, target, tick)
+            results = run_seeds(policy, backend, seeds, target, tick)
         else:
             results = _run_seeds_in_processes(run_dir, backend, seeds, workers, target, tick, snapshot)
     finally:
@@ -147,7 +147,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     return report
 
 
-def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Scenario, tick=None) -> list:
+def run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Scenario, tick=None) -> list:
     """The greedy policy's episodes on ``seeds``, in this process (one SUMO)."""
     # no labels at evaluation: only the oracle (an upper bound, not a method) reads SUMO's relevance
     env = make_env(backend=backend, scenario=scenario, **privileged_env(policy.config, training=False))
@@ -160,7 +160,7 @@ def _run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: S
 def _worker_share(run_dir: str, backend: str, seeds: list[int], scenario: Scenario, snapshot: int | None) -> list:
     """One worker process's share of an evaluation (top level, so it pickles for spawn)."""
     policy = load_policy(Path(run_dir), snapshot)
-    return _run_seeds(policy, backend, seeds, scenario)
+    return run_seeds(policy, backend, seeds, scenario)
 
 
 def _run_seeds_in_processes(run_dir: Path, backend: str, seeds: list[int], workers: int, scenario: Scenario, tick,
