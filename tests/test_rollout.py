@@ -129,8 +129,13 @@ def test_snapshots_feed_budget_curves(tmp_path, cli):
     assert again.returncode == 0 and "held-out episodes" not in again.stderr
     bad = cli("budget", str(tmp_path / "figures"), "--out", str(tmp_path / "b.png"))
     assert bad.returncode == 2 and "neither a run" in bad.stderr and not (tmp_path / "b.png").exists()
-    kept = cli("budget", str(run_dir), "--episodes", "2", "--tasks", "right", "--models", "gcn-dqn", "--out", str(tmp_path / "r.png"))
-    assert kept.returncode == 0 and (tmp_path / "r.png").is_file(), kept.stderr
+    other = Trainer.create(make_train_config("gcn-double-dqn", {"scenario": "straight", "episodes": 2, "out": str(tmp_path)},
+                                             {"learner.learning_starts": 2, "learner.batch_size": 2}), progress=False).run()
+    for flag, name, left in (("--tasks", "right", "| gcn-dqn | right"), ("--models", "gcn-double-dqn", "| gcn-double-dqn | straight")):
+        kept = cli("budget", str(run_dir), str(other), "--episodes", "2", flag, name, "--out", str(tmp_path / "k.png"))
+        assert kept.returncode == 0 and (tmp_path / "k.png").is_file(), kept.stderr
+        rows = [line for line in (tmp_path / "k.md").read_text().splitlines() if line.startswith("| gcn")]
+        assert rows and all(line.startswith(left) for line in rows), rows  # the other run's rows are left out
     for flag, name in (("--tasks", "left"), ("--models", "cgrl")):
         none = cli("budget", str(run_dir), "--episodes", "2", flag, name, "--out", str(tmp_path / "n.png"))
         assert none.returncode == 2 and f"{flag}: no run of '{name}'" in none.stderr and "Traceback" not in none.stderr
