@@ -5,18 +5,31 @@
 # today's defaults. gcn-gat-d3qn, left and straight, seed 0, 1000 training episodes, 2000
 # held-out episodes, one `cgrl-sumo sweep` per variant (2 workers); a finished cell is skipped.
 # The row to compare with is the same cell of docs/table3-sumo-rerun.csv (today's defaults).
+# GROUP "schedule" screens the learning schedule instead, on the same cells: the exploration
+# decay, the learning rate and the target period (screened before only on the paper's
+# observation, docs/RESULTS.md "The levers, one seed").
 #
-#     benchmarks/data_levers.sh [OUT_DIR] [MODEL]    # default /tmp/cgrl-data-levers gcn-gat-d3qn
+#     benchmarks/data_levers.sh [OUT_DIR] [MODEL] [GROUP]    # default /tmp/cgrl-data-levers gcn-gat-d3qn data
 # Prints one markdown row per variant and task.
 set -euo pipefail
 OUT=${1:-/tmp/cgrl-data-levers}
 MODEL=${2:-gcn-gat-d3qn}
+GROUP=${3:-data}
 mkdir -p "$OUT"
-VARIANTS=(
-    "gs2|--set learner.gradient_steps=2 --set learner.target_update=1000"
-    "gs4|--set learner.gradient_steps=4 --set learner.target_update=2000"
-    "batch256|--set learner.batch_size=256"
-)
+case "$GROUP" in
+    data) VARIANTS=(
+        "gs2|--set learner.gradient_steps=2 --set learner.target_update=1000"
+        "gs4|--set learner.gradient_steps=4 --set learner.target_update=2000"
+        "batch256|--set learner.batch_size=256"
+    ) ;;
+    schedule) VARIANTS=(
+        "eps1500|--set learner.epsilon_decay_steps=1500"
+        "lr1e-3|--set learner.lr=1e-3"
+        "lr2.5e-4|--set learner.lr=2.5e-4"
+        "tu1000|--set learner.target_update=1000"
+    ) ;;
+    *) echo "data_levers.sh: GROUP must be data or schedule, got '$GROUP'" >&2; exit 2 ;;
+esac
 for v in "${VARIANTS[@]}"; do
     name=${v%%|*}
     # shellcheck disable=SC2086
