@@ -6,7 +6,7 @@
 # held-out episodes, one `cgrl-sumo sweep` per variant (2 workers); a finished cell is skipped.
 # The row to compare with is the same cell of docs/table3-sumo-rerun.csv (today's defaults).
 # GROUP "schedule" screens the learning schedule instead, on the same cells: the exploration
-# decay, the learning rate and the target period (screened before only on the paper's
+# decay, the learning rate, the target period and a soft (Polyak) target (screened before only on the paper's
 # observation, docs/RESULTS.md "The levers, one seed").
 #
 #     benchmarks/data_levers.sh [OUT_DIR] [MODEL] [GROUP]    # default /tmp/cgrl-data-levers gcn-gat-d3qn data
@@ -27,6 +27,7 @@ case "$GROUP" in
         "lr1e-3|--set learner.lr=1e-3"
         "lr2.5e-4|--set learner.lr=2.5e-4"
         "tu1000|--set learner.target_update=1000"
+        "soft|--set learner.tau=0.005 --set learner.target_update=1"
     ) ;;
     *) echo "data_levers.sh: GROUP must be data or schedule, got '$GROUP'" >&2; exit 2 ;;
 esac

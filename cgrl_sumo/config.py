@@ -335,7 +335,11 @@ class LearnerConfig:
     epsilon: float = 0.05  # final exploration rate (Table II: constant 0.1)
     epsilon_start: float = 1.0  # initial exploration rate, decayed linearly (Table II: 0.1, no decay)
     epsilon_decay_steps: int = 3000  # [env steps] linear decay from epsilon_start to epsilon (~half the budget)
-    target_update: int = 500  # [gradient updates] hard target sync period (Table II: 5000, i.e. at most one sync)
+    target_update: int = 500  # [gradient updates] target sync period (Table II: 5000, i.e. at most one sync)
+    # Each sync moves the target tau of the way to the online network (Polyak averaging, as
+    # Stable-Baselines3's DQN): 1.0 is the hard copy of Table II; e.g. tau 0.005 with
+    # target_update 1 is a soft target that lags about 200 updates.
+    tau: float = 1.0
     learning_starts: int = 200  # [env steps] before the first update
     train_frequency: int = 1  # [env steps] between two updates
     gradient_steps: int = 1  # updates each time one is due (replay ratio)
@@ -362,6 +366,7 @@ class LearnerConfig:
         for name in ("buffer_size", "batch_size", "target_update", "train_frequency", "epsilon_decay_steps", "gradient_steps", "n_step"):
             _require(getattr(self, name) >= 1, name, "must be >= 1")
         _require(self.learning_starts >= 0, "learning_starts", "must be >= 0")
+        _require(0.0 < self.tau <= 1.0, "tau", f"must be in (0, 1], got {self.tau}")
         _require(self.collision_penalty <= 0.0, "collision_penalty", f"must be <= 0 (a penalty), got {self.collision_penalty}")
         _positive(self, "lr")
         _non_negative(self, "max_grad_norm", "per_alpha")

@@ -115,6 +115,30 @@ def test_target_sync_schedule():
     assert history == [False, False, True, False, False, True, False]
 
 
+def test_soft_target_sync():
+    """tau < 1: each sync moves every target parameter tau of the way to the online one, in
+    place, and the target's (fused) forward is that of a network holding those weights."""
+    tau = 0.25
+    learner = DQNLearner(ModelConfig(encoder="gcn-gat"), LearnerConfig(target_update=1, tau=tau, lr=1e-2), CausalConfig(), N)
+    rng = np.random.default_rng(0)
+    for _ in range(80):
+        learner.buffer.add(graph(4, rng), 1, 1.0, graph(4, rng), False, 0.95)
+    batch = learner.buffer.sample(16, rng)
+    learner.update(batch)  # the target's first forward builds its fused cache
+    before = {k: v.clone() for k, v in learner.q_target.state_dict().items()}
+    learner.update(batch)
+    online, target = learner.q_online.state_dict(), learner.q_target.state_dict()
+    for name, old in before.items():
+        torch.testing.assert_close(target[name], old + tau * (online[name] - old))
+    assert not torch.equal(target["head.value.weight"], online["head.value.weight"])  # soft, not a copy
+    fresh = QNetwork(ModelConfig(encoder="gcn-gat"), CausalConfig())
+    fresh.load_state_dict(target)
+    fresh.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(learner.q_target(batch.features, batch.adjacency, sample=False),
+                                   fresh(batch.features, batch.adjacency, sample=False))
+
+
 @pytest.mark.parametrize("terminated", [True, False])
 def test_n_step_transitions(terminated):
     """n = 3: each stored transition sums the next three rewards (fewer at the episode's end),

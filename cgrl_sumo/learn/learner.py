@@ -343,9 +343,24 @@ class DQNLearner:
     def _finish_update(self, loss: Tensor, td_loss: Tensor, causal_terms: dict) -> UpdateStats:
         c = self.config
         self.updates += 1
-        if self.updates % c.target_update == 0:  # hard sync (Table II: every 5000)
-            self.q_target.load_state_dict(self.q_online.state_dict())
+        if self.updates % c.target_update == 0:  # sync (Table II: a hard copy every 5000)
+            self.sync_target()
         return UpdateStats(loss.item(), td_loss.item(), causal_terms)
+
+    def sync_target(self) -> None:
+        """The target network moves tau of the way to the online one (tau 1: a hard copy).
+        In place, so the fused kernels' cached parameter lists stay valid."""
+        tau = self.config.tau
+        if tau >= 1.0:
+            self.q_target.load_state_dict(self.q_online.state_dict())
+            return
+        with torch.no_grad():
+            target, online = self.q_target.state_dict(), self.q_online.state_dict()
+            floats = [name for name, value in target.items() if value.is_floating_point()]
+            torch._foreach_lerp_([target[n] for n in floats], [online[n] for n in floats], tau)
+            for name, value in target.items():  # integer buffers (none today) are copied
+                if not value.is_floating_point():
+                    value.copy_(online[name])
 
     def _by_hand(self, batch: ReplayBatch) -> bool:
         """Whether the update may skip autograd: a QNetwork on the fused kernel (CGRL where its
