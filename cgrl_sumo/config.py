@@ -358,6 +358,13 @@ class LearnerConfig:
     per_alpha: float = 0.6  # priority exponent (Schaul et al.'s 0.6)
     per_beta: float = 0.4  # initial importance-sampling exponent (Schaul et al.'s 0.4)
     per_beta_steps: int = 7000  # [env steps] to anneal beta to 1 (~ a 1000-episode run)
+    # An auxiliary loss (0 disables): a linear head on the graph embedding predicts, by a
+    # binary cross-entropy weighted by this, whether the transition's episode ends in a
+    # collision, the agent's own outcome, known when its episode ends (as UNREAL's reward
+    # prediction, Jaderberg et al. 2017, for a sparse outcome). It shapes the encoder only;
+    # actions stay the Q-head's, and the head is not part of the policy. The update then runs
+    # on the module path (the fused kernels output Q, not the embedding).
+    aux_collision: float = 0.0
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
@@ -369,7 +376,7 @@ class LearnerConfig:
         _require(0.0 < self.tau <= 1.0, "tau", f"must be in (0, 1], got {self.tau}")
         _require(self.collision_penalty <= 0.0, "collision_penalty", f"must be <= 0 (a penalty), got {self.collision_penalty}")
         _positive(self, "lr")
-        _non_negative(self, "max_grad_norm", "per_alpha")
+        _non_negative(self, "max_grad_norm", "per_alpha", "aux_collision")
         _require(0.0 <= self.per_beta <= 1.0, "per_beta", "must be in [0, 1]")
         _require(self.per_beta_steps >= 1, "per_beta_steps", "must be >= 1")
 

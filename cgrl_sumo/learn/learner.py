@@ -34,6 +34,7 @@ class ReplayBatch(NamedTuple):
     index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
     relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
     rows: int | None = None  # the graphs' row count before a crop (:meth:`cropped`); None: not cropped
+    outcome: Tensor | None = None  # (B,) 1.0 if the transition's episode ended in a collision, 0.0 if not, -1.0 not yet known
 
     def cropped(self) -> ReplayBatch:
         """The batch without the rows no graph of it uses: ``features`` and ``adjacency`` cut
@@ -65,7 +66,7 @@ class ReplayBuffer:
     Adjacencies are binary and stored as uint8 (the observed A; CGRL computes A_c from it).
     """
 
-    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False):
+    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, outcomes: bool = False):
         self.capacity, self.size, self.position = capacity, 0, 0
         N, F_ = rows, n_features
         self.features = np.zeros((capacity, N, F_), dtype=np.float32)
@@ -79,6 +80,7 @@ class ReplayBuffer:
         self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
         # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
         self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
+        self.outcome = np.zeros(capacity, dtype=np.float32) if outcomes else None  # learner.aux_collision's labels
         self.max_priority = 1.0
 
     def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
@@ -88,6 +90,8 @@ class ReplayBuffer:
         i = self.position
         if self.relevant is not None:
             self.relevant[i] = 0 if relevant is None else relevant
+        if self.outcome is not None:
+            self.outcome[i] = -1.0  # known when the episode ends (:meth:`DQNLearner.observe`)
         self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
@@ -132,9 +136,10 @@ class ReplayBuffer:
             discount=t(self.discount[index]),
             relevant=None if self.relevant is None else t(self.relevant[index, :n]),
             rows=self.features.shape[1],
+            outcome=None if self.outcome is None else t(self.outcome[index]),
         )
 
-    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority", "relevant")
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority", "relevant", "outcome")
 
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
@@ -148,7 +153,7 @@ class ReplayBuffer:
         self.max_priority = float(state.get("max_priority", 1.0))
         for k in self.ARRAYS:
             if getattr(self, k) is not None:
-                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0}.get(k, gamma)
+                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0, "outcome": -1.0}.get(k, gamma)
 
 
 class FlatAdam(torch.optim.Adam):
@@ -234,7 +239,15 @@ class DQNLearner:
         self.q_target.load_state_dict(self.q_online.state_dict())
         self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
         self.optimizer = FlatAdam(self.q_online, lr=learner.lr)
-        self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features, labels=model.causal and causal.mask == "supervised")
+        aux = learner.aux_collision > 0
+        self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features, labels=model.causal and causal.mask == "supervised",
+                                   outcomes=aux)
+        self.aux_head, self.aux_optimizer = None, None  # learner.aux_collision's head, outside the policy
+        if aux:
+            width = model.hidden * (2 if model.readout == "ego-mean" else 1)
+            self.aux_head = torch.nn.Linear(width, 1)
+            self.aux_optimizer = torch.optim.Adam(self.aux_head.parameters(), lr=learner.lr)
+        self.episode_slots: list[int] = []  # buffer slots of the running episode's transitions (their outcome is unknown)
         self.pending: deque = deque()  # the episode's last n_step transitions, not yet in the buffer
         self.rng = np.random.default_rng(seed)  # exploration and replay sampling
         self.env_steps = 0
@@ -259,11 +272,15 @@ class DQNLearner:
         return self.greedy(obs)
 
     def observe(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool,
-                truncated: bool, relevant: np.ndarray | None = None) -> UpdateStats | None:
+                truncated: bool, relevant: np.ndarray | None = None, crashed: bool = False) -> UpdateStats | None:
         """Stores a transition and runs the updates when they are due (the last one's stats).
         ``truncated`` ends the episode too: its pending n-step transitions enter the buffer.
-        ``relevant``: obs' relevance labels (stored for causal.mask=supervised)."""
+        ``relevant``: obs' relevance labels (stored for causal.mask=supervised). ``crashed``:
+        the step ended in a collision (its episode's outcome, for learner.aux_collision)."""
         self._store(obs, action, reward, next_obs, terminated, truncated, relevant)
+        if self.buffer.outcome is not None and (terminated or truncated):
+            self.buffer.outcome[self.episode_slots] = float(crashed)
+            self.episode_slots.clear()
         self.env_steps += 1
         c = self.config
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
@@ -291,6 +308,8 @@ class DQNLearner:
             k = len(self.pending)  # rewards summed: n, or fewer at the episode's end
             ret = sum(r * gamma**i for i, (_, _, r, _) in enumerate(self.pending))
             first_obs, first_action, _, first_relevant = self.pending.popleft()
+            if self.buffer.outcome is not None:
+                self.episode_slots.append(self.buffer.position)
             self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma**k, first_relevant)
             if not done:
                 break
@@ -307,14 +326,17 @@ class DQNLearner:
                 next_action = next_q_target.argmax(1, keepdim=True)
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
-        if self._by_hand(batch):  # on the fused kernels: the same loss and gradients without autograd
+        aux = self.aux_head is not None
+        if self._by_hand(batch) and not aux:  # on the fused kernels: the same loss and gradients without autograd
             return self._update_by_hand(batch, td_target)
-        objective, causal_terms, causal = None, {}, None  # CGRL's objective and its logged terms
+        objective, causal_terms, causal, embedding = None, {}, None, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
         fused = (fused_forward(batch.features, batch.adjacency, rows=rows, relevant=batch.relevant)
-                 if fused_forward else None)  # CGRL in one op, or None
+                 if fused_forward and not aux else None)  # CGRL in one op, or None
         if fused is not None:
             q, objective, causal_terms = fused
+        elif aux:  # the module path, for the embedding the auxiliary head reads
+            (q, causal), embedding = self.q_online.forward_with_embedding(batch.features, batch.adjacency, sample=True, rows=rows)
         else:
             q, causal = self.q_online.forward_with_causal(batch.features, batch.adjacency, sample=True, rows=rows)  # (B, A), CGRL's terms or None
         q_taken = q.gather(1, batch.actions.unsqueeze(1)).squeeze(1)
@@ -329,9 +351,16 @@ class DQNLearner:
 
             objective, causal_terms = causal_objective(causal, q.detach().argmax(1), self.causal_config, batch.relevant)
         loss = td_loss if objective is None else td_loss + self.causal_config.beta * objective
+        if aux:
+            aux_loss = self._aux_loss(embedding, batch.outcome)
+            loss = loss + c.aux_collision * aux_loss
+            causal_terms = causal_terms | {"aux": aux_loss.item()}
+            self.aux_optimizer.zero_grad()
 
         self.optimizer.zero_grad(set_to_none=False)  # FlatAdam: one zero_ of the flat gradient the parameters' .grad view
         loss.backward()
+        if aux:
+            self.aux_optimizer.step()
         if c.max_grad_norm > 0 and isinstance(self.optimizer, FlatAdam):
             self.optimizer.clip_grad_norm(c.max_grad_norm)
         elif c.max_grad_norm > 0:  # an optimiser set from outside (tests swap in SGD)
@@ -339,6 +368,15 @@ class DQNLearner:
         self.optimizer.step()
 
         return self._finish_update(loss, td_loss, causal_terms)
+
+    def _aux_loss(self, embedding: Tensor, outcome: Tensor) -> Tensor:
+        """learner.aux_collision's binary cross-entropy over the transitions whose episode has
+        ended (0 when none has)."""
+        logits = self.aux_head(embedding).squeeze(1)  # (B,)
+        known = outcome >= 0
+        if not bool(known.any()):
+            return logits.sum() * 0.0
+        return F.binary_cross_entropy_with_logits(logits[known], outcome[known])
 
     def _finish_update(self, loss: Tensor, td_loss: Tensor, causal_terms: dict) -> UpdateStats:
         c = self.config
@@ -415,7 +453,8 @@ class DQNLearner:
             "torch_rng": torch.get_rng_state(),
             "env_steps": self.env_steps,
             "updates": self.updates,
-        }
+        } | ({} if self.aux_head is None else {"aux_head": self.aux_head.state_dict(),
+                                                "aux_optimizer": self.aux_optimizer.state_dict()})
 
     def load_state_dict(self, state: dict) -> None:
         self.q_online.load_state_dict(state["q_online"])
@@ -425,3 +464,8 @@ class DQNLearner:
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         self.env_steps, self.updates = int(state["env_steps"]), int(state["updates"])
+        if self.aux_head is not None:
+            if "aux_head" not in state:
+                raise KeyError("aux_head (the checkpoint was trained without learner.aux_collision)")
+            self.aux_head.load_state_dict(state["aux_head"])
+            self.aux_optimizer.load_state_dict(state["aux_optimizer"])

@@ -325,18 +325,33 @@ class QNetwork(nn.Module):
         the batch only (the learner's [s; s'] batch samples s alone); None: in training mode.
         ``rows``: the graphs' row count before a crop (:meth:`ReplayBatch.cropped`), so the
         samples drawn are those of the uncropped graphs."""
-        causal = None
-        if self.vgae is not None:
-            mask = features[..., 0] > 0.5  # (B, N) presence column
-            causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample, rows=rows)
-            adjacency = causal.causal_adjacency
+        causal, adjacency = self._causal(features, adjacency, sample, rows)
         if self._fusable(features):  # the same maths as below, one op (fused.cpp), which reads presence itself
             inputs = self.fused_inputs()
             return QOutputs(fused_q(inputs.config, features, adjacency.to(features.dtype), inputs.parameters), causal)
+        embedding = self._embedding(features, adjacency, causal)
+        return QOutputs(self.head(embedding), causal)  # (B, A)
+
+    def forward_with_embedding(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None,
+                               rows: int | None = None) -> tuple[QOutputs, Tensor]:
+        """:meth:`forward_with_causal` on the module path, with the graph embedding the head
+        reads, (B, hidden) or (B, 2 hidden) (the learner's auxiliary loss trains on it)."""
+        causal, adjacency = self._causal(features, adjacency, sample, rows)
+        embedding = self._embedding(features, adjacency, causal)
+        return QOutputs(self.head(embedding), causal), embedding
+
+    def _causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None, rows: int | None):
+        """CGRL's VGAE outputs and the adjacency the encoder runs on (A_c); (None, A) for the baselines."""
+        if self.vgae is None:
+            return None, adjacency
+        mask = features[..., 0] > 0.5  # (B, N) presence column
+        causal = self.vgae(features, adjacency, mask, sample=self.training if sample is None else sample, rows=rows)
+        return causal, causal.causal_adjacency
+
+    def _embedding(self, features: Tensor, adjacency: Tensor, causal: CausalOutputs | None) -> Tensor:
         mask = features[..., 0] > 0.5 if causal is None else causal.mask
         nodes = self.encoder(features, adjacency, mask, weighted=self.vgae is not None)  # (B, N, H)
         embedding = masked_mean(nodes, mask)  # (B, H)
         if self.config.readout == "ego-mean":
             embedding = torch.cat([nodes[:, 0], embedding], dim=1)  # (B, 2H): row 0 is the ego
-        q = self.head(embedding)  # (B, A)
-        return QOutputs(q, causal)
+        return embedding

@@ -170,10 +170,12 @@ def load_checkpoint(path: Path) -> dict:
 
 
 def columns_of(config: TrainConfig) -> tuple[str, ...]:
-    """episodes.csv's columns: CGRL adds its causal terms, the supervised mask its BCE."""
+    """episodes.csv's columns: CGRL adds its causal terms, the supervised mask its BCE,
+    learner.aux_collision its auxiliary BCE ("aux")."""
+    aux = ("aux",) if config.learner.aux_collision > 0 else ()
     if not config.model.causal:
-        return EPISODE_COLUMNS
-    return EPISODE_COLUMNS + CAUSAL_COLUMNS + (("supervised",) if config.causal.mask == "supervised" else ())
+        return EPISODE_COLUMNS + aux
+    return EPISODE_COLUMNS + CAUSAL_COLUMNS + (("supervised",) if config.causal.mask == "supervised" else ()) + aux
 
 
 def start_log(run_dir: Path, columns: tuple[str, ...]) -> None:

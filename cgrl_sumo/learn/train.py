@@ -222,7 +222,7 @@ class Trainer:
             epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
             trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises
             stats = learner.observe(step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated,
-                                    step.obs_info.get("relevant") if labels else None)
+                                    step.obs_info.get("relevant") if labels else None, crashed=bool(step.info["crashed"]))
             if stats is not None:
                 losses.append(stats.loss)
                 td_losses.append(stats.td_loss)
