@@ -7,7 +7,8 @@
 # The row to compare with is the same cell of docs/table3-sumo-rerun.csv (today's defaults).
 # GROUP "schedule" screens the learning schedule instead, on the same cells: the exploration
 # decay, the learning rate, the target period and a soft (Polyak) target (screened before only on the paper's
-# observation, docs/RESULTS.md "The levers, one seed").
+# observation, docs/RESULTS.md "The levers, one seed"). GROUP "aux" weighs the auxiliary
+# collision-outcome loss (learner.aux_collision).
 #
 #     benchmarks/data_levers.sh [OUT_DIR] [MODEL] [GROUP]    # default /tmp/cgrl-data-levers gcn-gat-d3qn data
 # Prints one markdown row per variant and task.
@@ -29,7 +30,11 @@ case "$GROUP" in
         "tu1000|--set learner.target_update=1000"
         "soft|--set learner.tau=0.005 --set learner.target_update=1"
     ) ;;
-    *) echo "data_levers.sh: GROUP must be data or schedule, got '$GROUP'" >&2; exit 2 ;;
+    aux) VARIANTS=(
+        "aux1|--set learner.aux_collision=1"
+        "aux5|--set learner.aux_collision=5"
+    ) ;;
+    *) echo "data_levers.sh: GROUP must be data, schedule or aux, got '$GROUP'" >&2; exit 2 ;;
 esac
 for v in "${VARIANTS[@]}"; do
     name=${v%%|*}

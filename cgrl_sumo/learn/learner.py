@@ -139,7 +139,8 @@ class ReplayBuffer:
             outcome=None if self.outcome is None else t(self.outcome[index]),
         )
 
-    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority", "relevant", "outcome")
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority",
+              "relevant", "outcome")
 
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
