@@ -139,6 +139,42 @@ def test_soft_target_sync():
                                    fresh(batch.features, batch.adjacency, sample=False))
 
 
+@pytest.mark.parametrize("model", ["gcn-gat-d3qn", "cgrl"])
+def test_aux_collision_loss(model):
+    """learner.aux_collision: the episode's outcome labels its transitions when it ends
+    (-1 before), the loss is the TD loss (and CGRL's objective) plus the weight times the BCE
+    of the auxiliary head on the labelled transitions, and that head and the encoder train."""
+    weight = 3.0
+    config = make_train_config(model, {}, {"learner.aux_collision": weight, "learner.lr": 1e-2})
+    learner = DQNLearner(config.model, config.learner, config.causal, N)
+    rng = np.random.default_rng(0)
+    states = [graph(4, rng) for _ in range(13)]
+    outcome = lambda: list(learner.buffer.outcome[: learner.buffer.size])
+    for t in range(5):  # an episode that collides at its fifth decision
+        assert outcome() == [-1.0] * learner.buffer.size
+        learner.observe(states[t], 1, 1.0, states[t + 1], t == 4, False, crashed=t == 4)
+    assert outcome() == [1.0] * 5
+    for t in range(5, 12):  # one that is truncated after four decisions, then one still running
+        learner.observe(states[t], 0, 0.5, states[t + 1], False, t == 8, crashed=False)
+    assert outcome() == [1.0] * 5 + [0.0] * 4 + [-1.0] * (learner.buffer.size - 9) and learner.buffer.size == 10
+    batch = learner.buffer.batch(np.arange(learner.buffer.size))
+    if not config.model.causal:  # the BCE by hand, on the labelled nine
+        with torch.no_grad():
+            _, embedding = learner.q_online.forward_with_embedding(batch.features, batch.adjacency, sample=False)
+            logits = learner.aux_head(embedding).squeeze(1)[:9]
+            expected = torch.nn.functional.binary_cross_entropy_with_logits(logits, batch.outcome[:9]).item()
+    head_before = learner.aux_head.weight.clone()
+    encoder_before = [p.clone() for p in learner.q_online.encoder.parameters()]
+    stats = learner.update(batch)
+    if not config.model.causal:
+        assert stats.causal["aux"] == pytest.approx(expected, rel=1e-5)
+        assert stats.loss == pytest.approx(stats.td_loss + weight * expected, rel=1e-5)
+    assert 0.0 < stats.causal["aux"] < 5.0
+    assert not torch.equal(learner.aux_head.weight, head_before)
+    assert any(not torch.equal(p, q) for p, q in zip(learner.q_online.encoder.parameters(), encoder_before))
+    assert not any(name.startswith("aux") for name in learner.q_online.state_dict())  # the policy's network is unchanged
+
+
 @pytest.mark.parametrize("terminated", [True, False])
 def test_n_step_transitions(terminated):
     """n = 3: each stored transition sums the next three rewards (fewer at the episode's end),

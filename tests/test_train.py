@@ -324,3 +324,32 @@ def test_a_run_keeps_its_observation_when_the_bundled_scenario_changes(tmp_path,
     assert done.returncode == 0, done.stderr
     done = cli("train", "--resume", str(trainer.run_dir), "--episodes", "3", "--no-progress")
     assert done.returncode == 0, done.stderr
+
+
+def test_aux_collision_labels_resume_and_evaluate(tmp_path, cli):
+    """learner.aux_collision on real SUMO episodes: each episode's buffer rows carry its logged
+    outcome, the aux column is logged, a resumed run equals an uninterrupted one (the head and
+    its optimiser are in the checkpoint), and the run evaluates (the head is not the policy's)."""
+    settings = {"learner.aux_collision": 1.0, "learner.learning_starts": 8, "learner.batch_size": 8}
+    make_aux = lambda path, episodes: make_train_config(
+        "gcn-d3qn", {"episodes": episodes, "out": str(path), "scenario": "left", "checkpoint_every": 2}, settings)
+    scene = {"traffic__demand": "keep"}  # saturated: collisions are common
+    straight = Trainer.create(make_aux(tmp_path / "a", 8), scene, progress=False)
+    straight.run()
+    rows, buffer, start = list(csv.DictReader(open(straight.run_dir / "episodes.csv"))), straight.learner.buffer, 0
+    for row in rows:
+        end = start + int(row["length"])
+        assert list(buffer.outcome[start:end]) == [float(row["crashed"])] * (end - start)
+        start = end
+    assert start == buffer.size and {row["crashed"] for row in rows} == {"0", "1"}
+    assert any(row["aux"] != "" for row in rows)
+    first = Trainer.create(make_aux(tmp_path / "b", 4), scene, progress=False)
+    first.run()
+    resumed = Trainer.resume(first.run_dir, episodes=8, progress=False)
+    resumed.run()
+    a, b = straight.learner, resumed.learner
+    assert torch.allclose(a.aux_head.weight, b.aux_head.weight, atol=1e-6)
+    for p, q in zip(a.q_online.parameters(), b.q_online.parameters()):
+        assert torch.allclose(p, q, atol=1e-6)
+    done = cli("evaluate", str(straight.run_dir), "--episodes", "2", "--json")
+    assert done.returncode == 0, done.stderr
