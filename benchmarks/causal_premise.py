@@ -8,13 +8,16 @@ the labels' (a perfect gate's spread there).
 
     python benchmarks/causal_premise.py "backbone, box=sweeps/a:gcn-gat-d3qn" "gate, box=sweeps/a:cgrl" ... [--episodes 200]
     python benchmarks/causal_premise.py ... --paired LABEL --no-relevance     # C.R., A.V., arrival and the pairs only
+    python benchmarks/causal_premise.py ... --paired LABEL --no-relevance --front CACHE   # and how far beyond the rule's front
 
 Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's rows of it;
 SWEEP_FOLDER may also be a results CSV of the same columns without its runs (a published
 table, docs/table3-sumo.csv: no relevance columns then). A label given more than once (seeds
 0-2 in one sweep, 3-5 in another) is one variant. ``--paired LABEL`` adds, per task,
 each variant's C.R. and A.V. minus LABEL's, paired by seed (same seeds, same held-out episodes), with
-its 95 % t-CI.
+its 95 % t-CI. ``--front CACHE`` (a `cgrl-sumo frontier` rule cache, computed where missing)
+adds each variant's distance to the `gap` rule's front, C.R. minus the front's C.R. at the
+run's own A.V. (negative: beyond it), per seed and paired.
 
 Each run's relevance report is cached as RUN/evaluation/relevance__n<E>.json.
 """
@@ -78,6 +81,8 @@ def main() -> None:
     parser.add_argument("--models", nargs="*", default=None, help="only these models' rows (default: all)")
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
     parser.add_argument("--paired", default=None, help="LABEL: C.R. and A.V. differences to this variant, paired by seed")
+    parser.add_argument("--front", type=Path, default=None,
+                        help="a frontier rule cache: add C.R. minus the gap rule's front at each run's A.V.")
     parser.add_argument("--no-relevance", action="store_true",
                         help="C.R., A.V. and arrival only: no inspect --relevance of each run (its columns stay empty)")
     args = parser.parse_args()
@@ -108,18 +113,39 @@ def main() -> None:
               f"{_ego(reports, 'relevant_mean', 2)} / {_ego(reports, 'other_mean', 2)} | "
               f"{_ego(reports, 'std', 3)} ({_ego(reports, 'label_std', 3)}) |", flush=True)
 
+    beyond = _beyond(collision, args.front) if args.front else {}  # (variant, task) -> seed -> C.R. - front
+    if beyond:
+        print("\nC.R. minus the gap rule's front at the run's A.V. (negative: beyond it), per seed:\n")
+        print("| variant | task | seeds | beyond, points | per seed |")
+        print("| --- | --- | --- | --- | --- |")
+        for (label, task), by_seed in beyond.items():
+            print(f"| {label} | {task} | {len(by_seed)} | {_fmt(list(by_seed.values()))} | "
+                  + ", ".join(f"{v:+.1f}" for _, v in sorted(by_seed.items())) + " |")
     if args.paired:
         print(f"\nC.R. and A.V. minus {args.paired}'s, paired by seed (mean +- 95 % t-CI):\n")
-        print("| variant | task | seeds | C.R. difference, points | A.V. difference, m/s |")
-        print("| --- | --- | --- | --- | --- |")
+        print("| variant | task | seeds | C.R. difference, points | A.V. difference, m/s |" + (" beyond difference, points |" if beyond else ""))
+        print("| --- | --- | --- | --- | --- |" + (" --- |" if beyond else ""))
         for (label, task), by_seed in collision.items():
             base = collision.get((args.paired, task))
             if label == args.paired or not base:
                 continue
             seeds = [seed for seed in by_seed if seed in base]
             if seeds:
+                extra = ""
+                if beyond:
+                    extra = f" {_fmt([beyond[(label, task)][k] - beyond[(args.paired, task)][k] for k in seeds])} |"
                 print(f"| {label} | {task} | {len(seeds)} | {_fmt([by_seed[k][0] - base[k][0] for k in seeds])} | "
-                      f"{_fmt([by_seed[k][1] - base[k][1] for k in seeds], 2)} |")
+                      f"{_fmt([by_seed[k][1] - base[k][1] for k in seeds], 2)} |" + extra)
+
+
+def _beyond(collision: dict, cache: Path) -> dict:
+    """Each run's C.R. minus the gap rule's front at its A.V. (NaN outside the front's speeds)."""
+    from cgrl_sumo.experiments.frontier import _points_of, front_at, rule_front, rule_points
+
+    tasks = sorted({task for _, task in collision})
+    fronts = {task: rule_front(_points_of(rows)[0]) for task, rows in rule_points(tasks, 2000, cache).items()}
+    return {key: {seed: cr - front_at(fronts[key[1]], speed) for seed, (cr, speed) in by_seed.items()}
+            for key, by_seed in collision.items()}
 
 
 if __name__ == "__main__":
