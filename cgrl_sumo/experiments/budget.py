@@ -59,8 +59,9 @@ def _budgets(run_dir: Path) -> list[int | None]:
     return snaps + [None]
 
 
-def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: bool = True) -> list[dict]:
-    """One row per (run, budget): evaluated now unless its report exists."""
+def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: bool = True, seed: int = 0) -> list[dict]:
+    """One row per (run, budget): evaluated now unless its report exists. ``seed``: the
+    evaluation seed (0, the held-out episodes; another for validation episodes)."""
     from cgrl_sumo.learn.evaluate import evaluate, evaluation_path
     from cgrl_sumo.learn.runs import load_checkpoint, read_run_config
 
@@ -72,16 +73,18 @@ def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: b
             trained = final if snapshot is None else snapshot
             if snapshot is not None and snapshot >= final:
                 continue  # the last checkpoint is the same weights
-            path = evaluation_path(run_dir, saved, episodes, snapshot=snapshot)
+            path = evaluation_path(run_dir, saved, episodes, seed=seed, snapshot=snapshot)
             if path.is_file():
                 report = json.loads(path.read_text())
             else:
                 if progress:
-                    print(f"budget: {run_dir.name} after {trained} episodes: {episodes} held-out episodes", file=sys.stderr, flush=True)
-                report = evaluate(run_dir, episodes=episodes, progress=False, workers=workers, snapshot=snapshot)
+                    print(f"budget: {run_dir.name} after {trained} episodes: {episodes} episodes of evaluation seed {seed}",
+                          file=sys.stderr, flush=True)
+                report = evaluate(run_dir, episodes=episodes, seed=seed, progress=False, workers=workers, snapshot=snapshot)
             rows.append({"run": run_dir.name, "model": config.run.model, "task": saved["scenario"]["task"], "seed": config.run.seed,
                          "trained_episodes": trained, "collision_pct": report["collision_pct"],
-                         "arrival_pct": report["arrival_pct"], "avg_speed": report["avg_speed"], "eval_episodes": episodes})
+                         "arrival_pct": report["arrival_pct"], "avg_speed": report["avg_speed"], "avg_reward": report["avg_reward"],
+                         "eval_episodes": episodes})
     return rows
 
 
