@@ -27,14 +27,13 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import math
 import sys
 from pathlib import Path
 
 from cgrl_sumo.experiments.relevance import public, relevance
 from cgrl_sumo.experiments.sweep.results import collect
 from cgrl_sumo.files import write_json
-from cgrl_sumo.stats import mean_ci
+from cgrl_sumo.stats import format_mean_ci as _fmt
 
 
 def _relevance(run_dir: Path, episodes: int) -> dict:
@@ -59,14 +58,6 @@ def _rows(source: Path) -> list[dict]:
         with source.open() as stream:
             return list(csv.DictReader(stream))
     return [{k: "" if v is None else str(v) for k, v in row.csv_row().items()} for row in collect(source)]
-
-
-def _fmt(values: list[float], digits: int = 1) -> str:
-    values = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
-    if not values:
-        return "n/a"
-    mean, ci = mean_ci(values)
-    return f"{mean:.{digits}f}" + ("" if math.isnan(ci) else f" +- {ci:.{digits}f}")
 
 
 def _ego(reports: list[dict], key: str, digits: int) -> str:

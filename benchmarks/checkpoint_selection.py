@@ -27,12 +27,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cgrl_sumo.experiments.budget import _budgets, budget_points, run_folders
+from cgrl_sumo.experiments.budget import budget_points, checkpoints, run_folders
 from cgrl_sumo.learn.evaluate import load_policy, run_seeds
-from cgrl_sumo.learn.nn.layers import as_batch
+from cgrl_sumo.learn.qnetwork import greedy_inputs
 from cgrl_sumo.learn.runs import read_run_config, run_scenario
 from cgrl_sumo.mdp.rollout import eval_episode_seed
-from cgrl_sumo.stats import mean_ci
+from cgrl_sumo.stats import format_mean_ci as _fmt
 
 
 class MeanQ:
@@ -42,16 +42,14 @@ class MeanQ:
         self.networks = networks
 
     def greedy_action(self, obs: dict) -> int:
-        present = np.flatnonzero(obs["features"][:, 0] > 0.5)
-        n = int(present[-1]) + 1 if present.size else 1
-        features, adjacency = as_batch({"features": obs["features"][:n], "adjacency": obs["adjacency"][:n, :n]})
+        features, adjacency = greedy_inputs(obs)
         with torch.inference_mode():
             return int(sum(q(features, adjacency, sample=False) for q in self.networks).argmax(1))
 
 
 def averaged_policy(run_dir: Path, how: str):
     """The run's checkpoints (snapshots and last) as one policy: "mean-q" or "mean-weights"."""
-    policies = [load_policy(run_dir, snapshot) for snapshot in _budgets(run_dir)]
+    policies = [load_policy(run_dir, snapshot) for snapshot in checkpoints(run_dir)]
     last = policies[-1]
     if how == "mean-q":
         return last._replace(q=MeanQ([p.q for p in policies]))
@@ -83,11 +81,6 @@ def averaged_points(runs: list[Path], episodes: int, workers: int) -> dict[tuple
 
 def _score(row: dict, penalty: float) -> float:
     return row["avg_reward"] + penalty * row["collision_pct"] / 100.0
-
-
-def _fmt(values: list[float], digits: int) -> str:
-    mean, ci = mean_ci(values)
-    return f"{mean:.{digits}f}" + ("" if ci != ci else f" +- {ci:.{digits}f}")
 
 
 def main() -> None:

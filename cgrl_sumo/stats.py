@@ -33,3 +33,13 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
     ranks = np.empty(len(scores))
     ranks[order] = np.repeat(first + (counts + 1) / 2, counts)  # each tie's average 1-based rank
     return float((ranks[labels].sum() - positives * (positives + 1) / 2) / (positives * negatives))
+
+
+def format_mean_ci(values: list[float], digits: int = 1) -> str:
+    """ "mean +- CI" of the values that are numbers (None and NaN left out), the CI omitted
+    for one value; "n/a" when none is."""
+    values = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    if not values:
+        return "n/a"
+    mean, ci = mean_ci(values)
+    return f"{mean:.{digits}f}" + ("" if math.isnan(ci) else f" +- {ci:.{digits}f}")

@@ -53,7 +53,7 @@ def select_runs(runs: list[Path], tasks: list[str] | None = None, models: list[s
     return [run_dir for run_dir, task, model in found if (not tasks or task in tasks) and (not models or model in models)]
 
 
-def _budgets(run_dir: Path) -> list[int | None]:
+def checkpoints(run_dir: Path) -> list[int | None]:
     """The snapshots a run kept, then None for its last checkpoint."""
     snaps = sorted(int(p.stem.removeprefix("episode-")) for p in (run_dir / "snapshots").glob("episode-*.pt"))
     return snaps + [None]
@@ -69,7 +69,7 @@ def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: b
     for run_dir in runs:
         config, saved = read_run_config(run_dir)
         final = int(load_checkpoint(run_dir / "checkpoint.pt")["episode"])
-        for snapshot in _budgets(run_dir):
+        for snapshot in checkpoints(run_dir):
             trained = final if snapshot is None else snapshot
             if snapshot is not None and snapshot >= final:
                 continue  # the last checkpoint is the same weights

@@ -328,7 +328,7 @@ class DQNLearner:
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
         aux = self.aux_head is not None
-        if self._by_hand(batch) and not aux:  # on the fused kernels: the same loss and gradients without autograd
+        if not aux and self._by_hand(batch):  # on the fused kernels: the same loss and gradients without autograd
             return self._update_by_hand(batch, td_target)
         objective, causal_terms, causal, embedding = None, {}, None, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
@@ -393,13 +393,9 @@ class DQNLearner:
         if tau >= 1.0:
             self.q_target.load_state_dict(self.q_online.state_dict())
             return
-        with torch.no_grad():
+        with torch.no_grad():  # every entry is a float parameter (the networks hold no buffers)
             target, online = self.q_target.state_dict(), self.q_online.state_dict()
-            floats = [name for name, value in target.items() if value.is_floating_point()]
-            torch._foreach_lerp_([target[n] for n in floats], [online[n] for n in floats], tau)
-            for name, value in target.items():  # integer buffers (none today) are copied
-                if not value.is_floating_point():
-                    value.copy_(online[name])
+            torch._foreach_lerp_(list(target.values()), [online[name] for name in target], tau)
 
     def _by_hand(self, batch: ReplayBatch) -> bool:
         """Whether the update may skip autograd: a QNetwork on the fused kernel (CGRL where its

@@ -173,6 +173,14 @@ class QHead(nn.Module):
         return self.value(latent) + advantage - advantage.mean(1, keepdim=True)  # Q = V + A - mean_a A
 
 
+def greedy_inputs(obs: dict) -> tuple[Tensor, Tensor]:
+    """One env observation as a batch of one, cut after its last present row (the rows past
+    it are padding), the arrays read in place."""
+    present = np.flatnonzero(obs["features"][:, 0] > 0.5)
+    n = int(present[-1]) + 1 if present.size else 1
+    return as_batch({"features": obs["features"][:n], "adjacency": obs["adjacency"][:n, :n]})
+
+
 class QNetwork(nn.Module):
     """Q(s, .) for the three actions from the graph observation.
 
@@ -312,9 +320,7 @@ class QNetwork(nn.Module):
         """argmax_a Q(obs, a) for one env observation: no autograd, no sampling (whatever the
         module's mode), the observation's arrays read in place. The learner's and the
         evaluation's greedy policy."""
-        present = np.flatnonzero(obs["features"][:, 0] > 0.5)
-        n = int(present[-1]) + 1 if present.size else 1  # rows past the last present vehicle are padding
-        features, adjacency = as_batch({"features": obs["features"][:n], "adjacency": obs["adjacency"][:n, :n]})
+        features, adjacency = greedy_inputs(obs)
         with torch.inference_mode():
             return int(self(features, adjacency, sample=False).argmax(1))
 
