@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 from pathlib import Path
 from typing import NamedTuple
 
@@ -151,6 +152,7 @@ def run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Sc
     """The greedy policy's episodes on ``seeds``, in this process (one SUMO)."""
     # no labels at evaluation: only the oracle (an upper bound, not a method) reads SUMO's relevance
     env = make_env(backend=backend, scenario=scenario, **privileged_env(policy.config, training=False))
+    gc.freeze()  # as in training: the set-up's objects out of the collector's passes
     try:
         return run_episodes(env, greedy_policy(policy.q), seeds, tick)
     finally:

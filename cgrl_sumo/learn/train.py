@@ -9,6 +9,7 @@ buffer and that episode is run again from its seed.
 from __future__ import annotations
 
 import csv
+import gc
 import time
 from collections import deque
 from pathlib import Path
@@ -172,6 +173,7 @@ class Trainer:
         log = open(self.run_dir / LOG, "a", newline="")
         writer = csv.writer(log)
         board = EventWriter(self.run_dir)  # TensorBoard scalars beside episodes.csv
+        gc.freeze()  # the set-up's objects (torch, SUMO, the buffer) out of the collector's passes the loop triggers
         try:
             while self.episode < config.run.episodes:
                 start, updates_before = time.perf_counter(), learner.updates

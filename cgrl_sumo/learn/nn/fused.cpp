@@ -1,4 +1,5 @@
 #include <torch/extension.h>
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -6,6 +7,15 @@
 // Pairs are sorted by target (rowptr gives each target's segment); every target has >= 1 pair.
 // both: (V, 2 H C) float32 contiguous, W_l x | W_r x per row (sources | targets); att: (H, C);
 // source: (E,) int64; log_weight: (E,) or empty. Row r of x_l is both + r * 2HC, of x_r both + r * 2HC + HC.
+
+// a * b + c as the scalar loops compute it: one FMA where the compiler contracts (-march with FMA)
+inline float mul_add(float a, float b, float c) {
+#ifdef __FMA__
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
 
 std::vector<torch::Tensor> gatv2_forward(torch::Tensor both, torch::Tensor att, torch::Tensor rowptr, torch::Tensor source,
                                          torch::Tensor log_weight, double slope) {
@@ -22,35 +32,43 @@ std::vector<torch::Tensor> gatv2_forward(torch::Tensor both, torch::Tensor att, 
   float* o = out.data_ptr<float>();
   float* al = alpha.data_ptr<float>();
   const float s = static_cast<float>(slope);
-  std::vector<float> score;
+  const int64_t HC = H * C;
+  std::vector<float> score, act(HC);
   for (int64_t i = 0; i < V; ++i) {
     const int64_t begin = rp[i], end = rp[i + 1];
-    score.resize(end - begin);
+    score.resize((end - begin) * H);
+    const float* __restrict__ ri = xr + i * R;
+    for (int64_t e = begin; e < end; ++e) {  // the scores of every head: (e - begin) H + h
+      const float* __restrict__ lj = xl + src[e] * R;
+      float* __restrict__ v = act.data();
+      for (int64_t k = 0; k < HC; ++k) {  // LeakyReLU(x_r i + x_l j), elementwise and branch-free: vectorised
+        const float u = ri[k] + lj[k];
+        v[k] = std::max(u, 0.f) + s * std::min(u, 0.f);
+      }
+      float* __restrict__ sc = score.data() + (e - begin) * H;
+      for (int64_t h = 0; h < H; ++h) sc[h] = 0.f;
+      // each head's dot product with att in channel order, one chain of FMAs per head (as a
+      // scalar loop computes it); the heads' chains interleave, so their latencies overlap
+      for (int64_t c = 0; c < C; ++c)
+        for (int64_t h = 0; h < H; ++h) sc[h] = mul_add(a[h * C + c], v[h * C + c], sc[h]);
+      if (weighted)
+        for (int64_t h = 0; h < H; ++h) sc[h] += lw[e];
+    }
     for (int64_t h = 0; h < H; ++h) {
-      const float* __restrict__ ri = xr + i * R + h * C;
-      const float* __restrict__ ah = a + h * C;
       float peak = -INFINITY;
       for (int64_t e = begin; e < end; ++e) {
-        const float* __restrict__ lj = xl + src[e] * R + h * C;
-        float acc = 0.f;
-#pragma omp simd reduction(+ : acc)
-        for (int64_t c = 0; c < C; ++c) {
-          const float u = ri[c] + lj[c];
-          acc += ah[c] * (u > 0.f ? u : s * u);
-        }
-        if (weighted) acc += lw[e];
-        score[e - begin] = acc;
-        peak = acc > peak ? acc : peak;
+        const float v = score[(e - begin) * H + h];
+        peak = v > peak ? v : peak;
       }
       float total = 0.f;
       for (int64_t e = begin; e < end; ++e) {
-        const float w = std::exp(score[e - begin] - peak);
-        score[e - begin] = w;
+        const float w = std::exp(score[(e - begin) * H + h] - peak);
+        score[(e - begin) * H + h] = w;
         total += w;
       }
       float* __restrict__ oi = o + (i * H + h) * C;
       for (int64_t e = begin; e < end; ++e) {
-        const float w = score[e - begin] / total;
+        const float w = score[(e - begin) * H + h] / total;
         al[e * H + h] = w;
         const float* __restrict__ lj = xl + src[e] * R + h * C;
 #pragma omp simd
@@ -364,7 +382,30 @@ float norm_row(const float* __restrict__ x, int64_t C, float eps, bool relu, flo
   return r;
 }
 
-// LayerNorm(ReLU(x)) over rows (affine w, b); saves x_hat and 1/std (x itself gives the ReLU's mask)
+// LayerNorm(ReLU(x)) over rows (affine w, b); saves x_hat and 1/std (x itself gives the ReLU's mask).
+// Rows go in blocks of R: each row's mean and variance are summed in order, as one chain, but the
+// block's R chains interleave, so the adds' latency overlaps (the same bits as row by row).
+template <int R>
+void relu_norm_rows(const float* __restrict__ xs, const float* __restrict__ ws, const float* __restrict__ bs, int64_t C,
+                    float eps, float* __restrict__ ys, float* __restrict__ hs, float* __restrict__ rs) {
+  float mean[R] = {}, var[R] = {}, r[R];
+  for (int64_t k = 0; k < C; ++k)
+    for (int j = 0; j < R; ++j) mean[j] += std::max(xs[j * C + k], 0.f);
+  for (int j = 0; j < R; ++j) mean[j] /= C;
+  for (int64_t k = 0; k < C; ++k)
+    for (int j = 0; j < R; ++j) {
+      const float u = std::max(xs[j * C + k], 0.f) - mean[j];
+      var[j] += u * u;
+    }
+  for (int j = 0; j < R; ++j) r[j] = rs[j] = 1.f / std::sqrt(var[j] / C + eps);
+  for (int j = 0; j < R; ++j)
+    for (int64_t k = 0; k < C; ++k) {
+      const float h = (std::max(xs[j * C + k], 0.f) - mean[j]) * r[j];
+      hs[j * C + k] = h;
+      ys[j * C + k] = h * ws[k] + bs[k];
+    }
+}
+
 Tensor relu_norm(const Tensor& x, const Tensor& w, const Tensor& b, float eps, Tensor& x_hat, Tensor& rstd) {
   const int64_t V = x.size(0), C = x.size(1);
   Tensor y = torch::empty_like(x);
@@ -375,24 +416,9 @@ Tensor relu_norm(const Tensor& x, const Tensor& w, const Tensor& b, float eps, T
   float* ys = y.data_ptr<float>();
   float* hs = x_hat.data_ptr<float>();
   float* rs = rstd.data_ptr<float>();
-  for (int64_t v = 0; v < V; ++v) {
-    const float* __restrict__ xv = xs + v * C;
-    float* __restrict__ hv = hs + v * C;
-    float mean = 0.f;
-    for (int64_t k = 0; k < C; ++k) mean += std::max(xv[k], 0.f);
-    mean /= C;
-    float var = 0.f;
-    for (int64_t k = 0; k < C; ++k) {
-      const float u = std::max(xv[k], 0.f) - mean;
-      var += u * u;
-    }
-    const float r = 1.f / std::sqrt(var / C + eps);
-    rs[v] = r;
-    for (int64_t k = 0; k < C; ++k) {
-      hv[k] = (std::max(xv[k], 0.f) - mean) * r;
-      ys[v * C + k] = hv[k] * ws[k] + bs[k];
-    }
-  }
+  int64_t v = 0;
+  for (; v + 4 <= V; v += 4) relu_norm_rows<4>(xs + v * C, ws, bs, C, eps, ys + v * C, hs + v * C, rs + v);
+  for (; v < V; ++v) relu_norm_rows<1>(xs + v * C, ws, bs, C, eps, ys + v * C, hs + v * C, rs + v);
   return y;
 }
 

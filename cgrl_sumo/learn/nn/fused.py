@@ -27,6 +27,11 @@ import torch
 from torch import Tensor
 
 SOURCE = Path(__file__).with_name("fused.cpp")
+# -fno-trapping-math lets gcc vectorise the loops with a select (LeakyReLU's slope, the masks):
+# with traps assumed it will not compute both sides of one, and ran them scalar with a branch
+# taken at random (GATv2's attention 4-5x slower). -fno-math-errno: expf without errno. Both as
+# PyTorch's own build; neither reorders arithmetic.
+CFLAGS = ("-O3", "-march=native", "-fopenmp-simd", "-fno-trapping-math", "-fno-math-errno")
 _state: dict = {}
 
 
@@ -60,18 +65,19 @@ def _build():
         tmp.write_bytes(code)
         os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
     with _build_lock(folder / "build.flock", _baton(name)), _our_ninja():
-        return load(name=name, sources=[str(source)], extra_cflags=["-O3", "-march=native", "-fopenmp-simd"], verbose=False)
+        return load(name=name, sources=[str(source)], extra_cflags=list(CFLAGS), verbose=False)
 
 
 def kernel_name(code: bytes | None = None) -> str:
-    """The extension's name: the hash of the source and of the torch it is built against, so
+    """The extension's name: the hash of the source, its flags and the torch it is built against, so
     one build serves every copy of the source in one environment, and two environments
     (a venv and CI's, whose torch include paths make another build command) do not rebuild
     over each other's."""
     import hashlib
 
     code = SOURCE.read_bytes() if code is None else code
-    return f"cgrl_sumo_gatv2_{hashlib.sha256(code + torch.__file__.encode()).hexdigest()[:12]}"
+    flags = " ".join(CFLAGS).encode()
+    return f"cgrl_sumo_gatv2_{hashlib.sha256(code + flags + torch.__file__.encode()).hexdigest()[:12]}"
 
 
 @contextlib.contextmanager
