@@ -5,6 +5,11 @@ and batches (A B A B ...), so the ratio holds while the machine's speed drifts.
 
     python benchmarks/kernel_ab.py 934c8c0 --models gcn-gat-d3qn cgrl --rounds 10 --updates 100
     python benchmarks/kernel_ab.py 934c8c0 --flags "-O3 -march=native -fopenmp-simd"
+    python benchmarks/kernel_ab.py 934c8c0 --same-bits --models gcn-dqn gat-d3qn gcn-gat-d3qn cgrl
+
+``--same-bits`` times nothing: it trains two fresh learners of each model (seed 0, the same
+batches), one on each kernel, for 60 updates, and prints whether their losses, parameters
+and greedy actions on 200 recorded observations are bitwise equal.
 
 The learner is learner_ab.py's (its recorded buffer of 1000 left transitions; batch 64, one
 torch thread, 10 warm-up updates per kernel). ``--flags`` are the other revision's compiler
@@ -53,10 +58,16 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=10)
     parser.add_argument("--updates", type=int, default=100, help="updates per round")
     parser.add_argument("--cache", default="/tmp/cgrl-sumo-learner-ab.pkl")
+    parser.add_argument("--same-bits", action="store_true", help="instead of timing: bitwise equal training on both?")
     args = parser.parse_args()
     torch.set_num_threads(1)
     kernels = {"this build": fused.fused_kernel(), args.revision: other_kernel(args.revision, args.flags)}
     transitions = recorded_transitions(args.cache)
+    if args.same_bits:
+        for name in args.models:
+            same_bits(name, kernels, transitions)
+        fused._state["module"] = kernels["this build"]
+        return
     print(f"| model | {args.revision} ms | this build ms | ratio (median of rounds) |")
     print("| --- | ---: | ---: | ---: |")
     for name in args.models:
@@ -79,6 +90,23 @@ def main() -> None:
               f"{statistics.median(new):.2f} ({min(new):.2f}-{max(new):.2f}) | "
               f"{statistics.median(ratios):.2f}x ({min(ratios):.2f}-{max(ratios):.2f}) |", flush=True)
     fused._state["module"] = kernels["this build"]
+
+
+def same_bits(name: str, kernels: dict, transitions: list, updates: int = 60) -> None:
+    """Whether a fresh learner of ``name`` trains to the same bits on each kernel."""
+    runs = []
+    for module in kernels.values():
+        fused._state["module"] = module
+        learner = filled_learner(name, transitions)
+        torch.manual_seed(0)
+        losses = [learner.update(learner.buffer.sample(64, learner.rng)).loss for _ in range(updates)]
+        actions = [learner.q_online.greedy_action(t[0]) for t in transitions[:200]]
+        runs.append((losses, learner.q_online.state_dict(), actions))
+    (losses_a, params_a, actions_a), (losses_b, params_b, actions_b) = runs
+    same_params = all(torch.equal(params_a[k], params_b[k]) for k in params_a)
+    print(f"{name}: {updates} updates, losses {'equal' if losses_a == losses_b else 'differ'}, parameters "
+          f"{'equal' if same_params else 'differ'}, greedy actions {'equal' if actions_a == actions_b else 'differ'} (bitwise)",
+          flush=True)
 
 
 if __name__ == "__main__":
