@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import statistics
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -35,19 +34,10 @@ OLD_FLAGS = "-O3 -march=native -fopenmp-simd"
 
 def other_kernel(revision: str, flags: str):
     """``revision``'s fused.cpp, compiled with ``flags`` (cached by torch under its own name)."""
-    import hashlib
-
-    from torch.utils.cpp_extension import load
-
     repo = Path(__file__).resolve().parents[1]
     code = subprocess.run(["git", "-C", str(repo), "show", f"{revision}:cgrl_sumo/learn/nn/fused.cpp"],
                           check=True, capture_output=True).stdout
-    name = "cgrl_sumo_ab_" + hashlib.sha256(code + flags.encode() + torch.__file__.encode()).hexdigest()[:12]
-    folder = Path(tempfile.gettempdir()) / f"{name}_source"
-    folder.mkdir(exist_ok=True)
-    source = folder / "fused.cpp"
-    source.write_bytes(code)
-    return load(name=name, sources=[str(source)], extra_cflags=flags.split(), verbose=False)
+    return fused.build(code, tuple(flags.split()))
 
 
 def main() -> None:

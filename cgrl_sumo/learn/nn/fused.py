@@ -49,14 +49,18 @@ def fused_kernel():
 
 
 def _build():
-    """Compiles (or loads the cached) kernel. The source is copied to a folder named by
-    :func:`kernel_name` first, so every checkout or install of the same source in one
-    environment shares one build: built from each package's own path, ninja would rebuild
-    whenever another copy had built last."""
+    return build(SOURCE.read_bytes(), CFLAGS)
+
+
+def build(code: bytes, flags: tuple[str, ...]):
+    """Compiles (or loads the cached) kernel of source ``code`` with ``flags`` (this one's:
+    ``SOURCE`` and ``CFLAGS``; benchmarks/kernel_ab.py builds another revision's). The source
+    is copied to a folder named by :func:`kernel_name` first, so every checkout or install of
+    the same source in one environment shares one build: built from each package's own path,
+    ninja would rebuild whenever another copy had built last."""
     from torch.utils.cpp_extension import get_default_build_root, load
 
-    code = SOURCE.read_bytes()
-    name = kernel_name(code)
+    name = kernel_name(code, flags)
     folder = Path(get_default_build_root()) / f"{name}_source"
     folder.mkdir(parents=True, exist_ok=True)
     source = folder / SOURCE.name
@@ -65,10 +69,10 @@ def _build():
         tmp.write_bytes(code)
         os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
     with _build_lock(folder / "build.flock", _baton(name)), _our_ninja():
-        return load(name=name, sources=[str(source)], extra_cflags=list(CFLAGS), verbose=False)
+        return load(name=name, sources=[str(source)], extra_cflags=list(flags), verbose=False)
 
 
-def kernel_name(code: bytes | None = None) -> str:
+def kernel_name(code: bytes | None = None, flags: tuple[str, ...] = CFLAGS) -> str:
     """The extension's name: the hash of the source, its flags and the torch it is built against, so
     one build serves every copy of the source in one environment, and two environments
     (a venv and CI's, whose torch include paths make another build command) do not rebuild
@@ -76,8 +80,8 @@ def kernel_name(code: bytes | None = None) -> str:
     import hashlib
 
     code = SOURCE.read_bytes() if code is None else code
-    flags = " ".join(CFLAGS).encode()
-    return f"cgrl_sumo_gatv2_{hashlib.sha256(code + flags + torch.__file__.encode()).hexdigest()[:12]}"
+    flagged = " ".join(flags).encode()
+    return f"cgrl_sumo_gatv2_{hashlib.sha256(code + flagged + torch.__file__.encode()).hexdigest()[:12]}"
 
 
 @contextlib.contextmanager
