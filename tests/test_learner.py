@@ -417,6 +417,77 @@ def test_flat_adam_steps_as_adam_and_loads_a_per_parameter_state():
     assert int(optimizer.state[optimizer.param_groups[0]["params"][0]]["step"]) == 5
 
 
+def test_flat_adam_is_torch_fused_adam_bitwise_and_shares_its_state_dict():
+    """FlatAdam's steps, its first (state creation) included, are bitwise those of
+    torch.optim.Adam(fused=True) on the same flat parameter, and each takes the other's
+    state_dict and continues as the other would: checkpoints load either way. The loaded
+    tensors are copies, not the given ones."""
+    from cgrl_sumo.learn.learner import FlatAdam
+
+    torch.manual_seed(2)
+    module = torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.Tanh(), torch.nn.Linear(5, 2))
+    flat = FlatAdam(module, lr=0.01)
+    twin = torch.nn.Parameter(flat.flat.detach().clone())
+    plain = torch.optim.Adam([twin], lr=0.01, fused=True)
+    x = torch.randn(8, 3)
+
+    def step(optimizer, gradient):
+        optimizer.zero_grad()
+        grad = optimizer.param_groups[0]["params"][0].grad
+        if grad is None:  # torch's parameter before its first step
+            optimizer.param_groups[0]["params"][0].grad = gradient.clone()
+        else:
+            grad.copy_(gradient)
+        optimizer.step()
+
+    for _ in range(3):
+        module.zero_grad(set_to_none=False)
+        module(x).square().sum().backward()
+        gradient = flat.flat.grad.clone()
+        step(flat, gradient)
+        step(plain, gradient)
+        assert torch.equal(flat.flat, twin)
+    ours, theirs = flat.state_dict(), plain.state_dict()
+    assert ours["param_groups"] == theirs["param_groups"]
+    assert all(torch.equal(ours["state"][0][k], theirs["state"][0][k]) for k in ("step", "exp_avg", "exp_avg_sq"))
+
+    other = FlatAdam(torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.Tanh(), torch.nn.Linear(5, 2)), lr=0.5)
+    other.flat.data.copy_(twin.detach())
+    other.load_state_dict(theirs)  # torch's state, and its lr (as torch's load_state_dict takes it)
+    assert other.param_groups[0]["lr"] == 0.01
+    assert other.state[other.flat]["exp_avg"].data_ptr() != theirs["state"][0]["exp_avg"].data_ptr()
+    restored = torch.optim.Adam([torch.nn.Parameter(flat.flat.detach().clone())], lr=0.01, fused=True)
+    restored.load_state_dict(flat.state_dict())
+    gradient = torch.randn_like(twin)
+    for optimizer in (other, plain, restored):
+        step(optimizer, gradient)
+    assert torch.equal(other.flat, twin) and torch.equal(restored.param_groups[0]["params"][0], twin)
+    with pytest.raises(ValueError, match="exp_avg has"):
+        FlatAdam(torch.nn.Linear(3, 2), lr=0.01).load_state_dict(theirs)
+
+
+def test_a_learner_does_not_import_torch_dynamo():
+    """Building a learner and running its updates keeps torch._dynamo (1.8 s of import here,
+    which torch.optim.Optimizer's constructor pulls in) out of the process."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig\n"
+        "from cgrl_sumo.learn.learner import DQNLearner\n"
+        "learner = DQNLearner(ModelConfig(), LearnerConfig(learning_starts=0, batch_size=4), CausalConfig(), 3)\n"
+        "rng = np.random.default_rng(0)\n"
+        "obs = lambda: {'features': rng.normal(size=(3, 7)).astype(np.float32), 'adjacency': np.eye(3, dtype=np.float32)}\n"
+        "for k in range(8):\n"
+        "    learner.observe(obs(), k % 3, 1.0, obs(), False, False)\n"
+        "assert learner.updates > 0\n"
+        "print('torch._dynamo' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
 def test_flat_adam_clips_as_clip_grad_norm():
     """FlatAdam.clip_grad_norm scales the flat gradient as torch.nn.utils.clip_grad_norm_ scales
     the parameters' (above the bound and below it), and returns the same norm."""
