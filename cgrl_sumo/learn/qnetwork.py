@@ -216,12 +216,26 @@ class QNetwork(nn.Module):
 
     def forward(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None) -> Tensor:
         sampling = self.training if sample is None else bool(sample)
-        if self.vgae is not None and not sampling and not torch.is_grad_enabled() and self._fused_causal(features, objective=False):
-            # CGRL outside autograd (the target's and the greedy forwards): A_c and Q, two kernel calls
-            inputs = self.fused_inputs()
-            a_c = fused_causal_adjacency(inputs.vgae_config, features, adjacency.to(features.dtype), inputs.vgae_parameters)
-            return fused_q(inputs.config, features, a_c, inputs.parameters)
+        if not sampling and not torch.is_grad_enabled():  # the target's and the greedy forwards
+            q = self._kernel_q(features, adjacency)
+            if q is not None:
+                return q
         return self.forward_with_causal(features, adjacency, sample).q
+
+    def _kernel_q(self, features: Tensor, adjacency: Tensor) -> Tensor | None:
+        """Q without sampling, straight from the fused kernels: for a baseline one call, for
+        CGRL two (A_c, then Q on it). Only outside autograd; None where the kernels cannot run
+        it (then :meth:`forward_with_causal` does)."""
+        if self.vgae is None:
+            if not self._fusable(features):
+                return None
+            inputs = self.fused_inputs()
+            return fused_kernel().qnet_forward(inputs.config, features, adjacency.to(features.dtype), inputs.parameters, False)[0]
+        if not self._fused_causal(features, objective=False):
+            return None
+        inputs = self.fused_inputs()
+        a_c = fused_causal_adjacency(inputs.vgae_config, features, adjacency.to(features.dtype), inputs.vgae_parameters)
+        return fused_kernel().qnet_forward(inputs.config, features, a_c, inputs.parameters, False)[0]
 
     def fused_parameters(self) -> list[Tensor]:
         """The encoder's and the head's parameters in the order of ``fused.cpp``'s ``qnet_forward``."""
@@ -322,7 +336,10 @@ class QNetwork(nn.Module):
         evaluation's greedy policy."""
         features, adjacency = greedy_inputs(obs)
         with torch.inference_mode():
-            return int(self(features, adjacency, sample=False).argmax(1))
+            q = self._kernel_q(features, adjacency)  # the call forward() makes, without the module call (a sixth of it)
+            if q is None:
+                q = self(features, adjacency, sample=False)
+            return int(q.argmax(1))
 
     def forward_with_causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None,
                             rows: int | None = None) -> QOutputs:
