@@ -466,28 +466,6 @@ def test_flat_adam_is_torch_fused_adam_bitwise_and_shares_its_state_dict():
         FlatAdam(torch.nn.Linear(3, 2), lr=0.01).load_state_dict(theirs)
 
 
-def test_a_learner_does_not_import_torch_dynamo():
-    """Building a learner and running its updates keeps torch._dynamo (1.8 s of import here,
-    which torch.optim.Optimizer's constructor pulls in) out of the process."""
-    import subprocess
-    import sys
-
-    code = (
-        "import sys, numpy as np\n"
-        "from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig\n"
-        "from cgrl_sumo.learn.learner import DQNLearner\n"
-        "learner = DQNLearner(ModelConfig(), LearnerConfig(learning_starts=0, batch_size=4), CausalConfig(), 3)\n"
-        "rng = np.random.default_rng(0)\n"
-        "obs = lambda: {'features': rng.normal(size=(3, 7)).astype(np.float32), 'adjacency': np.eye(3, dtype=np.float32)}\n"
-        "for k in range(8):\n"
-        "    learner.observe(obs(), k % 3, 1.0, obs(), False, False)\n"
-        "assert learner.updates > 0\n"
-        "print('torch._dynamo' in sys.modules)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "False"
-
-
 def test_flat_adam_clips_as_clip_grad_norm():
     """FlatAdam.clip_grad_norm scales the flat gradient as torch.nn.utils.clip_grad_norm_ scales
     the parameters' (above the bound and below it), and returns the same norm."""

@@ -353,3 +353,25 @@ def test_aux_collision_labels_resume_and_evaluate(tmp_path, cli):
         assert torch.allclose(p, q, atol=1e-6)
     done = cli("evaluate", str(straight.run_dir), "--episodes", "2", "--json")
     assert done.returncode == 0, done.stderr
+
+
+def test_a_learner_does_not_import_torch_dynamo():
+    """Building a learner and running its updates keeps torch._dynamo (1.8 s of import here,
+    which torch.optim.Optimizer's constructor pulls in) out of the process."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig\n"
+        "from cgrl_sumo.learn.learner import DQNLearner\n"
+        "learner = DQNLearner(ModelConfig(), LearnerConfig(learning_starts=0, batch_size=4), CausalConfig(), 3)\n"
+        "rng = np.random.default_rng(0)\n"
+        "obs = lambda: {'features': rng.normal(size=(3, 7)).astype(np.float32), 'adjacency': np.eye(3, dtype=np.float32)}\n"
+        "for k in range(8):\n"
+        "    learner.observe(obs(), k % 3, 1.0, obs(), False, False)\n"
+        "assert learner.updates > 0\n"
+        "print('torch._dynamo' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
