@@ -336,7 +336,7 @@ class QNetwork(nn.Module):
         evaluation's greedy policy."""
         features, adjacency = greedy_inputs(obs)
         with torch.inference_mode():
-            q = self._kernel_q(features, adjacency)  # the call forward() makes, without the module call (a sixth of it)
+            q = self._kernel_q(features, adjacency)  # the call forward() makes, without the module call
             if q is None:
                 q = self(features, adjacency, sample=False)
             return int(q.argmax(1))
