@@ -226,16 +226,12 @@ class QNetwork(nn.Module):
         """Q without sampling, straight from the fused kernels: for a baseline one call, for
         CGRL two (A_c, then Q on it). Only outside autograd; None where the kernels cannot run
         it (then :meth:`forward_with_causal` does)."""
-        if self.vgae is None:
-            if not self._fusable(features):
-                return None
-            inputs = self.fused_inputs()
-            return fused_kernel().qnet_forward(inputs.config, features, adjacency.to(features.dtype), inputs.parameters, False)[0]
-        if not self._fused_causal(features, objective=False):
+        if not (self._fusable(features) if self.vgae is None else self._fused_causal(features, objective=False)):
             return None
-        inputs = self.fused_inputs()
-        a_c = fused_causal_adjacency(inputs.vgae_config, features, adjacency.to(features.dtype), inputs.vgae_parameters)
-        return fused_kernel().qnet_forward(inputs.config, features, a_c, inputs.parameters, False)[0]
+        inputs, adjacency = self.fused_inputs(), adjacency.to(features.dtype)
+        if self.vgae is not None:  # the encoder runs on A_c
+            adjacency = fused_causal_adjacency(inputs.vgae_config, features, adjacency, inputs.vgae_parameters)
+        return fused_kernel().qnet_forward(inputs.config, features, adjacency, inputs.parameters, False)[0]
 
     def fused_parameters(self) -> list[Tensor]:
         """The encoder's and the head's parameters in the order of ``fused.cpp``'s ``qnet_forward``."""
