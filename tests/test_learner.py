@@ -464,6 +464,9 @@ def test_flat_adam_is_torch_fused_adam_bitwise_and_shares_its_state_dict():
     assert torch.equal(other.flat, twin) and torch.equal(restored.param_groups[0]["params"][0], twin)
     with pytest.raises(ValueError, match="exp_avg has"):
         FlatAdam(torch.nn.Linear(3, 2), lr=0.01).load_state_dict(theirs)
+    amsgrad = torch.optim.Adam([torch.nn.Parameter(twin.detach().clone())], lr=0.01, amsgrad=True)
+    with pytest.raises(ValueError, match="amsgrad"):  # an option its step would ignore is refused, not dropped
+        other.load_state_dict(amsgrad.state_dict())
 
 
 def test_flat_adam_clips_as_clip_grad_norm():

@@ -1,6 +1,7 @@
 """Training runs: folder contents, exact resume, and bad input (exit 2, nothing lost)."""
 
 import csv
+import gc
 import json
 
 import pytest
@@ -94,6 +95,25 @@ def test_a_loaded_policy_runs_on_the_runs_torch_threads(tmp_path):
         assert loaded.config.run.torch_threads == 1 and torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_training_and_evaluation_leave_the_collector_as_they_found_it(tmp_path):
+    """The loops freeze the set-up's objects out of the cyclic collector (gc.freeze) and
+    unfreeze them after, so a process that trains and evaluates many runs (a test session, a
+    notebook) can collect them again: nothing stays frozen, not even after an error."""
+    from cgrl_sumo.learn.evaluate import evaluate
+    from cgrl_sumo.mdp.rollout import frozen_setup
+
+    assert gc.get_freeze_count() == 0
+    trainer = Trainer.create(make(tmp_path, 2), progress=False)
+    trainer.run()
+    assert gc.get_freeze_count() == 0
+    evaluate(trainer.run_dir, episodes=2, progress=False)
+    assert gc.get_freeze_count() == 0
+    with pytest.raises(RuntimeError), frozen_setup():
+        assert gc.get_freeze_count() > 0
+        raise RuntimeError("inside the loop")
+    assert gc.get_freeze_count() == 0
 
 
 def test_resume_of_a_log_with_fewer_or_other_columns(tmp_path, cli):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 from pathlib import Path
 from typing import NamedTuple
 
@@ -16,7 +15,7 @@ from cgrl_sumo.learn.qnetwork import QNetwork
 from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, privileged_env, read_run_config, run_scenario, snapshot_path
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.graph import feature_names
-from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, run_episodes, summarize
+from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, frozen_setup, run_episodes, summarize
 from cgrl_sumo.sim.scenario import Scenario
 
 
@@ -152,9 +151,9 @@ def run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Sc
     """The greedy policy's episodes on ``seeds``, in this process (one SUMO)."""
     # no labels at evaluation: only the oracle (an upper bound, not a method) reads SUMO's relevance
     env = make_env(backend=backend, scenario=scenario, **privileged_env(policy.config, training=False))
-    gc.freeze()  # as in training: the set-up's objects out of the collector's passes
     try:
-        return run_episodes(env, greedy_policy(policy.q), seeds, tick)
+        with frozen_setup():
+            return run_episodes(env, greedy_policy(policy.q), seeds, tick)
     finally:
         env.close()
 

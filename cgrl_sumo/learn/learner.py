@@ -233,11 +233,15 @@ class FlatAdam:
         """Takes a state of this optimiser, of ``torch.optim.Adam`` over the flat parameter,
         or of ``torch.optim.Adam`` over the module's parameters; the group's hyperparameters
         come from it, as torch's ``load_state_dict`` takes them. The tensors are copied (torch
-        would keep, and step, the given ones). A state of another shape: ValueError."""
+        would keep, and step, the given ones). A state of another shape, or with an option the
+        step does not implement (amsgrad, maximize, weight decay): ValueError."""
         groups = state_dict["param_groups"]
         if len(groups) != 1:
             raise ValueError(f"optimizer: {len(groups)} parameter groups saved, 1 expected")
         group, saved = groups[0], state_dict["state"]
+        unsupported = [key for key in ("amsgrad", "maximize", "weight_decay") if group.get(key)]
+        if unsupported:
+            raise ValueError(f"optimizer: {', '.join(unsupported)} set in the saved state; FlatAdam's step has none of them")
         flat = self.flat
         if len(group["params"]) == len(self.offsets) > 1:  # a per-parameter state: one moment per parameter
             per_param = [saved.get(k) for k in group["params"]]

@@ -9,7 +9,6 @@ buffer and that episode is run again from its seed.
 from __future__ import annotations
 
 import csv
-import gc
 import time
 from collections import deque
 from pathlib import Path
@@ -43,7 +42,7 @@ from cgrl_sumo.learn.runs import (
 )
 from cgrl_sumo.learn.tensorboard import EventWriter
 from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.rollout import episode_steps, train_episode_seed
+from cgrl_sumo.mdp.rollout import episode_steps, frozen_setup, train_episode_seed
 from cgrl_sumo.sim.backends import check_backend
 from cgrl_sumo.version import __version__
 
@@ -173,32 +172,32 @@ class Trainer:
         log = open(self.run_dir / LOG, "a", newline="")
         writer = csv.writer(log)
         board = EventWriter(self.run_dir)  # TensorBoard scalars beside episodes.csv
-        gc.freeze()  # the set-up's objects (torch, SUMO, the buffer) out of the collector's passes the loop triggers
         try:
-            while self.episode < config.run.episodes:
-                start, updates_before = time.perf_counter(), learner.updates
-                row = self._run_episode(env)
-                elapsed = time.perf_counter() - start
-                self.wall_time += elapsed
-                self.episode += 1
-                row["wall_time"] = round(self.wall_time, 3)
-                writer.writerow([row[c] for c in self.columns])
-                log.flush()
-                recent_crashes.append(bool(row["crashed"]))
-                recent_arrivals.append(bool(row["arrived"]))
-                board.add_scalars(self.episode, _board_scalars(row, recent_crashes, recent_arrivals,
-                                                               (learner.updates - updates_before) / elapsed))
-                board.flush()
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(
-                        ret=f"{row['return']:.2f}", cr=f"{100 * np.mean(recent_crashes):.0f}%",
-                        eps=f"{row['epsilon']:.2f}", upd_s=f"{(learner.updates - updates_before) / elapsed:.0f}",
-                    )
-                if self.episode in config.run.snapshots:
-                    self.save_snapshot()
-                if self.episode % config.run.checkpoint_every == 0 or self.episode == config.run.episodes:
-                    self.save_checkpoint()
+            with frozen_setup():  # the set-up's objects out of the collector's passes the loop triggers
+                while self.episode < config.run.episodes:
+                    start, updates_before = time.perf_counter(), learner.updates
+                    row = self._run_episode(env)
+                    elapsed = time.perf_counter() - start
+                    self.wall_time += elapsed
+                    self.episode += 1
+                    row["wall_time"] = round(self.wall_time, 3)
+                    writer.writerow([row[c] for c in self.columns])
+                    log.flush()
+                    recent_crashes.append(bool(row["crashed"]))
+                    recent_arrivals.append(bool(row["arrived"]))
+                    board.add_scalars(self.episode, _board_scalars(row, recent_crashes, recent_arrivals,
+                                                                   (learner.updates - updates_before) / elapsed))
+                    board.flush()
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix(
+                            ret=f"{row['return']:.2f}", cr=f"{100 * np.mean(recent_crashes):.0f}%",
+                            eps=f"{row['epsilon']:.2f}", upd_s=f"{(learner.updates - updates_before) / elapsed:.0f}",
+                        )
+                    if self.episode in config.run.snapshots:
+                        self.save_snapshot()
+                    if self.episode % config.run.checkpoint_every == 0 or self.episode == config.run.episodes:
+                        self.save_checkpoint()
         except KeyboardInterrupt:
             self.save_checkpoint()
             print(f"\ninterrupted: checkpoint saved after {self.episode} episodes; resume with --resume {self.run_dir}")

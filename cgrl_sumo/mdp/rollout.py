@@ -7,6 +7,8 @@ The two ranges are disjoint for seeds below 500 (RunConfig enforces it).
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -19,6 +21,19 @@ from cgrl_sumo.mdp.policies import Policy
 
 EVAL_SEED_BASE = 500_000_000
 SEED_STRIDE = 1_000_000
+
+
+@contextlib.contextmanager
+def frozen_setup():
+    """For a long loop of episodes: ``gc.freeze()`` takes the objects that exist now (torch,
+    SUMO, a replay buffer: ~300,000) out of the cyclic collector's passes, which the loop's
+    allocations keep triggering; ``gc.unfreeze()`` after it, so a process that runs many
+    loops (a test session, a notebook) can collect them again."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 def train_episode_seed(run_seed: int, episode: int) -> int:
