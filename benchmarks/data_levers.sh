@@ -8,7 +8,8 @@
 # GROUP "schedule" screens the learning schedule instead, on the same cells: the exploration
 # decay, the learning rate, the target period and a soft (Polyak) target (screened before only on the paper's
 # observation, docs/RESULTS.md "The levers, one seed"). GROUP "aux" weighs the auxiliary
-# collision-outcome loss (learner.aux_collision).
+# collision-outcome loss (learner.aux_collision). GROUP "average" the Averaged-DQN target over
+# the last 3 and 5 target networks (learner.target_average).
 #
 #     benchmarks/data_levers.sh [OUT_DIR] [MODEL] [GROUP]    # default /tmp/cgrl-data-levers gcn-gat-d3qn data
 # Prints one markdown row per variant and task.
@@ -34,7 +35,11 @@ case "$GROUP" in
         "aux1|--set learner.aux_collision=1"
         "aux5|--set learner.aux_collision=5"
     ) ;;
-    *) echo "data_levers.sh: GROUP must be data, schedule or aux, got '$GROUP'" >&2; exit 2 ;;
+    average) VARIANTS=(
+        "avg3|--set learner.target_average=3"
+        "avg5|--set learner.target_average=5"
+    ) ;;
+    *) echo "data_levers.sh: GROUP must be data, schedule, aux or average, got '$GROUP'" >&2; exit 2 ;;
 esac
 for v in "${VARIANTS[@]}"; do
     name=${v%%|*}

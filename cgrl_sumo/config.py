@@ -340,6 +340,10 @@ class LearnerConfig:
     # Stable-Baselines3's DQN): 1.0 is the hard copy of Table II; e.g. tau 0.005 with
     # target_update 1 is a soft target that lags about 200 updates.
     tau: float = 1.0
+    # Averaged-DQN (Anschel et al. 2017): the TD target reads the mean Q over the last K target
+    # networks (the current one and those of the K - 1 syncs before it), a target with less
+    # of one network's error. 1 is the single target network of DQN.
+    target_average: int = 1
     learning_starts: int = 200  # [env steps] before the first update
     train_frequency: int = 1  # [env steps] between two updates
     gradient_steps: int = 1  # updates each time one is due (replay ratio)
@@ -370,7 +374,8 @@ class LearnerConfig:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
         for name in ("epsilon", "epsilon_start"):
             _require(0.0 <= getattr(self, name) <= 1.0, name, "must be in [0, 1]")
-        for name in ("buffer_size", "batch_size", "target_update", "train_frequency", "epsilon_decay_steps", "gradient_steps", "n_step"):
+        for name in ("buffer_size", "batch_size", "target_update", "train_frequency", "epsilon_decay_steps", "gradient_steps", "n_step",
+                     "target_average"):
             _require(getattr(self, name) >= 1, name, "must be >= 1")
         _require(self.learning_starts >= 0, "learning_starts", "must be >= 0")
         _require(0.0 < self.tau <= 1.0, "tau", f"must be in (0, 1], got {self.tau}")

@@ -115,6 +115,58 @@ def test_target_sync_schedule():
     assert history == [False, False, True, False, False, True, False]
 
 
+def test_averaged_dqn_target_is_the_mean_over_the_last_targets():
+    """learner.target_average K: the TD target bootstraps from the mean of K target tables
+    (max over it for DQN; at the online network's action for Double DQN)."""
+    online = torch.tensor([[0.0, 1.0, 9.0]])  # Double DQN takes action 2
+    tables = [torch.tensor([[1.0, 5.0, 3.0]]), torch.tensor([[4.0, 2.0, 0.0]]), torch.tensor([[1.0, 2.0, 6.0]])]
+    features = torch.zeros(1, N, 7)
+    batch = ReplayBatch(features, torch.zeros(1, N, N), torch.tensor([0]), torch.tensor([1.0]), features,
+                        torch.zeros(1, N, N), torch.tensor([0.0]), torch.tensor([0.5]))
+    for double, expected in [(True, 1 + 0.5 * 3.0), (False, 1 + 0.5 * 3.0)]:  # mean table [2, 3, 3]
+        learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(double=double, target_average=3), CausalConfig(), N)
+        assert len(learner.q_history) == 2
+        learner.q_online, learner.q_target = FixedQ(online), FixedQ(tables[0])
+        learner.q_history = [FixedQ(t) for t in tables[1:]]
+        learner.optimizer = torch.optim.SGD(learner.q_online.parameters(), lr=0.0)
+        assert learner.update(batch).td_loss == pytest.approx(expected**2)
+
+
+def test_averaged_dqn_keeps_the_targets_of_the_last_syncs_and_checkpoints_them():
+    config = LearnerConfig(target_update=2, lr=1e-2, target_average=3)
+    learner = DQNLearner(ModelConfig(encoder="gcn-gat"), config, CausalConfig(), N)
+    rng = np.random.default_rng(0)
+    for _ in range(80):
+        learner.buffer.add(graph(4, rng), 1, 1.0, graph(4, rng), False, 0.95)
+    weights = lambda net: torch.cat([p.detach().reshape(-1) for p in net.parameters()]).clone()
+    targets = [weights(learner.q_target)]  # the target after each sync, the initial one first
+    for i in range(1, 8):
+        learner.update(learner.buffer.sample(16, rng))
+        if i % 2 == 0:
+            targets.append(weights(learner.q_target))
+            assert torch.equal(targets[-1], weights(learner.q_online))
+    assert len(targets) == 4
+    assert torch.equal(weights(learner.q_history[0]), targets[-2])
+    assert torch.equal(weights(learner.q_history[1]), targets[-3])
+    # a checkpoint carries the history, and the run continues from it to the same bits
+    state = learner.state_dict()
+    resumed = DQNLearner(ModelConfig(encoder="gcn-gat"), config, CausalConfig(), N)
+    resumed.load_state_dict(state)
+    draw = np.random.default_rng(1)
+    batches = [learner.buffer.sample(16, draw) for _ in range(5)]
+    for b in batches:
+        learner.update(b)
+        resumed.update(b)
+    for net, other in zip([learner.q_online, *learner.q_history], [resumed.q_online, *resumed.q_history]):
+        assert torch.equal(weights(net), weights(other))
+    # a checkpoint of another K is refused by name
+    single = DQNLearner(ModelConfig(encoder="gcn-gat"), LearnerConfig(target_update=2, lr=1e-2), CausalConfig(), N)
+    with pytest.raises(KeyError, match="q_history"):
+        single.load_state_dict(state)
+    with pytest.raises(KeyError, match="q_history"):
+        resumed.load_state_dict(single.state_dict())
+
+
 def test_soft_target_sync():
     """tau < 1: each sync moves every target parameter tau of the way to the online one, in
     place, and the target's (fused) forward is that of a network holding those weights."""

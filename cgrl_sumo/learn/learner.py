@@ -281,6 +281,10 @@ class DQNLearner:
         self.q_target = QNetwork(model, causal, in_features=n_features)
         self.q_target.load_state_dict(self.q_online.state_dict())
         self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
+        # learner.target_average > 1: the targets of the syncs before the last, newest first
+        self.q_history = [QNetwork(model, causal, in_features=n_features).eval() for _ in range(learner.target_average - 1)]
+        for net in self.q_history:
+            net.load_state_dict(self.q_target.state_dict())
         self.optimizer = FlatAdam(self.q_online, lr=learner.lr)
         aux = learner.aux_collision > 0
         self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features, labels=model.causal and causal.mask == "supervised",
@@ -363,6 +367,10 @@ class DQNLearner:
         rows = batch.rows or batch.features.shape[1]  # CGRL draws its samples as for uncropped graphs (the same draws)
         with torch.no_grad():
             next_q_target = self.q_target(batch.next_features, batch.next_adjacency, sample=False)  # (B, A)
+            if self.q_history:  # Averaged-DQN: the mean over the last target_average targets
+                for net in self.q_history:
+                    next_q_target = next_q_target + net(batch.next_features, batch.next_adjacency, sample=False)
+                next_q_target = next_q_target / (len(self.q_history) + 1)
             if c.double:  # Double DQN: the online network picks, the target evaluates
                 next_action = self.q_online(batch.next_features, batch.next_adjacency, sample=False).argmax(1, keepdim=True)
             else:  # DQN: max over the target network
@@ -430,7 +438,11 @@ class DQNLearner:
 
     def sync_target(self) -> None:
         """The target network moves tau of the way to the online one (tau 1: a hard copy).
-        In place, so the fused kernels' cached parameter lists stay valid."""
+        In place, so the fused kernels' cached parameter lists stay valid. Under
+        learner.target_average, the outgoing target first joins the history (in place too)
+        and the oldest leaves it."""
+        for newer, older in zip([self.q_target, *self.q_history][-2::-1], self.q_history[::-1]):
+            older.load_state_dict(newer.state_dict())  # oldest first: history[i] <- history[i - 1], history[0] <- target
         tau = self.config.tau
         if tau >= 1.0:
             self.q_target.load_state_dict(self.q_online.state_dict())
@@ -493,7 +505,8 @@ class DQNLearner:
             "env_steps": self.env_steps,
             "updates": self.updates,
         } | ({} if self.aux_head is None else {"aux_head": self.aux_head.state_dict(),
-                                                "aux_optimizer": self.aux_optimizer.state_dict()})
+                                                "aux_optimizer": self.aux_optimizer.state_dict()}) | (
+            {"q_history": [net.state_dict() for net in self.q_history]} if self.q_history else {})
 
     def load_state_dict(self, state: dict) -> None:
         self.q_online.load_state_dict(state["q_online"])
@@ -508,3 +521,9 @@ class DQNLearner:
                 raise KeyError("aux_head (the checkpoint was trained without learner.aux_collision)")
             self.aux_head.load_state_dict(state["aux_head"])
             self.aux_optimizer.load_state_dict(state["aux_optimizer"])
+        saved = state.get("q_history", [])
+        if len(saved) != len(self.q_history):
+            raise KeyError(f"q_history ({len(saved)} earlier targets saved; learner.target_average "
+                           f"{self.config.target_average} keeps {len(self.q_history)})")
+        for net, net_state in zip(self.q_history, saved):
+            net.load_state_dict(net_state)
