@@ -9,6 +9,7 @@ the labels' (a perfect gate's spread there).
     python benchmarks/causal_premise.py "backbone, box=sweeps/a:gcn-gat-d3qn" "gate, box=sweeps/a:cgrl" ... [--episodes 200]
     python benchmarks/causal_premise.py ... --paired LABEL --no-relevance     # C.R., A.V., arrival and the pairs only
     python benchmarks/causal_premise.py ... --paired LABEL --no-relevance --front CACHE   # and how far beyond the rule's front
+    python benchmarks/causal_premise.py ... --paired LABEL --no-relevance --front docs/figures   # the same, from the published front
 
 Each argument is LABEL=SWEEP_FOLDER, or LABEL=SWEEP_FOLDER:MODEL for one model's rows of it;
 SWEEP_FOLDER may also be a results CSV of the same columns without its runs (a published
@@ -73,7 +74,8 @@ def main() -> None:
     parser.add_argument("--tasks", nargs="*", default=None, help="only these tasks (default: all)")
     parser.add_argument("--paired", default=None, help="LABEL: C.R. and A.V. differences to this variant, paired by seed")
     parser.add_argument("--front", type=Path, default=None,
-                        help="a frontier rule cache: add C.R. minus the gap rule's front at each run's A.V.")
+                        help="a frontier rule cache, or docs/figures (its published frontier tables): "
+                             "add C.R. minus the gap rule's front at each run's A.V.")
     parser.add_argument("--no-relevance", action="store_true",
                         help="C.R., A.V. and arrival only: no inspect --relevance of each run (its columns stay empty)")
     args = parser.parse_args()
@@ -130,13 +132,32 @@ def main() -> None:
 
 
 def _beyond(collision: dict, cache: Path) -> dict:
-    """Each run's C.R. minus the gap rule's front at its A.V. (NaN outside the front's speeds)."""
+    """Each run's C.R. minus the gap rule's front at its A.V. (NaN outside the front's speeds).
+    ``cache`` is a frontier rule cache, or a folder of published ``frontier-<task>.md`` tables
+    (docs/figures), whose gap rows are the same points to two decimals."""
     from cgrl_sumo.experiments.frontier import _points_of, front_at, rule_front, rule_points
 
     tasks = sorted({task for _, task in collision})
-    fronts = {task: rule_front(_points_of(rows)[0]) for task, rows in rule_points(tasks, 2000, cache).items()}
+    if all((cache / f"frontier-{task}.md").is_file() for task in tasks):
+        fronts = {task: rule_front(_published_rule_points(cache / f"frontier-{task}.md")) for task in tasks}
+    else:
+        fronts = {task: rule_front(_points_of(rows)[0]) for task, rows in rule_points(tasks, 2000, cache).items()}
     return {key: {seed: cr - front_at(fronts[key[1]], speed) for seed, (cr, speed) in by_seed.items()}
             for key, by_seed in collision.items()}
+
+
+
+def _published_rule_points(table: Path) -> list:
+    """The gap rows of a published frontier table (policy | kind | seeds | episodes | C.R. | +- | A.V. | arrival | ...)."""
+    from cgrl_sumo.experiments.frontier import Point
+
+    points = []
+    for line in table.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 8 and cells[1] == "gap":
+            points.append(Point("gap", cells[0], float(cells[4]), float(cells[6]), float(cells[7]), float(cells[5]), 0.0, 1,
+                                int(cells[3])))
+    return points
 
 
 if __name__ == "__main__":
