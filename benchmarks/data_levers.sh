@@ -9,7 +9,8 @@
 # decay, the learning rate, the target period and a soft (Polyak) target (screened before only on the paper's
 # observation, docs/RESULTS.md "The levers, one seed"). GROUP "aux" weighs the auxiliary
 # collision-outcome loss (learner.aux_collision). GROUP "average" the Averaged-DQN target over
-# the last 3 and 5 target networks (learner.target_average).
+# the last 3 and 5 target networks (learner.target_average); GROUP "lrdecay" a learning rate
+# falling linearly to 5e-5 over a 1000-episode run's ~9000 env steps, from 5e-4 and from 1e-3.
 #
 #     benchmarks/data_levers.sh [OUT_DIR] [MODEL] [GROUP]    # default /tmp/cgrl-data-levers gcn-gat-d3qn data
 # Prints one markdown row per variant and task.
@@ -39,7 +40,11 @@ case "$GROUP" in
         "avg3|--set learner.target_average=3"
         "avg5|--set learner.target_average=5"
     ) ;;
-    *) echo "data_levers.sh: GROUP must be data, schedule, aux or average, got '$GROUP'" >&2; exit 2 ;;
+    lrdecay) VARIANTS=(
+        "lrdecay|--set learner.lr_decay_steps=9000"
+        "lr1e-3-decay|--set learner.lr=1e-3 --set learner.lr_decay_steps=9000"
+    ) ;;
+    *) echo "data_levers.sh: GROUP must be data, schedule, aux, average or lrdecay, got '$GROUP'" >&2; exit 2 ;;
 esac
 for v in "${VARIANTS[@]}"; do
     name=${v%%|*}

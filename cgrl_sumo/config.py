@@ -332,6 +332,10 @@ class LearnerConfig:
     batch_size: int = 64  # mini-batch (Table II)
     # Departures from Table II (preset "table2" restores it), for 1000 episodes of ~5-8 decisions:
     lr: float = 5e-4  # Adam learning rate (Table II: 1e-4; 5x, as only ~6000 updates happen)
+    # A linear learning-rate decay: from lr to lr_final over the first lr_decay_steps env steps,
+    # then lr_final (a 1000-episode run is about 9000 env steps); 0, the default, keeps lr.
+    lr_decay_steps: int = 0
+    lr_final: float = 5e-5
     epsilon: float = 0.05  # final exploration rate (Table II: constant 0.1)
     epsilon_start: float = 1.0  # initial exploration rate, decayed linearly (Table II: 0.1, no decay)
     epsilon_decay_steps: int = 3000  # [env steps] linear decay from epsilon_start to epsilon (~half the budget)
@@ -378,6 +382,8 @@ class LearnerConfig:
                      "target_average"):
             _require(getattr(self, name) >= 1, name, "must be >= 1")
         _require(self.learning_starts >= 0, "learning_starts", "must be >= 0")
+        _require(self.lr_decay_steps >= 0, "lr_decay_steps", "must be >= 0 (0: a constant lr)")
+        _non_negative(self, "lr_final")
         _require(0.0 < self.tau <= 1.0, "tau", f"must be in (0, 1], got {self.tau}")
         _require(self.collision_penalty <= 0.0, "collision_penalty", f"must be <= 0 (a penalty), got {self.collision_penalty}")
         _positive(self, "lr")

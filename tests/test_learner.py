@@ -275,6 +275,27 @@ def test_epsilon_schedule():
     assert DQNLearner(ModelConfig(encoder="gcn"), table2, CausalConfig(), N).epsilon() == 0.1  # Table II: constant
 
 
+def test_learning_rate_decay_sets_the_rate_each_update_steps_with():
+    """learner.lr_decay_steps: the rate falls linearly from lr to lr_final over that many env
+    steps and the update steps with it (no step at all at rate 0); 0 keeps lr."""
+    config = LearnerConfig(lr=1e-2, lr_final=0.0, lr_decay_steps=40, learning_starts=0, batch_size=8)
+    learner = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
+    rng = np.random.default_rng(0)
+    rates = []
+    for _ in range(45):
+        learner.observe(graph(4, rng), 1, 1.0, graph(4, rng), False, False)
+        rates.append(learner.optimizer.param_groups[0]["lr"])
+    assert rates[9] == pytest.approx(1e-2 * (1 - 10 / 40))  # set at the 10th env step, before its update
+    assert rates[39:] == [0.0] * 6
+    before = [p.detach().clone() for p in learner.q_online.parameters()]
+    learner.observe(graph(4, rng), 1, 1.0, graph(4, rng), False, False)  # Adam at lr 0 leaves the weights
+    assert all(torch.equal(a, b) for a, b in zip(before, learner.q_online.parameters()))
+    constant = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(lr=1e-2, learning_starts=0, batch_size=8), CausalConfig(), N)
+    for _ in range(20):
+        constant.observe(graph(4, rng), 1, 1.0, graph(4, rng), False, False)
+    assert constant.optimizer.param_groups[0]["lr"] == 1e-2
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["gcn-dqn", "gcn-gat-d3qn", "cgrl"])
 def test_fits_a_fixed_batch(name):

@@ -307,6 +307,15 @@ class DQNLearner:
         fraction = min(self.env_steps / c.epsilon_decay_steps, 1.0)
         return c.epsilon_start + fraction * (c.epsilon - c.epsilon_start)
 
+    def learning_rate(self) -> float:
+        """lr, or under learner.lr_decay_steps the linear schedule from lr to lr_final over
+        that many env steps."""
+        c = self.config
+        if not c.lr_decay_steps:
+            return c.lr
+        fraction = min(self.env_steps / c.lr_decay_steps, 1.0)
+        return c.lr + fraction * (c.lr_final - c.lr)
+
     def greedy(self, obs: dict) -> int:
         """The online network's argmax for one observation: no autograd, no sampling, no
         module mode flips; the arrays are read in place (a batch of one is a view)."""
@@ -332,6 +341,8 @@ class DQNLearner:
         c = self.config
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
             return None
+        if c.lr_decay_steps:
+            self.optimizer.param_groups[0]["lr"] = self.learning_rate()
         for _ in range(c.gradient_steps):
             stats = self.update(self._sample())
         return stats
