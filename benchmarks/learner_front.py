@@ -1,0 +1,83 @@
+"""The learner's own front at one budget (issue 17: why the goal's corner is out of reach at
+1000 episodes). Every run of the given results is one point (C.R., A.V.) on the same 2000
+held-out episodes; pooled per model and task, whatever lever or seed made it, the C.R. is
+fitted as a line in the A.V. (least squares) and read at the goal's speed, with the 95 % CI
+of the line there and the gap rule's front at that speed beside it:
+
+    python benchmarks/learner_front.py docs/table3-sumo-rerun.csv docs/levers-1000-sumo.csv \\
+        --models gcn-gat-d3qn cgrl --tasks left straight --at 8.0 --front docs/figures
+
+Each argument is a results CSV (a sweep's results.csv, docs/table3-sumo*.csv,
+docs/levers-1000-sumo.csv); only the rows of kind "model" trained for --episodes count. The
+levers slide a learner along such a line (docs/RESULTS.md): a line that passes above the
+goal's C.R. at its speed says no lever of those measured reaches the corner at that budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+from causal_premise import _published_rule_points  # this folder
+
+from cgrl_sumo.experiments.frontier import front_at, rule_front
+
+# Student-t 97.5 % quantiles for 1..30 degrees of freedom (1.96 beyond).
+T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def fit_line(speeds: list[float], rates: list[float], at: float) -> dict:
+    """Least-squares C.R. = a + b A.V.; the line at ``at`` with the 95 % CI of its mean there,
+    the slope with its CI, and the residual standard deviation (NaN below 3 runs)."""
+    x, y = np.asarray(speeds, dtype=float), np.asarray(rates, dtype=float)
+    n = len(x)
+    if n < 3 or np.ptp(x) == 0:
+        return {"n": n, "at": math.nan, "at_ci": math.nan, "slope": math.nan, "slope_ci": math.nan, "residual": math.nan}
+    sxx = float(((x - x.mean()) ** 2).sum())
+    slope = float(((x - x.mean()) * (y - y.mean())).sum() / sxx)
+    intercept = float(y.mean() - slope * x.mean())
+    residual = math.sqrt(float(((y - intercept - slope * x) ** 2).sum()) / (n - 2))
+    t = T_975[n - 3] if n - 3 < len(T_975) else 1.96
+    return {"n": n, "at": intercept + slope * at, "at_ci": t * residual * math.sqrt(1 / n + (at - x.mean()) ** 2 / sxx),
+            "slope": slope, "slope_ci": t * residual / math.sqrt(sxx), "residual": residual}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("results", nargs="+", type=Path, help="results CSVs (kind, model, task, collision_pct, avg_speed, ...)")
+    parser.add_argument("--models", nargs="*", default=None)
+    parser.add_argument("--tasks", nargs="*", default=None)
+    parser.add_argument("--episodes", type=int, default=1000, help="only runs trained for this many episodes")
+    parser.add_argument("--at", type=float, default=8.0, help="the speed to read the line at, m/s (the goal's 8.0)")
+    parser.add_argument("--goal", type=float, default=8.0, help="the goal's C.R., %% (runs inside the corner are counted)")
+    parser.add_argument("--front", type=Path, default=None, help="docs/figures: the gap rule's front at --at beside the line")
+    args = parser.parse_args()
+    points: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for path in args.results:
+        with path.open(newline="") as f:
+            for row in csv.DictReader(f):
+                if row["kind"] != "model" or int(row["train_episodes"]) != args.episodes:
+                    continue
+                if (args.models and row["model"] not in args.models) or (args.tasks and row["task"] not in args.tasks):
+                    continue
+                points.setdefault((row["model"], row["task"]), []).append((float(row["collision_pct"]), float(row["avg_speed"])))
+    print(f"| model | task | runs | A.V. range, m/s | slope, points per m/s | C.R. of the line at {args.at:g} m/s | "
+          f"residual sd, points | runs inside the corner | gap rule's front at {args.at:g} m/s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for (model, task), pts in sorted(points.items()):
+        rates, speeds = [p[0] for p in pts], [p[1] for p in pts]
+        line = fit_line(speeds, rates, args.at)
+        inside = sum(r <= args.goal and v >= args.at for r, v in pts)
+        rule = ""
+        if args.front is not None and (args.front / f"frontier-{task}.md").is_file():
+            rule = f"{front_at(rule_front(_published_rule_points(args.front / f'frontier-{task}.md')), args.at):.1f}"
+        print(f"| {model} | {task} | {line['n']} | {min(speeds):.2f}-{max(speeds):.2f} | {line['slope']:.1f} +- {line['slope_ci']:.1f} | "
+              f"{line['at']:.1f} +- {line['at_ci']:.1f} | {line['residual']:.1f} | {inside} | {rule} |")
+
+
+if __name__ == "__main__":
+    main()
