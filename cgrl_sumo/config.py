@@ -334,6 +334,7 @@ class LearnerConfig:
     lr: float = 5e-4  # Adam learning rate (Table II: 1e-4; 5x, as only ~6000 updates happen)
     # A linear learning-rate decay: from lr to lr_final over the first lr_decay_steps env steps,
     # then lr_final (a 1000-episode run is about 9000 env steps); 0, the default, keeps lr.
+    # The Q-network's optimiser only: learner.aux_collision's head keeps lr.
     lr_decay_steps: int = 0
     lr_final: float = 5e-5
     epsilon: float = 0.05  # final exploration rate (Table II: constant 0.1)
