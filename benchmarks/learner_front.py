@@ -7,6 +7,13 @@ of the line there and the gap rule's front at that speed beside it:
     python benchmarks/learner_front.py docs/table3-sumo-rerun.csv docs/levers-1000-sumo.csv \\
         --models gcn-gat-d3qn cgrl --tasks left straight --at 8.0 --front docs/figures
 
+``--against CSV`` reads another set of runs (a lever's) against that line instead: each
+run's C.R. minus the line's at its own A.V., and their mean with its 95 % t-CI (negative:
+the lever's runs lie below the line, i.e. it moves the line rather than sliding along it):
+
+    python benchmarks/learner_front.py docs/table3-sumo-rerun.csv docs/levers-1000-sumo.csv \
+        --models gcn-gat-d3qn cgrl --tasks left straight --against docs/observation-levers-1000-sumo.csv
+
 Each argument is a results CSV (a sweep's results.csv, docs/table3-sumo*.csv,
 docs/levers-1000-sumo.csv); only the rows of kind "model" trained for --episodes count. The
 levers slide a learner along such a line (docs/RESULTS.md): a line that passes above the
@@ -24,6 +31,7 @@ import numpy as np
 from causal_premise import _published_rule_points  # this folder
 
 from cgrl_sumo.experiments.frontier import front_at, rule_front
+from cgrl_sumo.stats import mean_ci
 
 # Student-t 97.5 % quantiles for 1..30 degrees of freedom (1.96 beyond).
 T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
@@ -46,6 +54,21 @@ def fit_line(speeds: list[float], rates: list[float], at: float) -> dict:
             "slope": slope, "slope_ci": t * residual / math.sqrt(sxx), "residual": residual}
 
 
+def read_points(paths: list[Path], episodes: int, models: list[str] | None, tasks: list[str] | None
+                ) -> dict[tuple[str, str], list[tuple[float, float]]]:
+    """(model, task) -> the (C.R., A.V.) of every "model" row trained for ``episodes``."""
+    points: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for path in paths:
+        with path.open(newline="") as f:
+            for row in csv.DictReader(f):
+                if row["kind"] != "model" or int(row["train_episodes"]) != episodes:
+                    continue
+                if (models and row["model"] not in models) or (tasks and row["task"] not in tasks):
+                    continue
+                points.setdefault((row["model"], row["task"]), []).append((float(row["collision_pct"]), float(row["avg_speed"])))
+    return points
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", nargs="+", type=Path, help="results CSVs (kind, model, task, collision_pct, avg_speed, ...)")
@@ -55,16 +78,12 @@ def main() -> None:
     parser.add_argument("--at", type=float, default=8.0, help="the speed to read the line at, m/s (the goal's 8.0)")
     parser.add_argument("--goal", type=float, default=8.0, help="the goal's C.R., %% (runs inside the corner are counted)")
     parser.add_argument("--front", type=Path, default=None, help="docs/figures: the gap rule's front at --at beside the line")
+    parser.add_argument("--against", type=Path, default=None,
+                        help="a results CSV whose runs are read against the line: C.R. minus the line's at each run's A.V.")
     args = parser.parse_args()
-    points: dict[tuple[str, str], list[tuple[float, float]]] = {}
-    for path in args.results:
-        with path.open(newline="") as f:
-            for row in csv.DictReader(f):
-                if row["kind"] != "model" or int(row["train_episodes"]) != args.episodes:
-                    continue
-                if (args.models and row["model"] not in args.models) or (args.tasks and row["task"] not in args.tasks):
-                    continue
-                points.setdefault((row["model"], row["task"]), []).append((float(row["collision_pct"]), float(row["avg_speed"])))
+    points = read_points(args.results, args.episodes, args.models, args.tasks)
+    if args.against is not None:
+        return against(points, read_points([args.against], args.episodes, args.models, args.tasks))
     print(f"| model | task | runs | A.V. range, m/s | slope, points per m/s | C.R. of the line at {args.at:g} m/s | "
           f"residual sd, points | runs inside the corner | gap rule's front at {args.at:g} m/s |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -77,6 +96,22 @@ def main() -> None:
             rule = f"{front_at(rule_front(_published_rule_points(args.front / f'frontier-{task}.md')), args.at):.1f}"
         print(f"| {model} | {task} | {line['n']} | {min(speeds):.2f}-{max(speeds):.2f} | {line['slope']:.1f} +- {line['slope_ci']:.1f} | "
               f"{line['at']:.1f} +- {line['at_ci']:.1f} | {line['residual']:.1f} | {inside} | {rule} |")
+
+
+
+def against(points: dict, others: dict) -> None:
+    """Each run of ``others`` against the line of ``points`` for its model and task."""
+    print("| model | task | line from runs | runs read against it | C.R. minus the line at each run's A.V., points | mean |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for key, runs in sorted(others.items()):
+        pts = points.get(key, [])
+        if len(pts) < 3:
+            continue
+        rates, speeds = np.asarray([p[0] for p in pts]), np.asarray([p[1] for p in pts])
+        slope, intercept = np.polyfit(speeds, rates, 1)
+        residuals = [rate - (intercept + slope * speed) for rate, speed in runs]
+        mean, ci = mean_ci(residuals)
+        print(f"| {key[0]} | {key[1]} | {len(pts)} | {len(runs)} | {', '.join(f'{r:+.1f}' for r in residuals)} | {mean:+.1f} +- {ci:.1f} |")
 
 
 if __name__ == "__main__":
