@@ -4,7 +4,7 @@ PYTHONPATH:
 
     python benchmarks/update_ops.py gcn-gat-d3qn cgrl
     python benchmarks/update_ops.py gcn-gat-d3qn --profile 50    # where the time goes (self CPU)
-    python benchmarks/update_ops.py gcn-gat-d3qn cgrl --greedy    # a batch-of-one greedy forward, fused and pure
+    python benchmarks/update_ops.py gcn-gat-d3qn cgrl --greedy    # a batch-of-one greedy forward, fused and pure, warm and cold
     python benchmarks/update_ops.py --matmul                     # MKL's rate on the update's product shapes
 
 Counts, not times (torch.profiler's aten:: events, nested ones included, so a composite op
@@ -105,7 +105,13 @@ def matmul_rates() -> None:
 
 
 def greedy_times(name: str, transitions: list) -> None:
-    """us per QNetwork.greedy_action on 300 recorded observations, the fused kernel against the pure layers."""
+    """us per QNetwork.greedy_action on 300 recorded observations, the fused kernel against the
+    pure layers; then the fused one after a cache flush before each call (a 16 MiB buffer
+    written, as an env step between two decisions would; the flush is not timed)."""
+    import time
+
+    import numpy as np
+
     learner = filled_learner(name, transitions)
     net, observations = learner.q_online, [t[0] for t in transitions[:300]]
     for fused in (True, False):
@@ -113,6 +119,15 @@ def greedy_times(name: str, transitions: list) -> None:
         us = timed_us(lambda: [net.greedy_action(o) for o in observations], 3, 1) / len(observations)
         print(f"{name} greedy_action, {'fused' if fused else 'pure'}: {us:.0f} us", flush=True)
     net.fused = True
+    junk = np.ones(4 * 1024 * 1024, dtype=np.float32)  # twice the L3 of a first-generation Zen core complex
+    for _ in range(3):
+        seconds = 0.0
+        for o in observations:
+            junk += 1.0
+            start = time.perf_counter()
+            net.greedy_action(o)
+            seconds += time.perf_counter() - start
+        print(f"{name} greedy_action, fused, after a cache flush: {seconds / len(observations) * 1e6:.0f} us", flush=True)
 
 
 def profile_updates(name: str, transitions: list, updates: int, rows: int) -> None:
