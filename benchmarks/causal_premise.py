@@ -146,7 +146,6 @@ def _beyond(collision: dict, cache: Path) -> dict:
             for key, by_seed in collision.items()}
 
 
-
 def _published_rule_points(table: Path) -> list:
     """The gap rows of a published frontier table (policy | kind | seeds | episodes | C.R. | +- | A.V. | arrival | ...)."""
     from cgrl_sumo.experiments.frontier import Point
