@@ -138,7 +138,10 @@ def _beyond(collision: dict, cache: Path) -> dict:
     from cgrl_sumo.experiments.frontier import _points_of, front_at, rule_front, rule_points
 
     tasks = sorted({task for _, task in collision})
-    if all((cache / f"frontier-{task}.md").is_file() for task in tasks):
+    if any(cache.glob("frontier-*.md")):  # published tables: never computed into (a cache is a folder of its own)
+        missing = [task for task in tasks if not (cache / f"frontier-{task}.md").is_file()]
+        if missing:
+            raise SystemExit(f"causal_premise.py: --front {cache}: no frontier-{missing[0]}.md")
         fronts = {task: rule_front(_published_rule_points(cache / f"frontier-{task}.md")) for task in tasks}
     else:
         fronts = {task: rule_front(_points_of(rows)[0]) for task, rows in rule_points(tasks, 2000, cache).items()}

@@ -347,7 +347,8 @@ class LearnerConfig:
     tau: float = 1.0
     # Averaged-DQN (Anschel et al. 2017): the TD target reads the mean Q over the last K target
     # networks (the current one and those of the K - 1 syncs before it), a target with less
-    # of one network's error. 1 is the single target network of DQN.
+    # of one network's error. 1 is the single target network of DQN. With a soft target
+    # (tau < 1) the history is the targets of the last syncs, target_update updates apart.
     target_average: int = 1
     learning_starts: int = 200  # [env steps] before the first update
     train_frequency: int = 1  # [env steps] between two updates
