@@ -114,6 +114,14 @@ def test_training_and_evaluation_leave_the_collector_as_they_found_it(tmp_path):
         assert gc.get_freeze_count() > 0
         raise RuntimeError("inside the loop")
     assert gc.get_freeze_count() == 0
+    gc.freeze()  # a caller's own freeze outlives a loop inside it
+    try:
+        outer = gc.get_freeze_count()
+        with frozen_setup():
+            pass
+        assert gc.get_freeze_count() >= outer > 0
+    finally:
+        gc.unfreeze()
 
 
 def test_resume_of_a_log_with_fewer_or_other_columns(tmp_path, cli):

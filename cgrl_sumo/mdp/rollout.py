@@ -28,12 +28,16 @@ def frozen_setup():
     """For a long loop of episodes: ``gc.freeze()`` takes the objects that exist now (torch,
     SUMO, a replay buffer: ~300,000) out of the cyclic collector's passes, which the loop's
     allocations keep triggering; ``gc.unfreeze()`` after it, so a process that runs many
-    loops (a test session, a notebook) can collect them again."""
+    loops (a test session, a notebook) can collect them again. Inside a freeze made before
+    (the caller's own, or an outer loop's) it unfreezes nothing: ``gc.unfreeze()`` would
+    release that one's objects too."""
+    outermost = gc.get_freeze_count() == 0
     gc.freeze()
     try:
         yield
     finally:
-        gc.unfreeze()
+        if outermost:
+            gc.unfreeze()
 
 
 def train_episode_seed(run_seed: int, episode: int) -> int:
