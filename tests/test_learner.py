@@ -119,11 +119,12 @@ def test_averaged_dqn_target_is_the_mean_over_the_last_targets():
     """learner.target_average K: the TD target bootstraps from the mean of K target tables
     (max over it for DQN; at the online network's action for Double DQN)."""
     online = torch.tensor([[0.0, 1.0, 9.0]])  # Double DQN takes action 2
-    tables = [torch.tensor([[1.0, 5.0, 3.0]]), torch.tensor([[4.0, 2.0, 0.0]]), torch.tensor([[1.0, 2.0, 6.0]])]
+    # the mean table [2, 4, 1]; the current target's alone, [1, 5, 3], would give 3 and 5
+    tables = [torch.tensor([[1.0, 5.0, 3.0]]), torch.tensor([[4.0, 2.0, 0.0]]), torch.tensor([[1.0, 5.0, 0.0]])]
     features = torch.zeros(1, N, 7)
     batch = ReplayBatch(features, torch.zeros(1, N, N), torch.tensor([0]), torch.tensor([1.0]), features,
                         torch.zeros(1, N, N), torch.tensor([0.0]), torch.tensor([0.5]))
-    for double, expected in [(True, 1 + 0.5 * 3.0), (False, 1 + 0.5 * 3.0)]:  # mean table [2, 3, 3]
+    for double, expected in [(True, 1 + 0.5 * 1.0), (False, 1 + 0.5 * 4.0)]:
         learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(double=double, target_average=3), CausalConfig(), N)
         assert len(learner.q_history) == 2
         learner.q_online, learner.q_target = FixedQ(online), FixedQ(tables[0])

@@ -450,10 +450,12 @@ class DQNLearner:
     def sync_target(self) -> None:
         """The target network moves tau of the way to the online one (tau 1: a hard copy).
         In place, so the fused kernels' cached parameter lists stay valid. Under
-        learner.target_average, the outgoing target first joins the history (in place too)
-        and the oldest leaves it."""
-        for newer, older in zip([self.q_target, *self.q_history][-2::-1], self.q_history[::-1]):
-            older.load_state_dict(newer.state_dict())  # oldest first: history[i] <- history[i - 1], history[0] <- target
+        learner.target_average, the outgoing target first joins the history: the oldest
+        network takes its weights (one copy) and moves to the front."""
+        if self.q_history:
+            oldest = self.q_history.pop()
+            oldest.load_state_dict(self.q_target.state_dict())
+            self.q_history.insert(0, oldest)
         tau = self.config.tau
         if tau >= 1.0:
             self.q_target.load_state_dict(self.q_online.state_dict())
