@@ -135,31 +135,18 @@ def _beyond(collision: dict, cache: Path) -> dict:
     """Each run's C.R. minus the gap rule's front at its A.V. (NaN outside the front's speeds).
     ``cache`` is a frontier rule cache, or a folder of published ``frontier-<task>.md`` tables
     (docs/figures), whose gap rows are the same points to two decimals."""
-    from cgrl_sumo.experiments.frontier import _points_of, front_at, rule_front, rule_points
+    from cgrl_sumo.experiments.frontier import _points_of, front_at, published_rule_points, rule_front, rule_points
 
     tasks = sorted({task for _, task in collision})
     if any(cache.glob("frontier-*.md")):  # published tables: never computed into (a cache is a folder of its own)
         missing = [task for task in tasks if not (cache / f"frontier-{task}.md").is_file()]
         if missing:
             raise SystemExit(f"causal_premise.py: --front {cache}: no frontier-{missing[0]}.md")
-        fronts = {task: rule_front(_published_rule_points(cache / f"frontier-{task}.md")) for task in tasks}
+        fronts = {task: rule_front(published_rule_points(cache / f"frontier-{task}.md")) for task in tasks}
     else:
         fronts = {task: rule_front(_points_of(rows)[0]) for task, rows in rule_points(tasks, 2000, cache).items()}
     return {key: {seed: cr - front_at(fronts[key[1]], speed) for seed, (cr, speed) in by_seed.items()}
             for key, by_seed in collision.items()}
-
-
-def _published_rule_points(table: Path) -> list:
-    """The gap rows of a published frontier table (policy | kind | seeds | episodes | C.R. | +- | A.V. | arrival | ...)."""
-    from cgrl_sumo.experiments.frontier import Point
-
-    points = []
-    for line in table.read_text().splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) >= 8 and cells[1] == "gap":
-            points.append(Point("gap", cells[0], float(cells[4]), float(cells[6]), float(cells[7]), float(cells[5]), 0.0, 1,
-                                int(cells[3])))
-    return points
 
 
 if __name__ == "__main__":

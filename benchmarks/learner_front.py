@@ -28,30 +28,25 @@ import math
 from pathlib import Path
 
 import numpy as np
-from causal_premise import _published_rule_points  # this folder
 
-from cgrl_sumo.experiments.frontier import front_at, rule_front
-from cgrl_sumo.stats import mean_ci
-
-# Student-t 97.5 % quantiles for 1..30 degrees of freedom (1.96 beyond).
-T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+from cgrl_sumo.experiments.frontier import front_at, published_rule_points, rule_front
+from cgrl_sumo.stats import mean_ci, t_975
 
 
 def fit_line(speeds: list[float], rates: list[float], at: float) -> dict:
     """Least-squares C.R. = a + b A.V.; the line at ``at`` with the 95 % CI of its mean there,
-    the slope with its CI, and the residual standard deviation (NaN below 3 runs)."""
+    the slope with its CI, the intercept, and the residual standard deviation (NaN below 3 runs)."""
     x, y = np.asarray(speeds, dtype=float), np.asarray(rates, dtype=float)
     n = len(x)
     if n < 3 or np.ptp(x) == 0:
-        return {"n": n, "at": math.nan, "at_ci": math.nan, "slope": math.nan, "slope_ci": math.nan, "residual": math.nan}
+        return dict.fromkeys(("at", "at_ci", "slope", "slope_ci", "intercept", "residual"), math.nan) | {"n": n}
     sxx = float(((x - x.mean()) ** 2).sum())
     slope = float(((x - x.mean()) * (y - y.mean())).sum() / sxx)
     intercept = float(y.mean() - slope * x.mean())
     residual = math.sqrt(float(((y - intercept - slope * x) ** 2).sum()) / (n - 2))
-    t = T_975[n - 3] if n - 3 < len(T_975) else 1.96
+    t = t_975(n - 2)
     return {"n": n, "at": intercept + slope * at, "at_ci": t * residual * math.sqrt(1 / n + (at - x.mean()) ** 2 / sxx),
-            "slope": slope, "slope_ci": t * residual / math.sqrt(sxx), "residual": residual}
+            "slope": slope, "slope_ci": t * residual / math.sqrt(sxx), "intercept": intercept, "residual": residual}
 
 
 def read_points(paths: list[Path], episodes: int, models: list[str] | None, tasks: list[str] | None
@@ -93,7 +88,7 @@ def main() -> None:
         inside = sum(r <= args.goal and v >= args.at for r, v in pts)
         rule = ""
         if args.front is not None and (args.front / f"frontier-{task}.md").is_file():
-            rule = f"{front_at(rule_front(_published_rule_points(args.front / f'frontier-{task}.md')), args.at):.1f}"
+            rule = f"{front_at(rule_front(published_rule_points(args.front / f'frontier-{task}.md')), args.at):.1f}"
         print(f"| {model} | {task} | {line['n']} | {min(speeds):.2f}-{max(speeds):.2f} | {line['slope']:.1f} +- {line['slope_ci']:.1f} | "
               f"{line['at']:.1f} +- {line['at_ci']:.1f} | {line['residual']:.1f} | {inside} | {rule} |")
 
@@ -107,9 +102,8 @@ def against(points: dict, others: dict) -> None:
         pts = points.get(key, [])
         if len(pts) < 3:
             continue
-        rates, speeds = np.asarray([p[0] for p in pts]), np.asarray([p[1] for p in pts])
-        slope, intercept = np.polyfit(speeds, rates, 1)
-        residuals = [rate - (intercept + slope * speed) for rate, speed in runs]
+        line = fit_line([p[1] for p in pts], [p[0] for p in pts], 0.0)
+        residuals = [rate - (line["intercept"] + line["slope"] * speed) for rate, speed in runs]
         mean, ci = mean_ci(residuals)
         print(f"| {key[0]} | {key[1]} | {len(pts)} | {len(runs)} | {', '.join(f'{r:+.1f}' for r in residuals)} | {mean:+.1f} +- {ci:.1f} |")
 

@@ -7,8 +7,14 @@ import math
 
 import numpy as np
 
-# Student-t 97.5% quantiles for n - 1 = 1..10 degrees of freedom (95% CI over seeds).
-T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228)
+# Student-t 97.5% quantiles for 1..30 degrees of freedom (95% CIs over seeds or runs).
+T_975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def t_975(dof: int) -> float:
+    """The Student-t 97.5% quantile for ``dof`` >= 1 degrees of freedom (the normal's 1.96 beyond 30)."""
+    return T_975[dof - 1] if dof <= len(T_975) else 1.96
 
 
 def mean_ci(values: list[float]) -> tuple[float, float]:
@@ -18,7 +24,7 @@ def mean_ci(values: list[float]) -> tuple[float, float]:
     if n < 2:
         return mean, float("nan")
     std = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
-    t = T_975[n - 2] if n - 2 < len(T_975) else 1.96
+    t = t_975(n - 1)
     return mean, t * std / math.sqrt(n)
 
 

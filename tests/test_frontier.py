@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from cgrl_sumo.experiments.frontier import Point, front_at, rule_front
+from cgrl_sumo.experiments.frontier import Point, front_at, frontier_table, published_rule_points, rule_front
 from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
 
 
@@ -21,6 +21,23 @@ def test_front_keeps_the_non_dominated_points_and_interpolates():
     assert [(p.collision_pct, p.avg_speed) for p in front] == [(4, 6.0), (10, 7.0), (20, 9.0)]
     assert front_at(front, 8.0) == pytest.approx(15.0) and front_at(front, 6.5) == pytest.approx(7.0)
     assert math.isnan(front_at(front, 9.5)) and math.isnan(front_at(front, 5.0))
+
+
+@pytest.mark.unit
+def test_a_published_table_gives_back_its_rule_points_and_front(tmp_path):
+    """published_rule_points reads the gap rows frontier_table wrote, to its two decimals,
+    and none of its references or learners."""
+    rules = [Point("gap", "gap 3 m / 4 s", 13.254, 8.3021, 85.4, 1.49, 0.0, 1, 2000),
+             Point("gap", "gap 4.5 m / 4 s", 8.55, 6.7049, 71.2, 1.23, 0.0, 1, 2000),
+             Point("gap", "gap 2 m / 6 s", 18.45, 8.56, 81.4, 1.7, 0.0, 1, 2000)]
+    others = [Point("reference", "constant", 22.85, 9.0, 77.1, 1.84, 0.0, 1, 2000),
+              Point("learner", "cgrl", 9.8, 7.5, 77.8, 1.03, 0.1, 3, 2000)]
+    table = tmp_path / "frontier-left.md"
+    table.write_text(frontier_table("left", rules, others[:1], others[1:]))
+    read = published_rule_points(table)
+    assert sorted((p.label, p.collision_pct, p.avg_speed, p.arrival_pct, p.eval_episodes) for p in read) == sorted(
+        (p.label, round(p.collision_pct, 2), round(p.avg_speed, 2), p.arrival_pct, 2000) for p in rules)
+    assert front_at(rule_front(read), 7.5) == pytest.approx(front_at(rule_front(rules), 7.5), abs=0.02)
 
 
 def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli):

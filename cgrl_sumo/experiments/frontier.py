@@ -236,6 +236,18 @@ def frontier_table(task: str, rules: list[Point], references: list[Point], learn
     return "\n".join(lines) + "\n"
 
 
+def published_rule_points(table: Path) -> list[Point]:
+    """The gap rows of a table :func:`frontier_table` wrote (``frontier-<task>.md``): the rule's
+    points to its two decimals, so its front can be read without the rule cache."""
+    points = []
+    for line in Path(table).read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 8 and cells[1] == "gap":
+            points.append(Point("gap", cells[0], float(cells[4]), float(cells[6]), float(cells[7]), float(cells[5]), 0.0, 1,
+                                int(cells[3])))
+    return points
+
+
 def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episodes: int = 2000, cache: Path | None = None,
              workers: int = 1, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS, progress: bool = True) -> list[Path]:
     """Writes frontier-<task>.png and .md for each task (frontier-<backend>-<task> off SUMO; only
