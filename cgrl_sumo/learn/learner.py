@@ -304,17 +304,17 @@ class DQNLearner:
         """Linear schedule from epsilon_start to epsilon over epsilon_decay_steps env steps (default 1.0 -> 0.05;
         Table II: constant 0.1)."""
         c = self.config
-        fraction = min(self.env_steps / c.epsilon_decay_steps, 1.0)
-        return c.epsilon_start + fraction * (c.epsilon - c.epsilon_start)
+        return self._linear(c.epsilon_start, c.epsilon, c.epsilon_decay_steps)
 
     def learning_rate(self) -> float:
         """lr, or under learner.lr_decay_steps the linear schedule from lr to lr_final over
         that many env steps."""
         c = self.config
-        if not c.lr_decay_steps:
-            return c.lr
-        fraction = min(self.env_steps / c.lr_decay_steps, 1.0)
-        return c.lr + fraction * (c.lr_final - c.lr)
+        return self._linear(c.lr, c.lr_final, c.lr_decay_steps) if c.lr_decay_steps else c.lr
+
+    def _linear(self, start: float, end: float, steps: int) -> float:
+        """The learner's schedules: linear from start to end over ``steps`` env steps, then end."""
+        return start + min(self.env_steps / steps, 1.0) * (end - start)
 
     def greedy(self, obs: dict) -> int:
         """The online network's argmax for one observation: no autograd, no sampling, no
@@ -351,7 +351,7 @@ class DQNLearner:
         c = self.config
         if not c.prioritized:
             return self.buffer.sample(c.batch_size, self.rng)
-        beta = c.per_beta + min(self.env_steps / c.per_beta_steps, 1.0) * (1.0 - c.per_beta)
+        beta = self._linear(c.per_beta, 1.0, c.per_beta_steps)
         return self.buffer.sample_prioritized(c.batch_size, self.rng, c.per_alpha, beta)
 
     def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool,
