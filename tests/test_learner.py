@@ -564,20 +564,22 @@ def test_flat_adam_clips_as_clip_grad_norm():
             torch.testing.assert_close(p.grad, q.grad)
 
 
-@pytest.mark.parametrize("prioritized", [False, True])
+@pytest.mark.parametrize("prioritized,average", [(False, 1), (True, 1), (False, 3)])
 @pytest.mark.parametrize("encoder,dueling,causal", [("gcn-gat", True, None), ("gcn", False, None), ("gcn-gat", True, "gate"),
                                                     ("gcn-gat", True, "supervised")])
-def test_an_update_without_autograd_is_the_autograd_update(prioritized, encoder, dueling, causal):
-    """On the fused kernels the update writes dL/dQ out and runs no autograd (CGRL: A_c's
-    gradient and beta into the VGAE's backward, the supervised mask's BCE to the stored labels
-    with it); its losses, logged terms, parameters, Adam moments and priorities after several
-    updates are bitwise those of loss.backward() through the fused ops (batch 64: every scale a
-    power of two)."""
+def test_an_update_without_autograd_is_the_autograd_update(prioritized, average, encoder, dueling, causal):
+    """On the fused kernels the update is one kernel call that writes dL/dQ out and runs no
+    autograd (CGRL: A_c's gradient and beta into the VGAE's backward, the supervised mask's BCE
+    to the stored labels with it; Averaged-DQN: the mean over the targets, synced every second
+    update); its losses, logged terms, parameters, Adam moments and priorities after several
+    updates are bitwise those of the Python TD target and loss.backward() through the fused ops
+    (batch 64: every scale a power of two)."""
     from cgrl_sumo.learn.nn.fused import fused_kernel
 
     if fused_kernel() is None:
         pytest.skip("the fused kernel could not be built here")
-    config = LearnerConfig(prioritized=prioritized, n_step=1, learning_starts=0, batch_size=64, max_grad_norm=10.0)
+    config = LearnerConfig(prioritized=prioritized, n_step=1, learning_starts=0, batch_size=64, max_grad_norm=10.0,
+                           target_average=average, target_update=2 if average > 1 else LearnerConfig.target_update)
     learners = []
     for by_hand in (True, False):
         torch.manual_seed(3)
@@ -602,6 +604,9 @@ def test_an_update_without_autograd_is_the_autograd_update(prioritized, encoder,
         assert ours.td_loss == theirs.td_loss and ours.loss == theirs.loss and ours.causal == theirs.causal
     for a, b in zip(mine.q_online.parameters(), autograd.q_online.parameters()):
         assert torch.equal(a, b)
+    assert len(mine.q_history) == average - 1
+    for net_a, net_b in zip([mine.q_target, *mine.q_history], [autograd.q_target, *autograd.q_history]):
+        assert all(torch.equal(a, b) for a, b in zip(net_a.parameters(), net_b.parameters()))
     state_a, state_b = mine.optimizer.state_dict()["state"][0], autograd.optimizer.state_dict()["state"][0]
     assert torch.equal(state_a["exp_avg"], state_b["exp_avg"]) and torch.equal(state_a["exp_avg_sq"], state_b["exp_avg_sq"])
     assert np.array_equal(mine.buffer.priority[:200], autograd.buffer.priority[:200])

@@ -375,6 +375,9 @@ class DQNLearner:
     def update(self, batch: ReplayBatch) -> UpdateStats:
         c = self.config
         batch = batch.cropped()  # a no-op for the buffer's batches, which are cropped as drawn
+        aux = self.aux_head is not None
+        if not aux and self._by_hand(batch):  # on the fused kernels: the same loss and gradients in one call, no autograd
+            return self._update_by_hand(batch)
         rows = batch.rows or batch.features.shape[1]  # CGRL draws its samples as for uncropped graphs (the same draws)
         with torch.no_grad():
             next_q_target = self.q_target(batch.next_features, batch.next_adjacency, sample=False)  # (B, A)
@@ -389,8 +392,6 @@ class DQNLearner:
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
         aux = self.aux_head is not None
-        if not aux and self._by_hand(batch):  # on the fused kernels: the same loss and gradients without autograd
-            return self._update_by_hand(batch, td_target)
         objective, causal_terms, causal, embedding = None, {}, None, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
         fused = (fused_forward(batch.features, batch.adjacency, rows=rows, relevant=batch.relevant)
@@ -465,45 +466,30 @@ class DQNLearner:
             torch._foreach_lerp_(list(target.values()), [online[name] for name in target], tau)
 
     def _by_hand(self, batch: ReplayBatch) -> bool:
-        """Whether the update may skip autograd: a QNetwork on the fused kernel (CGRL where its
-        training forward is fused: a gate mask, lambda_info 0), with the flat optimiser."""
-        net = self.q_online
-        return type(net) is QNetwork and isinstance(self.optimizer, FlatAdam) and net.fused_step_usable(batch.features)
+        """Whether the update may skip autograd: QNetworks on the fused kernel, online and
+        targets (CGRL where its training forward is fused: a gate mask, lambda_info 0), with
+        the flat optimiser."""
+        nets = [self.q_online, self.q_target, *self.q_history]
+        return (all(type(net) is QNetwork for net in nets) and isinstance(self.optimizer, FlatAdam)
+                and self.q_online.fused_step_usable(batch.features))
 
-    def _update_by_hand(self, batch: ReplayBatch, td_target: Tensor) -> UpdateStats:
-        """The update without autograd, for the per-update cost of its graph and engine: the
-        fused forward keeps what its backward needs (:meth:`QNetwork.fused_step_forward`),
-        dL/dQ is written out (the MSE's 2 (Q(s,a) - y) / B on the taken actions, times the
-        importance weights under prioritized replay), and the kernels write the parameters'
-        gradients into the flat gradient, CGRL's with its objective at weight beta. What
+    def _update_by_hand(self, batch: ReplayBatch) -> UpdateStats:
+        """The update without autograd, for the per-update cost of its graph and engine and of
+        the ~60 small ops around it: one kernel call (:meth:`QNetwork.fused_update`) computes
+        the TD target, writes dL/dQ out (the MSE's 2 (Q(s,a) - y) / B on the taken actions,
+        times the importance weights under prioritized replay) and the parameters' gradients
+        into the flat gradient, CGRL's with its objective at weight beta. What
         ``loss.backward()`` through :class:`FusedQNetwork` and :class:`FusedCausalVGAE`
         computes, bitwise for a power-of-two batch (tests/test_learner.py)."""
-        c, net = self.config, self.q_online
-        with torch.no_grad():
-            step = net.fused_step_forward(batch.features, batch.adjacency, rows=batch.rows, relevant=batch.relevant)
-            actions = batch.actions.unsqueeze(1)
-            q_taken = step.q.gather(1, actions).squeeze(1)
-            errors = q_taken - td_target
-            scale = 2.0 / errors.shape[0]
-            if batch.weights is None:
-                td_loss = F.mse_loss(q_taken, td_target)  # eq. 17
-                grad_taken = errors * scale
-            else:  # prioritized replay, as in update()
-                td_loss = (batch.weights * errors.square()).mean()
-                grad_taken = batch.weights * scale * errors
-                self.buffer.update_priorities(batch.index, errors.numpy())
-            grad_q = torch.zeros_like(step.q).scatter_(1, actions, grad_taken.unsqueeze(1))
-            loss, weight = td_loss, 0.0
-            if step.objective is not None:
-                beta = self.causal_config.beta
-                loss = td_loss + beta * step.objective
-                weight = float(torch.tensor(beta, dtype=loss.dtype))  # autograd hands the objective beta as a float32 scalar
-            self.optimizer.zero_grad()
-            net.fused_step_backward(step, grad_q, weight)
+        c = self.config
+        self.optimizer.zero_grad()
+        step = self.q_online.fused_update([self.q_target, *self.q_history], batch, c.double, self.causal_config.beta)
+        if batch.weights is not None:  # prioritized replay, as in update()
+            self.buffer.update_priorities(batch.index, step.errors.numpy())
         if c.max_grad_norm > 0:
             self.optimizer.clip_grad_norm(c.max_grad_norm)
         self.optimizer.step()
-        return self._finish_update(loss, td_loss, step.terms)
+        return self._finish_update(step.loss, step.td_loss, step.terms)
 
     # ------------------------------------------------------------------ checkpoints
 

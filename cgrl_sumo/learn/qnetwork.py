@@ -131,15 +131,13 @@ def _labels(config: CausalConfig, relevant: Tensor | None) -> Tensor:
     return relevant.to(torch.float32)
 
 
-class FusedStep(NamedTuple):
-    """A training forward on the fused kernels outside autograd, with what its backward
-    needs (:meth:`QNetwork.fused_step_forward`)."""
+class FusedUpdate(NamedTuple):
+    """What :meth:`QNetwork.fused_update` hands back to the learner."""
 
-    q: Tensor  # (B, A)
-    saved: list  # qnet_forward's tensors for qnet_backward
-    objective: Tensor | None  # CGRL's causal objective (); None for the baselines
-    terms: dict[str, float]  # its logged terms (empty for the baselines)
-    vgae_saved: list | None  # vgae_forward's tensors for vgae_backward
+    td_loss: Tensor  # ()
+    loss: Tensor  # (): the TD loss, + beta * CGRL's objective
+    errors: Tensor  # (B,) Q(s, a) - y, for prioritized replay's priorities
+    terms: dict[str, float]  # CGRL's logged terms (empty for the baselines)
 
 
 class QHead(nn.Module):
@@ -269,40 +267,36 @@ class QNetwork(nn.Module):
         return usable and self._fusable(features)
 
     def fused_step_usable(self, features: Tensor) -> bool:
-        """Whether :meth:`fused_step_forward` may run on these features: the fused kernel, and
-        for CGRL the configuration its fused objective covers (a gate mask, lambda_info 0)."""
+        """Whether :meth:`fused_update` may run on these features: the fused kernel, and for
+        CGRL the configuration its fused objective covers (a gate mask, lambda_info 0)."""
         return self._fusable(features) if self.vgae is None else self._fused_causal(features, objective=True)
 
-    def fused_step_forward(self, features: Tensor, adjacency: Tensor, rows: int | None = None,
-                           relevant: Tensor | None = None) -> FusedStep:
-        """The training forward of :meth:`forward_with_objective` (CGRL: the same draws) or of
-        a baseline, as kernel calls outside autograd that keep what
-        :meth:`fused_step_backward` needs; for the learner's update without autograd. Call
-        it where :meth:`fused_step_usable` holds. ``relevant``: the supervised mask's labels."""
-        kernel, inputs = fused_kernel(), self.fused_inputs()
-        adjacency = adjacency.to(features.dtype)
-        objective, terms, vgae_saved = None, {}, None
-        if self.vgae is not None:  # CGRL: the gated VGAE and its objective, then Q on A_c
-            noise, uniforms = self.vgae.draws(features.shape[0], rows or features.shape[1])
-            labels = _labels(self.vgae.config, relevant)
-            adjacency, objective, logged, *vgae_saved = kernel.vgae_forward(
-                inputs.vgae_config, features, adjacency, inputs.vgae_parameters, noise, uniforms, labels, True)
-            terms = _logged_terms(logged, self.vgae.config.mask == "supervised")
-        q, *saved = kernel.qnet_forward(inputs.config, features, adjacency, inputs.parameters, True)
-        return FusedStep(q, saved, objective, terms, vgae_saved)
-
-    def fused_step_backward(self, step: FusedStep, grad_q: Tensor, objective_weight: float = 0.0) -> None:
-        """The parameters' gradients of ``grad_q . Q + objective_weight * objective`` for a
-        :meth:`fused_step_forward`, written into their ``.grad`` (which must exist, as
-        FlatAdam's views do; they are overwritten, not accumulated). CGRL: A_c's gradient
-        from the Q-network's backward enters the VGAE's."""
-        kernel, inputs = fused_kernel(), self.fused_inputs()
-        causal = step.vgae_saved is not None
-        *grads, grad_ac = kernel.qnet_backward(inputs.config, grad_q, step.saved, inputs.parameters, causal)
-        torch._foreach_copy_([p.grad for p in inputs.parameters], grads)
-        if causal:
-            vgae_grads = kernel.vgae_backward(inputs.vgae_config, grad_ac, objective_weight, step.vgae_saved, inputs.vgae_parameters)
-            torch._foreach_copy_([p.grad for p in inputs.vgae_parameters], vgae_grads)
+    def fused_update(self, targets: list[QNetwork], batch, double: bool, beta: float) -> FusedUpdate:
+        """One learner update up to the optimiser, as one kernel call outside autograd
+        (``fused.cpp``'s ``dqn_update``): the TD target from ``targets`` (their mean: the
+        current target first, then learner.target_average's history), the Double DQN pick on
+        s' by this network when ``double``, the training forward on s (CGRL: the same draws as
+        :meth:`forward_with_objective`), dL/dQ of the TD loss (importance-weighted when the
+        batch has weights) and its backward, written into the parameters' ``.grad`` (which
+        must exist, as FlatAdam's views do; overwritten, not accumulated); CGRL's objective
+        enters at weight ``beta``. Call it where :meth:`fused_step_usable` holds for this
+        network and every target. ``batch``: a cropped :class:`~cgrl_sumo.learn.learner.ReplayBatch`."""
+        inputs, features = self.fused_inputs(), batch.features
+        noise = uniforms = labels = _EMPTY
+        vgae_config, vgae_parameters, target_vgaes = [], [], []
+        if self.vgae is not None:  # CGRL: the training draws, made as forward_with_objective makes them
+            noise, uniforms = self.vgae.draws(features.shape[0], batch.rows or features.shape[1])
+            labels = _labels(self.vgae.config, batch.relevant)
+            vgae_config, vgae_parameters = inputs.vgae_config, inputs.vgae_parameters
+            target_vgaes = [target.fused_inputs().vgae_parameters for target in targets]
+        weights = _EMPTY if batch.weights is None else batch.weights
+        td_loss, loss, errors, logged = fused_kernel().dqn_update(
+            inputs.config, vgae_config, features, batch.adjacency.to(features.dtype), batch.next_features,
+            batch.next_adjacency.to(features.dtype), batch.actions, batch.rewards, batch.discount, batch.terminated, weights,
+            inputs.parameters, vgae_parameters, [target.fused_inputs().parameters for target in targets], target_vgaes,
+            noise, uniforms, labels, beta, double, [p.grad for p in inputs.parameters], [p.grad for p in vgae_parameters])
+        terms = _logged_terms(logged, self.vgae.config.mask == "supervised") if self.vgae is not None else {}
+        return FusedUpdate(td_loss, loss, errors, terms)
 
     def forward_with_objective(self, features: Tensor, adjacency: Tensor, rows: int | None = None,
                                relevant: Tensor | None = None):

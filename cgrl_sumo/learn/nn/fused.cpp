@@ -589,15 +589,12 @@ Tensor dueling(const Tensor& value, Tensor advantage) {
 
 }  // namespace
 
-// Q (B, A); with save, the tensors qnet_backward needs after it (none otherwise; the caller hands
-// qnet_backward the list without Q, so no output is held by its own backward)
-std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor features, Tensor adjacency,
-                                 const std::vector<Tensor>& p, bool save) {
-  const Cfg c(config);
-  const bool gcn = c.kind != 1, gat = c.kind != 0;
-  features = features.contiguous(), adjacency = adjacency.contiguous();
-  Tensor f;
-  Graphs g = prepare(features, adjacency, gcn, gat, c.weighted, f);
+namespace {
+
+// qnet_forward on graphs already prepared (prepare(features, adjacency, ...) gave g and f), so
+// two networks on one batch (dqn_update's target and online Q on s') share the preparation
+std::vector<Tensor> qnet_on(const Cfg& c, const Graphs& g, const Tensor& f, const Tensor& features, const Tensor& adjacency,
+                            const std::vector<Tensor>& p, bool save) {
   Tensor x = linear(f, p[0], p[1]);  // (P, H)
   std::vector<Tensor> s;  // saved, in the order qnet_backward reads them
   Tensor nodes;
@@ -651,6 +648,23 @@ std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor featu
     out.insert(out.end(), s.begin(), s.end());
   }
   return out;
+}
+
+Graphs prepare_for(const Cfg& c, const Tensor& features, const Tensor& adjacency, Tensor& f) {
+  return prepare(features, adjacency, c.kind != 1, c.kind != 0, c.weighted, f);
+}
+
+}  // namespace
+
+// Q (B, A); with save, the tensors qnet_backward needs after it (none otherwise; the caller hands
+// qnet_backward the list without Q, so no output is held by its own backward)
+std::vector<Tensor> qnet_forward(const std::vector<double>& config, Tensor features, Tensor adjacency,
+                                 const std::vector<Tensor>& p, bool save) {
+  const Cfg c(config);
+  features = features.contiguous(), adjacency = adjacency.contiguous();
+  Tensor f;
+  const Graphs g = prepare_for(c, features, adjacency, f);
+  return qnet_on(c, g, f, features, adjacency, p, save);
 }
 
 // grads of every parameter (params' order), then dL/dA (B, N, N) when adjacency_grad (exact
@@ -1084,6 +1098,92 @@ std::vector<Tensor> vgae_backward(const std::vector<double>& config, Tensor grad
   return grads;
 }
 
+// ---------------------------------------------------------------------------------------------
+// One learner update on the fused kernels, up to the optimiser (learner.py's _update_by_hand):
+// the TD target from the target network(s) on s' (Averaged-DQN: the mean over the list, the
+// current target first), the online network's greedy action on s' (Double DQN), the online
+// forward on s, dL/dQ of the TD loss written out (the MSE, or importance-weighted under
+// prioritized replay), and the backward into the parameters' gradients (CGRL: A_c's gradient and
+// beta into the VGAE's backward). The same ATen ops in the same order as the Python it replaces,
+// so the same bits; one call instead of ~60 ops from Python. For the baselines the target and
+// online forwards on s' share one preparation of its graphs.
+//
+// vconfig: vgae_forward's vcfg for CGRL, empty for a baseline; noise, uniforms, labels: the
+// training draws and labels of vgae_forward (empty for a baseline); weights: the importance
+// weights (B,) or empty. grads, vgae_grads: the parameters' .grad, overwritten.
+// Returns {TD loss (), loss (), Q(s, a) - y (B,), the VGAE's logged terms (4,) or empty}.
+// ---------------------------------------------------------------------------------------------
+std::vector<Tensor> dqn_update(const std::vector<double>& config, const std::vector<double>& vconfig, Tensor features,
+                               Tensor adjacency, Tensor next_features, Tensor next_adjacency, Tensor actions, Tensor rewards,
+                               Tensor discount, Tensor terminated, Tensor weights, const std::vector<Tensor>& online,
+                               const std::vector<Tensor>& online_vgae, const std::vector<std::vector<Tensor>>& targets,
+                               const std::vector<std::vector<Tensor>>& target_vgaes, Tensor noise, Tensor uniforms,
+                               Tensor labels, double beta, bool double_dqn, const std::vector<Tensor>& grads,
+                               const std::vector<Tensor>& vgae_grads) {
+  TORCH_CHECK(!targets.empty(), "dqn_update: no target network");
+  const torch::NoGradGuard no_grad;  // the parameters require grad; nothing here is recorded
+  const Cfg c(config);
+  const bool causal = !vconfig.empty();
+  const Tensor none = torch::empty({0}, features.options());
+  features = features.contiguous(), adjacency = adjacency.contiguous();
+  next_features = next_features.contiguous(), next_adjacency = next_adjacency.contiguous();
+  Tensor f_next;
+  Graphs g_next;
+  if (!causal) g_next = prepare_for(c, next_features, next_adjacency, f_next);
+  // Q(s', .) of one network without sampling (qnetwork.py's _kernel_q)
+  auto next_q_of = [&](const std::vector<Tensor>& p, const std::vector<Tensor>& vp) {
+    if (!causal) return qnet_on(c, g_next, f_next, next_features, next_adjacency, p, false)[0];
+    Tensor a_c = vgae_forward(vconfig, next_features, next_adjacency, vp, none, none, none, false)[0];
+    return qnet_forward(config, next_features, a_c, p, false)[0];
+  };
+  const std::vector<Tensor> no_vgae;
+  Tensor next_q_target = next_q_of(targets[0], causal ? target_vgaes[0] : no_vgae);
+  for (size_t k = 1; k < targets.size(); ++k) next_q_target = at::add(next_q_target, next_q_of(targets[k], causal ? target_vgaes[k] : no_vgae));
+  if (targets.size() > 1) next_q_target = at::div(next_q_target, static_cast<int64_t>(targets.size()));
+  const Tensor next_action = (double_dqn ? next_q_of(online, online_vgae) : next_q_target).argmax(1, true);
+  const Tensor next_q = next_q_target.gather(1, next_action).squeeze(1);
+  const Tensor td_target = at::add(rewards, at::mul(at::mul(discount, at::rsub(terminated, 1.0)), next_q));  // eq. 16
+  // the online forward on s, keeping what the backward needs
+  Tensor a_s = adjacency, objective, logged = none;
+  std::vector<Tensor> vgae_saved;
+  if (causal) {
+    std::vector<Tensor> v = vgae_forward(vconfig, features, adjacency, online_vgae, noise, uniforms, labels, true);
+    a_s = v[0], objective = v[1], logged = v[2];
+    vgae_saved.assign(v.begin() + 3, v.end());
+  }
+  std::vector<Tensor> out = qnet_forward(config, features, a_s, online, true);
+  const Tensor q = out[0];
+  const std::vector<Tensor> saved(out.begin() + 1, out.end());
+  const Tensor taken = actions.unsqueeze(1);
+  const Tensor q_taken = q.gather(1, taken).squeeze(1);
+  const Tensor errors = at::sub(q_taken, td_target);
+  const double scale = 2.0 / static_cast<double>(errors.size(0));
+  Tensor td_loss, grad_taken;
+  if (weights.numel() == 0) {
+    td_loss = at::mse_loss(q_taken, td_target);  // eq. 17
+    grad_taken = at::mul(errors, scale);
+  } else {
+    td_loss = at::mean(at::mul(weights, errors.square()));
+    grad_taken = at::mul(at::mul(weights, scale), errors);
+  }
+  const Tensor grad_q = at::zeros_like(q).scatter_(1, taken, grad_taken.unsqueeze(1));
+  Tensor loss = td_loss;
+  double weight = 0.0;
+  if (causal) {
+    loss = at::add(td_loss, at::mul(objective, beta));
+    weight = static_cast<double>(static_cast<float>(beta));  // autograd hands the objective beta as a float32 scalar
+  }
+  std::vector<Tensor> g = qnet_backward(config, grad_q, saved, online, causal);
+  TORCH_CHECK(grads.size() + 1 == g.size(), "dqn_update: ", grads.size(), " gradients for ", g.size() - 1, " parameters");
+  for (size_t k = 0; k < grads.size(); ++k) grads[k].copy_(g[k]);
+  if (causal) {
+    std::vector<Tensor> vg = vgae_backward(vconfig, g.back(), weight, vgae_saved, online_vgae);
+    TORCH_CHECK(vgae_grads.size() == vg.size(), "dqn_update: ", vgae_grads.size(), " VGAE gradients for ", vg.size(), " parameters");
+    for (size_t k = 0; k < vg.size(); ++k) vgae_grads[k].copy_(vg[k]);
+  }
+  return {td_loss, loss, errors, logged};
+}
+
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("forward", &gatv2_forward, "fused GATv2 attention, forward");
   m.def("backward", &gatv2_backward, "fused GATv2 attention, backward");
@@ -1091,4 +1191,5 @@ PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("qnet_backward", &qnet_backward, "the Q-network, backward");
   m.def("vgae_forward", &vgae_forward, "CGRL's gated VGAE and its objective, forward");
   m.def("vgae_backward", &vgae_backward, "CGRL's gated VGAE and its objective, backward");
+  m.def("dqn_update", &dqn_update, "one learner update on the fused kernels, up to the optimiser");
 }
