@@ -431,9 +431,9 @@ def test_a_cropped_batch_is_the_same_batch(name, monkeypatch):
 
 
 def test_the_buffer_draws_batches_cropped_as_the_update_would_crop_them():
-    """ReplayBuffer.batch crops as it gathers: the same tensors as the padded batch's
-    ReplayBatch.cropped, with the uncropped row count for CGRL's draws, before and after a
-    checkpoint; a gappy graph keeps its rows."""
+    """ReplayBuffer.batch crops as it gathers, by the row counts it keeps per slot: the same
+    tensors as the padded batch's ReplayBatch.cropped, with the uncropped row count for CGRL's
+    draws, before and after a checkpoint (which recomputes the counts); a gappy graph keeps its rows."""
     from cgrl_sumo.learn.learner import ReplayBuffer
 
     rng = np.random.default_rng(5)

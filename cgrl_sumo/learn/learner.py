@@ -60,10 +60,20 @@ def present_rows(features: np.ndarray) -> int:
     return int(used[-1]) + 1 if used.size else 1
 
 
+def rows_used(features: np.ndarray) -> np.ndarray:
+    """:func:`present_rows` of each graph alone, so a batch's is their maximum.
+    Shapes: features (S, N, F) -> (S,) uint8"""
+    present = features[..., 0] > 0.5  # (S, N)
+    last = present.shape[1] - np.argmax(present[:, ::-1], axis=1)  # 1 + the last present row, where one is
+    return np.where(present.any(1), last, 1).astype(np.uint8)
+
+
 class ReplayBuffer:
     """Circular buffer of graph transitions in preallocated numpy arrays.
 
     Adjacencies are binary and stored as uint8 (the observed A; CGRL computes A_c from it).
+    Each slot's :func:`rows_used` of obs and next obs is kept beside them, so a batch's crop is
+    a maximum over its slots, not a pass over its features.
     """
 
     def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, outcomes: bool = False):
@@ -81,6 +91,8 @@ class ReplayBuffer:
         # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
         self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
         self.outcome = np.zeros(capacity, dtype=np.float32) if outcomes else None  # learner.aux_collision's labels
+        self.rows = np.zeros(capacity, dtype=np.uint8)  # rows_used of features, next_features (derived; not saved)
+        self.next_rows = np.zeros(capacity, dtype=np.uint8)
         self.max_priority = 1.0
 
     def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
@@ -96,6 +108,7 @@ class ReplayBuffer:
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
+        self.rows[i], self.next_rows[i] = rows_used(self.features[i : i + 1])[0], rows_used(self.next_features[i : i + 1])[0]
         self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
@@ -121,17 +134,17 @@ class ReplayBuffer:
 
     def batch(self, index: np.ndarray) -> ReplayBatch:
         """The transitions at ``index``, cropped (:meth:`ReplayBatch.cropped`) as they are
-        gathered: the rows are found on the presence column alone, in numpy, before the rest
-        is gathered, so no torch op is spent on them."""
+        gathered: their count is the maximum of the slots' stored row counts, so no pass over
+        the features and no torch op is spent on it."""
         t = torch.from_numpy
-        n, n_next = present_rows(self.features[index, :, :1]), present_rows(self.next_features[index, :, :1])  # presence columns
+        n, n_next = int(self.rows[index].max()), int(self.next_rows[index].max())  # present_rows of the batch's obs, next obs
         return ReplayBatch(
             features=t(self.features[index, :n]),  # (B, n, F)
-            adjacency=t(self.adjacency[index, :n, :n]).float(),  # (B, n, n)
+            adjacency=t(self.adjacency[index, :n, :n].astype(np.float32)),  # (B, n, n)
             actions=t(self.actions[index]),
             rewards=t(self.rewards[index]),
             next_features=t(self.next_features[index, :n_next]),
-            next_adjacency=t(self.next_adjacency[index, :n_next, :n_next]).float(),
+            next_adjacency=t(self.next_adjacency[index, :n_next, :n_next].astype(np.float32)),
             terminated=t(self.terminated[index]),
             discount=t(self.discount[index]),
             relevant=None if self.relevant is None else t(self.relevant[index, :n]),
@@ -155,6 +168,7 @@ class ReplayBuffer:
         for k in self.ARRAYS:
             if getattr(self, k) is not None:
                 getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0, "outcome": -1.0}.get(k, gamma)
+        self.rows[: self.size], self.next_rows[: self.size] = rows_used(self.features[: self.size]), rows_used(self.next_features[: self.size])
 
 
 class FlatAdam:
