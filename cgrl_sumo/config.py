@@ -226,12 +226,21 @@ class GraphConfig:
     # estimate from two frames of its sensors; highway-env's Kinematics has no such column.
     accelerations: bool = False
     accel_scale: float = 5.0  # [m/s^2] accelerations mapped to [-1, 1] by this
+    # + [approach, approach_time] per row: the closest the vehicle comes to the ego over the
+    # next approach_horizon seconds, it at constant velocity and the ego going (accelerating
+    # one rung per decision along its path: the gap rule's prediction, policies.GapAcceptance),
+    # in units of approach_scale, and when, in units of the horizon; zeros in the ego's row.
+    # Computed from the observed kinematics and the map, as the rule computes it.
+    approach: bool = False
+    approach_horizon: float = 4.0  # [s] how far ahead the approach is predicted
+    approach_scale: float = 20.0  # [m] closest distances mapped from [0, approach_scale] to [-1, 1]
 
     def __post_init__(self) -> None:
         _require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
         _require(self.rule in GRAPH_RULES, "rule", f"must be one of {GRAPH_RULES}, got {self.rule!r}")
         _require(self.frame in FRAMES, "frame", f"must be one of {FRAMES}, got {self.frame!r}")
-        _positive(self, "dx", "dy", "radius", "conflict_scale", "conflict_radius", "accel_scale")
+        _positive(self, "dx", "dy", "radius", "conflict_scale", "conflict_radius", "accel_scale", "approach_horizon",
+                  "approach_scale")
 
 
 # --------------------------------------------------------------------------- learning

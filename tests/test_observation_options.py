@@ -198,3 +198,62 @@ def test_highway_accelerations_are_each_vehicles_speed_change_over_the_step():
         assert checked > 20
     finally:
         env.close()
+
+
+@pytest.mark.unit
+def test_approach_is_the_closest_predicted_distance_with_the_ego_going():
+    """graph.approach: each HV at constant velocity against the ego accelerating one rung per
+    decision along its path (ego_plan, the gap rule's prediction), over the horizon: the
+    closest distance in units of approach_scale and when, in units of the horizon."""
+    from cgrl_sumo.config import EgoConfig
+    from cgrl_sumo.mdp.graph import ego_plan
+
+    graph = GraphConfig(accelerations=True, approach=True, approach_horizon=4.0, approach_scale=20.0)
+    assert feature_names(graph)[-3:] == ("accel", "approach", "approach_time")
+    road = Road(PATH, ego=EgoConfig())
+    # the ego at y = -10 (20 m along the path) at 5 m/s; one HV parked on the path 15 m ahead,
+    # one 18 m east of it heading west at 8 m/s, one far behind driving away
+    rows = [(2, -10, 5, NORTH), (2, 5, 0, NORTH), (20, 5, 8, WEST), (2, -60, 10, SOUTH)]
+    state = Vehicles.from_rows(["ego", "parked", "crossing", "away"], rows, accel=[0.0] * 4)
+    g = build_graph(state, graph, ENV, road)
+    times = np.arange(1, 41) * 0.1
+    arcs = ego_plan(20.0, 5.0, (1,), EgoConfig(), ENV.decision_interval, times)
+    ego_y = -30.0 + arcs  # the path runs north along x = 2
+    expected = {
+        "parked": np.abs(ego_y - 5.0),
+        "crossing": np.hypot(20.0 - 8.0 * times - 2.0, 5.0 - ego_y),
+        "away": np.abs(-60.0 - 10.0 * times - ego_y),
+    }
+    assert not g.features[0, -2:].any()  # the ego's own row
+    for row, vid in enumerate(np.array(state.ids)[g.rows]):
+        if vid == "ego":
+            continue
+        gap = expected[vid]
+        k = int(np.argmin(gap))
+        assert g.features[row, -2] == pytest.approx(min(2.0 * gap[k] / 20.0 - 1.0, 1.0), abs=1e-5), vid
+        assert g.features[row, -1] == pytest.approx(2.0 * times[k] / 4.0 - 1.0, abs=1e-5), vid
+    by_id = dict(zip(np.array(state.ids)[g.rows], g.features[: len(rows)]))
+    assert by_id["parked"][-2] < -0.9 and by_id["away"][-2] == 1.0 and by_id["away"][-1] == pytest.approx(-0.95)
+    with pytest.raises(ValueError, match="Road.of"):
+        build_graph(state, GraphConfig(approach=True), ENV)
+
+
+def test_sumo_observes_the_approach_as_the_graph_builds_it():
+    from cgrl_sumo.mdp.env import make_env
+
+    env = make_env(backend="sumo", scenario="left", graph__approach=True)
+    try:
+        names = feature_names(env.scenario.graph)
+        assert names[-2:] == ("approach", "approach_time") and env.observation_space["features"].shape == (15, len(names))
+        env.reset(seed=4)
+        seen = 0
+        for _ in range(6):
+            obs, *_ = env.step(1)
+            graph = build_graph(env.backend.vehicles(), env.scenario.graph, env.scenario.env, Road.of(env.scenario))
+            np.testing.assert_array_equal(obs["features"], graph.features)
+            present = obs["features"][:, 0] > 0.5
+            assert np.abs(obs["features"]).max() <= 1.0
+            seen += int(present[1:].sum())
+        assert seen > 0
+    finally:
+        env.close()

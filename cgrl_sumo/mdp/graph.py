@@ -17,19 +17,22 @@ from typing import NamedTuple
 
 import numpy as np
 
-from cgrl_sumo.config import EnvConfig, GraphConfig
+from cgrl_sumo.config import EgoConfig, EnvConfig, GraphConfig
+from cgrl_sumo.sim.control import ACCELERATE, DECELERATE, next_speed
 from cgrl_sumo.sim.vehicles import Vehicles
 
 FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")
 MAP_FEATURES = ("crosses", "to_conflict", "ego_to_conflict")  # GraphConfig.map_features
 INTENTION_FEATURES = ("turn_left", "turn_straight", "turn_right")  # GraphConfig.intentions
 ACCEL_FEATURES = ("accel",)  # GraphConfig.accelerations
+APPROACH_FEATURES = ("approach", "approach_time")  # GraphConfig.approach
+PLAN_DT = 0.1  # [s] the time step of the predicted motion (ego_plan, graph.approach)
 
 
 def feature_names(graph: GraphConfig) -> tuple[str, ...]:
     """The observation's columns under a graph config (7 by default)."""
     return (FEATURES + (MAP_FEATURES if graph.map_features else ()) + (INTENTION_FEATURES if graph.intentions else ())
-            + (ACCEL_FEATURES if graph.accelerations else ()))
+            + (ACCEL_FEATURES if graph.accelerations else ()) + (APPROACH_FEATURES if graph.approach else ()))
 
 
 class Graph(NamedTuple):
@@ -86,11 +89,13 @@ class EgoPath:
 
 
 class Road(NamedTuple):
-    """The map knowledge the observation may use, read once from the net: the ego's path
-    (``map_features``) and the lanes that conflict with it (``rule="conflict"``)."""
+    """What the observation may use besides the sensors, read once: the ego's path from the
+    net (``map_features``, ``approach``), the lanes that conflict with it (``rule="conflict"``)
+    and the ego's own speed ladder and controller (``approach``)."""
 
     path: EgoPath
     conflicts: object | None = None  # sim.network.ConflictLanes
+    ego: EgoConfig | None = None
 
     @classmethod
     def of(cls, scenario) -> Road:
@@ -99,11 +104,33 @@ class Road(NamedTuple):
         conflicts = None
         if scenario.graph.rule == "conflict":
             conflicts = conflict_lanes(scenario.net_file, scenario.junction, scenario.ego.origin, scenario.ego.destination)
-        return cls(EgoPath.of(scenario), conflicts)
+        return cls(EgoPath.of(scenario), conflicts, scenario.ego)
 
 
 def needs_road(graph: GraphConfig) -> bool:
-    return graph.map_features or graph.rule == "conflict"
+    return graph.map_features or graph.rule == "conflict" or graph.approach
+
+
+def ego_plan(arc0: float, speed: float, actions: tuple[int, ...], ego: EgoConfig, decision_interval: float,
+             times: np.ndarray, dt: float = PLAN_DT) -> np.ndarray:
+    """(T,) the arc length of the ego's centre at ``times`` (steps of ``dt``) under one action
+    per decision (the last repeats), on the env's speed ladder and controller: the prediction
+    of :class:`~cgrl_sumo.mdp.policies.GapAcceptance` and of ``graph.approach``."""
+    speeds = np.asarray(ego.target_speeds)
+    arcs, s, v, target = [], arc0, speed, speed
+    per_decision = int(round(decision_interval / dt))
+    for k, _ in enumerate(times):
+        if k % per_decision == 0:
+            action = actions[min(k // per_decision, len(actions) - 1)]
+            rung = int(np.argmin(np.abs(speeds - v)))
+            if action == ACCELERATE:
+                target = float(speeds[min(rung + 1, len(speeds) - 1)])
+            elif action == DECELERATE:
+                target = float(speeds[max(rung - 1, 0)])
+        v = next_speed(v, target, dt, ego)
+        s += v * dt
+        arcs.append(s)
+    return np.asarray(arcs)
 
 
 def _clip(values, low: float = -1.0, high: float = 1.0):
@@ -193,6 +220,9 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
         if vehicles.accel is None:
             raise ValueError("graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)")
         features[:n, column] = _clip(vehicles.accel[rows] / graph.accel_scale)
+        column += 1
+    if graph.approach:
+        _approach_features(features[:n, column : column + 2], x, y, vx, vy, road, env.decision_interval, graph)
 
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
@@ -237,3 +267,19 @@ def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.nda
     out[1:, 0] = crosses
     out[1:, 1] = np.where(crosses, _clip(distance / scale), 0.0)  # NaN where it does not cross, not taken
     out[1:, 2] = np.where(crosses, _clip((arc - ego_arc) / scale), 0.0)
+
+
+def _approach_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, road: Road,
+                       decision_interval: float, graph: GraphConfig) -> None:
+    """Fills (n, 2) [approach, approach_time] (see GraphConfig.approach); the ego's row stays zero."""
+    if x.size == 1:
+        return
+    times = np.arange(1, int(round(graph.approach_horizon / PLAN_DT)) + 1) * PLAN_DT  # (T,)
+    arc0, _ = road.path.project(x[0], y[0])
+    arcs = ego_plan(arc0, float(np.hypot(vx[0], vy[0])), (ACCELERATE,), road.ego, decision_interval, times)
+    ego_x = np.interp(arcs, road.path.arc, road.path.points[:, 0])  # (T,)
+    ego_y = np.interp(arcs, road.path.arc, road.path.points[:, 1])
+    gap = np.hypot(x[1:, None] + vx[1:, None] * times - ego_x, y[1:, None] + vy[1:, None] * times - ego_y)  # (H, T)
+    k = np.argmin(gap, axis=1)  # (H,) when each comes closest
+    out[1:, 0] = _clip(2.0 * gap[np.arange(k.size), k] / graph.approach_scale - 1.0)
+    out[1:, 1] = 2.0 * times[k] / graph.approach_horizon - 1.0

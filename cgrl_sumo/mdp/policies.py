@@ -18,8 +18,8 @@ from collections.abc import Callable
 import numpy as np
 
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.mdp.graph import EgoPath, kinematics
-from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE, next_speed
+from cgrl_sumo.mdp.graph import EgoPath, ego_plan, kinematics
+from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE
 from cgrl_sumo.sim.scenario import Scenario
 
 Policy = Callable[[dict, np.random.Generator], int]
@@ -74,26 +74,11 @@ class GapAcceptance:
         self.scenario, self.horizon, self.safe_distance, self.dt = scenario, horizon, safe_distance, dt
         self.ego_path = EgoPath.of(scenario)
         self.path, self.arc, self.stop_line = self.ego_path.points, self.ego_path.arc, self.ego_path.stop_line  # (P, 2), (P,), [m]
-        self.speeds = np.asarray(scenario.ego.target_speeds)
         self.times = np.arange(1, int(round(horizon / dt)) + 1) * dt  # (T,)
 
     def _ego_plan(self, arc0: float, speed: float, actions: tuple[int, ...]) -> np.ndarray:
         """(T,) arc length of the ego's centre under one action per decision (the last repeats)."""
-        ego, decision = self.scenario.ego, self.scenario.env.decision_interval
-        arcs, s, v, target = [], arc0, speed, speed
-        per_decision = int(round(decision / self.dt))
-        for k, _ in enumerate(self.times):
-            if k % per_decision == 0:
-                action = actions[min(k // per_decision, len(actions) - 1)]
-                rung = int(np.argmin(np.abs(self.speeds - v)))
-                if action == ACCELERATE:
-                    target = float(self.speeds[min(rung + 1, len(self.speeds) - 1)])
-                elif action == DECELERATE:
-                    target = float(self.speeds[max(rung - 1, 0)])
-            v = next_speed(v, target, self.dt, ego)
-            s += v * self.dt
-            arcs.append(s)
-        return np.asarray(arcs)
+        return ego_plan(arc0, speed, actions, self.scenario.ego, self.scenario.env.decision_interval, self.times, self.dt)
 
     def _safe(self, ego_arc: np.ndarray, hv: tuple[np.ndarray, ...], follower: np.ndarray) -> bool:
         x, y, vx, vy = hv
