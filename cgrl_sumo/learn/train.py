@@ -9,6 +9,7 @@ buffer and that episode is run again from its seed.
 from __future__ import annotations
 
 import csv
+import math
 import time
 from collections import deque
 from pathlib import Path
@@ -130,16 +131,17 @@ class Trainer:
         return self.episode >= self.config.run.episodes
 
     def summary(self, last: int = 100) -> dict[str, float]:
-        """C.R. %, arrival %, A.R. and A.V. of the last ``last`` training episodes."""
-        import pandas as pd
-
-        log = pd.read_csv(self.run_dir / LOG).tail(last)
+        """C.R. %, arrival %, A.R. and A.V. of the last ``last`` training episodes (read with
+        csv: importing pandas for it took 0.3-0.7 s of every training process)."""
+        with (self.run_dir / LOG).open(newline="") as f:
+            log = list(csv.DictReader(f))[-last:]
+        mean = lambda column: float(np.mean([float(row[column]) for row in log])) if log else math.nan
         return {
-            "episodes": int(len(log)),
-            "collision_pct": 100 * float(log["crashed"].mean()),
-            "arrival_pct": 100 * float(log["arrived"].mean()),
-            "avg_reward": float(log["return"].mean()),
-            "avg_speed": float(log["mean_speed"].mean()),
+            "episodes": len(log),
+            "collision_pct": 100 * mean("crashed"),
+            "arrival_pct": 100 * mean("arrived"),
+            "avg_reward": mean("return"),
+            "avg_speed": mean("mean_speed"),
         }
 
     @property
