@@ -236,6 +236,8 @@ def test_approach_is_the_closest_predicted_distance_with_the_ego_going():
     assert by_id["parked"][-2] < -0.9 and by_id["away"][-2] == 1.0 and by_id["away"][-1] == pytest.approx(-0.95)
     with pytest.raises(ValueError, match="Road.of"):
         build_graph(state, GraphConfig(approach=True), ENV)
+    with pytest.raises(ValueError, match="controller"):
+        build_graph(state, GraphConfig(approach=True), ENV, ROAD)  # a road without the ego's controller
 
 
 def test_sumo_observes_the_approach_as_the_graph_builds_it():

@@ -405,7 +405,6 @@ class DQNLearner:
                 next_action = next_q_target.argmax(1, keepdim=True)
             next_q = next_q_target.gather(1, next_action).squeeze(1)  # (B,)
             td_target = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q  # eq. 16 (discount gamma^n)
-        aux = self.aux_head is not None
         objective, causal_terms, causal, embedding = None, {}, None, None  # CGRL's objective and its logged terms
         fused_forward = getattr(self.q_online, "forward_with_objective", None)  # a QNetwork's; tests swap in others
         fused = (fused_forward(batch.features, batch.adjacency, rows=rows, relevant=batch.relevant)

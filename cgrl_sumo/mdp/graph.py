@@ -179,7 +179,9 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     ``road`` (:meth:`Road.of` the scenario) is needed for ``graph.map_features`` and
     ``graph.rule="conflict"``."""
     if road is None and needs_road(graph):
-        raise ValueError("graph.map_features and graph.rule=conflict need the ego's path (Road.of(scenario))")
+        raise ValueError("graph.map_features, graph.approach and graph.rule=conflict need the ego's path (Road.of(scenario))")
+    if graph.approach and road.ego is None:
+        raise ValueError("graph.approach needs the ego's speed ladder and controller (Road.of(scenario))")
     N = graph.rows
     dx = vehicles.x - vehicles.x[0]
     dy = vehicles.y - vehicles.y[0]

@@ -1121,6 +1121,8 @@ std::vector<Tensor> dqn_update(const std::vector<double>& config, const std::vec
                                Tensor labels, double beta, bool double_dqn, const std::vector<Tensor>& grads,
                                const std::vector<Tensor>& vgae_grads) {
   TORCH_CHECK(!targets.empty(), "dqn_update: no target network");
+  TORCH_CHECK(vconfig.empty() || target_vgaes.size() == targets.size(), "dqn_update: ", target_vgaes.size(),
+              " target VGAEs for ", targets.size(), " target networks");
   const torch::NoGradGuard no_grad;  // the parameters require grad; nothing here is recorded
   const Cfg c(config);
   const bool causal = !vconfig.empty();
