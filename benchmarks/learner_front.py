@@ -93,7 +93,6 @@ def main() -> None:
               f"{line['at']:.1f} +- {line['at_ci']:.1f} | {line['residual']:.1f} | {inside} | {rule} |")
 
 
-
 def against(points: dict, others: dict) -> None:
     """Each run of ``others`` against the line of ``points`` for its model and task."""
     print("| model | task | line from runs | runs read against it | C.R. minus the line at each run's A.V., points | mean |")

@@ -53,19 +53,18 @@ class ReplayBatch(NamedTuple):
             relevant=None if self.relevant is None else self.relevant[:, :n].contiguous())
 
 
-def present_rows(features: np.ndarray) -> int:
-    """The rows a batch needs: 1 + the last row present in any of its graphs (at least 1: the
-    ego's row). Shapes: features (B, N, F) with column 0 the presence flag."""
-    used = np.flatnonzero((features[..., 0] > 0.5).any(0))  # rows present in some graph
-    return int(used[-1]) + 1 if used.size else 1
-
-
 def rows_used(features: np.ndarray) -> np.ndarray:
-    """:func:`present_rows` of each graph alone, so a batch's is their maximum.
-    Shapes: features (S, N, F) -> (S,) uint8"""
+    """The rows each graph needs: 1 + its last present row (at least 1: the ego's row).
+    Shapes: features (S, N, F) with column 0 the presence flag -> (S,) uint8"""
     present = features[..., 0] > 0.5  # (S, N)
     last = present.shape[1] - np.argmax(present[:, ::-1], axis=1)  # 1 + the last present row, where one is
     return np.where(present.any(1), last, 1).astype(np.uint8)
+
+
+def present_rows(features: np.ndarray) -> int:
+    """The rows a batch needs: the most any of its graphs needs (:func:`rows_used`).
+    Shapes: features (B, N, F) with column 0 the presence flag."""
+    return int(rows_used(features).max())
 
 
 class ReplayBuffer:

@@ -87,6 +87,17 @@ class EgoPath:
         missing = ~np.isfinite(distance)
         return np.where(missing, np.nan, distance), np.where(missing, np.nan, arc)
 
+    def distances(self, arcs: np.ndarray, times: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray,
+                  vy: np.ndarray) -> np.ndarray:
+        """(H, T) centre distances between the ego at arc lengths ``arcs`` of the path (an
+        :func:`ego_plan`) and each vehicle at constant velocity, at ``times``: the prediction of
+        the gap rule and of ``graph.approach``."""
+        ego_x = np.interp(arcs, self.arc, self.points[:, 0])  # (T,)
+        ego_y = np.interp(arcs, self.arc, self.points[:, 1])
+        hv_x = x[:, None] + vx[:, None] * times[None]  # (H, T)
+        hv_y = y[:, None] + vy[:, None] * times[None]
+        return np.hypot(hv_x - ego_x[None], hv_y - ego_y[None])
+
 
 class Road(NamedTuple):
     """What the observation may use besides the sensors, read once: the ego's path from the
@@ -209,8 +220,9 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     features[:n, 5] = np.cos(vehicles.heading[rows])
     features[:n, 6] = np.sin(vehicles.heading[rows])
     column = len(FEATURES)
+    ego_arc = road.path.project(x[0], y[0])[0] if needs_road(graph) else None  # [m] along its path (map features, approach, conflict rule)
     if graph.map_features:
-        _map_features(features[:n, column : column + 3], x, y, vehicles.heading[rows], road.path, graph.conflict_scale)
+        _map_features(features[:n, column : column + 3], x, y, vehicles.heading[rows], road.path, ego_arc, graph.conflict_scale)
         column += 3
     if graph.intentions:
         if vehicles.turns is not None:
@@ -224,14 +236,14 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
         features[:n, column] = _clip(vehicles.accel[rows] / graph.accel_scale)
         column += 1
     if graph.approach:
-        _approach_features(features[:n, column : column + 2], x, y, vx, vy, road, env.decision_interval, graph)
+        _approach_features(features[:n, column : column + 2], x, y, vx, vy, road, ego_arc, env.decision_interval, graph)
 
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
     else:  # the paper's box (the conflict rule's HV-HV edges too)
         close = (np.abs(x[:, None] - x[None, :]) < graph.dx) & (np.abs(y[:, None] - y[None, :]) < graph.dy)  # (n, n)
     if graph.rule == "conflict":
-        ego = _conflict_edges(vehicles, rows, road, graph.conflict_radius)
+        ego = _conflict_edges(vehicles, rows, road, ego_arc, graph.conflict_radius)
         close[0, :], close[:, 0] = ego, ego
     np.fill_diagonal(close, False)
     adjacency = np.zeros((N, N), dtype=np.float32)
@@ -239,7 +251,7 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     return Graph(features, adjacency, rows)
 
 
-def _conflict_edges(vehicles: Vehicles, rows: np.ndarray, road: Road, radius: float) -> np.ndarray:
+def _conflict_edges(vehicles: Vehicles, rows: np.ndarray, road: Road, ego_arc: float, radius: float) -> np.ndarray:
     """(n,) the ego's edges under the conflict rule (see GraphConfig)."""
     if vehicles.lanes is None:
         raise ValueError("graph.rule=conflict needs the vehicles' lanes (the backend reports them when the scenario asks)")
@@ -251,16 +263,15 @@ def _conflict_edges(vehicles: Vehicles, rows: np.ndarray, road: Road, radius: fl
     past = lanes[0] in road.conflicts.exit_lanes  # the ego has crossed: no junction ahead, no foes left
     edges = foe & near_junction & (not past)
     if own[1:].any():  # ahead of the ego on its own lanes (its leaders), not its followers
-        ego_arc, _ = road.path.project(x[0], y[0])
         arcs = np.array([road.path.project(x[k], y[k])[0] if own[k] else -np.inf for k in range(len(rows))])
         edges |= own & (arcs > ego_arc) & (arcs - ego_arc < radius)
     edges[0] = False
     return edges
 
 
-def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray, path: EgoPath, scale: float) -> None:
+def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray, path: EgoPath, ego_arc: float,
+                  scale: float) -> None:
     """Fills (n, 3) [crosses, to_conflict, ego_to_conflict] (see GraphConfig.map_features)."""
-    ego_arc, _ = path.project(x[0], y[0])
     out[0, 1] = min(max((path.stop_line - ego_arc) / scale, -1.0), 1.0)  # the ego: its distance to the stop line
     if x.size == 1:
         return
@@ -272,16 +283,13 @@ def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.nda
 
 
 def _approach_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, road: Road,
-                       decision_interval: float, graph: GraphConfig) -> None:
+                       ego_arc: float, decision_interval: float, graph: GraphConfig) -> None:
     """Fills (n, 2) [approach, approach_time] (see GraphConfig.approach); the ego's row stays zero."""
     if x.size == 1:
         return
     times = np.arange(1, int(round(graph.approach_horizon / PLAN_DT)) + 1) * PLAN_DT  # (T,)
-    arc0, _ = road.path.project(x[0], y[0])
-    arcs = ego_plan(arc0, float(np.hypot(vx[0], vy[0])), (ACCELERATE,), road.ego, decision_interval, times)
-    ego_x = np.interp(arcs, road.path.arc, road.path.points[:, 0])  # (T,)
-    ego_y = np.interp(arcs, road.path.arc, road.path.points[:, 1])
-    gap = np.hypot(x[1:, None] + vx[1:, None] * times - ego_x, y[1:, None] + vy[1:, None] * times - ego_y)  # (H, T)
+    arcs = ego_plan(ego_arc, float(np.hypot(vx[0], vy[0])), (ACCELERATE,), road.ego, decision_interval, times)
+    gap = road.path.distances(arcs, times, x[1:], y[1:], vx[1:], vy[1:])  # (H, T)
     k = np.argmin(gap, axis=1)  # (H,) when each comes closest
     out[1:, 0] = _clip(2.0 * gap[np.arange(k.size), k] / graph.approach_scale - 1.0)
     out[1:, 1] = 2.0 * times[k] / graph.approach_horizon - 1.0

@@ -73,7 +73,7 @@ class GapAcceptance:
     def __init__(self, scenario: Scenario, horizon: float = 6.0, safe_distance: float = 6.0, dt: float = 0.1):
         self.scenario, self.horizon, self.safe_distance, self.dt = scenario, horizon, safe_distance, dt
         self.ego_path = EgoPath.of(scenario)
-        self.path, self.arc, self.stop_line = self.ego_path.points, self.ego_path.arc, self.ego_path.stop_line  # (P, 2), (P,), [m]
+        self.stop_line = self.ego_path.stop_line  # [m] along the path
         self.times = np.arange(1, int(round(horizon / dt)) + 1) * dt  # (T,)
 
     def _ego_plan(self, arc0: float, speed: float, actions: tuple[int, ...]) -> np.ndarray:
@@ -81,12 +81,7 @@ class GapAcceptance:
         return ego_plan(arc0, speed, actions, self.scenario.ego, self.scenario.env.decision_interval, self.times, self.dt)
 
     def _safe(self, ego_arc: np.ndarray, hv: tuple[np.ndarray, ...], follower: np.ndarray) -> bool:
-        x, y, vx, vy = hv
-        ego_x = np.interp(ego_arc, self.arc, self.path[:, 0])  # (T,)
-        ego_y = np.interp(ego_arc, self.arc, self.path[:, 1])
-        hv_x = x[:, None] + vx[:, None] * self.times[None]  # (H, T)
-        hv_y = y[:, None] + vy[:, None] * self.times[None]
-        gap = np.hypot(hv_x - ego_x[None], hv_y - ego_y[None]).min(axis=1)  # (H,)
+        gap = self.ego_path.distances(ego_arc, self.times, *hv).min(axis=1)  # (H,)
         return not ((gap < self.safe_distance) & ~follower).any()
 
     def __call__(self, obs: dict, rng: np.random.Generator) -> int:
