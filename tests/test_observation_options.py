@@ -218,6 +218,12 @@ def test_approach_is_the_closest_predicted_distance_with_the_ego_going():
     g = build_graph(state, graph, ENV, road)
     times = np.arange(1, 41) * 0.1
     arcs = ego_plan(20.0, 5.0, (1,), EgoConfig(), ENV.decision_interval, times)
+    # the plan itself: going from 5 m/s, never slower, within the ego's acceleration and top rung
+    planned = np.diff(np.concatenate(([20.0], arcs))) / 0.1  # (T,) m/s
+    ego = EgoConfig()
+    assert planned[0] >= 5.0 and (np.diff(planned) >= -1e-9).all() and planned[-1] > 5.5
+    assert (np.diff(np.concatenate(([5.0], planned))) <= ego.max_accel * 0.1 + 1e-9).all()
+    assert planned.max() <= max(ego.target_speeds) + 1e-9
     ego_y = -30.0 + arcs  # the path runs north along x = 2
     expected = {
         "parked": np.abs(ego_y - 5.0),
