@@ -184,6 +184,7 @@ class RewardConfig:
 
 GRAPH_RULES = ("paper", "radius", "conflict")
 FRAMES = ("absolute", "ego")  # GraphConfig.frame
+APPROACH_PREDICTIONS = ("velocity", "route")  # GraphConfig.approach_prediction
 
 
 @dataclass(frozen=True)
@@ -234,11 +235,18 @@ class GraphConfig:
     approach: bool = False
     approach_horizon: float = 4.0  # [s] how far ahead the approach is predicted
     approach_scale: float = 20.0  # [m] closest distances mapped from [0, approach_scale] to [-1, 1]
+    # How approach predicts the vehicles: "velocity", each at constant velocity along its
+    # heading; "route", each at its speed along the centre line of every route through the
+    # junction whose lane it is on (the net's geometry; mdp.graph.LanePaths), the closest of
+    # them taken while its turn is unknown (with intentions, its turn's only).
+    approach_prediction: str = "velocity"  # one of APPROACH_PREDICTIONS
 
     def __post_init__(self) -> None:
         _require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
         _require(self.rule in GRAPH_RULES, "rule", f"must be one of {GRAPH_RULES}, got {self.rule!r}")
         _require(self.frame in FRAMES, "frame", f"must be one of {FRAMES}, got {self.frame!r}")
+        _require(self.approach_prediction in APPROACH_PREDICTIONS, "approach_prediction",
+                 f"must be one of {APPROACH_PREDICTIONS}, got {self.approach_prediction!r}")
         _positive(self, "dx", "dy", "radius", "conflict_scale", "conflict_radius", "accel_scale", "approach_horizon",
                   "approach_scale")
 

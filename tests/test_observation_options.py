@@ -265,3 +265,82 @@ def test_sumo_observes_the_approach_as_the_graph_builds_it():
         assert seen > 0
     finally:
         env.close()
+
+
+@pytest.mark.unit
+def test_lane_paths_predict_along_every_route_a_vehicle_may_drive():
+    """approach_prediction="route": a vehicle on a lane shared by two routes is predicted along
+    both (its turn unknown) or along its turn's (known); past a path's end straight on; one on
+    no path at constant velocity; the closest of a vehicle's predictions counts."""
+    from cgrl_sumo.mdp.graph import LanePaths
+
+    # from (0, -30) north to the junction at (0, 0); then straight on to (0, 30), or left to (-30, 0)
+    straight = EgoPath(np.array([[0.0, -30.0], [0.0, 0.0], [0.0, 30.0]]), stop_line=30.0)
+    left = EgoPath(np.array([[0.0, -30.0], [0.0, 0.0], [-30.0, 0.0]]), stop_line=30.0)
+    lanes = LanePaths([straight, left], turns=[1, 0])
+    times = np.array([1.0, 2.0, 4.0])
+    # a: 10 m before the junction at 5 m/s north; b: on the left route's second leg heading west
+    # at 5 m/s; c: 10 m east of every lane, heading north at 2 m/s
+    x, y = np.array([0.0, -10.0, 10.0]), np.array([-10.0, 0.0, -20.0])
+    vx, vy = np.array([0.0, -5.0, 0.0]), np.array([5.0, 0.0, 2.0])
+    heading = np.array([NORTH, WEST, NORTH])
+    owner, px, py = lanes.predict(x, y, vx, vy, heading, times)
+    by_owner = {i: [(list(px[k]), list(py[k])) for k in np.flatnonzero(owner == i)] for i in range(3)}
+    # a along both: at 5, 10, 20 m on -> (0, -5), (0, 0), then (0, 10) straight or (-10, 0) left
+    assert sorted(by_owner[0]) == sorted([([0.0, 0.0, 0.0], [-5.0, 0.0, 10.0]), ([0.0, 0.0, -10.0], [-5.0, 0.0, 0.0])])
+    # b along the left route only (the straight one's second leg points north), past its end at (-30, 0) straight on
+    assert by_owner[1] == [([-15.0, -20.0, -30.0], [0.0, 0.0, 0.0])]
+    assert by_owner[2] == [([10.0, 10.0, 10.0], [-18.0, -16.0, -12.0])]  # on no lane: its velocity
+    owner, px, py = lanes.predict(x, y, vx, vy, heading, times, turns=np.array([1, -1, -1]))
+    assert np.flatnonzero(owner == 0).size == 1 and list(py[owner == 0][0]) == [-5.0, 0.0, 10.0]  # straight on, as it signals
+    # the closest over its routes: the ego parked at (-10, 0) is 0 m from a's left prediction at 4 s
+    distance, when = LanePaths.closest(lanes.predict(x, y, vx, vy, heading, times), np.full(3, -10.0), np.zeros(3), 3)
+    assert distance[0] == pytest.approx(0.0) and when[0] == 2
+    assert distance[1] == pytest.approx(5.0) and when[1] == 0
+    assert distance[2] == pytest.approx(math.hypot(20.0, 12.0)) and when[2] == 2
+
+
+def test_sumo_observes_the_route_approach_as_the_graph_builds_it():
+    """On the bundled net every HV in view lies on some route's lane, and the route prediction
+    differs from the velocity one on HVs turning in the junction."""
+    import dataclasses
+
+    from cgrl_sumo.mdp.env import make_env
+    from cgrl_sumo.mdp.graph import LanePaths
+
+    env = make_env(backend="sumo", scenario="left", graph__approach=True, graph__approach_prediction="route")
+    try:
+        road, graph = Road.of(env.scenario), env.scenario.graph
+        assert isinstance(road.lanes, LanePaths) and len(road.lanes.paths) == 12
+        velocity = dataclasses.replace(graph, approach_prediction="velocity")
+        differ = seen = 0
+        for seed in range(8):
+            env.reset(seed=seed)
+            for _ in range(8):
+                obs, _, terminated, truncated, _ = env.step(0)
+                state = env.backend.vehicles()
+                np.testing.assert_array_equal(obs["features"], build_graph(state, graph, env.scenario.env, road).features)
+                other = build_graph(state, velocity, env.scenario.env, road._replace(lanes=None)).features
+                n = int((obs["features"][:, 0] > 0.5).sum())
+                if n > 1:
+                    located = road.lanes.locate(state.x[1:], state.y[1:], state.heading[1:])
+                    assert set(np.concatenate([index for _, index, _ in located])) == set(range(len(state.ids) - 1))
+                    seen += n - 1
+                    differ += int((np.abs(obs["features"][1:n, -2:] - other[1:n, -2:]) > 1e-6).any(axis=1).sum())
+                if terminated or truncated:
+                    break
+        assert seen > 20 and differ > 0
+    finally:
+        env.close()
+
+
+@pytest.mark.unit
+def test_approach_prediction_is_validated():
+    from cgrl_sumo.config import EgoConfig
+    from cgrl_sumo.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="approach_prediction"):
+        GraphConfig(approach=True, approach_prediction="oracle")
+    state = Vehicles.from_rows(["ego", "hv"], [(2, -10, 5, NORTH), (20, 5, 8, WEST)])
+    with pytest.raises(ValueError, match="route"):  # a road without the routes' paths
+        build_graph(state, GraphConfig(approach=True, approach_prediction="route"), ENV, Road(PATH, ego=EgoConfig()))

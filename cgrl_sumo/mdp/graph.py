@@ -87,35 +87,128 @@ class EgoPath:
         missing = ~np.isfinite(distance)
         return np.where(missing, np.nan, distance), np.where(missing, np.nan, arc)
 
+    def at(self, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The points at arc lengths ``arcs`` (held at the ends)."""
+        return np.interp(arcs, self.arc, self.points[:, 0]), np.interp(arcs, self.arc, self.points[:, 1])
+
     def distances(self, arcs: np.ndarray, times: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray,
                   vy: np.ndarray) -> np.ndarray:
         """(H, T) centre distances between the ego at arc lengths ``arcs`` of the path (an
         :func:`ego_plan`) and each vehicle at constant velocity, at ``times``: the prediction of
         the gap rule and of ``graph.approach``."""
-        ego_x = np.interp(arcs, self.arc, self.points[:, 0])  # (T,)
-        ego_y = np.interp(arcs, self.arc, self.points[:, 1])
+        ego_x, ego_y = self.at(arcs)  # (T,)
         hv_x = x[:, None] + vx[:, None] * times[None]  # (H, T)
         hv_y = y[:, None] + vy[:, None] * times[None]
         return np.hypot(hv_x - ego_x[None], hv_y - ego_y[None])
 
 
+class LanePaths:
+    """The centre line of every route through the junction (map geometry: what a driver with
+    a map knows of the lanes), to predict each vehicle along its lane instead of along its
+    heading: the ``route`` prediction of ``graph.approach`` and of the ``gap`` rule.
+
+    A vehicle is on a route's path where its centre lies within ``lateral`` metres of the
+    line and its heading within acos(``alignment``) of the line's direction there; before the
+    junction that is every route of its arm (its turn unknown), inside it the lane it took.
+    It is predicted to drive each of them at its present speed (past the line's end: straight
+    on); a vehicle on no path is predicted at constant velocity."""
+
+    def __init__(self, paths: list[EgoPath], turns: list[int], lateral: float = 1.5, alignment: float = 0.8):
+        self.paths, self.turns = paths, np.asarray(turns)
+        self.lateral, self.alignment = lateral, alignment
+
+    @classmethod
+    def of(cls, scenario) -> LanePaths:
+        from cgrl_sumo.sim.network import ego_path, route_turns
+
+        net, centre = scenario.net, np.asarray(scenario.net.centre)
+        codes = route_turns(scenario.net_file, scenario.junction)
+        routes = [route for route in net.routes if route in codes]
+        paths = [EgoPath(np.asarray(ego_path(scenario.net_file, *route)) - centre, net.edge_lengths[route[0]]) for route in routes]
+        return cls(paths, [codes[route] for route in routes])
+
+    def locate(self, x: np.ndarray, y: np.ndarray, heading: np.ndarray,
+               turns: np.ndarray | None = None) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """Where H vehicles are on the paths: (path index, the vehicles on it (M,), their arc
+        lengths along it (M,)) for each path any is on; ``turns`` (H,), where >= 0, keeps a
+        vehicle on its turn's paths only."""
+        points = np.stack([x, y], axis=1)  # (H, 2)
+        direction = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+        h = np.arange(x.size)
+        found = []
+        for p, (path, code) in enumerate(zip(self.paths, self.turns)):
+            rel = points[:, None, :] - path.start[None]  # (H, S, 2)
+            along = _clip((rel * path.segments[None]).sum(axis=2) / path.lengths**2, 0.0, 1.0)  # (H, S)
+            offset = rel - along[..., None] * path.segments[None]
+            lateral = np.hypot(offset[..., 0], offset[..., 1])
+            k = np.argmin(lateral, axis=1)  # (H,) the nearest segment
+            on = (lateral[h, k] < self.lateral) & ((direction * path.segments[k]).sum(axis=1) > self.alignment * path.lengths[k])
+            if turns is not None:
+                on &= (turns < 0) | (turns == code)
+            if on.any():
+                index = np.flatnonzero(on)
+                found.append((p, index, path.arc[k[index]] + along[index, k[index]] * path.lengths[k[index]]))
+        return found
+
+    def predict(self, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, heading: np.ndarray, times: np.ndarray,
+                turns: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Predicted centres of H vehicles at ``times`` (T,): (owner (K,), x (K, T), y (K, T)),
+        one row per path a vehicle is on (:meth:`locate`) and one at constant velocity for a
+        vehicle on none."""
+        speed = np.hypot(vx, vy)
+        owners, xs, ys = [], [], []
+        matched = np.zeros(x.size, dtype=bool)
+        for p, index, arc in self.locate(x, y, heading, turns):
+            path = self.paths[p]
+            arcs = arc[:, None] + speed[index, None] * times[None]  # (M, T)
+            end, last = path.arc[-1], path.segments[-1] / path.lengths[-1]
+            beyond = np.maximum(arcs - end, 0.0)  # past the end: straight on
+            xs.append(np.interp(arcs, path.arc, path.points[:, 0]) + beyond * last[0])
+            ys.append(np.interp(arcs, path.arc, path.points[:, 1]) + beyond * last[1])
+            owners.append(index)
+            matched[index] = True
+        free = np.flatnonzero(~matched)
+        owners.append(free)
+        xs.append(x[free, None] + vx[free, None] * times[None])
+        ys.append(y[free, None] + vy[free, None] * times[None])
+        return np.concatenate(owners), np.concatenate(xs), np.concatenate(ys)
+
+    @staticmethod
+    def closest(prediction: tuple[np.ndarray, np.ndarray, np.ndarray], ego_x: np.ndarray, ego_y: np.ndarray,
+                count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per vehicle, the closest its predictions come to the ego at ``ego_x, ego_y`` (T,)
+        and the time index of it: ((H,) distance [m], (H,) int), over all its paths."""
+        owner, px, py = prediction
+        gap = np.hypot(px - ego_x[None], py - ego_y[None])  # (K, T)
+        k = np.argmin(gap, axis=1)
+        best = gap[np.arange(k.size), k]
+        distance, when = np.full(count, np.inf), np.zeros(count, dtype=np.int64)
+        for j in np.argsort(-best, kind="stable"):  # the smallest written last
+            distance[owner[j]], when[owner[j]] = best[j], k[j]
+        return distance, when
+
+
 class Road(NamedTuple):
     """What the observation may use besides the sensors, read once: the ego's path from the
-    net (``map_features``, ``approach``), the lanes that conflict with it (``rule="conflict"``)
-    and the ego's own speed ladder and controller (``approach``)."""
+    net (``map_features``, ``approach``), the lanes that conflict with it (``rule="conflict"``),
+    the ego's own speed ladder and controller (``approach``) and every route's path
+    (``approach_prediction="route"``)."""
 
     path: EgoPath
     conflicts: object | None = None  # sim.network.ConflictLanes
     ego: EgoConfig | None = None
+    lanes: LanePaths | None = None  # every route's path (approach_prediction="route")
 
     @classmethod
     def of(cls, scenario) -> Road:
         from cgrl_sumo.sim.network import conflict_lanes
 
-        conflicts = None
+        conflicts = lanes = None
         if scenario.graph.rule == "conflict":
             conflicts = conflict_lanes(scenario.net_file, scenario.junction, scenario.ego.origin, scenario.ego.destination)
-        return cls(EgoPath.of(scenario), conflicts, scenario.ego)
+        if scenario.graph.approach and scenario.graph.approach_prediction == "route":
+            lanes = LanePaths.of(scenario)
+        return cls(EgoPath.of(scenario), conflicts, scenario.ego, lanes)
 
 
 def needs_road(graph: GraphConfig) -> bool:
@@ -193,6 +286,8 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
         raise ValueError("graph.map_features, graph.approach and graph.rule=conflict need the ego's path (Road.of(scenario))")
     if graph.approach and road.ego is None:
         raise ValueError("graph.approach needs the ego's speed ladder and controller (Road.of(scenario))")
+    if graph.approach and graph.approach_prediction == "route" and road.lanes is None:
+        raise ValueError("graph.approach_prediction=route needs every route's path (Road.of(scenario))")
     N = graph.rows
     dx = vehicles.x - vehicles.x[0]
     dy = vehicles.y - vehicles.y[0]
@@ -236,7 +331,9 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
         features[:n, column] = _clip(vehicles.accel[rows] / graph.accel_scale)
         column += 1
     if graph.approach:
-        _approach_features(features[:n, column : column + 2], x, y, vx, vy, road, ego_arc, env.decision_interval, graph)
+        turns = vehicles.turns[rows] if graph.intentions and vehicles.turns is not None else None
+        _approach_features(features[:n, column : column + 2], x, y, vx, vy, vehicles.heading[rows], turns, road, ego_arc,
+                           env.decision_interval, graph)
 
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
@@ -282,14 +379,21 @@ def _map_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.nda
     out[1:, 2] = np.where(crosses, _clip((arc - ego_arc) / scale), 0.0)
 
 
-def _approach_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, road: Road,
-                       ego_arc: float, decision_interval: float, graph: GraphConfig) -> None:
-    """Fills (n, 2) [approach, approach_time] (see GraphConfig.approach); the ego's row stays zero."""
+def _approach_features(out: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, heading: np.ndarray,
+                       turns: np.ndarray | None, road: Road, ego_arc: float, decision_interval: float, graph: GraphConfig) -> None:
+    """Fills (n, 2) [approach, approach_time] (see GraphConfig.approach); the ego's row stays
+    zero. ``turns``: the vehicles' turns (graph.intentions), for the route prediction."""
     if x.size == 1:
         return
     times = np.arange(1, int(round(graph.approach_horizon / PLAN_DT)) + 1) * PLAN_DT  # (T,)
     arcs = ego_plan(ego_arc, float(np.hypot(vx[0], vy[0])), (ACCELERATE,), road.ego, decision_interval, times)
-    gap = road.path.distances(arcs, times, x[1:], y[1:], vx[1:], vy[1:])  # (H, T)
-    k = np.argmin(gap, axis=1)  # (H,) when each comes closest
-    out[1:, 0] = _clip(2.0 * gap[np.arange(k.size), k] / graph.approach_scale - 1.0)
+    if graph.approach_prediction == "route":
+        prediction = road.lanes.predict(x[1:], y[1:], vx[1:], vy[1:], heading[1:], times, None if turns is None else turns[1:])
+        ego_x, ego_y = road.path.at(arcs)
+        closest, k = LanePaths.closest(prediction, ego_x, ego_y, x.size - 1)
+    else:
+        gap = road.path.distances(arcs, times, x[1:], y[1:], vx[1:], vy[1:])  # (H, T)
+        k = np.argmin(gap, axis=1)  # (H,) when each comes closest
+        closest = gap[np.arange(k.size), k]
+    out[1:, 0] = _clip(2.0 * closest / graph.approach_scale - 1.0)
     out[1:, 1] = 2.0 * times[k] / graph.approach_horizon - 1.0

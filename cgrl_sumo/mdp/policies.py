@@ -17,8 +17,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from cgrl_sumo.config import APPROACH_PREDICTIONS
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.mdp.graph import EgoPath, ego_plan, kinematics
+from cgrl_sumo.mdp.graph import EgoPath, LanePaths, ego_plan, feature_names, kinematics
 from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE
 from cgrl_sumo.sim.scenario import Scenario
 
@@ -64,25 +65,50 @@ class GapAcceptance:
     are its followers and are left to brake for it; once the ego's front is past the stop
     line it commits and accelerates.
 
+    With ``prediction="route"`` each vehicle is predicted along its lane instead (at its
+    speed along the centre line of every route through the junction it may be driving:
+    :class:`~cgrl_sumo.mdp.graph.LanePaths`, map knowledge; with ``graph.intentions`` in the
+    observation, its turn's route only), and the closest of its routes counts.
+
     Args:
         scenario: gives the map (the ego's path), the ladder and the normalisation ranges.
         horizon: [s] prediction horizon.
         safe_distance: [m] centre-to-centre distance that counts as a conflict.
+        prediction: "velocity" (the default) or "route".
     """
 
-    def __init__(self, scenario: Scenario, horizon: float = 6.0, safe_distance: float = 6.0, dt: float = 0.1):
+    def __init__(self, scenario: Scenario, horizon: float = 6.0, safe_distance: float = 6.0, dt: float = 0.1,
+                 prediction: str = "velocity"):
+        if prediction not in APPROACH_PREDICTIONS:
+            raise InputError(f"gap rule prediction: unknown {prediction!r} (known: {', '.join(APPROACH_PREDICTIONS)})")
         self.scenario, self.horizon, self.safe_distance, self.dt = scenario, horizon, safe_distance, dt
         self.ego_path = EgoPath.of(scenario)
         self.stop_line = self.ego_path.stop_line  # [m] along the path
         self.times = np.arange(1, int(round(horizon / dt)) + 1) * dt  # (T,)
+        self.lanes = LanePaths.of(scenario) if prediction == "route" else None
+        names = feature_names(scenario.graph)
+        self._turns = names.index("turn_left") if scenario.graph.intentions else None  # the observation's turn columns
 
     def _ego_plan(self, arc0: float, speed: float, actions: tuple[int, ...]) -> np.ndarray:
         """(T,) arc length of the ego's centre under one action per decision (the last repeats)."""
         return ego_plan(arc0, speed, actions, self.scenario.ego, self.scenario.env.decision_interval, self.times, self.dt)
 
     def _safe(self, ego_arc: np.ndarray, hv: tuple[np.ndarray, ...], follower: np.ndarray) -> bool:
-        gap = self.ego_path.distances(ego_arc, self.times, *hv).min(axis=1)  # (H,)
+        """``hv``: the vehicles' (x, y, vx, vy), or their route prediction (:meth:`LanePaths.predict`)."""
+        if self.lanes is None:
+            gap = self.ego_path.distances(ego_arc, self.times, *hv).min(axis=1)  # (H,)
+        else:
+            gap = LanePaths.closest(hv, *self.ego_path.at(ego_arc), follower.size)[0]
         return not ((gap < self.safe_distance) & ~follower).any()
+
+    def _route_prediction(self, features: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray):
+        n = x.size
+        heading = np.arctan2(features[1:n, 6], features[1:n, 5])
+        turns = None
+        if self._turns is not None:
+            columns = features[1:n, self._turns : self._turns + 3]
+            turns = np.where(columns.max(axis=1) > 0.5, np.argmax(columns, axis=1), -1)
+        return self.lanes.predict(x[1:], y[1:], vx[1:], vy[1:], heading, self.times, turns)
 
     def __call__(self, obs: dict, rng: np.random.Generator) -> int:
         x, y, vx, vy = kinematics(obs["features"], self.scenario.graph, self.scenario.env).T  # (n,) each
@@ -98,7 +124,7 @@ class GapAcceptance:
         same_lane = np.abs(rel @ np.array([-heading[1], heading[0]])) < 2.0
         aligned = (np.stack([vx[1:], vy[1:]], axis=1) @ heading) >= 0
         follower = behind & same_lane & aligned  # left to brake for the ego
-        hv = (x[1:], y[1:], vx[1:], vy[1:])
+        hv = (x[1:], y[1:], vx[1:], vy[1:]) if self.lanes is None else self._route_prediction(obs["features"], x, y, vx, vy)
         speed = float(np.hypot(vx[0], vy[0]))
         # Go if the ego can cross now; else keep going one more decision if it can still
         # stop before the stop line after it (brake late, not at the first sign of traffic).
