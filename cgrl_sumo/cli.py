@@ -305,7 +305,8 @@ def cmd_frontier(args) -> int:
 
         resolve_path(task)
     for figure in frontier(args.sweeps, Path(args.out), args.tasks, args.episodes, Path(args.cache) if args.cache else None,
-                           args.workers, args.backend, tuple(args.distances), tuple(args.horizons), progress=not args.no_progress):
+                           args.workers, args.backend, tuple(args.distances), tuple(args.horizons), progress=not args.no_progress,
+                           route=args.route_rule):
         print(f"wrote {figure} and {figure.with_suffix('.md')}")
     return 0
 
@@ -604,6 +605,9 @@ def _add_frontier(sub) -> None:
     p.add_argument("--backend", default="sumo")
     p.add_argument("--distances", nargs="+", type=float, default=list(DISTANCES), help="[m] the gap rule's safe distances")
     p.add_argument("--horizons", nargs="+", type=float, default=list(HORIZONS), help="[s] the gap rule's horizons")
+    p.add_argument("--route-rule", action="store_true",
+                   help="also the gap rule predicting each HV along its lane (prediction=route: the net's routes through the "
+                        "junction), its points and front drawn beside the constant-velocity rule's")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_frontier)
 

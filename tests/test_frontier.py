@@ -64,6 +64,14 @@ def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli)
     assert len(list((tmp_path / "cache").glob("*.json"))) == 4
     again = cli(*args)
     assert again.returncode == 0 and "to run" not in again.stderr  # every point cached: nothing simulated again
+    route = cli(*args[:-2], "--route-rule", "--out", str(tmp_path / "route-figures"))  # the route-predicting rule beside it
+    assert route.returncode == 0, route.stderr
+    assert "4 of 6 points cached, 2 to run" in route.stderr
+    table = (tmp_path / "route-figures" / "frontier-left.md").read_text()
+    assert "| gap-route 3 m / 4 s | gap-route |" in table and "| gap 3 m / 4 s | gap |" in table and "route front C.R. |" in table
+    assert {p.label for p in published_rule_points(tmp_path / "route-figures" / "frontier-left.md", "gap-route")} == {
+        "gap-route 3 m / 4 s", "gap-route 6 m / 4 s"}
+    assert {p.kind for p in published_rule_points(tmp_path / "route-figures" / "frontier-left.md")} == {"gap"}
     edited = tmp_path / "edited.xml"  # left, one field changed: its cached points are not this scenario's
     net = load_scenario("left").net_file
     edited.write_text(SCENARIO_DIR.joinpath("left.xml").read_text().replace('file="../networks/intersection.net.xml"', f'file="{net}"')

@@ -28,6 +28,38 @@ def test_gap_acceptance_reads_only_the_observation():
     assert gap(obs, None) == 2
 
 
+def test_gap_rule_predicting_along_the_lanes_decides_from_the_observation(make):
+    """prediction="route": the same observation in, another prediction of the HVs: on the
+    task's observations it decides differently from the constant-velocity rule at times; with
+    the turn indicators observed it predicts each HV along its turn's route only."""
+    scenario = load_scenario("left")
+    env = make(scenario=scenario)
+    velocity, route = GapAcceptance(scenario, 4.0, 3.0), GapAcceptance(scenario, 4.0, 3.0, prediction="route")
+    observations = []
+    for seed in SEEDS[:20]:
+        obs, _ = env.reset(seed=seed)
+        for _ in range(6):
+            observations.append(obs)
+            obs, _, terminated, truncated, _ = env.step(int(route(obs, None)))
+            if terminated or truncated:
+                break
+    decisions = np.array([(velocity(obs, None), route(obs, None)) for obs in observations])
+    assert set(decisions[:, 1]) <= {0, 1, 2} and (decisions[:, 0] != decisions[:, 1]).any()
+    signalled = scenario.with_overrides(graph__intentions=True)
+    rule = GapAcceptance(signalled, 4.0, 3.0, prediction="route")
+    features = np.zeros((15, 14), dtype=np.float32)  # the 14 columns: the turns at 10-12, after the map features
+    features[:2, 0] = 1
+    features[1, 5:7] = [0, -1]  # the HV heads south, on the north arm 20 m before the junction centre
+    x, y, vx, vy = np.array([0.0, -2.0]), np.array([-20.0, 20.0]), np.array([0.0, 0.0]), np.array([9.0, -8.0])
+    unknown = rule._route_prediction(features, x, y, vx, vy)
+    assert list(unknown[0]) == [0, 0, 0]  # its turn unknown: along each of the arm's three routes
+    features[1, 10:13] = [0, 1, 0]  # it signals straight on
+    owner, px, py = rule._route_prediction(features, x, y, vx, vy)
+    assert list(owner) == [0] and np.allclose(px, -2.0) and py[0, -1] == pytest.approx(20.0 - 8.0 * 4.0)
+    with pytest.raises(InputError, match="prediction"):
+        GapAcceptance(scenario, prediction="oracle")
+
+
 def test_gap_collides_far_less_than_constant_on_the_same_episodes(make):
     scenario = load_scenario("left")
     env = make(scenario=scenario)

@@ -25,6 +25,7 @@ from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_json, write_text
 from cgrl_sumo.sim.scenario import TASKS, load_scenario, task_name
 
+RULES = ("gap", "gap-route")  # the gap rule predicting HVs at constant velocity, and along their lanes
 DISTANCES = (2.0, 3.0, 4.5, 6.0)  # [m] the gap rule's safe distance
 HORIZONS = (2.5, 4.0, 6.0)  # [s] its prediction horizon
 KEYS = ("collision_pct", "collision_pct_ci95", "arrival_pct", "avg_speed", "avg_reward")
@@ -49,14 +50,16 @@ def _rule_job(task: str, policy: str, distance: float, horizon: float, episodes:
     """One rule point (top level: it runs in a spawned process)."""
     from cgrl_sumo.mdp.simulate import simulate_policy
 
-    options = {"horizon": horizon, "safe_distance": distance} if policy == "gap" else {}
-    summary = simulate_policy(task, policy, episodes, 0, backend, heldout=True, **options)
+    options = {"horizon": horizon, "safe_distance": distance} if policy in RULES else {}
+    if policy == "gap-route":  # the gap rule predicting each HV along its lane (GapAcceptance's prediction="route")
+        options["prediction"] = "route"
+    summary = simulate_policy(task, "gap" if policy in RULES else policy, episodes, 0, backend, heldout=True, **options)
     return {k: summary[k] for k in KEYS} | {"task": task, "policy": policy, "distance": distance, "horizon": horizon,
                                              "episodes": episodes, "backend": backend}
 
 
 def _job_name(task: str, policy: str, distance: float, horizon: float, episodes: int, backend: str) -> str:
-    setting = f"_d{distance:g}_h{horizon:g}" if policy == "gap" else ""
+    setting = f"_d{distance:g}_h{horizon:g}" if policy in RULES else ""
     return f"{backend}__{task_name(task)}__{policy}{setting}__n{episodes}.json"
 
 
@@ -77,9 +80,9 @@ def _cached(path: Path, digest: str) -> dict | None:
 
 
 def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS,
-                workers: int = 1, progress: bool = True) -> dict[str, list[dict]]:
+                workers: int = 1, progress: bool = True, route: bool = False) -> dict[str, list[dict]]:
     """The rule grid and the references per task, computed where not cached for the task's
-    scenario as it is now."""
+    scenario as it is now; ``route``: the grid of the route-predicting rule too."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -87,7 +90,7 @@ def rule_points(tasks: list[str], episodes: int, cache: Path, backend: str = "su
     digests = {task: scenario_digest(task) for task in tasks}
     jobs = []
     for task in tasks:
-        jobs += [(task, "gap", d, h, episodes, backend) for d in distances for h in horizons]
+        jobs += [(task, rule, d, h, episodes, backend) for rule in RULES[: 1 + route] for d in distances for h in horizons]
         jobs += [(task, p, 0.0, 0.0, episodes, backend) for p in ("constant", "sumo") if p != "sumo" or backend == "sumo"]
     points = {job: _cached(cache / _job_name(*job), digests[job[0]]) for job in jobs}
     todo = [job for job in jobs if points[job] is None]
@@ -173,9 +176,9 @@ def front_at(front: list[Point], speed: float) -> float:
 def _points_of(rows: list[dict]) -> tuple[list[Point], list[Point]]:
     rules, references = [], []
     for r in rows:
-        if r["policy"] == "gap":
-            rules.append(Point("gap", f"gap {r['distance']:g} m / {r['horizon']:g} s", r["collision_pct"], r["avg_speed"],
-                               r["arrival_pct"], r["collision_pct_ci95"], 0.0, 1, r["episodes"]))
+        if r["policy"] in RULES:
+            rules.append(Point(r["policy"], f"{r['policy']} {r['distance']:g} m / {r['horizon']:g} s", r["collision_pct"],
+                               r["avg_speed"], r["arrival_pct"], r["collision_pct_ci95"], 0.0, 1, r["episodes"]))
         else:
             references.append(Point("reference", r["policy"], r["collision_pct"], r["avg_speed"], r["arrival_pct"],
                                     r["collision_pct_ci95"], 0.0, 1, r["episodes"]))
@@ -192,14 +195,25 @@ def plot_frontier(task: str, rules: list[Point], references: list[Point], learne
     from cgrl_sumo.experiments.plot import save_figure
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
-    front = rule_front(rules)
+    route = [p for p in rules if p.kind == "gap-route"]
+    rules = [p for p in rules if p.kind == "gap"]
+    front, route_front = rule_front(rules), rule_front(route)
     for ax, (key, name) in zip(axes, (("avg_speed", "A.V. m/s"), ("arrival_pct", "arrival %"))):
         ax.scatter([getattr(p, key) for p in rules], [p.collision_pct for p in rules], c="0.55", s=18, label="gap rule (distance / horizon)")
         for p in rules:
             ax.annotate(p.label.removeprefix("gap "), (getattr(p, key), p.collision_pct), fontsize=6, color="0.4",
                         xytext=(3, 2), textcoords="offset points")
+        if route:
+            ax.scatter([getattr(p, key) for p in route], [p.collision_pct for p in route], s=18, facecolors="none",
+                       edgecolors="0.3", label="gap rule, HVs along their lanes (prediction=route)")
+            for p in route:
+                ax.annotate(p.label.removeprefix("gap-route "), (getattr(p, key), p.collision_pct), fontsize=6, color="0.25",
+                            xytext=(3, -7), textcoords="offset points")
         if key == "avg_speed":
             ax.plot([p.avg_speed for p in front], [p.collision_pct for p in front], color="0.55", lw=1, ls="--", label="the rule's front")
+            if route:
+                ax.plot([p.avg_speed for p in route_front], [p.collision_pct for p in route_front], color="0.3", lw=1, ls=":",
+                        label="the route rule's front")
         for p, marker in zip(references, ("s", "D")):
             ax.scatter(getattr(p, key), p.collision_pct, marker=marker, s=40, color="k", label=p.label, zorder=3)
         colours = [c for k, c in enumerate(plt.cm.tab10.colors) if k != 7] + list(plt.cm.Dark2.colors)  # never the rule's grey
@@ -221,37 +235,42 @@ def plot_frontier(task: str, rules: list[Point], references: list[Point], learne
 
 def frontier_table(task: str, rules: list[Point], references: list[Point], learners: list[Point], backend: str = "sumo",
                    paper: list[Point] = ()) -> str:
-    front = rule_front(rules)
+    front = rule_front([p for p in rules if p.kind == "gap"])
+    route_front = rule_front([p for p in rules if p.kind == "gap-route"])
     lines = [f"# Frontier on {task_name(task)} ({backend})", "",
              "C.R. / A.V. / arrival on the held-out episodes of `evaluate --seed 0`; `front C.R.` is the gap rule's "
-             "front at the point's A.V. (linear between its points; blank outside them).", "",
-             "| policy | kind | seeds | episodes | C.R. % | +- | A.V. m/s | arrival % | front C.R. at its A.V. |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for p in references + sorted(rules, key=lambda p: p.avg_speed) + learners + list(paper):
-        at = front_at(front, p.avg_speed)
-        cells = (p.collision_spread, p.arrival_pct, at)
-        spread, arrival, front_cr = ("" if math.isnan(v) else f"{v:.{digits}f}" for v, digits in zip(cells, (2, 1, 2)))
+             "front at the point's A.V. (linear between its points; blank outside them)"
+             + ("; `route front C.R.` that of the gap rule predicting HVs along their lanes (`gap-route`)." if route_front else "."), "",
+             "| policy | kind | seeds | episodes | C.R. % | +- | A.V. m/s | arrival % | front C.R. at its A.V. |"
+             + (" route front C.R. |" if route_front else ""),
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |" + (" --- |" if route_front else "")]
+    for p in references + sorted(rules, key=lambda p: (p.kind, p.avg_speed)) + learners + list(paper):
+        cells = (p.collision_spread, p.arrival_pct, front_at(front, p.avg_speed), front_at(route_front, p.avg_speed))
+        spread, arrival, front_cr, route_cr = ("" if math.isnan(v) else f"{v:.{digits}f}" for v, digits in zip(cells, (2, 1, 2, 2)))
         lines.append(f"| {p.label} | {p.kind} | {p.seeds or ''} | {p.eval_episodes} | {p.collision_pct:.2f} | {spread} | "
-                     f"{p.avg_speed:.2f} | {arrival} | {front_cr} |")
+                     f"{p.avg_speed:.2f} | {arrival} | {front_cr} |" + (f" {route_cr} |" if route_front else ""))
     return "\n".join(lines) + "\n"
 
 
-def published_rule_points(table: Path) -> list[Point]:
-    """The gap rows of a table :func:`frontier_table` wrote (``frontier-<task>.md``): the rule's
-    points to its two decimals, so its front can be read without the rule cache."""
+def published_rule_points(table: Path, kind: str = "gap") -> list[Point]:
+    """The rows of one rule (``kind``: ``gap`` or ``gap-route``) of a table :func:`frontier_table`
+    wrote (``frontier-<task>.md``): its points to their two decimals, so its front can be read
+    without the rule cache."""
     points = []
     for line in Path(table).read_text().splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) >= 8 and cells[1] == "gap":
-            points.append(Point("gap", cells[0], float(cells[4]), float(cells[6]), float(cells[7]), float(cells[5]), 0.0, 1,
+        if len(cells) >= 8 and cells[1] == kind:
+            points.append(Point(cells[1], cells[0], float(cells[4]), float(cells[6]), float(cells[7]), float(cells[5]), 0.0, 1,
                                 int(cells[3])))
     return points
 
 
 def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episodes: int = 2000, cache: Path | None = None,
-             workers: int = 1, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS, progress: bool = True) -> list[Path]:
+             workers: int = 1, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS, progress: bool = True,
+             route: bool = False) -> list[Path]:
     """Writes frontier-<task>.png and .md for each task (frontier-<backend>-<task> off SUMO; only
-    the sweeps' rows evaluated on ``backend`` drawn); returns the figures' paths."""
+    the sweeps' rows evaluated on ``backend`` drawn); returns the figures' paths. ``route``:
+    the grid of the gap rule predicting HVs along their lanes too (``gap-route``)."""
     labelled = []
     for item in sweeps:
         label, sep, path = item.partition("=")
@@ -266,7 +285,7 @@ def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episo
                   file=sys.stderr, flush=True)
     tasks = list(tasks or TASKS)
     cache = Path(cache) if cache else Path("runs") / "frontier-cache"  # beside the runs: never in the figures' folder
-    rows = rule_points(tasks, episodes, cache, backend, distances, horizons, workers, progress)
+    rows = rule_points(tasks, episodes, cache, backend, distances, horizons, workers, progress, route)
     written = []
     Path(out).mkdir(parents=True, exist_ok=True)
     for task in tasks:
