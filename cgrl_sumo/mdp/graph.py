@@ -116,6 +116,14 @@ class LanePaths:
     def __init__(self, paths: list[EgoPath], turns: list[int], lateral: float = 1.5, alignment: float = 0.8):
         self.paths, self.turns = paths, np.asarray(turns)
         self.lateral, self.alignment = lateral, alignment
+        # every path's segments in one (P, S) layout, padded past each path's last (never the nearest)
+        P, S = len(paths), max(path.lengths.size for path in paths)
+        self._start, self._segments = np.zeros((P, S, 2)), np.zeros((P, S, 2))
+        self._lengths, self._arc, self._padding = np.ones((P, S)), np.zeros((P, S)), np.ones((P, S), dtype=bool)
+        for p, path in enumerate(paths):
+            n = path.lengths.size
+            self._start[p, :n], self._segments[p, :n], self._lengths[p, :n] = path.start, path.segments, path.lengths
+            self._arc[p, :n], self._padding[p, :n] = path.arc[:-1], False
 
     @classmethod
     def of(cls, scenario) -> LanePaths:
@@ -134,21 +142,19 @@ class LanePaths:
         vehicle on its turn's paths only."""
         points = np.stack([x, y], axis=1)  # (H, 2)
         direction = np.stack([np.cos(heading), np.sin(heading)], axis=1)
-        h = np.arange(x.size)
-        found = []
-        for p, (path, code) in enumerate(zip(self.paths, self.turns)):
-            rel = points[:, None, :] - path.start[None]  # (H, S, 2)
-            along = _clip((rel * path.segments[None]).sum(axis=2) / path.lengths**2, 0.0, 1.0)  # (H, S)
-            offset = rel - along[..., None] * path.segments[None]
-            lateral = np.hypot(offset[..., 0], offset[..., 1])
-            k = np.argmin(lateral, axis=1)  # (H,) the nearest segment
-            on = (lateral[h, k] < self.lateral) & ((direction * path.segments[k]).sum(axis=1) > self.alignment * path.lengths[k])
-            if turns is not None:
-                on &= (turns < 0) | (turns == code)
-            if on.any():
-                index = np.flatnonzero(on)
-                found.append((p, index, path.arc[k[index]] + along[index, k[index]] * path.lengths[k[index]]))
-        return found
+        rel = points[:, None, None, :] - self._start[None]  # (H, P, S, 2)
+        along = _clip((rel * self._segments[None]).sum(axis=3) / self._lengths**2, 0.0, 1.0)  # (H, P, S)
+        offset = rel - along[..., None] * self._segments[None]
+        lateral = np.hypot(offset[..., 0], offset[..., 1])
+        lateral[:, self._padding] = np.inf
+        k = np.argmin(lateral, axis=2)  # (H, P) each path's nearest segment
+        p = np.arange(len(self.paths))[None]
+        nearest = np.take_along_axis(lateral, k[..., None], axis=2)[..., 0]
+        on = (nearest < self.lateral) & ((direction[:, None, :] * self._segments[p, k]).sum(axis=2) > self.alignment * self._lengths[p, k])
+        if turns is not None:
+            on &= (turns[:, None] < 0) | (turns[:, None] == self.turns[None])
+        arcs = self._arc[p, k] + np.take_along_axis(along, k[..., None], axis=2)[..., 0] * self._lengths[p, k]  # (H, P)
+        return [(q, np.flatnonzero(on[:, q]), arcs[on[:, q], q]) for q in np.flatnonzero(on.any(axis=0))]
 
     def predict(self, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray, heading: np.ndarray, times: np.ndarray,
                 turns: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
