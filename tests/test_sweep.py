@@ -277,7 +277,9 @@ def test_sweep_joins_a_cluster_started_with_ray_start(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path, signum, interruptible):
     out = tmp_path / "sweep"
-    command = [sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(out), *TINY, "--episodes", "40",
+    # long enough that the cell cannot finish between the signal and the driver acting on it
+    # (40 episodes of the tiny task did, once the learner got fast: the table then read 1 of 1)
+    command = [sys.executable, "-m", "cgrl_sumo.cli", "sweep", "--out", str(out), *TINY, "--episodes", "200",
                "--eval-episodes", "5", "--checkpoint-every", "5", "--workers", "1"]
     log = out / "runs" / "sumo__right__gcn-dqn__s0" / "episodes.csv"
     driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interruptible)
@@ -290,4 +292,4 @@ def test_ctrl_c_on_the_driver_leaves_the_cells_resumable(tmp_path, signum, inter
     assert "0 of 1 learner cells finished" in (out / "table3.md").read_text()  # the tables of what finished
     done = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert _csv_episodes(log.parent) == list(range(40))
+    assert _csv_episodes(log.parent) == list(range(200))
