@@ -124,6 +124,7 @@ class LanePaths:
             n = path.lengths.size
             self._start[p, :n], self._segments[p, :n], self._lengths[p, :n] = path.start, path.segments, path.lengths
             self._arc[p, :n], self._padding[p, :n] = path.arc[:-1], False
+        self._ends = [(path.arc[-1], path.segments[-1] / path.lengths[-1]) for path in paths]  # each line's end, and its direction there
 
     @classmethod
     def of(cls, scenario) -> LanePaths:
@@ -167,7 +168,7 @@ class LanePaths:
         for p, index, arc in self.locate(x, y, heading, turns):
             path = self.paths[p]
             arcs = arc[:, None] + speed[index, None] * times[None]  # (M, T)
-            end, last = path.arc[-1], path.segments[-1] / path.lengths[-1]
+            end, last = self._ends[p]
             beyond = np.maximum(arcs - end, 0.0)  # past the end: straight on
             xs.append(np.interp(arcs, path.arc, path.points[:, 0]) + beyond * last[0])
             ys.append(np.interp(arcs, path.arc, path.points[:, 1]) + beyond * last[1])
