@@ -167,7 +167,7 @@ def cmd_bench(args) -> int:
     if args.what == "cell":
         for model in args.models or ["gcn-gat-d3qn"]:
             result = bench.bench_cell(model=model, scenario=args.scenario, episodes=args.episodes, eval_episodes=args.eval_episodes,
-                                      seed=args.seed)
+                                      seed=args.seed, env_steps=args.steps)
             if args.json:
                 _print_json(result)
                 continue
@@ -175,6 +175,8 @@ def cmd_bench(args) -> int:
             print(f"cell {model} on {args.scenario}: {args.episodes} training + {args.eval_episodes} held-out episodes, "
                   f"{result['total_s']:.1f} s ({result['train_decisions_per_s']:.0f} training decisions/s, "
                   f"{result['ms_per_update']:.2f} ms per update)")
+            print(f"  training ran at {100 * result['train_over_env']:.0f} % of the env's {result['env_steps_per_s']:.0f} "
+                  f"random-policy decisions/s (bench env, {args.steps} steps, measured after the cell in this process)")
             for key, label in (("startup", "start-up"), ("env_step", f"env steps ({n['decisions']})"), ("act", "action selection"),
                                ("update", f"updates ({n['updates']})"), ("train_other", "training loop, rest"),
                                ("eval_env_step", f"evaluation env steps ({n['eval_decisions']})"),
@@ -509,7 +511,7 @@ def _add_bench(sub) -> None:
                                      "'render' (frames/s), 'cell' (where a sweep cell's seconds go)")
     p.add_argument("what", choices=["env", "learner", "render", "cell"])
     _scenario_args(p)
-    p.add_argument("--steps", type=int, default=2000, help="env: decision steps to time (default 2000)")
+    p.add_argument("--steps", type=int, default=2000, help="env, and bench env after a cell: decision steps to time (default 2000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--models", nargs="*", default=None, help="learner: models to time (default: all); cell: default gcn-gat-d3qn")
     p.add_argument("--episodes", type=int, default=100, help="cell: training episodes (default 100; a Table III cell has 1000)")

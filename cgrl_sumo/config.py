@@ -392,9 +392,21 @@ class LearnerConfig:
     # actions stay the Q-head's, and the head is not part of the policy. The update then runs
     # on the module path (the fused kernels output Q, not the embedding).
     aux_collision: float = 0.0
+    # Guided exploration (0 disables): the fraction of the exploratory actions (those drawn
+    # with probability epsilon) that the `gap` rule picks, at guide_distance [m] and
+    # guide_horizon [s], instead of a uniform draw. The rule reads the agent's own
+    # observation and the map, so the guide is information the ego has; the learning stays
+    # off-policy Q-learning and the policy is the Q-network's greedy one, as before. With a
+    # guide, early training sees crossings made at speed and waits made for a reason rather
+    # than a random walk of the speed (as a guide policy's roll-ins, Uchendu et al. 2023).
+    guide: float = 0.0
+    guide_distance: float = 3.0
+    guide_horizon: float = 4.0
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
+        _require(0.0 <= self.guide <= 1.0, "guide", f"must be in [0, 1] (a fraction of the exploratory actions), got {self.guide}")
+        _positive(self, "guide_distance", "guide_horizon")
         for name in ("epsilon", "epsilon_start"):
             _require(0.0 <= getattr(self, name) <= 1.0, name, "must be in [0, 1]")
         for name in ("buffer_size", "batch_size", "target_update", "train_frequency", "epsilon_decay_steps", "gradient_steps", "n_step",

@@ -4,6 +4,7 @@ import csv
 import gc
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -381,6 +382,47 @@ def test_aux_collision_labels_resume_and_evaluate(tmp_path, cli):
         assert torch.allclose(p, q, atol=1e-6)
     done = cli("evaluate", str(straight.run_dir), "--episodes", "2", "--json")
     assert done.returncode == 0, done.stderr
+
+
+def test_guided_exploration_takes_the_gap_rules_actions_and_resumes(tmp_path):
+    """learner.guide on real SUMO episodes: with every action exploratory and guide 1, each
+    stored action is the gap rule's on its stored observation (at the guide's distance and
+    horizon); with guide 0.5 some are not, and a resumed run equals an uninterrupted one."""
+    from cgrl_sumo.mdp.policies import GapAcceptance
+
+    always = {"learner.epsilon_start": 1.0, "learner.epsilon": 1.0, "learner.n_step": 1, "learner.learning_starts": 10**6,
+              "learner.guide_distance": 4.5, "learner.guide_horizon": 3.0}
+    config = make_train_config("gcn-d3qn", {"episodes": 4, "out": str(tmp_path / "all"), "scenario": "left"},
+                               always | {"learner.guide": 1.0})
+    trainer = Trainer.create(config, progress=False)
+    trainer.run()
+    buffer = trainer.learner.buffer
+    rule = GapAcceptance(trainer.scenario, horizon=3.0, safe_distance=4.5)
+    rng = np.random.default_rng(0)  # the rule draws nothing
+    stored = [rule({"features": buffer.features[i]}, rng) for i in range(buffer.size)]
+    assert stored == list(buffer.actions[: buffer.size]) and len(set(stored)) > 1  # the rule both went and waited
+
+    half = always | {"learner.guide": 0.5}
+    mixed = Trainer.create(make_train_config("gcn-d3qn", {"episodes": 4, "out": str(tmp_path / "half"), "scenario": "left"},
+                                             half), progress=False)
+    mixed.run()
+    b = mixed.learner.buffer
+    assert any(rule({"features": b.features[i]}, rng) != b.actions[i] for i in range(b.size))
+
+    guided = {"learner.guide": 0.5, "learner.learning_starts": 8, "learner.batch_size": 8}
+    make_run = lambda path, episodes: make_train_config("gcn-d3qn", {"episodes": episodes, "out": str(path), "scenario": "left",
+                                                                     "checkpoint_every": 2}, guided)
+    straight = Trainer.create(make_run(tmp_path / "a", 4), progress=False)
+    straight.run()
+    first = Trainer.create(make_run(tmp_path / "b", 2), progress=False)
+    first.run()
+    resumed = Trainer.resume(first.run_dir, episodes=4, progress=False)
+    assert resumed.learner.guide is not None
+    resumed.run()
+    a, r = straight.learner, resumed.learner
+    assert list(a.buffer.actions[: a.buffer.size]) == list(r.buffer.actions[: r.buffer.size])
+    for p, q in zip(a.q_online.parameters(), r.q_online.parameters()):
+        assert torch.allclose(p, q, atol=1e-6)
 
 
 def test_a_learner_does_not_import_torch_dynamo():

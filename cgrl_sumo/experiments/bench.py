@@ -183,12 +183,14 @@ def bench_render(backend: str = "sumo", scenario: str = "left", frames: int = 30
 
 
 def bench_cell(model: str = "gcn-gat-d3qn", scenario: str = "left", episodes: int = 100, eval_episodes: int = 200,
-               seed: int = 0, settings: dict | None = None) -> dict:
+               seed: int = 0, settings: dict | None = None, env_steps: int = 2000) -> dict:
     """Where one sweep cell's time goes, on a short cell: seconds in start-up (config, learner,
     the SUMO start), env stepping, action selection, learner updates (replay sampling
     included) and the rest of the training loop, then evaluation's env stepping and greedy
     forwards. The cell runs in a temporary folder; the timers wrap the env's ``step`` and the
-    learner's ``act``/``update`` for this call only. ``settings``: config fields (``learner.lr``)."""
+    learner's ``act``/``update`` for this call only. ``settings``: config fields (``learner.lr``).
+    Then :func:`bench_env` for ``env_steps`` decisions (0 skips it) in the same process, so
+    the training rate can be read as a fraction of the env's own (not in ``total_s``)."""
     import tempfile
     from contextlib import ExitStack
     from pathlib import Path
@@ -258,8 +260,12 @@ def bench_cell(model: str = "gcn-gat-d3qn", scenario: str = "left", episodes: in
             undo_step()
         seconds["env_step"] = env_before
         seconds["eval_other"] = eval_wall - seconds["eval_env_step"] - seconds["eval_forward"]
-    return {"model": model, "scenario": scenario, "episodes": episodes, "eval_episodes": eval_episodes,
-            "torch_threads": torch.get_num_threads(), "seconds": seconds, "counts": counts,
-            "total_s": sum(seconds.values()),
-            "ms_per_update": 1e3 * seconds["update"] / max(1, counts["updates"]),
-            "train_decisions_per_s": counts["decisions"] / train_wall}
+    result = {"model": model, "scenario": scenario, "episodes": episodes, "eval_episodes": eval_episodes,
+              "torch_threads": torch.get_num_threads(), "seconds": seconds, "counts": counts,
+              "total_s": sum(seconds.values()),
+              "ms_per_update": 1e3 * seconds["update"] / max(1, counts["updates"]),
+              "train_decisions_per_s": counts["decisions"] / train_wall}
+    if env_steps:
+        env = bench_env(scenario=scenario, steps=env_steps, seed=seed)["env_steps_per_s"]
+        result |= {"env_steps_per_s": env, "train_over_env": result["train_decisions_per_s"] / env}
+    return result

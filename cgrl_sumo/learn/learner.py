@@ -8,6 +8,7 @@ changes the maths.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -287,9 +288,14 @@ class DQNLearner:
     """Online and target Q-networks, Adam, and the update of paper eq. 15-17."""
 
     def __init__(self, model: ModelConfig, learner: LearnerConfig, causal: CausalConfig, rows: int, seed: int = 0,
-                 n_features: int = 7):
+                 n_features: int = 7, guide: Callable[[dict, np.random.Generator], int] | None = None):
+        """``guide``: the policy that picks learner.guide of the exploratory actions (the
+        Trainer's `gap` rule on the run's scenario); needed when learner.guide > 0."""
         torch.manual_seed(seed)
+        if learner.guide > 0 and guide is None:
+            raise ValueError("learner.guide > 0 needs a guide policy")
         self.config, self.causal_config = learner, causal
+        self.guide = guide if learner.guide > 0 else None
         self.q_online = QNetwork(model, causal, in_features=n_features)
         self.q_target = QNetwork(model, causal, in_features=n_features)
         self.q_target.load_state_dict(self.q_online.state_dict())
@@ -335,8 +341,11 @@ class DQNLearner:
         return self.q_online.greedy_action(obs)
 
     def act(self, obs: dict) -> int:
-        """epsilon-greedy on the online network."""
+        """epsilon-greedy on the online network; under learner.guide an exploratory action is
+        the guide's with that probability, else uniform (no extra draw without a guide)."""
         if self.rng.random() < self.epsilon():
+            if self.guide is not None and self.rng.random() < self.config.guide:
+                return int(self.guide(obs, self.rng))
             return int(self.rng.integers(3))
         return self.greedy(obs)
 

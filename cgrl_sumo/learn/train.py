@@ -64,8 +64,13 @@ class Trainer:
         torch.set_num_threads(config.run.torch_threads)
         from cgrl_sumo.mdp.graph import feature_names
 
+        guide = None
+        if config.learner.guide > 0:  # guided exploration: the gap rule on the run's own observation and map
+            from cgrl_sumo.mdp.policies import GapAcceptance
+
+            guide = GapAcceptance(self.scenario, horizon=config.learner.guide_horizon, safe_distance=config.learner.guide_distance)
         self.learner = DQNLearner(config.model, config.learner, config.causal, self.scenario.graph.rows, seed=config.run.seed,
-                                  n_features=len(feature_names(self.scenario.graph)))
+                                  n_features=len(feature_names(self.scenario.graph)), guide=guide)
         self.episode = 0  # completed episodes
         self.wall_time = 0.0  # [s] training time over every attempt (kept in the checkpoint)
         self.lock: FolderLock | None = None  # held from create/resume to the end of run()
