@@ -175,8 +175,9 @@ def cmd_bench(args) -> int:
             print(f"cell {model} on {args.scenario}: {args.episodes} training + {args.eval_episodes} held-out episodes, "
                   f"{result['total_s']:.1f} s ({result['train_decisions_per_s']:.0f} training decisions/s, "
                   f"{result['ms_per_update']:.2f} ms per update)")
-            print(f"  training ran at {100 * result['train_over_env']:.0f} % of the env's {result['env_steps_per_s']:.0f} "
-                  f"random-policy decisions/s (bench env, {args.steps} steps, measured after the cell in this process)")
+            if "train_over_env" in result:  # --steps 0 skips bench env
+                print(f"  training ran at {100 * result['train_over_env']:.0f} % of the env's {result['env_steps_per_s']:.0f} "
+                      f"random-policy decisions/s (bench env, {args.steps} steps, measured after the cell in this process)")
             for key, label in (("startup", "start-up"), ("env_step", f"env steps ({n['decisions']})"), ("act", "action selection"),
                                ("update", f"updates ({n['updates']})"), ("train_other", "training loop, rest"),
                                ("eval_env_step", f"evaluation env steps ({n['eval_decisions']})"),
