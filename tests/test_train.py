@@ -408,6 +408,11 @@ def test_guided_exploration_takes_the_gap_rules_actions_and_resumes(tmp_path):
     mixed.run()
     b = mixed.learner.buffer
     assert any(rule({"features": b.features[i]}, rng) != b.actions[i] for i in range(b.size))
+    draws, expected = np.random.default_rng(mixed.config.run.seed), []  # the learner's own draws, replayed
+    for i in range(b.size):
+        assert draws.random() < 1.0  # epsilon 1: every action is exploratory
+        expected.append(rule({"features": b.features[i]}, rng) if draws.random() < 0.5 else int(draws.integers(3)))
+    assert expected == list(b.actions[: b.size])  # each action the guide's exactly when its draw says so
 
     guided = {"learner.guide": 0.5, "learner.learning_starts": 8, "learner.batch_size": 8}
     make_run = lambda path, episodes: make_train_config("gcn-d3qn", {"episodes": episodes, "out": str(path), "scenario": "left",
