@@ -402,6 +402,15 @@ class LearnerConfig:
     guide: float = 0.0
     guide_distance: float = 3.0
     guide_horizon: float = 4.0
+    # Periodic resets (0 disables): every reset_every env steps the online Q-network (CGRL's
+    # VGAE with it) starts again from a fresh initialisation and Adam from zero moments; the
+    # replay buffer and the target network are kept, so the fresh network relearns from all
+    # the data so far, bootstrapping on the old target until the next sync. Resets are what
+    # let a higher replay ratio (gradient_steps) pay instead of overfitting the first
+    # episodes (the primacy bias: Nikishin et al. 2022; D'Oro et al. 2023). A 1000-episode
+    # run is about 9000 env steps: reset_every 3000 resets twice and leaves the last third
+    # for the network the run ends with.
+    reset_every: int = 0
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
@@ -414,6 +423,7 @@ class LearnerConfig:
             _require(getattr(self, name) >= 1, name, "must be >= 1")
         _require(self.learning_starts >= 0, "learning_starts", "must be >= 0")
         _require(self.lr_decay_steps >= 0, "lr_decay_steps", "must be >= 0 (0: a constant lr)")
+        _require(self.reset_every >= 0, "reset_every", "must be >= 0 (0: no resets) [env steps]")
         _non_negative(self, "lr_final")
         _require(0.0 < self.tau <= 1.0, "tau", f"must be in (0, 1], got {self.tau}")
         _require(self.collision_penalty <= 0.0, "collision_penalty", f"must be <= 0 (a penalty), got {self.collision_penalty}")

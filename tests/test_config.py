@@ -50,6 +50,7 @@ def test_nested_partial_overrides_keep_every_other_default():
     ({"model.readout": "max"}, r"model\.readout: must be one of"),
     ({"learner.guide": 1.5}, r"learner\.guide: must be in \[0, 1\]"),
     ({"learner.guide_horizon": 0}, r"learner\.guide_horizon: must be > 0"),
+    ({"learner.reset_every": -1}, r"learner\.reset_every: must be >= 0"),
 ])
 def test_learner_options_name_the_field(setting, message):
     with pytest.raises(ConfigError, match=message):

@@ -1,5 +1,8 @@
 """The DQN learner: targets, dueling head, target sync, checkpoints, and that it can fit."""
 
+import copy
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -190,6 +193,52 @@ def test_soft_target_sync():
     with torch.no_grad():
         torch.testing.assert_close(learner.q_target(batch.features, batch.adjacency, sample=False),
                                    fresh(batch.features, batch.adjacency, sample=False))
+
+
+@pytest.mark.parametrize("model", ["gcn-gat-d3qn", "cgrl"])
+def test_periodic_reset_restarts_the_online_network_and_adam_and_keeps_the_rest(model):
+    """learner.reset_every: at each multiple of it (env steps) the online network holds a
+    fresh initialisation (the next draw of torch's generator, as a new network's), Adam's
+    moments restart, the target and the buffer are kept; the fused forward then computes the
+    fresh network's Q; a checkpoint taken between resets resumes to the same bits."""
+    preset = make_train_config(model, {}).model
+    config = LearnerConfig(learning_starts=4, batch_size=4, target_update=1000, reset_every=6, lr=1e-2, n_step=1)
+    learner = DQNLearner(preset, config, CausalConfig(), N)
+    rng = np.random.default_rng(0)
+    weights = lambda net: torch.cat([p.detach().reshape(-1) for p in net.parameters()]).clone()
+    steps = [(graph(4, rng), int(rng.integers(3)), float(rng.normal()), graph(4, rng)) for _ in range(14)]
+    for obs, action, reward, next_obs in steps[:5]:
+        learner.observe(obs, action, reward, next_obs, False, False)
+    trained, target, adam = weights(learner.q_online), weights(learner.q_target), learner.optimizer.state_dict()
+    assert adam["state"] and not torch.equal(trained, target)  # updates ran before the reset
+    generator = torch.get_rng_state()
+    learner.observe(*steps[5], False, False)  # env step 6: the reset, then the update due at that step
+    torch.set_rng_state(generator)
+    fresh = QNetwork(preset, CausalConfig())  # the draw the reset made
+    assert torch.equal(weights(learner.q_target), target)
+    assert learner.buffer.size == 6
+    assert float(learner.optimizer.state_dict()["state"][0]["step"]) == 1.0  # Adam restarted: one step since
+    # the step after the reset moved the fresh weights by one Adam step of lr, not the old ones
+    moved = weights(learner.q_online) - weights(fresh)
+    assert float(moved.abs().max()) <= 1.0001e-2 and not torch.equal(weights(learner.q_online), trained)
+    unfused = QNetwork(preset, CausalConfig())
+    unfused.load_state_dict(learner.q_online.state_dict())
+    batch = learner.buffer.sample(4, np.random.default_rng(3))
+    with torch.no_grad():  # the fused cache follows the in-place reset
+        torch.testing.assert_close(learner.q_online(batch.features, batch.adjacency, sample=False),
+                                   unfused(batch.features, batch.adjacency, sample=False))
+    state = copy.deepcopy(learner.state_dict())  # a checkpoint, with torch's generator: the one the next reset draws from
+    through = [learner.observe(*step, False, False) for step in steps[6:]]  # through the next reset, at env step 12
+    resumed = DQNLearner(preset, config, CausalConfig(), N)
+    resumed.load_state_dict(state)
+    assert [resumed.observe(*step, False, False) for step in steps[6:]] == through
+    assert torch.equal(weights(learner.q_online), weights(resumed.q_online))
+    off = DQNLearner(preset, replace(config, reset_every=0), CausalConfig(), N)
+    torch.manual_seed(0)
+    off.q_online.load_state_dict(DQNLearner(preset, config, CausalConfig(), N).q_online.state_dict())
+    for step in steps[:6]:
+        off.observe(*step, False, False)
+    assert not torch.equal(weights(off.q_online), weights(fresh))  # without resets the network is not restarted
 
 
 @pytest.mark.parametrize("model", ["gcn-gat-d3qn", "cgrl"])

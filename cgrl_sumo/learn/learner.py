@@ -295,6 +295,7 @@ class DQNLearner:
         if learner.guide > 0 and guide is None:
             raise ValueError("learner.guide > 0 needs a guide policy")
         self.config, self.causal_config = learner, causal
+        self.model_config, self.n_features = model, n_features  # learner.reset_every builds fresh networks from them
         self.guide = guide if learner.guide > 0 else None
         self.q_online = QNetwork(model, causal, in_features=n_features)
         self.q_target = QNetwork(model, causal, in_features=n_features)
@@ -361,6 +362,8 @@ class DQNLearner:
             self.episode_slots.clear()
         self.env_steps += 1
         c = self.config
+        if c.reset_every and self.env_steps % c.reset_every == 0:
+            self.reset_online()
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
             return None
         if c.lr_decay_steps:
@@ -368,6 +371,18 @@ class DQNLearner:
         for _ in range(c.gradient_steps):
             stats = self.update(self._sample())
         return stats
+
+    def reset_online(self) -> None:
+        """learner.reset_every's reset: the online network takes a fresh initialisation (drawn
+        from torch's generator, as at construction) and Adam starts from zero moments. In
+        place, so the flat parameter, its views and the fused kernels' cached lists stay
+        valid; the target networks and the replay buffer are kept."""
+        fresh = QNetwork(self.model_config, self.causal_config, in_features=self.n_features)
+        self.q_online.load_state_dict(fresh.state_dict())
+        self.optimizer.state.clear()
+        if self.aux_head is not None:  # learner.aux_collision's head reads the online embedding: it starts over too
+            self.aux_head.reset_parameters()
+            self.aux_optimizer.state.clear()
 
     def _sample(self) -> ReplayBatch:
         c = self.config
