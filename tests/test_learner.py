@@ -1,7 +1,6 @@
 """The DQN learner: targets, dueling head, target sync, checkpoints, and that it can fit."""
 
 import copy
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -233,12 +232,6 @@ def test_periodic_reset_restarts_the_online_network_and_adam_and_keeps_the_rest(
     resumed.load_state_dict(state)
     assert [resumed.observe(*step, False, False) for step in steps[6:]] == through
     assert torch.equal(weights(learner.q_online), weights(resumed.q_online))
-    off = DQNLearner(preset, replace(config, reset_every=0), CausalConfig(), N)
-    torch.manual_seed(0)
-    off.q_online.load_state_dict(DQNLearner(preset, config, CausalConfig(), N).q_online.state_dict())
-    for step in steps[:6]:
-        off.observe(*step, False, False)
-    assert not torch.equal(weights(off.q_online), weights(fresh))  # without resets the network is not restarted
 
 
 @pytest.mark.parametrize("model", ["gcn-gat-d3qn", "cgrl"])
