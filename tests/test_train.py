@@ -409,8 +409,9 @@ def test_guided_exploration_takes_the_gap_rules_actions_and_resumes(tmp_path):
     b = mixed.learner.buffer
     assert any(rule({"features": b.features[i]}, rng) != b.actions[i] for i in range(b.size))
     draws, expected = np.random.default_rng(mixed.config.run.seed), []  # the learner's own draws, replayed
+    assert mixed.learner.epsilon() == 1.0  # every action exploratory: each step's first draw is the epsilon test
     for i in range(b.size):
-        assert draws.random() < 1.0  # epsilon 1: every action is exploratory
+        draws.random()  # the epsilon test's draw (always below epsilon 1)
         expected.append(rule({"features": b.features[i]}, rng) if draws.random() < 0.5 else int(draws.integers(3)))
     assert expected == list(b.actions[: b.size])  # each action the guide's exactly when its draw says so
 

@@ -7,6 +7,7 @@ changes the maths.
 
 from __future__ import annotations
 
+import functools
 from collections import deque
 from collections.abc import Callable
 from typing import NamedTuple
@@ -295,14 +296,15 @@ class DQNLearner:
         if learner.guide > 0 and guide is None:
             raise ValueError("learner.guide > 0 needs a guide policy")
         self.config, self.causal_config = learner, causal
-        self.model_config, self.n_features = model, n_features  # learner.reset_every builds fresh networks from them
+        # a fresh, randomly initialised Q-network: online, target, the averaged targets, and learner.reset_every's resets
+        self.new_network = functools.partial(QNetwork, model, causal, in_features=n_features)
         self.guide = guide if learner.guide > 0 else None
-        self.q_online = QNetwork(model, causal, in_features=n_features)
-        self.q_target = QNetwork(model, causal, in_features=n_features)
+        self.q_online = self.new_network()
+        self.q_target = self.new_network()
         self.q_target.load_state_dict(self.q_online.state_dict())
         self.q_target.eval()  # the networks' modes never flip: CGRL's sampling is an argument (sample=)
         # learner.target_average > 1: the targets of the syncs before the last, newest first
-        self.q_history = [QNetwork(model, causal, in_features=n_features).eval() for _ in range(learner.target_average - 1)]
+        self.q_history = [self.new_network().eval() for _ in range(learner.target_average - 1)]
         for net in self.q_history:
             net.load_state_dict(self.q_target.state_dict())
         self.optimizer = FlatAdam(self.q_online, lr=learner.lr)
@@ -377,8 +379,7 @@ class DQNLearner:
         from torch's generator, as at construction) and Adam starts from zero moments. In
         place, so the flat parameter, its views and the fused kernels' cached lists stay
         valid; the target networks and the replay buffer are kept."""
-        fresh = QNetwork(self.model_config, self.causal_config, in_features=self.n_features)
-        self.q_online.load_state_dict(fresh.state_dict())
+        self.q_online.load_state_dict(self.new_network().state_dict())
         self.optimizer.state.clear()
         if self.aux_head is not None:  # learner.aux_collision's head reads the online embedding: it starts over too
             self.aux_head.reset_parameters()
