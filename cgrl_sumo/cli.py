@@ -65,86 +65,42 @@ def cmd_build_net(args) -> int:
     return 0
 
 
-def _metrics_table(summary: dict) -> str:
-    rows = [
-        ("episodes", f"{summary['episodes']}"),
-        ("collision rate", f"{summary['collision_pct']:.1f} % +- {summary['collision_pct_ci95']:.1f}"),
-        ("arrival rate", f"{summary['arrival_pct']:.1f} % +- {summary['arrival_pct_ci95']:.1f}"),
-        ("mean return", f"{summary['avg_reward']:.3f} +- {summary['avg_reward_ci95']:.3f}"),
-        ("mean ego speed", f"{summary['avg_speed']:.2f} m/s"),
-        ("mean length", f"{summary['avg_length']:.2f} decisions"),
-        ("crossing time", f"{summary['crossing_time']:.2f} s"),
-        ("env steps/s", f"{summary['steps_per_s']:.0f}"),
-    ]
-    return "\n".join(f"{name:>16}  {value}" for name, value in rows)
-
-
 def cmd_simulate(args) -> int:
-    from cgrl_sumo.mdp.simulate import simulate_policy
-
     overrides = _overrides(args)
     if args.demand_sweep:
-        return _demand_sweep(args, overrides)
+        from cgrl_sumo.experiments.calibration import format_demand_rows, run_demand_sweep
+
+        rows = run_demand_sweep(args.tasks or [args.scenario], args.demand_sweep, args.policies, args.episodes, args.seed,
+                                args.backend, overrides, heldout=args.heldout, progress=not args.json, figure=args.figure,
+                                calibrated=args.calibrated)
+        if args.json:
+            _print_json(rows)
+        else:
+            print(format_demand_rows(rows))
+            if args.figure:
+                print(f"wrote {args.figure}")
+        return 0
+    from cgrl_sumo.mdp.simulate import format_summary, simulate_policy
+
     summary = simulate_policy(args.scenario, args.policy, args.episodes, args.seed, args.backend, overrides,
                               heldout=args.heldout, gui=args.gui)
     if args.json:
         _print_json(summary | {"policy": args.policy, "backend": args.backend})
     else:
         print(f"{args.policy} policy on {args.scenario} ({args.backend})")
-        print(_metrics_table(summary))
-    return 0
-
-
-def _demand_sweep(args, overrides: dict) -> int:
-    """``simulate --demand-sweep``: the policies at each main-road rate, a row each."""
-    from cgrl_sumo.experiments.calibration import demand_sweep, plot_demand
-    from cgrl_sumo.sim.scenario import load_scenario
-
-
-    for scenario in args.tasks or [args.scenario]:
-        load_scenario(scenario).with_overrides(**overrides)  # bad input fails before any run
-    if args.backend != "sumo" and "sumo" in args.policies:
-        raise InputError(f"--policies sumo: SUMO's own driver runs on --backend sumo only, not {args.backend!r}")
-    if args.figure and not args.figure.endswith(".png"):
-        raise InputError(f"--figure {args.figure}: must be a .png path")
-    rows = []
-    for scenario in args.tasks or [args.scenario]:
-        rows += demand_sweep(scenario, args.demand_sweep, args.policies, args.episodes, args.seed, args.backend,
-                             overrides, heldout=args.heldout, progress=not args.json)
-    if args.figure:
-        plot_demand(rows, args.figure, calibrated=args.calibrated)
-    if args.json:
-        _print_json(rows)
-    else:
-        for row in rows:
-            print(f"main_rate {row['main_rate']:.3f} minor_rate {row['minor_rate']:.3f}  {row['policy']:>8}: "
-                  f"C.R. {row['collision_pct']:5.1f} %  arrival {row['arrival_pct']:5.1f} %  A.R. {row['avg_reward']:.2f}")
-        if args.figure:
-            print(f"wrote {args.figure}")
+        print(format_summary(summary))
     return 0
 
 
 def cmd_compare(args) -> int:
-    import pandas as pd
+    from cgrl_sumo.mdp.simulate import compare_backends, format_comparison
 
-    from cgrl_sumo.mdp.simulate import simulate_policy
-
-    keys = ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "avg_length", "episodes", "crossing_time", "steps_per_s")
-    results = {}
-    for backend in ("sumo", "highway"):
-        summary = simulate_policy(args.scenario, args.policy, args.episodes, args.seed, backend, _overrides(args))
-        results[backend] = {k: summary[k] for k in keys}
-    ratio = results["sumo"]["steps_per_s"] / results["highway"]["steps_per_s"]
+    results = compare_backends(args.scenario, args.policy, args.episodes, args.seed, _overrides(args))
     if args.json:
-        _print_json(results | {"speed_ratio": ratio})
-        return 0
-    table = pd.DataFrame(results).rename(index={
-        "collision_pct": "collision rate [%]", "arrival_pct": "arrival rate [%]", "avg_reward": "mean return",
-        "avg_speed": "mean ego speed [m/s]", "avg_length": "mean length [decisions]", "crossing_time": "crossing time [s]",
-        "steps_per_s": "env steps/s"})
-    print(f"{args.policy} policy on {args.scenario}, {args.episodes} episodes, same seeds on both backends")
-    print(table.to_string(float_format=lambda v: f"{v:.3f}"))
-    print(f"SUMO / highway-env steps per second: {ratio:.1f}x")
+        _print_json(results)
+    else:
+        print(f"{args.policy} policy on {args.scenario}, {args.episodes} episodes, same seeds on both backends")
+        print(format_comparison(results))
     return 0
 
 
@@ -152,60 +108,26 @@ def cmd_bench(args) -> int:
     from cgrl_sumo.experiments import bench
 
     if args.what == "env":
-        result = bench.bench_env(backend=args.backend, scenario=args.scenario, steps=args.steps, seed=args.seed,
-                                 overrides=_overrides(args))
-        if args.json:
-            _print_json(result)
-        else:
-            print(
-                f"env: {result['env_steps_per_s']:.0f} decision steps/s over {result['decision_steps']} steps; "
-                f"raw {'SUMO' if args.backend == 'sumo' else args.backend}: {result['raw_sim_steps_per_s']:.0f} sim steps/s "
-                f"({result['raw_decision_steps_per_s']:.0f} decisions/s, {result['sim_steps_per_decision']} sim steps each); "
-                f"env cost / raw cost = {result['env_over_raw']:.2f}; a reset {result['reset_ms']:.1f} ms"
-            )
-        return 0
-    if args.what == "cell":
-        for model in args.models or ["gcn-gat-d3qn"]:
-            result = bench.bench_cell(model=model, scenario=args.scenario, episodes=args.episodes, eval_episodes=args.eval_episodes,
-                                      seed=args.seed, env_steps=args.steps)
-            if args.json:
-                _print_json(result)
-                continue
-            s, n = result["seconds"], result["counts"]
-            print(f"cell {model} on {args.scenario}: {args.episodes} training + {args.eval_episodes} held-out episodes, "
-                  f"{result['total_s']:.1f} s ({result['train_decisions_per_s']:.0f} training decisions/s, "
-                  f"{result['ms_per_update']:.2f} ms per update)")
-            if "train_over_env" in result:  # --steps 0 skips bench env
-                print(f"  training ran at {100 * result['train_over_env']:.0f} % of the env's {result['env_steps_per_s']:.0f} "
-                      f"random-policy decisions/s (bench env, {args.steps} steps, measured after the cell in this process)")
-            for key, label in (("startup", "start-up"), ("env_step", f"env steps ({n['decisions']})"), ("act", "action selection"),
-                               ("update", f"updates ({n['updates']})"), ("train_other", "training loop, rest"),
-                               ("eval_env_step", f"evaluation env steps ({n['eval_decisions']})"),
-                               ("eval_forward", "evaluation greedy forwards"), ("eval_other", "evaluation, rest")):
-                print(f"  {label:>34}  {s[key]:7.2f} s  {100 * s[key] / result['total_s']:5.1f} %")
-        return 0
-    if args.what == "render":
-        result = bench.bench_render(backend=args.backend, scenario=args.scenario, frames=args.steps // 5, seed=args.seed)
-        if args.json:
-            _print_json(result)
-        else:
-            print(f"render: {result['render_fps']:.0f} frames/s of {tuple(result['frame_shape'])}; env "
-                  f"{result['env_steps_per_s_render_none']:.0f} decision steps/s with render_mode=None, "
-                  f"{result['env_steps_per_s_rgb_array']:.0f} with rgb_array (frames not drawn)")
-        return 0
-    result = bench.bench_learner(models=args.models, batch_size=args.batch_size, repeats=args.repeats, pyg=not args.no_pyg,
-                                 threads=args.threads, backend=args.backend, scenario=args.scenario, saturated=args.saturated,
-                                 overrides=_overrides(args))
-    if args.json:
-        _print_json(result)
+        results = [bench.bench_env(backend=args.backend, scenario=args.scenario, steps=args.steps, seed=args.seed,
+                                   overrides=_overrides(args))]
+        text = [bench.format_env(results[0])]
+    elif args.what == "cell":
+        results = [bench.bench_cell(model=model, scenario=args.scenario, episodes=args.episodes, eval_episodes=args.eval_episodes,
+                                    seed=args.seed, env_steps=args.steps) for model in args.models or ["gcn-gat-d3qn"]]
+        text = [bench.format_cell(result, args.steps) for result in results]
+    elif args.what == "render":
+        results = [bench.bench_render(backend=args.backend, scenario=args.scenario, frames=args.steps // 5, seed=args.seed)]
+        text = [bench.format_render(results[0])]
+    elif args.what == "soak":
+        results = [bench.soak(backend=args.backend, scenario=args.scenario, resets=args.resets, every=max(1, args.resets // 5))]
+        text = [bench.format_soak(results[0])]
     else:
-        print(f"learner update, batch {result['batch_size']}, {result['torch_threads']} torch thread(s), graphs of "
-              f"{result['graphs']}: {result['rows']} rows, {result['present_mean']:.1f} present on average "
-              f"(at most {result['present_max']}):")
-        for model, ms in result["update_ms"].items():
-            pyg = result["pyg_update_ms"].get(model)
-            extra = f"   PyG sparse {pyg:7.2f} ms  (x{pyg / ms:.1f})" if pyg else ""
-            print(f"  {model:>16}  {ms:7.2f} ms{extra}")
+        results = [bench.bench_learner(models=args.models, batch_size=args.batch_size, repeats=args.repeats, pyg=not args.no_pyg,
+                                       threads=args.threads, backend=args.backend, scenario=args.scenario,
+                                       saturated=args.saturated, overrides=_overrides(args))]
+        text = [bench.format_learner(results[0])]
+    for result, lines in zip(results, text):
+        _print_json(result) if args.json else print(lines)
     return 0
 
 
@@ -245,52 +167,60 @@ def cmd_sweep(args) -> int:
         episodes=args.episodes, eval_episodes=args.eval_episodes, preset=args.preset, settings=tuple(args.set),
         references=not args.no_references, checkpoint_every=args.checkpoint_every,
     )
-    settings, scenario_overrides = split_settings(list(spec.settings), train=True)  # bad --set fails before Ray starts
-    from cgrl_sumo.learn.runs import make_train_config
-    from cgrl_sumo.sim.scenario import load_scenario
-
-    for task in spec.tasks:
-        load_scenario(task).with_overrides(**scenario_overrides)
-    make_train_config(spec.models[0], {"preset": spec.preset}, settings)
     out = run_sweep(spec, args.out, address=args.address, workers=args.workers, progress=not args.no_progress,
                     results_from=args.results_from)
     print((out / "table3.md").read_text())
     return 0
 
 
+def cmd_sweep_compare(args) -> int:
+    from pathlib import Path
+
+    from cgrl_sumo.experiments.tables import compare_table
+    from cgrl_sumo.files import write_text
+
+    text = compare_table(Path(args.a), Path(args.b), tuple(args.names))
+    if args.out:
+        write_text(Path(args.out), text)
+    print(text, end="")
+    return 0
+
+
+def cmd_table(args) -> int:
+    from pathlib import Path
+
+    from cgrl_sumo.experiments.tables import paired_table, parse_source, summary_table
+    from cgrl_sumo.files import write_text
+
+    sources = [parse_source(text) for text in args.sources]
+    text = summary_table(sources) + (f"\n{paired_table(sources, args.paired)}" if args.paired else "")
+    if args.out:
+        write_text(Path(args.out), text)
+    print(text, end="")
+    return 0
+
+
 def cmd_evaluate(args) -> int:
-    from cgrl_sumo.config import split_settings
-    from cgrl_sumo.learn.evaluate import evaluate
+    from cgrl_sumo.learn.evaluate import evaluate, format_report
 
     _, overrides = split_settings(args.set)
     report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress,
                       workers=args.workers, scenario=args.scenario, overrides=overrides)
-    if args.json:
-        _print_json(report)
-    else:
-        changed = "".join(f", {k}={v}" for k, v in report["overrides"].items())
-        print(f"{report['model']} on {report['scenario']}{changed} ({report['backend']}), {report['episodes']} episodes:")
-        print(f"  C.R. {report['collision_pct']:.2f} % +- {report['collision_pct_ci95']:.2f}")
-        print(f"  arrival {report['arrival_pct']:.2f} % +- {report['arrival_pct_ci95']:.2f}")
-        print(f"  A.R. {report['avg_reward']:.3f} +- {report['avg_reward_ci95']:.3f}")
-        print(f"  A.V. {report['avg_speed']:.3f} +- {report['avg_speed_ci95']:.3f} m/s")
-        print(f"  saved to {report['saved_to']}")
+    _print_json(report) if args.json else print(format_report(report))
     return 0
 
 
 def cmd_plot(args) -> int:
     from pathlib import Path
 
-    from cgrl_sumo.experiments.plot import plot_runs
+    from cgrl_sumo.experiments.plot import plot_runs, plot_sweep
 
     first = Path(args.run_dirs[0])
     out = Path(args.out) if args.out else first / "curves.png"
     if (first / "sweep.json").is_file():  # a sweep folder: the paper's Fig. 3
-        from cgrl_sumo.experiments.plot import plot_sweep
-
         print(f"wrote {plot_sweep(first, out, window=args.window)}")
-        return 0
-    print(f"wrote {plot_runs([Path(d) for d in args.run_dirs], out, window=args.window)}")
+    else:
+        print(f"wrote {plot_runs([Path(d) for d in args.run_dirs], out, window=args.window)}")
     return 0
 
 
@@ -298,15 +228,7 @@ def cmd_frontier(args) -> int:
     from pathlib import Path
 
     from cgrl_sumo.experiments.frontier import frontier
-    from cgrl_sumo.sim.backends import check_backend
 
-    check_backend(args.backend, "--backend")
-    if args.workers < 1 or args.episodes < 1:
-        raise InputError("--workers/--episodes: must be >= 1")
-    for task in args.tasks:
-        from cgrl_sumo.sim.scenario import resolve_path
-
-        resolve_path(task)
     for figure in frontier(args.sweeps, Path(args.out), args.tasks, args.episodes, Path(args.cache) if args.cache else None,
                            args.workers, args.backend, tuple(args.distances), tuple(args.horizons), progress=not args.no_progress,
                            route=args.route_rule):
@@ -319,8 +241,6 @@ def cmd_budget(args) -> int:
 
     from cgrl_sumo.experiments.budget import budget
 
-    if args.workers < 1 or args.episodes < 1:
-        raise InputError("--workers/--episodes: must be >= 1")
     figure = budget(args.runs, Path(args.out), args.episodes, args.workers, progress=not args.no_progress,
                     tasks=args.tasks, models=args.models)
     print(f"wrote {figure} and {figure.with_suffix('.md')}")
@@ -329,108 +249,31 @@ def cmd_budget(args) -> int:
 
 def cmd_inspect(args) -> int:
     if args.relevance:
-        return _relevance(args)
+        from cgrl_sumo.experiments.relevance import format_report, inspect_relevance, public
+
+        report, out = inspect_relevance(args.run_dir, episodes=args.episodes, seed=args.seed, out=args.out)
+        if args.json:
+            _print_json(public(report))
+        else:
+            print(format_report(report))
+            print(f"wrote {out} and {out.with_suffix('.json')}")
+        return 0
     from cgrl_sumo.experiments.inspect import inspect_state
 
     print(f"wrote {inspect_state(args.run_dir, args.episode_seed, args.step, args.out)}")
     return 0
 
 
-def _relevance(args) -> int:
-    """``inspect --relevance``: AUCs of the run's A_c and attention against SUMO's relevant HVs."""
-    from pathlib import Path
+def cmd_render(args) -> int:
+    """One episode as frames: a scripted policy on a scenario, or a run's greedy policy."""
+    from cgrl_sumo.experiments.render import render_episode
 
-    from cgrl_sumo.experiments.relevance import plot_roc, public, relevance, write_report
-
-    report = relevance(Path(args.run_dir), episodes=args.episodes, seed=args.seed)
-    out = Path(args.out) if args.out else Path(args.run_dir) / "relevance.png"
-    if out.suffix != ".png":
-        raise InputError(f"--out {out}: must be a .png path (the JSON goes beside it)")
-    plot_roc(report, out)
-    write_report(report, out.with_suffix(".json"))
-    if args.json:
-        _print_json(public(report))
-    else:
-        print(f"{report['model']}: {report['hv_rows']} HV rows over {report['episodes']} episodes, "
-              f"{report['relevant_rows']} relevant (SUMO), {report['relevant_adjacent_pct']:.1f} % of them adjacent to the ego")
-        for name, auc in report["auc"].items():
-            print(f"  AUC {name:>16}: {auc:.3f} (adjacent rows only: {report['auc_adjacent'][name]:.3f})")
-        if "a_c_mean" in report:
-            print(f"  A_c over present edges: mean {report['a_c_mean']:.3f}, std {report['a_c_std']:.3f}")
-        if "a_c_ego" in report:
-            ego = report["a_c_ego"]
-            print(f"  A_c on the ego's {ego['edges']} edges ({ego['relevant_pct']:.1f} % relevant): relevant {ego['relevant_mean']:.3f}, "
-                  f"other {ego['other_mean']:.3f}, std {ego['std']:.3f} (the labels' {ego['label_std']:.3f})")
-        print(f"wrote {out} and {out.with_suffix('.json')}")
+    print(render_episode(args.out, run=args.run, policy=args.policy, scenario=args.scenario, backend=args.backend,
+                         episode_seed=args.episode_seed, overrides=_overrides(args)))
     return 0
 
 
 # --------------------------------------------------------------------------- parser
-
-
-def _render_source(args):
-    """What ``render`` plays: (scenario, backend, policy, label, edge_weights or None, env
-    options), from a run folder (its greedy policy on the observation it was evaluated on:
-    an oracle run's privileged edges, drawn; CGRL's A_c row drawn) or a named policy on a
-    scenario."""
-    from pathlib import Path
-
-    if not args.run:
-        from cgrl_sumo.mdp.policies import make_policy
-        from cgrl_sumo.sim.scenario import load_scenario
-
-        name = args.policy or "constant"
-        scenario = load_scenario(args.scenario).with_overrides(**_overrides(args))
-        backend = args.backend or "sumo"
-        return scenario, backend, make_policy(name, scenario, backend), f"{name} on {args.scenario}", None, {}
-    import torch
-
-    from cgrl_sumo.learn.evaluate import greedy_policy, load_policy
-    from cgrl_sumo.learn.nn.layers import as_batch
-    from cgrl_sumo.learn.runs import privileged_env, run_scenario
-
-    if args.policy:
-        raise InputError("--policy: give a run folder or --policy, not both")
-    loaded = load_policy(Path(args.run))
-    q = loaded.q
-    edge_weights = None
-    if q.vgae is not None:  # draw CGRL's A_c row of the ego
-        def edge_weights(obs):
-            with torch.inference_mode():
-                return q.forward_with_causal(*as_batch(obs)).causal.causal_adjacency[0, 0].numpy()
-    scenario = run_scenario(loaded.saved).with_overrides(**_overrides(args))
-    backend = args.backend or loaded.config.run.backend
-    options = privileged_env(loaded.config, training=False)  # the oracle's edges: its policy reads them, the frames draw them
-    if options["oracle_edges"] and backend != "sumo":
-        raise InputError(f"--backend {backend}: {Path(args.run).name} uses causal.mask=oracle, SUMO's relevance (sumo backend only)")
-    return scenario, backend, greedy_policy(q), f"{Path(args.run).name} (greedy)", edge_weights, options
-
-
-def cmd_render(args) -> int:
-    """One episode as frames: a scripted policy on a scenario, or a run's greedy policy."""
-    from pathlib import Path
-
-    import numpy as np
-
-    from cgrl_sumo.mdp.env import make_env
-    from cgrl_sumo.mdp.render import record_episode, write_animation
-
-    out = Path(args.out)
-    if out.suffix.lower() not in (".gif", ".png", ".mp4"):
-        raise InputError(f"--out {args.out}: must end in .gif, .png (the last frame) or .mp4")
-    if not out.parent.is_dir():
-        raise InputError(f"--out {args.out}: folder {out.parent} does not exist")
-    scenario, backend, policy, label, edge_weights, options = _render_source(args)
-    env = make_env(backend=backend, scenario=scenario, render_mode="rgb_array",
-                   ego_driver="sumo" if (not args.run and args.policy == "sumo") else "agent", **options)
-    try:
-        frames, info = record_episode(env, policy, args.episode_seed, np.random.default_rng(args.episode_seed), edge_weights)
-    finally:
-        env.close()
-    write_animation(frames, out)
-    outcome = "collision" if info.get("crashed") else "arrived" if info.get("arrived") else "time out"
-    print(f"{label}, episode seed {args.episode_seed}: {len(frames)} frames, {outcome}; wrote {out}")
-    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -451,6 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_frontier(sub)
     _add_budget(sub)
     _add_inspect(sub)
+    _add_table(sub)
     return parser
 
 
@@ -509,8 +353,9 @@ def _add_compare(sub) -> None:
 
 def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: 'env' (decision steps/s vs raw SUMO), 'learner' (update ms per model), "
-                                     "'render' (frames/s), 'cell' (where a sweep cell's seconds go)")
-    p.add_argument("what", choices=["env", "learner", "render", "cell"])
+                                     "'render' (frames/s), 'cell' (where a sweep cell's seconds go), 'soak' (many resets: "
+                                     "memory, files)")
+    p.add_argument("what", choices=["env", "learner", "render", "cell", "soak"])
     _scenario_args(p)
     p.add_argument("--steps", type=int, default=2000, help="env, and bench env after a cell: decision steps to time (default 2000)")
     p.add_argument("--seed", type=int, default=0)
@@ -524,6 +369,7 @@ def _add_bench(sub) -> None:
                    help="learner: synthetic graphs of 8-15 present vehicles (the first release's kept HVs) instead of "
                         "the task's own transitions")
     p.add_argument("--threads", type=int, default=None, help="learner: torch threads (default: the trainer's, 1)")
+    p.add_argument("--resets", type=int, default=10_000, help="soak: resets of one env (default 10000)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 
@@ -565,10 +411,28 @@ def _add_sweep(sub) -> None:
     p.add_argument("--checkpoint-every", type=int, default=grid["checkpoint_every"].default, help="episodes between a cell's checkpoints")
     p.add_argument("--no-references", action="store_true", help="skip the constant/gap/sumo reference cells")
     p.add_argument("--results-from", action="append", default=[], metavar="CSV",
-                   help="results.csv of the same grid run elsewhere (another session or machine): its cells count as "
+                   help="results.csv of the same grid run elsewhere (another machine, or an earlier run): its cells count as "
                         "finished and are not rerun; backend and episode counts are checked (repeatable)")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_sweep)
+    actions = p.add_subparsers(dest="sweep_action", metavar="[compare]")
+    c = actions.add_parser("compare", help="two runs of one grid side by side: the cells the same to the digit, the means "
+                                           "inside each other's CI")
+    c.add_argument("a", help="a sweep folder or a results CSV")
+    c.add_argument("b", help="the other")
+    c.add_argument("--names", nargs=2, default=["A", "B"], help="column names of the two (default: A B)")
+    c.add_argument("--out", default=None, help="also write the table to this markdown file")
+    c.set_defaults(func=cmd_sweep_compare)
+
+
+def _add_table(sub) -> None:
+    p = sub.add_parser("table", help="mean +- 95%% CI over seeds per label, model and task, from sweeps or results CSVs; "
+                                     "with --paired, the differences to one label paired by seed")
+    p.add_argument("sources", nargs="+", metavar="[LABEL=]PATH[:MODEL]",
+                   help="a sweep folder or results CSV, optionally labelled and cut to one model; a label given twice is one group")
+    p.add_argument("--paired", default=None, metavar="LABEL", help="also each group's C.R. and A.V. minus this label's, by seed")
+    p.add_argument("--out", default=None, help="also write the table(s) to this markdown file")
+    p.set_defaults(func=cmd_table)
 
 
 def _add_evaluate(sub) -> None:

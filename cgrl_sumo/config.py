@@ -58,6 +58,8 @@ class EnvConfig:
     def __post_init__(self) -> None:
         _positive(self, "step_length", "decision_interval", "duration")
         _non_negative(self, "warmup")
+        _require(self.decision_interval >= self.step_length, "decision_interval",
+                 f"must be at least step_length ({self.step_length} s), got {self.decision_interval}")
         ratio = self.decision_interval / self.step_length
         _require(
             abs(ratio - round(ratio)) < 1e-6,
@@ -191,9 +193,8 @@ APPROACH_PREDICTIONS = ("velocity", "route")  # GraphConfig.approach_prediction
 class GraphConfig:
     """Observation graph: node count and the edge rule (paper IV-A).
 
-    ``rule="paper"``: e_ij iff |x_i - x_j| < dx and |y_i - y_j| < dy (a box that, on a
-    north-south approach, misses most crossing traffic on the east-west road: 34 % of
-    SUMO's junction foes within 40 m were adjacent to the ego). ``rule="radius"``: e_ij iff
+    ``rule="paper"``: e_ij iff |x_i - x_j| < dx and |y_i - y_j| < dy (on a north-south
+    approach the box misses most crossing traffic on the east-west road). ``rule="radius"``: e_ij iff
     the centres are closer than ``radius``, which sees crossing traffic from every arm.
     ``rule="conflict"``: HVs among themselves as the box; the ego linked to every HV on a
     lane whose connection conflicts with the ego's path through the junction (the net's link
@@ -208,7 +209,7 @@ class GraphConfig:
     dy: float = 30.0  # [m] ... and |y_i - y_j| < dy
     radius: float = 30.0  # [m] radius rule: edge iff the distance is below it
     conflict_radius: float = 40.0  # [m] conflict rule: how far from the junction centre (or ahead of the ego) an HV is linked
-    # Observation options (issue 17; docs/RESULTS.md "Learners at the frontier" measured each):
+    # Observation options, each off in the paper's observation (docs/environment.md):
     # "absolute": x, y, vx, vy of every row in the junction's frame (the paper's); "ego": the
     # other rows relative to the ego (x_i - x_ego, ...), highway-env's Kinematics absolute=False.
     frame: str = "absolute"  # one of FRAMES
@@ -288,20 +289,20 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class CausalConfig:
-    """CGRL's causal module weights (SPEC section 7). Used only when ModelConfig.causal."""
+    """CGRL's causal module weights (docs/environment.md). Used only when ModelConfig.causal."""
 
     latent: int = 16  # L: VGAE latent width, split into z_causal | z_spurious
     causal_fraction: float = 0.5  # share of the latent that is z_causal
     vgae_hidden: int = 32  # width of the VGAE's first GCN layer
     beta: float = 1.0  # weight of the whole causal objective beside the TD loss (the paper adds it unweighted)
-    # weight of the information terms -I(Z_c; A* | Z_s) + I(Z_c; Z_s): the paper's 1 makes Z_c
-    # the same for every vehicle, so no mask can select (docs/RESULTS.md); 0 by default
+    # weight of the information terms -I(Z_c; A* | Z_s) + I(Z_c; Z_s) (paper eq. 29: 1; why the
+    # default is 0: docs/design.md)
     lambda_info: float = 0.0
     lambda_vgae: float = 1.0  # lambda_1: weight of the VGAE's negative ELBO
     lambda_sparsity: float = 0.1  # lambda_2: weight of ||A_c||_1 / ||A||_1 (a gentle push: 1.0 empties A_c); paper mask only
     alpha: float = 1.01  # order of the matrix-based Renyi entropy
-    # How A_c is decoded from Z_c (docs/RESULTS.md, "The causal mask"):
-    # - "paper": sigma(Z_c Z_c^T) * A (eq. 27). Measured to collapse to 0.5 A: Z_c Z_c^T -> 0.
+    # How A_c is decoded from Z_c (docs/design.md):
+    # - "paper": sigma(Z_c Z_c^T) * A (eq. 27).
     # - "gate": a stochastic edge gate in the manner of GSAT (Miao et al., ICML 2022): an MLP
     #   on the layer-normalised [z_c,i | z_c,j] gives p_ij, so its scale is its own and not
     #   ||Z_c||'s; training samples a relaxed Bernoulli(p_ij) (binary concrete), evaluation
@@ -312,8 +313,7 @@ class CausalConfig:
     # - "oracle": no VGAE; the ego's edges are exactly SUMO's relevant HVs (info["relevant"]),
     #   HV-HV edges as the graph rule gives them. Privileged at training AND evaluation: the
     #   upper bound of any mask, not a method. SUMO backend only.
-    # The default, "gate" with lambda_info 0, measured best (docs/RESULTS.md); the paper's
-    # CGRL is mask="paper", lambda_info=1 (runs written before this option read as that).
+    # The paper's CGRL is mask="paper", lambda_info=1 (a run whose config.json has no mask reads as that).
     mask: str = "gate"
     lambda_supervised: float = 1.0  # weight of the supervised mask's BCE to the relevance labels
     gate_prior: float = 0.7  # r: the gate's prior keep-probability (GSAT's default r = 0.7)
@@ -349,11 +349,10 @@ class LearnerConfig:
     batch_size: int = 64  # mini-batch (Table II)
     # Departures from Table II (preset "table2" restores it), for 1000 episodes of ~5-8 decisions:
     lr: float = 5e-4  # Adam learning rate (Table II: 1e-4; 5x, as only ~6000 updates happen)
-    # A linear learning-rate decay: from lr to lr_final over the first lr_decay_steps env steps,
-    # then lr_final (a 1000-episode run is about 9000 env steps); 0, the default, keeps lr.
-    # The Q-network's optimiser only: learner.aux_collision's head keeps lr.
+    # [env steps] a linear learning-rate decay from lr to lr_final over the first lr_decay_steps,
+    # then lr_final; 0 keeps lr. The Q-network's optimiser only (aux_collision's head keeps lr).
     lr_decay_steps: int = 0
-    lr_final: float = 5e-5
+    lr_final: float = 5e-5  # the learning rate at the end of the decay
     epsilon: float = 0.05  # final exploration rate (Table II: constant 0.1)
     epsilon_start: float = 1.0  # initial exploration rate, decayed linearly (Table II: 0.1, no decay)
     epsilon_decay_steps: int = 3000  # [env steps] linear decay from epsilon_start to epsilon (~half the budget)
@@ -371,9 +370,7 @@ class LearnerConfig:
     train_frequency: int = 1  # [env steps] between two updates
     gradient_steps: int = 1  # updates each time one is due (replay ratio)
     # Added to a collision step's reward in the replay only: the learner trains on r_c = -2 - 13
-    # = -15; logged and evaluated returns stay the scenario's (paper eq. 5). Table II: 0. With
-    # the bundled tasks' ego-frame map observation, -13 measured best at 3 seeds (-18, i.e.
-    # r_c -20, before it: docs/RESULTS.md "Learners at the frontier").
+    # = -15; logged and evaluated returns stay the scenario's (paper eq. 5). Table II: 0.
     collision_penalty: float = -13.0
     n_step: int = 3  # n-step TD target: r_t + ... + gamma^(n-1) r_(t+n-1) + gamma^n Q(s_(t+n)) (Table II: 1)
     max_grad_norm: float = 10.0  # gradient clipping (0 disables)
@@ -388,28 +385,21 @@ class LearnerConfig:
     # An auxiliary loss (0 disables): a linear head on the graph embedding predicts, by a
     # binary cross-entropy weighted by this, whether the transition's episode ends in a
     # collision, the agent's own outcome, known when its episode ends (as UNREAL's reward
-    # prediction, Jaderberg et al. 2017, for a sparse outcome). It shapes the encoder only;
-    # actions stay the Q-head's, and the head is not part of the policy. The update then runs
-    # on the module path (the fused kernels output Q, not the embedding).
+    # prediction, Jaderberg et al. 2017). It shapes the encoder only; actions stay the
+    # Q-head's. The update then runs on the module path (the fused kernels output Q only).
     aux_collision: float = 0.0
     # Guided exploration (0 disables): the fraction of the exploratory actions (those drawn
-    # with probability epsilon) that the `gap` rule picks, at guide_distance [m] and
-    # guide_horizon [s], instead of a uniform draw. The rule reads the agent's own
-    # observation and the map, so the guide is information the ego has; the learning stays
-    # off-policy Q-learning and the policy is the Q-network's greedy one, as before. With a
-    # guide, early training sees crossings made at speed and waits made for a reason rather
-    # than a random walk of the speed (as a guide policy's roll-ins, Uchendu et al. 2023).
+    # with probability epsilon) that the `gap` rule picks instead of a uniform draw (a guide
+    # policy's roll-ins, Uchendu et al. 2023). The rule reads the agent's own observation and
+    # the map; the learning stays off-policy Q-learning and the policy the greedy one.
     guide: float = 0.0
-    guide_distance: float = 3.0
-    guide_horizon: float = 4.0
-    # Periodic resets (0 disables): every reset_every env steps the online Q-network (CGRL's
-    # VGAE with it) starts again from a fresh initialisation and Adam from zero moments; the
-    # replay buffer and the target network are kept, so the fresh network relearns from all
-    # the data so far, bootstrapping on the old target until the next sync. Resets are what
-    # let a higher replay ratio (gradient_steps) pay instead of overfitting the first
-    # episodes (the primacy bias: Nikishin et al. 2022; D'Oro et al. 2023). A 1000-episode
-    # run is about 9000 env steps: reset_every 3000 resets twice and leaves the last third
-    # for the network the run ends with.
+    guide_distance: float = 3.0  # [m] the guiding gap rule's safe distance
+    guide_horizon: float = 4.0  # [s] the guiding gap rule's horizon
+    # [env steps] periodic resets (0 disables): every reset_every env steps the online Q-network
+    # (CGRL's VGAE with it) restarts from a fresh initialisation and Adam from zero moments;
+    # the replay buffer and the target network are kept (the primacy bias's resets, Nikishin
+    # et al. 2022), meant to go with a higher replay ratio (gradient_steps). A 1000-episode
+    # run is about 9000 env steps.
     reset_every: int = 0
 
     def __post_init__(self) -> None:
@@ -444,7 +434,7 @@ class RunConfig:
     episodes: int = 1000  # training episodes (paper: 1000)
     seed: int = 0  # master seed; env seeds and torch seeds derive from it
     checkpoint_every: int = 100  # [episodes] between checkpoints
-    torch_threads: int = 1  # small graphs run 40-70x slower on 2 threads here (README)
+    torch_threads: int = 1  # torch threads of the learner (small graphs run many times slower on 2; docs/design.md)
     out: str = "runs"  # parent folder of run folders
     # [episodes] keep the online network's weights after each of these many episodes
     # (snapshots/episode-NNNNNN.pt, ~0.1 MB each): `cgrl-sumo budget` evaluates them (budget curves)

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Four-way unsignalized intersection (SPEC section 2). Origin at the junction centre,
+<!-- Four-way unsignalized intersection (docs/environment.md). Origin at the junction centre,
      x east, y north. The outer nodes sit 30 m beyond the junction boundary so that each
      arm's drivable edge is 30 m long; `cgrl-sumo build-net` regenerates the .net.xml. -->
 <nodes>

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- The left task of the paper (SPEC section 3): the ego enters on the south (minor) arm
+<!-- The left task of the paper (docs/environment.md): the ego enters on the south (minor) arm
      and exits on w_out among IDM human-driven vehicles (at most 15). Every attribute is a field of
      the config dataclass of the same element name in cgrl_sumo/config.py (units there). -->
 <scenario task="left">
@@ -10,9 +10,9 @@
          target_speeds="0 4.5 9" speed_time_constant="0.6" max_accel="6.0" max_decel="9.0"
          length="5.0" width="2.0" clearance="20.0"/>
     <!-- IDM, paper Table I: a_max 6 m/s^2, delta 4, T 1.5 s, s0 5 m, b 5 m/s^2 -->
-    <!-- Demand (SPEC section 4, cgrl_sumo/demand.py): Poisson arrivals per arm entry, at most
+    <!-- Demand (docs/environment.md): Poisson arrivals per arm entry, at most
          hv_count HVs in the scene; the ego's own arm carries none ahead of it, so the task is
-         crossing the cross traffic, not queueing behind it. Calibrated in docs/RESULTS.md;
+         crossing the cross traffic, not queueing behind it. Calibrated in docs/studies/calibration;
          demand="keep" is the saturated stress setting of the first release. -->
     <traffic hv_count="15" demand="flow" main_rate="0.1" minor_rate="0.05" arm_rates="s_in=0" brake_in_junction="false" accel="6.0" decel="5.0" tau="1.5" min_gap="5.0" delta="4.0"
              desired_speed="8.0" speed_dev="0.0" length="5.0" width="2.0"/>

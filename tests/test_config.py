@@ -73,3 +73,11 @@ def test_run_name_comes_from_the_resolved_config():
     assert run_name(odd, scenario) == "sumo__left__gcn-double-dqn-table2__s0"
     custom = make_train_config("gat-d3qn", {}, {"learner.double": "false"})
     assert model_name(custom) == "gat-dueling-dqn"
+
+
+@pytest.mark.parametrize("interval", ["1e-9", "0.05", "0.15"])
+def test_a_decision_interval_below_or_between_steps_is_refused(interval):
+    """1e-9 s would be 0 simulator steps a decision (an episode that never ends): below one
+    step, or not a whole number of steps, is one error naming the field."""
+    with pytest.raises(ConfigError, match="decision_interval"):
+        build(EnvConfig, {"step_length": "0.1", "decision_interval": interval})

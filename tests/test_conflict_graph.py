@@ -1,4 +1,4 @@
-"""graph.rule="conflict" (issue 18): the ego linked to the HVs on lanes whose connections
+"""graph.rule="conflict": the ego linked to the HVs on lanes whose connections
 conflict with its path (the net's link foes, read once with sumolib), on the bundled net and
 on a netconvert-built T-junction, against hand counts; what an ego could compute on the road."""
 

@@ -8,7 +8,8 @@ import pytest
 import torch
 from reference_impl.learner import DQNLearner as ReferenceLearner
 
-from cgrl_sumo.learn.learner import DQNLearner, ReplayBatch
+from cgrl_sumo.learn.learner import DQNLearner
+from cgrl_sumo.learn.replay import ReplayBatch
 from cgrl_sumo.learn.runs import make_train_config
 from cgrl_sumo.mdp.policies import make_policy
 from cgrl_sumo.mdp.rollout import episode_steps
@@ -127,8 +128,8 @@ def test_a_free_run_learns_what_the_reference_learns(transitions, name):
     np.testing.assert_allclose(loss_new, loss_ref, rtol=2e-2, atol=1e-4)
     gap = (q_new - q_ref).abs().max().item()
     if gap > 2e-2:  # more than the usual drift: no more than float noise moves the reference itself?
-        # (2026-12-17, a Zen-1 machine: one-epsilon nudges of the reference's start moved its Q by
-        # up to 0.048 of 3.0 for gcn-gat-d3qn, and 0.0014 or 0.040 for gat-d3qn, by the nudge)
+        # (one-epsilon nudges of the reference's start can move its Q by a few hundredths of 3.0
+        # on some CPUs: the drift is measured, not assumed)
         noise = max((_train(ReferenceLearner, name, transitions, nudge=k)[3] - q_ref).abs().max().item() for k in range(6))
         assert gap <= 1.5 * noise, f"fast run {gap:.4f} from the reference; one-epsilon nudges of its start move it {noise:.4f}"
     top2 = q_ref.topk(2, dim=1).values

@@ -1,4 +1,4 @@
-"""The graph builder on hand-made vehicle states (SPEC section 5)."""
+"""The graph builder on hand-made vehicle states (docs/environment.md)."""
 
 import numpy as np
 import pytest

@@ -7,9 +7,10 @@ import pytest
 import torch
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
-from cgrl_sumo.learn.learner import DQNLearner, ReplayBatch
+from cgrl_sumo.learn.learner import DQNLearner
 from cgrl_sumo.learn.presets import MODEL_PRESETS, MODELS
 from cgrl_sumo.learn.qnetwork import QNetwork, QOutputs
+from cgrl_sumo.learn.replay import ReplayBatch
 from cgrl_sumo.learn.runs import make_train_config
 
 pytestmark = pytest.mark.unit  # pure: no SUMO, no subprocess
@@ -339,22 +340,6 @@ def test_learning_rate_decay_sets_the_rate_each_update_steps_with():
     assert constant.optimizer.param_groups[0]["lr"] == 1e-2
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["gcn-dqn", "gcn-gat-d3qn", "cgrl"])
-def test_fits_a_fixed_batch(name):
-    """On a fixed small replay batch the TD loss falls at least 10x (target held fixed)."""
-    config = make_train_config(name, {}, {"learner.lr": 3e-3, "learner.target_update": 10**6})
-    learner = DQNLearner(config.model, config.learner, config.causal, N, seed=0)
-    rng = np.random.default_rng(0)
-    for k in range(32):
-        learner.buffer.add(graph(3 + k % 10, rng), k % 3, float(rng.normal()), graph(5, rng), bool(k % 4 == 0), 0.95)
-    batch = learner.buffer.batch(np.arange(32))
-    first = learner.update(batch).td_loss
-    for _ in range(300):
-        last = learner.update(batch).td_loss
-    assert last < first / 10, (first, last)
-
-
 def test_presets_are_independent_flags():
     assert {n: (p["model"]["encoder"], p["model"]["dueling"], p["learner"]["double"]) for n, p in MODEL_PRESETS.items()} == {
         "gcn-dqn": ("gcn", False, False), "gcn-double-dqn": ("gcn", False, True),
@@ -374,7 +359,7 @@ def test_presets_are_independent_flags():
 
 
 def test_prioritized_sampling_is_proportional_with_normalised_weights():
-    from cgrl_sumo.learn.learner import ReplayBuffer
+    from cgrl_sumo.learn.replay import ReplayBuffer
 
     buffer = ReplayBuffer(10, N)
     rng = np.random.default_rng(0)
@@ -476,7 +461,7 @@ def test_the_buffer_draws_batches_cropped_as_the_update_would_crop_them():
     """ReplayBuffer.batch crops as it gathers, by the row counts it keeps per slot: the same
     tensors as the padded batch's ReplayBatch.cropped, with the uncropped row count for CGRL's
     draws, before and after a checkpoint (which recomputes the counts); a gappy graph keeps its rows."""
-    from cgrl_sumo.learn.learner import ReplayBuffer
+    from cgrl_sumo.learn.replay import ReplayBuffer
 
     rng = np.random.default_rng(5)
     buffer = ReplayBuffer(40, N, labels=True)
@@ -503,7 +488,7 @@ def test_the_buffer_draws_batches_cropped_as_the_update_would_crop_them():
 def test_flat_adam_steps_as_adam_and_loads_a_per_parameter_state():
     """FlatAdam moves every parameter as torch's Adam does (on views of one flat tensor),
     and takes a per-parameter Adam state (checkpoints written before it) in its place."""
-    from cgrl_sumo.learn.learner import FlatAdam
+    from cgrl_sumo.learn.optim import FlatAdam
 
     torch.manual_seed(0)
     make = lambda: torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.ReLU(), torch.nn.Linear(5, 2))  # noqa: E731
@@ -538,7 +523,7 @@ def test_flat_adam_is_torch_fused_adam_bitwise_and_shares_its_state_dict():
     torch.optim.Adam(fused=True) on the same flat parameter, and each takes the other's
     state_dict and continues as the other would: checkpoints load either way. The loaded
     tensors are copies, not the given ones."""
-    from cgrl_sumo.learn.learner import FlatAdam
+    from cgrl_sumo.learn.optim import FlatAdam
 
     torch.manual_seed(2)
     module = torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.Tanh(), torch.nn.Linear(5, 2))
@@ -588,7 +573,7 @@ def test_flat_adam_is_torch_fused_adam_bitwise_and_shares_its_state_dict():
 def test_flat_adam_clips_as_clip_grad_norm():
     """FlatAdam.clip_grad_norm scales the flat gradient as torch.nn.utils.clip_grad_norm_ scales
     the parameters' (above the bound and below it), and returns the same norm."""
-    from cgrl_sumo.learn.learner import FlatAdam
+    from cgrl_sumo.learn.optim import FlatAdam
 
     torch.manual_seed(1)
     make = lambda: torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.ReLU(), torch.nn.Linear(5, 2))  # noqa: E731

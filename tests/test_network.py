@@ -1,4 +1,4 @@
-"""The bundled net (SPEC section 2), read back with sumolib."""
+"""The bundled net (docs/environment.md), read back with sumolib."""
 
 import math
 

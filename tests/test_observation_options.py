@@ -1,4 +1,4 @@
-"""The observation's options (issue 17): the ego frame, map features from the ego's path,
+"""The observation's options: the ego frame, map features from the ego's path,
 HVs' turn intentions, on hand-made states and on both real backends."""
 
 import math

@@ -73,7 +73,7 @@ def test_gap_collides_far_less_than_constant_on_the_same_episodes(make):
 def test_sumo_driver_moves_the_ego_by_right_of_way(make):
     env = make(scenario="left", ego_driver="sumo")
     result = summarize(run_episodes(env, make_policy("sumo"), SEEDS[:40]))
-    assert result["collision_pct"] <= 2.5  # 0.1 % over 2000 episodes (docs/RESULTS.md)
+    assert result["collision_pct"] <= 2.5  # 0.1 % over 2000 episodes (docs/studies/calibration)
     assert result["arrival_pct"] >= 50
     # the actions are ignored: "decelerate" does not stop SUMO's driver on an empty junction
     env.close()

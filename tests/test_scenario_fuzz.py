@@ -12,6 +12,7 @@ from cgrl_sumo.sim.scenario import NETWORK_DIR, SCENARIO_DIR, load_scenario
 BASE = (SCENARIO_DIR / "left.xml").read_text().replace("../networks/", f"{NETWORK_DIR}/")
 ATTRIBUTE = re.compile(r'\s(\w+)="([^"]*)"')
 ELEMENT = re.compile(r"<(env|ego|traffic|reward|graph|net)\b[^>]*/>", re.S)
+FIELD = re.compile(r"<\w+>|malformed XML")
 GARBAGE = ["", "nan", "inf", "-1", "1e309", "0", "abc", "1 2 3", "&amp;", "\u00e9", "99999999999999999999", "-0.0", " "]
 
 
@@ -60,7 +61,8 @@ def test_three_hundred_mutants_load_or_give_one_line(tmp_path):
             errors += 1
             line = str(error)
             assert "\n" not in line and line.strip(), (k, line)
-            assert str(path) in line or "scenario" in line or "net" in line, (k, line)
+            assert line.startswith(f"{path}: "), (k, line)  # it names the file at fault first
+            assert FIELD.match(line[len(f"{path}: "):]), (k, line)  # then the element (and field), or the parser's message
     assert errors > 150  # most mutants are broken; the loader said so each time
 
 

@@ -84,7 +84,7 @@ def _result(model, seed, cr, episodes=40, eval_episodes=20, kind="model", task="
 
 
 @pytest.mark.unit
-def test_results_from_another_session_count_as_finished(tmp_path):
+def test_results_from_another_machine_count_as_finished(tmp_path):
     """A results.csv written elsewhere: its rows of this grid's cells are read back exactly,
     the others left out; once imported, the driver counts the cells finished and the table
     holds them; a row whose budget differs from the grid's is one line naming it."""
@@ -182,7 +182,7 @@ def test_bad_results_from_is_one_line_and_writes_nothing(cli, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_sweep_runs_only_the_cells_another_session_did_not_finish(cli, tmp_path):
+def test_a_sweep_runs_only_the_cells_another_machine_did_not_finish(cli, tmp_path):
     out, source = tmp_path / "sweep", tmp_path / "results.csv"
     _results_csv(source, [_result("gcn-dqn", 0, 3.5, episodes=10, eval_episodes=5)])
     grid = ["--models", "gcn-dqn", "--tasks", "right", "--seeds", "0", "1", "--no-references", "--episodes", "10",

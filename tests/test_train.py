@@ -100,7 +100,7 @@ def test_a_loaded_policy_runs_on_the_runs_torch_threads(tmp_path):
 
 def test_training_and_evaluation_leave_the_collector_as_they_found_it(tmp_path):
     """The loops freeze the set-up's objects out of the cyclic collector (gc.freeze) and
-    unfreeze them after, so a process that trains and evaluates many runs (a test session, a
+    unfreeze them after, so a process that trains and evaluates many runs (a test run, a
     notebook) can collect them again: nothing stays frozen, not even after an error."""
     from cgrl_sumo.learn.evaluate import evaluate
     from cgrl_sumo.mdp.rollout import frozen_setup

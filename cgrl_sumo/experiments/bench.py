@@ -1,11 +1,13 @@
-"""Benchmarks anyone can rerun: ``cgrl-sumo bench env|learner|render|cell``.
+"""Benchmarks anyone can rerun: ``cgrl-sumo bench env|learner|render|cell|soak``.
 
 Speed is measured here, never asserted in tests.
 """
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -101,6 +103,20 @@ def _time_updates(learner, batch_size: int, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats * 1e3
 
 
+def _time_pyg_updates(learner, config, n_features: int, batch_size: int, repeats: int) -> float:
+    """:func:`_time_updates` with the learner's networks swapped for the same architecture on
+    PyTorch Geometric's sparse layers (and torch's fused Adam over them), the same buffer."""
+    import torch
+
+    from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
+
+    learner.q_online = PyGQNetwork(config.model, in_features=n_features)
+    learner.q_target = PyGQNetwork(config.model, in_features=n_features)
+    learner.q_target.load_state_dict(learner.q_online.state_dict())
+    learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr, fused=True)
+    return _time_updates(learner, batch_size, repeats)
+
+
 def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats: int = 50, pyg: bool = True, threads: int | None = None,
                   backend: str = "sumo", scenario: str = "left", saturated: bool = False, overrides: dict | None = None) -> dict:
     """ms per learner update for each model, on the trainer's thread count, beside the
@@ -138,13 +154,7 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
         present = learner.buffer.features[: learner.buffer.size, :, 0].sum(1)  # (size,) present rows per graph
         update_ms[name] = _time_updates(learner, batch_size, repeats)
         if pyg and not config.model.causal:
-            from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
-
-            learner.q_online = PyGQNetwork(config.model, in_features=n_features)
-            learner.q_target = PyGQNetwork(config.model, in_features=n_features)
-            learner.q_target.load_state_dict(learner.q_online.state_dict())
-            learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr, fused=True)
-            pyg_update_ms[name] = _time_updates(learner, batch_size, max(10, repeats // 3))
+            pyg_update_ms[name] = _time_pyg_updates(learner, config, n_features, batch_size, max(10, repeats // 3))
     return {
         "batch_size": batch_size,
         "torch_threads": threads,
@@ -182,90 +192,144 @@ def bench_render(backend: str = "sumo", scenario: str = "left", frames: int = 30
             "env_steps_per_s_render_none": rates[None], "env_steps_per_s_rgb_array": rates["rgb_array"]}
 
 
+CELL_PARTS = ("startup", "env_step", "act", "learn", "train_other", "eval_env_step", "eval_forward", "eval_other")
+
+
 def bench_cell(model: str = "gcn-gat-d3qn", scenario: str = "left", episodes: int = 100, eval_episodes: int = 200,
                seed: int = 0, settings: dict | None = None, env_steps: int = 2000) -> dict:
     """Where one sweep cell's time goes, on a short cell: seconds in start-up (config, learner,
-    the SUMO start), env stepping, action selection, learner updates (replay sampling
-    included) and the rest of the training loop, then evaluation's env stepping and greedy
-    forwards. The cell runs in a temporary folder; the timers wrap the env's ``step`` and the
-    learner's ``act``/``update`` for this call only. ``settings``: config fields (``learner.lr``).
-    Then :func:`bench_env` for ``env_steps`` decisions (0 skips it) in the same process, so
-    the training rate can be read as a fraction of the env's own (not in ``total_s``)."""
+    the SUMO start), env stepping, action selection, learning (the replay and the updates
+    due) and the rest of the training loop, then evaluation's env stepping and greedy
+    forwards. The cell runs in a temporary folder; the loops time their own parts through
+    their ``timer`` (:class:`~cgrl_sumo.mdp.rollout.LoopTimer`). ``settings``: config fields
+    (``learner.lr``). Then :func:`bench_env` for ``env_steps`` decisions (0 skips it) in the
+    same process, so the training rate reads as a fraction of the env's own (not in ``total_s``)."""
     import tempfile
-    from contextlib import ExitStack
     from pathlib import Path
 
     import torch
 
-    from cgrl_sumo.learn import evaluate as evaluation
-    from cgrl_sumo.learn.learner import DQNLearner
+    from cgrl_sumo.learn.evaluate import evaluate
     from cgrl_sumo.learn.runs import make_train_config
     from cgrl_sumo.learn.train import Trainer
-    from cgrl_sumo.mdp.env import IntersectionEnv
+    from cgrl_sumo.mdp.rollout import LoopTimer
 
-    seconds = {k: 0.0 for k in ("startup", "env_step", "act", "update", "train_other", "eval_env_step", "eval_forward", "eval_other")}
-    counts = {"decisions": 0, "updates": 0, "eval_decisions": 0}
-
-    def timed(owner, name: str, key: str, count: str | None = None):
-        original = getattr(owner, name)
-
-        def wrapper(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return original(*args, **kwargs)
-            finally:
-                seconds[key] += time.perf_counter() - start
-                if count:
-                    counts[count] += 1
-
-        setattr(owner, name, wrapper)
-        return lambda: setattr(owner, name, original)
-
-    with tempfile.TemporaryDirectory() as folder, ExitStack() as restore:
+    train, held_out = LoopTimer(), LoopTimer()
+    with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         config = make_train_config(model, {"scenario": scenario, "episodes": episodes, "seed": seed, "out": folder}, settings)
         trainer = Trainer.create(config, progress=False)
-        seconds["startup"] = time.perf_counter() - start
-        restore.callback(timed(IntersectionEnv, "step", "env_step", "decisions"))
-        restore.callback(timed(DQNLearner, "act", "act"))
-        restore.callback(timed(DQNLearner, "update", "update", "updates"))
+        startup = time.perf_counter() - start
+        trainer.timer = train
         start = time.perf_counter()
         run_dir = trainer.run()
         train_wall = time.perf_counter() - start
-        seconds["train_other"] = train_wall - seconds["env_step"] - seconds["act"] - seconds["update"]
-        restore.close()
-
-        def timed_greedy(q):
-            policy = greedy(q)
-
-            def act(obs, rng):
-                t = time.perf_counter()
-                try:
-                    return policy(obs, rng)
-                finally:
-                    seconds["eval_forward"] += time.perf_counter() - t
-
-            return act
-
-        greedy = evaluation.greedy_policy
-        evaluation.greedy_policy = timed_greedy
-        env_before = seconds["env_step"]
-        undo_step = timed(IntersectionEnv, "step", "eval_env_step", "eval_decisions")
-        try:
-            start = time.perf_counter()
-            evaluation.evaluate(Path(run_dir), episodes=eval_episodes, progress=False)
-            eval_wall = time.perf_counter() - start
-        finally:
-            evaluation.greedy_policy = greedy
-            undo_step()
-        seconds["env_step"] = env_before
-        seconds["eval_other"] = eval_wall - seconds["eval_env_step"] - seconds["eval_forward"]
+        start = time.perf_counter()
+        evaluate(Path(run_dir), episodes=eval_episodes, progress=False, timer=held_out)
+        eval_wall = time.perf_counter() - start
+    t, e = train.seconds, held_out.seconds
+    seconds = {"startup": startup, "env_step": t["env_step"], "act": t["act"], "learn": t["learn"],
+               "train_other": train_wall - t["env_step"] - t["act"] - t["learn"],
+               "eval_env_step": e["env_step"], "eval_forward": e["act"], "eval_other": eval_wall - e["env_step"] - e["act"]}
+    counts = {"decisions": train.calls["env_step"], "updates": trainer.learner.updates, "eval_decisions": held_out.calls["env_step"]}
     result = {"model": model, "scenario": scenario, "episodes": episodes, "eval_episodes": eval_episodes,
               "torch_threads": torch.get_num_threads(), "seconds": seconds, "counts": counts,
               "total_s": sum(seconds.values()),
-              "ms_per_update": 1e3 * seconds["update"] / max(1, counts["updates"]),
+              "ms_per_update": 1e3 * seconds["learn"] / max(1, counts["updates"]),
               "train_decisions_per_s": counts["decisions"] / train_wall}
     if env_steps:
         env = bench_env(scenario=scenario, steps=env_steps, seed=seed)["env_steps_per_s"]
         result |= {"env_steps_per_s": env, "train_over_env": result["train_decisions_per_s"] / env}
     return result
+
+
+def _rss_mb() -> float:
+    """This process's resident memory [MB] (Linux /proc; NaN elsewhere)."""
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(line.split()[1]) / 1024 for line in f if line.startswith("VmRSS:"))
+    except (OSError, StopIteration):
+        return float("nan")
+
+
+def _open_files() -> int:
+    try:
+        return len(os.listdir("/proc/self/fd"))
+    except OSError:
+        return -1
+
+
+def soak(backend: str = "sumo", scenario: str = "left", resets: int = 10_000, every: int = 2000) -> dict:
+    """Many resets of one env, each followed by one decision: this process's memory every
+    ``every`` resets, its open files before and after, and whether the env's temporary
+    folder (the SUMO routes file) is gone after ``close()``. A leak shows as memory that
+    keeps growing, files that stay open or a folder left behind."""
+    env = make_env(backend=backend, scenario=scenario)
+    env.reset(seed=0)
+    memory, files_before = [(0, _rss_mb())], _open_files()
+    start = time.perf_counter()
+    for k in range(1, resets + 1):
+        env.reset(seed=k)
+        env.step(0)
+        if k % every == 0 or k == resets:
+            memory.append((k, _rss_mb()))
+    wall = time.perf_counter() - start
+    files_after = _open_files()
+    folder = getattr(env.backend, "_dir", None)
+    env.close()
+    return {"backend": backend, "scenario": scenario, "resets": resets, "resets_per_s": resets / wall,
+            "rss_mb": memory, "rss_growth_mb": memory[-1][1] - memory[0][1], "open_files_before": files_before,
+            "open_files_after": files_after, "temp_folder_removed": folder is None or not Path(folder).exists()}
+
+
+def format_soak(result: dict) -> str:
+    """:func:`soak`'s result: memory along the resets, open files, the temporary folder."""
+    curve = ", ".join(f"{k}: {mb:.1f}" for k, mb in result["rss_mb"])
+    return (f"soak: {result['resets']} resets of one {result['backend']} env on {result['scenario']}; memory [MB] by resets "
+            f"{curve} (growth {result['rss_growth_mb']:.1f} MB); open files {result['open_files_before']} -> "
+            f"{result['open_files_after']}; temporary folder removed: {'yes' if result['temp_folder_removed'] else 'NO'}")
+
+
+def format_env(result: dict) -> str:
+    """:func:`bench_env`'s result in one line."""
+    raw = "SUMO" if result["backend"] == "sumo" else result["backend"]
+    return (f"env: {result['env_steps_per_s']:.0f} decision steps/s over {result['decision_steps']} steps; "
+            f"raw {raw}: {result['raw_sim_steps_per_s']:.0f} sim steps/s "
+            f"({result['raw_decision_steps_per_s']:.0f} decisions/s, {result['sim_steps_per_decision']} sim steps each); "
+            f"env cost / raw cost = {result['env_over_raw']:.2f}; a reset {result['reset_ms']:.1f} ms")
+
+
+def format_cell(result: dict, env_steps: int) -> str:
+    """:func:`bench_cell`'s result: the cell's rate, then each part's seconds and share."""
+    s, n = result["seconds"], result["counts"]
+    lines = [f"cell {result['model']} on {result['scenario']}: {result['episodes']} training + {result['eval_episodes']} held-out "
+             f"episodes, {result['total_s']:.1f} s ({result['train_decisions_per_s']:.0f} training decisions/s, "
+             f"{result['ms_per_update']:.2f} ms of replay and update per update)"]
+    if "train_over_env" in result:  # env_steps 0 skips bench env
+        lines.append(f"  training ran at {100 * result['train_over_env']:.0f} % of the env's {result['env_steps_per_s']:.0f} "
+                     f"random-policy decisions/s (bench env, {env_steps} steps, measured after the cell in this process)")
+    labels = {"startup": "start-up", "env_step": f"env steps ({n['decisions']})", "act": "action selection",
+              "learn": f"replay and updates ({n['updates']})", "train_other": "training loop, rest",
+              "eval_env_step": f"evaluation env steps ({n['eval_decisions']})", "eval_forward": "evaluation greedy forwards",
+              "eval_other": "evaluation, rest"}
+    lines += [f"  {labels[key]:>34}  {s[key]:7.2f} s  {100 * s[key] / result['total_s']:5.1f} %" for key in CELL_PARTS]
+    return "\n".join(lines)
+
+
+def format_render(result: dict) -> str:
+    """:func:`bench_render`'s result in one line."""
+    return (f"render: {result['render_fps']:.0f} frames/s of {tuple(result['frame_shape'])}; env "
+            f"{result['env_steps_per_s_render_none']:.0f} decision steps/s with render_mode=None, "
+            f"{result['env_steps_per_s_rgb_array']:.0f} with rgb_array (frames not drawn)")
+
+
+def format_learner(result: dict) -> str:
+    """:func:`bench_learner`'s result: ms per update per model, PyG's beside."""
+    lines = [f"learner update, batch {result['batch_size']}, {result['torch_threads']} torch thread(s), graphs of "
+             f"{result['graphs']}: {result['rows']} rows, {result['present_mean']:.1f} present on average "
+             f"(at most {result['present_max']}):"]
+    for model, ms in result["update_ms"].items():
+        pyg = result["pyg_update_ms"].get(model)
+        extra = f"   PyG sparse {pyg:7.2f} ms  (x{pyg / ms:.1f})" if pyg else ""
+        lines.append(f"  {model:>16}  {ms:7.2f} ms{extra}")
+    return "\n".join(lines)

@@ -1,4 +1,4 @@
-"""Budget curves (issue 17): held-out C.R. and A.V. against training episodes, from the
+"""Budget curves: held-out C.R. and A.V. against training episodes, from the
 weight snapshots a run keeps (``--set run.snapshots="250 500 1000 2000"``) and its final
 checkpoint. Each point is an ordinary ``evaluate`` of one snapshot (saved in the run's
 ``evaluation/`` folder as ``<backend>__seed0__n<E>__ep<K>.json``, so a rerun reuses it).
@@ -143,6 +143,8 @@ def budget(paths: list[str], out: Path, episodes: int = 2000, workers: int = 1, 
            tasks: list[str] | None = None, models: list[str] | None = None) -> Path:
     """Evaluates every snapshot of the runs (or sweeps; those of ``tasks`` / ``models`` only
     when given) and writes the figure and its table."""
+    if workers < 1 or episodes < 1:
+        raise InputError("--workers/--episodes: must be >= 1")
     rows = budget_points(select_runs(run_folders(paths), tasks, models), episodes, workers, progress)
     out = Path(out)
     figure = plot_budget(rows, out)

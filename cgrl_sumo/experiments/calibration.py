@@ -6,6 +6,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from cgrl_sumo.errors import InputError
 from cgrl_sumo.mdp.simulate import simulate_policy
 from cgrl_sumo.sim.scenario import load_scenario
 
@@ -28,6 +29,34 @@ def demand_sweep(scenario: str, main_rates: list[float], policies: list[str], ep
                 print(f"  main_rate {rate:.3f}  {policy:>8}: C.R. {summary['collision_pct']:5.1f} %  "
                       f"arrival {summary['arrival_pct']:5.1f} %", file=sys.stderr, flush=True)
     return rows
+
+
+def run_demand_sweep(scenarios: list[str], main_rates: list[float], policies: list[str], episodes: int, seed: int = 0,
+                     backend: str = "sumo", overrides: dict | None = None, heldout: bool = False, progress: bool = True,
+                     figure: str | Path | None = None, calibrated: float | None = None) -> list[dict]:
+    """:func:`demand_sweep` over several scenarios, and the figure (:func:`plot_demand`) when
+    ``figure`` names a PNG. Every input is checked before the first episode runs."""
+    for scenario in scenarios:
+        load_scenario(scenario).with_overrides(**(overrides or {}))
+    if backend != "sumo" and "sumo" in policies:
+        raise InputError(f"--policies sumo: SUMO's own driver runs on --backend sumo only, not {backend!r}")
+    if figure and not str(figure).endswith(".png"):
+        raise InputError(f"--figure {figure}: must be a .png path")
+    if any(not (rate >= 0) for rate in main_rates):
+        raise InputError(f"--demand-sweep {' '.join(map(str, main_rates))}: rates must be >= 0 [veh/s per arm]")
+    rows = []
+    for scenario in scenarios:
+        rows += demand_sweep(scenario, main_rates, policies, episodes, seed, backend, overrides, heldout, progress)
+    if figure:
+        plot_demand(rows, figure, calibrated=calibrated)
+    return rows
+
+
+def format_demand_rows(rows: list[dict]) -> str:
+    """A line per (rate, policy): C.R., arrival and A.R."""
+    return "\n".join(f"main_rate {row['main_rate']:.3f} minor_rate {row['minor_rate']:.3f}  {row['policy']:>8}: "
+                     f"C.R. {row['collision_pct']:5.1f} %  arrival {row['arrival_pct']:5.1f} %  A.R. {row['avg_reward']:.2f}"
+                     for row in rows)
 
 
 def plot_demand(rows: list[dict], out: str | Path, calibrated: float | None = None) -> Path:

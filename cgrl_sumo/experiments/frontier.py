@@ -1,4 +1,4 @@
-"""The frontier of what the observation allows (issue 17): per task, C.R. against A.V. (and
+"""The frontier of what the observation allows: per task, C.R. against A.V. (and
 arrival) of the ``gap`` rule over a grid of its safe distance and horizon, of ``constant``
 and ``sumo``, and of every learner cell of one or more sweeps with its seed spread, all on
 the same held-out episodes (the seeds of ``evaluate --seed 0``).
@@ -271,6 +271,14 @@ def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episo
     """Writes frontier-<task>.png and .md for each task (frontier-<backend>-<task> off SUMO; only
     the sweeps' rows evaluated on ``backend`` drawn); returns the figures' paths. ``route``:
     the grid of the gap rule predicting HVs along their lanes too (``gap-route``)."""
+    from cgrl_sumo.sim.backends import check_backend
+    from cgrl_sumo.sim.scenario import resolve_path
+
+    check_backend(backend, "--backend")
+    if workers < 1 or episodes < 1:
+        raise InputError("--workers/--episodes: must be >= 1")
+    for task in tasks or TASKS:
+        resolve_path(task)
     labelled = []
     for item in sweeps:
         label, sep, path = item.partition("=")

@@ -155,3 +155,31 @@ def public(report: dict) -> dict:
 
 def write_report(report: dict, out_json: Path) -> Path:
     return write_json(out_json, public(report))
+
+
+def inspect_relevance(run_dir: Path, episodes: int = 200, seed: int = 0, out: Path | None = None) -> tuple[dict, Path]:
+    """``inspect --relevance``: the report of :func:`relevance`, its ROC figure at ``out``
+    (default ``RUN_DIR/relevance.png``) and its JSON beside it; returns (report, figure path).
+    ``out`` must be a PNG path; it is checked before any episode runs."""
+    out = Path(out) if out else Path(run_dir) / "relevance.png"
+    if out.suffix != ".png":
+        raise InputError(f"--out {out}: must be a .png path (the JSON goes beside it)")
+    report = relevance(Path(run_dir), episodes=episodes, seed=seed)
+    plot_roc(report, out)
+    write_report(report, out.with_suffix(".json"))
+    return report, out
+
+
+def format_report(report: dict) -> str:
+    """The relevance report as lines: each score's AUC, A_c's mean and spread."""
+    lines = [f"{report['model']}: {report['hv_rows']} HV rows over {report['episodes']} episodes, "
+             f"{report['relevant_rows']} relevant (SUMO), {report['relevant_adjacent_pct']:.1f} % of them adjacent to the ego"]
+    for name, auc in report["auc"].items():
+        lines.append(f"  AUC {name:>16}: {auc:.3f} (adjacent rows only: {report['auc_adjacent'][name]:.3f})")
+    if "a_c_mean" in report:
+        lines.append(f"  A_c over present edges: mean {report['a_c_mean']:.3f}, std {report['a_c_std']:.3f}")
+    if "a_c_ego" in report:
+        ego = report["a_c_ego"]
+        lines.append(f"  A_c on the ego's {ego['edges']} edges ({ego['relevant_pct']:.1f} % relevant): relevant "
+                     f"{ego['relevant_mean']:.3f}, other {ego['other_mean']:.3f}, std {ego['std']:.3f} (the labels' {ego['label_std']:.3f})")
+    return "\n".join(lines)

@@ -15,7 +15,7 @@ from cgrl_sumo.learn.qnetwork import QNetwork
 from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, privileged_env, read_run_config, run_scenario, snapshot_path
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.graph import feature_names
-from cgrl_sumo.mdp.rollout import METRIC_KEYS, eval_episode_seed, frozen_setup, run_episodes, summarize
+from cgrl_sumo.mdp.rollout import METRIC_KEYS, LoopTimer, eval_episode_seed, frozen_setup, run_episodes, summarize
 from cgrl_sumo.sim.scenario import Scenario
 
 
@@ -90,42 +90,33 @@ def evaluation_path(run_dir: Path, saved: dict, episodes: int, seed: int = 0, ba
 
 
 def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | None = None, progress: bool = True,
-             workers: int = 1, scenario: str | None = None, overrides: dict | None = None, snapshot: int | None = None) -> dict:
+             workers: int = 1, scenario: str | None = None, overrides: dict | None = None, snapshot: int | None = None,
+             timer: LoopTimer | None = None) -> dict:
     """C.R. (%), A.R., A.V. with 95% CIs; saved under RUN_DIR/evaluation/. ``workers`` > 1
     splits the episodes over that many processes, one SUMO each (the same episodes and the
     same results: each episode depends on its seed only); a sweep cell keeps 1.
     ``scenario`` and ``overrides`` evaluate on other traffic than training's
     (:func:`evaluation_scenario`); both are recorded in the report and its file name.
-    ``snapshot`` evaluates the weights kept after that many training episodes."""
+    ``snapshot`` evaluates the weights kept after that many training episodes. ``timer``
+    (one worker only) charges the greedy forwards and env steps to it (:class:`LoopTimer`)."""
     run_dir = Path(run_dir)
     if workers < 1:
         raise InputError(f"--workers {workers}: must be >= 1")
+    if timer is not None and workers != 1:
+        raise ValueError("evaluate: a timer times this process's loop; use workers=1")
     policy = load_policy(run_dir, snapshot)
     config, saved, trained = policy.config, policy.saved, policy.episode
     target = evaluation_scenario(saved, scenario, overrides)
     backend = backend or config.run.backend
     seeds = [eval_episode_seed(seed, i) for i in range(episodes)]
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=episodes, desc=f"evaluate {run_dir.name} on {backend}", unit="ep", dynamic_ncols=True)
-    crashes = []
-
-    def tick(result):
-        crashes.append(result.crashed)
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(cr=f"{100 * np.mean(crashes):.1f}%")
-
+    tick, close_bar = _progress(episodes, f"evaluate {run_dir.name} on {backend}", progress)
     try:
         if workers == 1:
-            results = run_seeds(policy, backend, seeds, target, tick)
+            results = run_seeds(policy, backend, seeds, target, tick, timer)
         else:
             results = _run_seeds_in_processes(run_dir, backend, seeds, workers, target, tick, snapshot)
     finally:
-        if bar is not None:
-            bar.close()
+        close_bar()
     s = summarize(results)
     report = {k: s[k] for k in METRIC_KEYS} | {
         "episodes": episodes,
@@ -147,13 +138,43 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
     return report
 
 
-def run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Scenario, tick=None) -> list:
+def _progress(episodes: int, label: str, enabled: bool):
+    """(tick, close): a progress bar that shows the running C.R., or two no-ops."""
+    if not enabled:
+        return (lambda result: None), (lambda: None)
+    from tqdm import tqdm
+
+    bar, crashes = tqdm(total=episodes, desc=label, unit="ep", dynamic_ncols=True), []
+
+    def tick(result):
+        crashes.append(result.crashed)
+        bar.update(1)
+        bar.set_postfix(cr=f"{100 * np.mean(crashes):.1f}%")
+
+    return tick, bar.close
+
+
+def format_report(report: dict) -> str:
+    """An :func:`evaluate` report as lines: C.R., arrival, A.R. and A.V. with their 95 % CIs."""
+    changed = "".join(f", {k}={v}" for k, v in report["overrides"].items())
+    return "\n".join([
+        f"{report['model']} on {report['scenario']}{changed} ({report['backend']}), {report['episodes']} episodes:",
+        f"  C.R. {report['collision_pct']:.2f} % +- {report['collision_pct_ci95']:.2f}",
+        f"  arrival {report['arrival_pct']:.2f} % +- {report['arrival_pct_ci95']:.2f}",
+        f"  A.R. {report['avg_reward']:.3f} +- {report['avg_reward_ci95']:.3f}",
+        f"  A.V. {report['avg_speed']:.3f} +- {report['avg_speed_ci95']:.3f} m/s",
+        f"  saved to {report['saved_to']}",
+    ])
+
+
+def run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Scenario, tick=None,
+              timer: LoopTimer | None = None) -> list:
     """The greedy policy's episodes on ``seeds``, in this process (one SUMO)."""
     # no labels at evaluation: only the oracle (an upper bound, not a method) reads SUMO's relevance
     env = make_env(backend=backend, scenario=scenario, **privileged_env(policy.config, training=False))
     try:
         with frozen_setup():
-            return run_episodes(env, greedy_policy(policy.q), seeds, tick)
+            return run_episodes(env, greedy_policy(policy.q), seeds, tick, timer)
     finally:
         env.close()
 

@@ -1,4 +1,4 @@
-"""Replay buffer and the (Double, Dueling) DQN learner (paper IV-C, Table II).
+"""The (Double, Dueling) DQN learner (paper IV-C, Table II).
 
 The update reads top to bottom in :meth:`DQNLearner.update`: TD target, loss, step,
 target sync. Double-DQN and CGRL's causal objective are flags at the one place each
@@ -18,265 +18,9 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
+from cgrl_sumo.learn.optim import FlatAdam
 from cgrl_sumo.learn.qnetwork import QNetwork
-
-
-class ReplayBatch(NamedTuple):
-    """One sampled mini-batch (SB3's ReplayBufferSamples, for graphs)."""
-
-    features: Tensor  # (B, N, F)
-    adjacency: Tensor  # (B, N, N)
-    actions: Tensor  # (B,) int64
-    rewards: Tensor  # (B,)
-    next_features: Tensor  # (B, N, F)
-    next_adjacency: Tensor  # (B, N, N)
-    terminated: Tensor  # (B,) 1.0 on collision/arrival; truncation is not termination
-    discount: Tensor  # (B,) gamma^k, k the number of rewards summed in ``rewards`` (n-step)
-    weights: Tensor | None = None  # (B,) importance-sampling weights (prioritized replay), else None
-    index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
-    relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
-    rows: int | None = None  # the graphs' row count before a crop (:meth:`cropped`); None: not cropped
-    outcome: Tensor | None = None  # (B,) 1.0 if the transition's episode ended in a collision, 0.0 if not, -1.0 not yet known
-
-    def cropped(self) -> ReplayBatch:
-        """The batch without the rows no graph of it uses: ``features`` and ``adjacency`` cut
-        to the last present row of any of its graphs, ``next_*`` likewise (rows are ordered
-        ego first, then the present vehicles, so absent rows are a suffix). Absent rows have
-        no edges and every layer masks them, so Q and every loss term are the same; the
-        calibrated tasks fill 1-6 of 15 rows, and the update's cost grows with the rows.
-        The buffer's batches come cropped (:meth:`ReplayBuffer.batch`), and pass through."""
-        if self.rows is not None:
-            return self
-        n, n_next = present_rows(self.features.numpy()), present_rows(self.next_features.numpy())
-        return self._replace(rows=self.features.shape[1],
-            features=self.features[:, :n].contiguous(), adjacency=self.adjacency[:, :n, :n].contiguous(),
-            next_features=self.next_features[:, :n_next].contiguous(),
-            next_adjacency=self.next_adjacency[:, :n_next, :n_next].contiguous(),
-            relevant=None if self.relevant is None else self.relevant[:, :n].contiguous())
-
-
-def rows_used(features: np.ndarray) -> np.ndarray:
-    """The rows each graph needs: 1 + its last present row (at least 1: the ego's row).
-    Shapes: features (S, N, F) with column 0 the presence flag -> (S,) uint8"""
-    present = features[..., 0] > 0.5  # (S, N)
-    last = present.shape[1] - np.argmax(present[:, ::-1], axis=1)  # 1 + the last present row, where one is
-    return np.where(present.any(1), last, 1).astype(np.uint8)
-
-
-def present_rows(features: np.ndarray) -> int:
-    """The rows a batch needs: the most any of its graphs needs (:func:`rows_used`).
-    Shapes: features (B, N, F) with column 0 the presence flag."""
-    return int(rows_used(features).max())
-
-
-class ReplayBuffer:
-    """Circular buffer of graph transitions in preallocated numpy arrays.
-
-    Adjacencies are binary and stored as uint8 (the observed A; CGRL computes A_c from it).
-    Each slot's :func:`rows_used` of obs and next obs is kept beside them, so a batch's crop is
-    a maximum over its slots, not a pass over its features.
-    """
-
-    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, outcomes: bool = False):
-        self.capacity, self.size, self.position = capacity, 0, 0
-        N, F_ = rows, n_features
-        self.features = np.zeros((capacity, N, F_), dtype=np.float32)
-        self.adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
-        self.actions = np.zeros(capacity, dtype=np.int64)
-        self.rewards = np.zeros(capacity, dtype=np.float32)
-        self.next_features = np.zeros((capacity, N, F_), dtype=np.float32)
-        self.next_adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
-        self.terminated = np.zeros(capacity, dtype=np.float32)
-        self.discount = np.zeros(capacity, dtype=np.float32)
-        self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
-        # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
-        self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
-        self.outcome = np.zeros(capacity, dtype=np.float32) if outcomes else None  # learner.aux_collision's labels
-        self.rows = np.zeros(capacity, dtype=np.uint8)  # rows_used of features, next_features (derived; not saved)
-        self.next_rows = np.zeros(capacity, dtype=np.uint8)
-        self.max_priority = 1.0
-
-    def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
-            relevant: np.ndarray | None = None) -> None:
-        """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them;
-        ``relevant`` the (N,) relevance labels of obs' rows when the learner trains on them."""
-        i = self.position
-        if self.relevant is not None:
-            self.relevant[i] = 0 if relevant is None else relevant
-        if self.outcome is not None:
-            self.outcome[i] = -1.0  # known when the episode ends (:meth:`DQNLearner.observe`)
-        self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
-        self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
-        self.discount[i] = discount
-        self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
-        self.rows[i], self.next_rows[i] = rows_used(self.features[i : i + 1])[0], rows_used(self.next_features[i : i + 1])[0]
-        self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
-        self.position = (i + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-
-    def sample(self, batch_size: int, rng: np.random.Generator) -> ReplayBatch:
-        index = rng.integers(0, self.size, batch_size)
-        return self.batch(index)
-
-    def sample_prioritized(self, batch_size: int, rng: np.random.Generator, alpha: float, beta: float) -> ReplayBatch:
-        """Proportional prioritized sampling with importance weights normalised by their
-        maximum (an O(size) cumulative sum: the buffer of a 1000-episode run holds ~7000)."""
-        p = self.priority[: self.size] ** alpha
-        cumulative = np.cumsum(p)
-        index = np.minimum(np.searchsorted(cumulative, rng.random(batch_size) * cumulative[-1], side="right"), self.size - 1)
-        probability = p[index] / cumulative[-1]
-        weights = (self.size * probability) ** -beta
-        return self.batch(index)._replace(weights=torch.from_numpy((weights / weights.max()).astype(np.float32)), index=index)
-
-    def update_priorities(self, index: np.ndarray, td_errors: np.ndarray) -> None:
-        priority = np.abs(td_errors) + 1e-3
-        self.priority[index] = priority
-        self.max_priority = max(self.max_priority, float(priority.max()))
-
-    def batch(self, index: np.ndarray) -> ReplayBatch:
-        """The transitions at ``index``, cropped (:meth:`ReplayBatch.cropped`) as they are
-        gathered: their count is the maximum of the slots' stored row counts, so no pass over
-        the features and no torch op is spent on it."""
-        t = torch.from_numpy
-        n, n_next = int(self.rows[index].max()), int(self.next_rows[index].max())  # present_rows of the batch's obs, next obs
-        return ReplayBatch(
-            features=t(self.features[index, :n]),  # (B, n, F)
-            adjacency=t(self.adjacency[index, :n, :n].astype(np.float32)),  # (B, n, n)
-            actions=t(self.actions[index]),
-            rewards=t(self.rewards[index]),
-            next_features=t(self.next_features[index, :n_next]),
-            next_adjacency=t(self.next_adjacency[index, :n_next, :n_next].astype(np.float32)),
-            terminated=t(self.terminated[index]),
-            discount=t(self.discount[index]),
-            relevant=None if self.relevant is None else t(self.relevant[index, :n]),
-            rows=self.features.shape[1],
-            outcome=None if self.outcome is None else t(self.outcome[index]),
-        )
-
-    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority",
-              "relevant", "outcome")
-
-    def state_dict(self) -> dict:
-        """The filled part only, so a checkpoint is as small as the data."""
-        return ({"size": self.size, "position": self.position, "max_priority": self.max_priority}
-                | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS if getattr(self, k) is not None})
-
-    def load_state_dict(self, state: dict, gamma: float) -> None:
-        """``gamma`` fills the discounts of a buffer saved before they were stored (1-step);
-        priorities saved before prioritized replay existed are all 1."""
-        self.size, self.position = int(state["size"]), int(state["position"])
-        self.max_priority = float(state.get("max_priority", 1.0))
-        for k in self.ARRAYS:
-            if getattr(self, k) is not None:
-                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0, "outcome": -1.0}.get(k, gamma)
-        self.rows[: self.size], self.next_rows[: self.size] = rows_used(self.features[: self.size]), rows_used(self.next_features[: self.size])
-
-
-class FlatAdam:
-    """Adam (torch's fused kernel) on one flat tensor holding every parameter of ``module``.
-
-    The module's parameters become views into the flat parameter and their ``.grad`` views
-    into its gradient, so autograd accumulates into it in place; Adam's step, the gradient
-    norm and the zeroing then run on one tensor each instead of one per parameter (28 for
-    gcn-gat-d3qn: step, norm and zeroing 0.23 + 0.17 + 0.05 ms against 0.07 + 0.06 + 0.005,
-    measured here), with the same maths. The module's ``state_dict``/``load_state_dict`` are
-    unchanged (they copy in place).
-
-    Not a ``torch.optim.Optimizer``: building one imports ``torch._dynamo`` (1.8 s of every
-    process that trains, measured here), for nothing this optimiser uses. It keeps the
-    interface the learner, the tests and the checkpoints use: ``param_groups``, ``state``
-    keyed by the flat parameter, and ``torch.optim.Adam(fused=True)``'s ``state_dict``
-    format, so checkpoints load either way; a per-parameter Adam state (checkpoints
-    written before the flat parameter) loads by concatenating its moments in parameter order.
-    """
-
-    # torch.optim.Adam(fused=True)'s group entries besides lr and params, as its state_dict writes them
-    DEFAULTS = {"betas": (0.9, 0.999), "eps": 1e-8, "weight_decay": 0, "amsgrad": False, "maximize": False, "foreach": None,
-                "capturable": False, "differentiable": False, "fused": True, "decoupled_weight_decay": False}
-
-    def __init__(self, module: torch.nn.Module, lr: float):
-        params = list(module.parameters())
-        flat = torch.nn.Parameter(torch.cat([p.detach().reshape(-1) for p in params]))
-        flat.grad = torch.zeros_like(flat)
-        self.offsets = np.cumsum([0] + [p.numel() for p in params[:-1]]).tolist()  # where each parameter starts
-        for p, offset in zip(params, self.offsets):
-            p.data = flat.data[offset : offset + p.numel()].view_as(p)
-            p.grad = flat.grad[offset : offset + p.numel()].view_as(p)
-        self.param_groups = [{"lr": lr, **self.DEFAULTS, "params": [flat]}]
-        self.state: dict[Tensor, dict[str, Tensor]] = {}  # the flat parameter's step and moments, after the first step
-
-    @property
-    def flat(self) -> torch.nn.Parameter:
-        return self.param_groups[0]["params"][0]
-
-    def zero_grad(self, set_to_none: bool = False) -> None:
-        """Zeroes the flat gradient in place (never None: the parameters' .grad are its views)."""
-        self.flat.grad.zero_()
-
-    @torch.no_grad()
-    def step(self) -> None:
-        """The call ``torch.optim.Adam(fused=True).step()`` makes for our one group and
-        parameter, without its per-step Python bookkeeping (about 0.35 ms of a 0.45 ms step
-        here): the state starts as Adam's does (step 0 in float32, zero moments), then the
-        step count moves by one and torch's fused kernel updates the parameter and moments."""
-        group, flat = self.param_groups[0], self.flat
-        state = self.state.get(flat)
-        if state is None:
-            state = self.state[flat] = {"step": torch.zeros((), dtype=torch.float32), "exp_avg": torch.zeros_like(flat),
-                                        "exp_avg_sq": torch.zeros_like(flat)}
-        state["step"] += 1
-        torch._fused_adam_([flat], [flat.grad], [state["exp_avg"]], [state["exp_avg_sq"]], [], [state["step"]], amsgrad=False,
-                           lr=group["lr"], beta1=group["betas"][0], beta2=group["betas"][1], weight_decay=0.0, eps=group["eps"],
-                           maximize=False, grad_scale=None, found_inf=None)
-
-    @torch.no_grad()
-    def clip_grad_norm(self, max_norm: float) -> Tensor:
-        """``torch.nn.utils.clip_grad_norm_`` on the flat gradient (the same maths in three ops):
-        scales it by min(1, max_norm / (norm + 1e-6)); returns the norm before clipping."""
-        grad = self.flat.grad
-        norm = torch.linalg.vector_norm(grad)
-        grad.mul_((max_norm / (norm + 1e-6)).clamp(max=1.0))
-        return norm
-
-    def state_dict(self) -> dict:
-        """``torch.optim.Adam``'s format: the state under parameter index 0, the group's
-        entries with ``params: [0]`` (the tensors are the optimiser's own, as torch's are)."""
-        group = {k: v for k, v in self.param_groups[0].items() if k != "params"} | {"params": [0]}
-        return {"state": {0: self.state[self.flat]} if self.state else {}, "param_groups": [group]}
-
-    def load_state_dict(self, state_dict: dict) -> None:
-        """Takes a state of this optimiser, of ``torch.optim.Adam`` over the flat parameter,
-        or of ``torch.optim.Adam`` over the module's parameters; the group's hyperparameters
-        come from it, as torch's ``load_state_dict`` takes them. The tensors are copied (torch
-        would keep, and step, the given ones). A state of another shape, or with an option the
-        step does not implement (amsgrad, maximize, weight decay): ValueError."""
-        groups = state_dict["param_groups"]
-        if len(groups) != 1:
-            raise ValueError(f"optimizer: {len(groups)} parameter groups saved, 1 expected")
-        group, saved = groups[0], state_dict["state"]
-        unsupported = [key for key in ("amsgrad", "maximize", "weight_decay") if group.get(key)]
-        if unsupported:
-            raise ValueError(f"optimizer: {', '.join(unsupported)} set in the saved state; FlatAdam's step has none of them")
-        flat = self.flat
-        if len(group["params"]) == len(self.offsets) > 1:  # a per-parameter state: one moment per parameter
-            per_param = [saved.get(k) for k in group["params"]]
-            state = None
-            if all(s is not None for s in per_param):
-                state = {"step": per_param[0]["step"]} | {
-                    key: torch.cat([s[key].reshape(-1) for s in per_param]) for key in ("exp_avg", "exp_avg_sq")}
-        elif len(group["params"]) == 1:
-            state = saved.get(group["params"][0])
-        else:
-            raise ValueError(f"optimizer: a parameter group of {len(group['params'])} parameters saved, "
-                             f"1 or {len(self.offsets)} expected")
-        if state is not None:
-            for key in ("exp_avg", "exp_avg_sq"):
-                if state[key].shape != flat.shape:
-                    raise ValueError(f"optimizer: {key} has {state[key].numel()} entries, the parameters {flat.numel()}")
-            state = {"step": state["step"].to(torch.float32).clone(),
-                     "exp_avg": state["exp_avg"].to(flat.dtype).clone(), "exp_avg_sq": state["exp_avg_sq"].to(flat.dtype).clone()}
-        self.param_groups = [{k: v for k, v in group.items() if k != "params"} | {"params": [flat]}]
-        self.state = {} if state is None else {flat: state}
+from cgrl_sumo.learn.replay import ReplayBatch, ReplayBuffer
 
 
 class UpdateStats(NamedTuple):
@@ -411,6 +155,14 @@ class DQNLearner:
                 break
 
     def update(self, batch: ReplayBatch) -> UpdateStats:
+        """One gradient update on ``batch`` (paper eq. 15-17, CGRL's eq. 29 beside it).
+
+        It reads top to bottom in one function on purpose (as CleanRL's ``dqn.py``): the TD
+        target, the online forward, the loss, the step and the target sync, each flag (double,
+        averaged target, prioritized replay, causal, auxiliary head) changing the maths at the
+        one place it does, so the whole update is read in one screen rather than across
+        helpers. On the fused kernels the same update runs in one call
+        (:meth:`_update_by_hand`)."""
         c = self.config
         batch = batch.cropped()  # a no-op for the buffer's batches, which are cropped as drawn
         aux = self.aux_head is not None

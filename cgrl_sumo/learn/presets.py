@@ -20,7 +20,7 @@ MODELS = tuple(MODEL_PRESETS)
 # LearnerConfig defaults: a configuration that learns in the paper's 1000 episodes of ~5-8
 # decisions. "table2" is the paper's Table II as written; with its target synced every
 # 5000 updates it syncs at most once in 1000 short episodes and the greedy policy stays
-# that of the random network (docs/RESULTS.md).
+# that of the random network (docs/design.md).
 LEARNER_PRESETS_VALUES: dict[str, dict[str, dict]] = {
     "default": {},
     "table2": {"learner": {"target_update": 5000, "lr": 1e-4, "epsilon": 0.1, "epsilon_start": 0.1, "epsilon_decay_steps": 1,

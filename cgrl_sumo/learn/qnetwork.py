@@ -280,7 +280,7 @@ class QNetwork(nn.Module):
         batch has weights) and its backward, written into the parameters' ``.grad`` (which
         must exist, as FlatAdam's views do; overwritten, not accumulated); CGRL's objective
         enters at weight ``beta``. Call it where :meth:`fused_step_usable` holds for this
-        network and every target. ``batch``: a cropped :class:`~cgrl_sumo.learn.learner.ReplayBatch`."""
+        network and every target. ``batch``: a cropped :class:`~cgrl_sumo.learn.replay.ReplayBatch`."""
         inputs, features = self.fused_inputs(), batch.features
         noise = uniforms = labels = _EMPTY
         vgae_config, vgae_parameters, target_vgaes = [], [], []

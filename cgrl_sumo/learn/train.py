@@ -43,7 +43,7 @@ from cgrl_sumo.learn.runs import (
 )
 from cgrl_sumo.learn.tensorboard import EventWriter
 from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.rollout import episode_steps, frozen_setup, train_episode_seed
+from cgrl_sumo.mdp.rollout import LoopTimer, episode_steps, frozen_setup, train_episode_seed
 from cgrl_sumo.sim.backends import check_backend
 from cgrl_sumo.version import __version__
 
@@ -74,6 +74,7 @@ class Trainer:
         self.episode = 0  # completed episodes
         self.wall_time = 0.0  # [s] training time over every attempt (kept in the checkpoint)
         self.lock: FolderLock | None = None  # held from create/resume to the end of run()
+        self.timer: LoopTimer | None = None  # set to time the loop's parts (bench cell); None times nothing
 
     # ------------------------------------------------------------------ folder
 
@@ -226,11 +227,13 @@ class Trainer:
         penalty = self.config.learner.collision_penalty
         seed = train_episode_seed(self.config.run.seed, self.episode)
         labels = self.config.model.causal and self.config.causal.mask == "supervised"  # stored with each transition
-        for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng):
+        timer = self.timer
+        for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng, timer):
             epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
             trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises
-            stats = learner.observe(step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated,
-                                    step.obs_info.get("relevant") if labels else None, crashed=bool(step.info["crashed"]))
+            transition = (step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated,
+                          step.obs_info.get("relevant") if labels else None, bool(step.info["crashed"]))
+            stats = learner.observe(*transition) if timer is None else timer.call("learn", learner.observe, *transition)
             if stats is not None:
                 losses.append(stats.loss)
                 td_losses.append(stats.td_loss)

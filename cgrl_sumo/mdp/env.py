@@ -1,4 +1,4 @@
-"""The intersection MDP (SPEC section 5), one implementation for every backend.
+"""The intersection MDP (docs/environment.md), one implementation for every backend.
 
 A backend supplies raw vehicle states and the ego's flags; this module turns them into the
 Dict observation (:mod:`cgrl_sumo.mdp.graph`), the paper's reward (:mod:`cgrl_sumo.mdp.reward`),

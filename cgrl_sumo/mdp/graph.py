@@ -1,4 +1,4 @@
-"""The observation graph (paper IV-A, SPEC section 5), independent of any simulator.
+"""The observation graph (paper IV-A, docs/environment.md), independent of any simulator.
 
 ``features`` row i is [presence, x, y, vx, vy, cos_h, sin_h] (:func:`feature_names` lists
 the columns a :class:`~cgrl_sumo.config.GraphConfig` adds): row 0 the ego, then the nearest
@@ -289,24 +289,36 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     """Features and adjacency of the N-row graph around the ego (row 0 of ``vehicles``);
     ``road`` (:meth:`Road.of` the scenario) is needed for ``graph.map_features`` and
     ``graph.rule="conflict"``."""
+    _check_road(graph, road)
+    N = graph.rows
+    distance = np.hypot(vehicles.x[1:] - vehicles.x[0], vehicles.y[1:] - vehicles.y[0])
+    rows = np.concatenate(([0], 1 + np.argsort(distance, kind="stable")[: N - 1]))  # (n,) the ego, then the nearest
+    n = rows.size
+    x, y, vx, vy = vehicles.x[rows], vehicles.y[rows], vehicles.vx[rows], vehicles.vy[rows]
+    features = np.zeros((N, len(feature_names(graph))), dtype=np.float32)
+    _kinematics(features[:n], x, y, vx, vy, vehicles.heading[rows], graph, env)
+    ego_arc = road.path.project(x[0], y[0])[0] if needs_road(graph) else None  # [m] along its path (map features, approach, conflict rule)
+    _optional_columns(features[:n], vehicles, rows, graph, env, road, ego_arc)
+    adjacency = np.zeros((N, N), dtype=np.float32)
+    adjacency[:n, :n] = _edges(vehicles, rows, x, y, graph, road, ego_arc)
+    return Graph(features, adjacency, rows)
+
+
+def _check_road(graph: GraphConfig, road: Road | None) -> None:
+    """The map the graph's options need, or ValueError naming the option."""
     if road is None and needs_road(graph):
         raise ValueError("graph.map_features, graph.approach and graph.rule=conflict need the ego's path (Road.of(scenario))")
     if graph.approach and road.ego is None:
         raise ValueError("graph.approach needs the ego's speed ladder and controller (Road.of(scenario))")
     if graph.approach and graph.approach_prediction == "route" and road.lanes is None:
         raise ValueError("graph.approach_prediction=route needs every route's path (Road.of(scenario))")
-    N = graph.rows
-    dx = vehicles.x - vehicles.x[0]
-    dy = vehicles.y - vehicles.y[0]
-    distance = np.hypot(dx[1:], dy[1:])
-    nearest = 1 + np.argsort(distance, kind="stable")[: N - 1]
-    rows = np.concatenate(([0], nearest))  # (n,)
-    n = rows.size
 
-    x, y = vehicles.x[rows], vehicles.y[rows]
-    vx, vy = vehicles.vx[rows], vehicles.vy[rows]
-    features = np.zeros((N, len(feature_names(graph))), dtype=np.float32)
-    features[:n, 0] = 1.0
+
+def _kinematics(features: np.ndarray, x, y, vx, vy, heading, graph: GraphConfig, env: EnvConfig) -> None:
+    """The paper's columns [presence, x, y, vx, vy, cos_h, sin_h] of the n present rows, in
+    place; ``frame="ego"``: the other rows relative to the ego's. Shapes: features (n, F)."""
+    n = features.shape[0]
+    features[:, 0] = 1.0
     if graph.frame == "ego":
         ranges = (env.x_range, env.y_range, env.v_range, env.v_range)
         features[0, 1:5] = [_scale_one(value, bounds) for value, bounds in zip((x[0], y[0], vx[0], vy[0]), ranges)]
@@ -315,16 +327,22 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
         features[1:n, 3] = _scale_offset(vx[1:] - vx[0], env.v_range)
         features[1:n, 4] = _scale_offset(vy[1:] - vy[0], env.v_range)
     else:
-        features[:n, 1] = _scale(x, env.x_range)
-        features[:n, 2] = _scale(y, env.y_range)
-        features[:n, 3] = _scale(vx, env.v_range)
-        features[:n, 4] = _scale(vy, env.v_range)
-    features[:n, 5] = np.cos(vehicles.heading[rows])
-    features[:n, 6] = np.sin(vehicles.heading[rows])
+        features[:, 1] = _scale(x, env.x_range)
+        features[:, 2] = _scale(y, env.y_range)
+        features[:, 3] = _scale(vx, env.v_range)
+        features[:, 4] = _scale(vy, env.v_range)
+    features[:, 5] = np.cos(heading)
+    features[:, 6] = np.sin(heading)
+
+
+def _optional_columns(features: np.ndarray, vehicles: Vehicles, rows: np.ndarray, graph: GraphConfig, env: EnvConfig,
+                      road: Road | None, ego_arc: float | None) -> None:
+    """The option columns after the paper's, in :func:`feature_names`' order, in place.
+    Shapes: features (n, F), rows (n,)."""
+    x, y, vx, vy, heading = vehicles.x[rows], vehicles.y[rows], vehicles.vx[rows], vehicles.vy[rows], vehicles.heading[rows]
     column = len(FEATURES)
-    ego_arc = road.path.project(x[0], y[0])[0] if needs_road(graph) else None  # [m] along its path (map features, approach, conflict rule)
     if graph.map_features:
-        _map_features(features[:n, column : column + 3], x, y, vehicles.heading[rows], road.path, ego_arc, graph.conflict_scale)
+        _map_features(features[:, column : column + 3], x, y, heading, road.path, ego_arc, graph.conflict_scale)
         column += 3
     if graph.intentions:
         if vehicles.turns is not None:
@@ -335,13 +353,15 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     if graph.accelerations:
         if vehicles.accel is None:
             raise ValueError("graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)")
-        features[:n, column] = _clip(vehicles.accel[rows] / graph.accel_scale)
+        features[:, column] = _clip(vehicles.accel[rows] / graph.accel_scale)
         column += 1
     if graph.approach:
         turns = vehicles.turns[rows] if graph.intentions and vehicles.turns is not None else None
-        _approach_features(features[:n, column : column + 2], x, y, vx, vy, vehicles.heading[rows], turns, road, ego_arc,
-                           env.decision_interval, graph)
+        _approach_features(features[:, column : column + 2], x, y, vx, vy, heading, turns, road, ego_arc, env.decision_interval, graph)
 
+
+def _edges(vehicles: Vehicles, rows: np.ndarray, x, y, graph: GraphConfig, road: Road | None, ego_arc: float | None) -> np.ndarray:
+    """(n, n) bool: the graph rule's edges between the present rows, no self-loops."""
     if graph.rule == "radius":
         close = np.hypot(x[:, None] - x[None, :], y[:, None] - y[None, :]) < graph.radius  # (n, n)
     else:  # the paper's box (the conflict rule's HV-HV edges too)
@@ -350,9 +370,7 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
         ego = _conflict_edges(vehicles, rows, road, ego_arc, graph.conflict_radius)
         close[0, :], close[:, 0] = ego, ego
     np.fill_diagonal(close, False)
-    adjacency = np.zeros((N, N), dtype=np.float32)
-    adjacency[:n, :n] = close
-    return Graph(features, adjacency, rows)
+    return close
 
 
 def _conflict_edges(vehicles: Vehicles, rows: np.ndarray, road: Road, ego_arc: float, radius: float) -> np.ndarray:

@@ -11,6 +11,7 @@ import contextlib
 import gc
 import math
 import time
+from collections import defaultdict
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -28,7 +29,7 @@ def frozen_setup():
     """For a long loop of episodes: ``gc.freeze()`` takes the objects that exist now (torch,
     SUMO, a replay buffer: ~300,000) out of the cyclic collector's passes, which the loop's
     allocations keep triggering; ``gc.unfreeze()`` after it, so a process that runs many
-    loops (a test session, a notebook) can collect them again. Inside a freeze made before
+    loops (a test run, a notebook) can collect them again. Inside a freeze made before
     (the caller's own, or an outer loop's) it unfreezes nothing: ``gc.unfreeze()`` would
     release that one's objects too."""
     outermost = gc.get_freeze_count() == 0
@@ -73,23 +74,50 @@ class Step(NamedTuple):
     obs_info: dict  # of obs (reset's info for the first step)
 
 
-def episode_steps(env, policy: Policy, seed: int, rng: np.random.Generator) -> Iterator[Step]:
+class LoopTimer:
+    """Seconds and calls an episode loop spends in its parts (``cgrl-sumo bench cell``).
+
+    The loops take one as ``timer`` and charge their own calls to it under a key:
+    :func:`episode_steps` the policy (``act``) and the env's step (``env_step``), the trainer
+    the learner's ``observe`` (``learn``: the replay and the updates due). With no timer
+    (the default) nothing is timed and nothing changes."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+
+    def call(self, key: str, function: Callable, *args):
+        """``function(*args)``, its wall time added under ``key``."""
+        start = time.perf_counter()
+        try:
+            return function(*args)
+        finally:
+            self.seconds[key] += time.perf_counter() - start
+            self.calls[key] += 1
+
+
+def episode_steps(env, policy: Policy, seed: int, rng: np.random.Generator, timer: LoopTimer | None = None) -> Iterator[Step]:
     """The one episode loop of the package (train, evaluate, simulate, bench, inspect):
     reset with ``seed``, then one :class:`Step` per decision until termination or
-    truncation. The policy is asked lazily, so a learner may update between two steps."""
+    truncation. The policy is asked lazily, so a learner may update between two steps.
+    ``timer``: charges the policy's calls and the env's steps to it (:class:`LoopTimer`)."""
     obs, obs_info = env.reset(seed=seed)
     done = False
     while not done:
-        action = policy(obs, rng)
-        next_obs, reward, terminated, truncated, info = env.step(action)
+        if timer is None:
+            action = policy(obs, rng)
+            next_obs, reward, terminated, truncated, info = env.step(action)
+        else:
+            action = timer.call("act", policy, obs, rng)
+            next_obs, reward, terminated, truncated, info = timer.call("env_step", env.step, action)
         yield Step(obs, action, float(reward), next_obs, bool(terminated), bool(truncated), info, obs_info)
         obs, obs_info, done = next_obs, info, terminated or truncated
 
 
-def run_episode(env, policy: Policy, seed: int, rng: np.random.Generator) -> EpisodeResult:
+def run_episode(env, policy: Policy, seed: int, rng: np.random.Generator, timer: LoopTimer | None = None) -> EpisodeResult:
     start = time.perf_counter()
     total, speeds, info = 0.0, [], {}
-    for step in episode_steps(env, policy, seed, rng):
+    for step in episode_steps(env, policy, seed, rng, timer):
         total += step.reward
         speeds.append(step.info["speed"])
         info = step.info
@@ -105,11 +133,12 @@ def run_episode(env, policy: Policy, seed: int, rng: np.random.Generator) -> Epi
     )
 
 
-def run_episodes(env, policy: Policy, seeds: list[int], progress: Callable[[EpisodeResult], None] | None = None) -> list[EpisodeResult]:
+def run_episodes(env, policy: Policy, seeds: list[int], progress: Callable[[EpisodeResult], None] | None = None,
+                 timer: LoopTimer | None = None) -> list[EpisodeResult]:
     rng = np.random.default_rng(seeds[0] if seeds else 0)
     results = []
     for seed in seeds:
-        results.append(run_episode(env, policy, seed, rng))
+        results.append(run_episode(env, policy, seed, rng, timer))
         if progress:
             progress(results[-1])
     return results

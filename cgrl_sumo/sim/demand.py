@@ -1,4 +1,4 @@
-"""Traffic demand, independent of any simulator (SPEC section 4).
+"""Traffic demand, independent of any simulator (docs/environment.md).
 
 Both backends ask this module which HVs enter and where the initial ones stand, so
 ``cgrl-sumo compare`` runs the same demand on SUMO and highway-env.

@@ -196,7 +196,7 @@ def ego_path(net_file: Path, origin: str, destination: str) -> tuple[tuple[float
 
 
 NETCONVERT_OPTIONS = (
-    "--no-turnarounds", "true",  # no U-turns (SPEC section 4)
+    "--no-turnarounds", "true",  # no U-turns (docs/environment.md)
     "--offset.disable-normalization", "true",  # keep the origin at the junction centre
 )
 

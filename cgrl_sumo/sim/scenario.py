@@ -1,6 +1,6 @@
 """Scenario XML: loading, validation and the typed :class:`Scenario` it returns.
 
-A scenario file names everything an episode needs (SPEC section 3)::
+A scenario file names everything an episode needs (docs/environment.md)::
 
     <scenario task="left">
         <net file="../networks/intersection.net.xml"/>   <!-- relative to this file -->
@@ -125,19 +125,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """Reads and validates a scenario; raises InputError with one line on any problem."""
     path = resolve_path(name_or_path)
     where = str(path)
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, LookupError, UnicodeError, ValueError) as error:  # LookupError: an unknown encoding=
-        raise InputError(f"{where}: malformed XML: {str(error).splitlines()[0] if str(error) else type(error).__name__}") from None
-    if root.tag != "scenario":
-        raise InputError(f"{where}: <{root.tag}>: root element must be <scenario>")
-    unknown = set(root.attrib) - {"task"}
-    if unknown:
-        raise InputError(f"{where}: <scenario> {sorted(unknown)[0]}: unknown attribute (known: task)")
-    task = root.attrib.get("task", path.stem)
-    if not task.strip() or task in (".", "..") or "/" in task or "\\" in task:
-        raise InputError(f"{where}: <scenario> task: {task!r}: not a usable name (it names the run folders: no slash or backslash)")
-
+    root, task = _root_of(path)
     net_file = None
     junction = None
     sections: dict[str, Any] = {}
@@ -174,6 +162,24 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     )
     _check_against_net(scenario, where)
     return scenario
+
+
+def _root_of(path: Path) -> tuple[ET.Element, str]:
+    """The file's ``<scenario>`` element and its task name (the ``task`` attribute, else the file's stem)."""
+    where = str(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, LookupError, UnicodeError, ValueError) as error:  # LookupError: an unknown encoding=
+        raise InputError(f"{where}: malformed XML: {str(error).splitlines()[0] if str(error) else type(error).__name__}") from None
+    if root.tag != "scenario":
+        raise InputError(f"{where}: <{root.tag}>: root element must be <scenario>")
+    unknown = set(root.attrib) - {"task"}
+    if unknown:
+        raise InputError(f"{where}: <scenario> {sorted(unknown)[0]}: unknown attribute (known: task)")
+    task = root.attrib.get("task", path.stem)
+    if not task.strip() or task in (".", "..") or "/" in task or "\\" in task:
+        raise InputError(f"{where}: <scenario> task: {task!r}: not a usable name (it names the run folders: no slash or backslash)")
+    return root, task
 
 
 def _junction_of(net_file: Path, junction: str | None, ego: EgoConfig, where: str) -> str:

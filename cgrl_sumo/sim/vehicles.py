@@ -1,6 +1,6 @@
 """Plain vehicle states in the common frame: what every backend hands to the MDP.
 
-Common frame (SPEC section 2): origin at the junction centre, x east, y north; heading is
+Common frame (docs/environment.md): origin at the junction centre, x east, y north; heading is
 the angle of travel counter-clockwise from +x; positions are vehicle centres.
 """
 

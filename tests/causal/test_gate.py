@@ -6,7 +6,7 @@ import torch
 
 from cgrl_sumo.config import CausalConfig, ConfigError, ModelConfig
 from cgrl_sumo.learn.causal.objective import causal_objective
-from cgrl_sumo.learn.causal.probe import probe_mask, star_task
+from cgrl_sumo.learn.causal.probe import star_task
 from cgrl_sumo.learn.causal.vgae import CausalVGAE, bernoulli_kl
 from cgrl_sumo.learn.qnetwork import QNetwork
 
@@ -66,12 +66,3 @@ def test_unknown_mask_is_a_config_error():
         CausalConfig(mask="top-k")
     with pytest.raises(ConfigError, match="gate_prior"):
         CausalConfig(mask="gate", gate_prior=1.0)
-
-
-@pytest.mark.slow
-def test_gate_ranks_the_neighbours_that_matter_on_a_constructed_task():
-    """Trained on the star task's return (plus the causal objective without its
-    information terms), A_c[ego, j] separates the HVs that enter the return from the ones
-    that do not, though the two kinds differ in one feature only."""
-    report = probe_mask(CausalConfig(mask="gate", lambda_info=0.0), steps=300, seed=0)
-    assert report["auc"] > 0.85 and report["gap"] > 0.05

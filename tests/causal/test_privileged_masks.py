@@ -1,4 +1,4 @@
-"""The privileged masks of issue 18: ``oracle`` (SUMO's relevant HVs as the ego's edges, at
+"""The privileged masks: ``oracle`` (SUMO's relevant HVs as the ego's edges, at
 training and evaluation: an upper bound) and ``supervised`` (the gate trained on SUMO's
 labels, stored with each transition; nothing privileged at evaluation)."""
 
@@ -76,7 +76,7 @@ def test_oracle_edges_are_the_relevance_labels_and_the_rest_is_the_box():
 def test_the_oracle_sees_the_same_graph_on_the_box_and_on_the_conflict_rule():
     """The oracle's ego row is SUMO's relevant set whatever the rule, and the conflict rule's
     HV-HV edges are the box's: the oracle on the conflict graph is the same observation, so
-    the study of issue 18 trains it once (benchmarks/causal_premise.sh)."""
+    the neighbours study trains it once (docs/studies/neighbours)."""
     from cgrl_sumo.mdp.env import make_env
 
     recorded = {}

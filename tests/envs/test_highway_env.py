@@ -2,6 +2,7 @@
 
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -11,11 +12,14 @@ import cgrl_sumo
 from cgrl_sumo.mdp.policies import make_policy
 from cgrl_sumo.mdp.rollout import run_episodes, summarize
 
-pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
-
-def test_check_env_passes(make):
-    check_env(make(backend="highway", scenario="left", seed=0, hv_count=6), skip_render_check=True)
+def test_check_env_passes_with_warnings_as_errors(make):
+    """gymnasium's checker reports most of its findings as warnings: each one fails here."""
+    env = make(backend="highway", scenario="left", seed=0, hv_count=6, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)  # its render check builds a second env from a registry spec
+        assert env.render().shape == (480, 480, 3)
 
 
 def test_observation_spaces_identical(make):
@@ -227,7 +231,7 @@ def test_predicting_each_trajectory_once_changes_no_episode(make, monkeypatch):
 
 
 def test_a_copy_of_the_env_plays_on_as_the_episode_does(make):
-    """``benchmarks/hindsight.py`` searches highway-env episodes from deep copies of the env:
+    """``docs/studies/hindsight/hindsight.py`` searches highway-env episodes from deep copies of the env:
     the same sequences, results and replay counts as replaying each from the reset, on an
     episode whose search backtracks (held-out episode 1 of left runs out of a 12-play budget)
     and on one found at once."""

@@ -1,6 +1,7 @@
 """The SUMO env for real: gymnasium's checker, determinism, scripted behaviour."""
 
 import textwrap
+import warnings
 from pathlib import Path
 
 import gymnasium
@@ -14,9 +15,13 @@ from cgrl_sumo.mdp.rollout import run_episodes, summarize
 from cgrl_sumo.sim.network import build_net
 
 
-def test_check_env_passes(make):
-    env = make(scenario="left", seed=0)
-    check_env(env, skip_render_check=True)
+def test_check_env_passes_with_warnings_as_errors(make):
+    """gymnasium's checker reports most of its findings as warnings: each one fails here."""
+    env = make(scenario="left", seed=0, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)  # its render check builds a second env from a registry spec
+        assert env.render().shape == (480, 480, 3)
 
 
 def test_registered_with_gymnasium():

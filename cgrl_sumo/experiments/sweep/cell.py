@@ -16,7 +16,7 @@ from cgrl_sumo.files import write_json
 
 def finished_row(cell: Cell, spec: SweepSpec, out: Path) -> ResultRow | None:
     """A finished cell's results row, read on the driver (so a rerun submits nothing for it):
-    its own result, else a row imported from another session's results.csv."""
+    its own result, else a row imported from the results.csv of a run elsewhere."""
     if cell.policy:
         path = out / "references" / f"{cell.name}.json"
     else:

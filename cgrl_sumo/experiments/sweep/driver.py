@@ -15,7 +15,7 @@ from pathlib import Path
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.experiments.sweep.cell import finished_row, run_cell
 from cgrl_sumo.experiments.sweep.results import ResultRow, read_results_csv, write_imported, write_results
-from cgrl_sumo.experiments.sweep.spec import Cell, SweepSpec, cells_of
+from cgrl_sumo.experiments.sweep.spec import Cell, SweepSpec, cells_of, settings_of
 from cgrl_sumo.files import write_json
 
 
@@ -83,26 +83,53 @@ def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
-def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, workers: int | None = None,
-              max_retries: int = 3, progress: bool = True, results_from: list[Path] = ()) -> Path:
-    """Runs every unfinished cell on Ray, then writes results.csv and table3.md.
-    ``results_from``: results.csv files of the same grid run elsewhere (another session or
-    machine); their cells count as finished and are not rerun (a cell finished here keeps
-    its own row)."""
-    out = Path(out).resolve()
-    _check_grid(spec, out)
-    cells = cells_of(spec)
+def check_spec(spec: SweepSpec) -> None:
+    """Every cell's inputs, before Ray starts: the ``--set`` pairs, each task's scenario with
+    its overrides, and the learner config of the preset (one line naming the field)."""
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.sim.scenario import load_scenario
+
+    settings, scenario_overrides = settings_of(spec)
+    for task in spec.tasks:
+        load_scenario(task).with_overrides(**scenario_overrides)
+    for model in spec.models:
+        make_train_config(model, {"preset": spec.preset}, settings)
+
+
+def _plan(spec: SweepSpec, out: Path, cells: list[Cell], results_from: list[Path]) -> tuple[list[ResultRow], list[Cell], dict]:
+    """(rows finished, cells to run, rows imported): a cell finished here keeps its own row,
+    one finished elsewhere (``results_from``, every file read and checked first) counts as done."""
     imported: dict[Cell, ResultRow] = {}
-    for path in results_from:  # all read and checked before anything is written
+    for path in results_from:
         for cell, row in read_results_csv(Path(path), spec, cells).items():
             imported.setdefault(cell, row)
-    import ray
-
     finished = {cell: finished_row(cell, spec, out) for cell in cells}
     imported = {cell: row for cell, row in imported.items() if finished[cell] is None}
     finished |= imported
-    done = [row for row in finished.values() if row is not None]
-    todo = [cell for cell, row in finished.items() if row is None]
+    return [row for row in finished.values() if row is not None], [cell for cell, row in finished.items() if row is None], imported
+
+
+def _record_run(out: Path, wall: float, cpus: int, cells: int, failed: int) -> None:
+    """Appends this driver's run (its end, wall time, CPUs, cells) to sweep.json's ``runs``."""
+    saved = json.loads((out / "sweep.json").read_text())
+    saved.setdefault("runs", []).append({"finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "wall_time_s": round(wall, 1),
+                                         "cpus": cpus, "cells": cells, "failed": failed})
+    write_json(out / "sweep.json", saved)
+
+
+def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, workers: int | None = None,
+              max_retries: int = 3, progress: bool = True, results_from: list[Path] = ()) -> Path:
+    """Runs every unfinished cell on Ray, then writes results.csv and table3.md.
+    ``results_from``: results.csv files of the same grid run elsewhere (another machine, or
+    an earlier run of the driver); their cells count as finished and are not rerun (a cell finished here keeps
+    its own row)."""
+    out = Path(out).resolve()
+    check_spec(spec)
+    _check_grid(spec, out)
+    cells = cells_of(spec)
+    done, todo, imported = _plan(spec, out, cells, results_from)
+    import ray
+
     cpus = _connect(address, workers)
     from cgrl_sumo.learn.runs import FolderLock
 
@@ -129,10 +156,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
         raise
     wall = time.perf_counter() - start
     write_results(out, spec)
-    saved = json.loads((out / "sweep.json").read_text())
-    saved.setdefault("runs", []).append({"finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "wall_time_s": round(wall, 1),
-                                         "cpus": cpus, "cells": len(cells), "failed": len(failed)})
-    write_json(out / "sweep.json", saved)
+    _record_run(out, wall, cpus, len(cells), len(failed))
     for cell, reason in failed:
         print(f"cgrl-sumo: cell {cell.name} failed: {reason}", file=sys.stderr)
     if progress:

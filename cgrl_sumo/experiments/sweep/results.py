@@ -16,7 +16,7 @@ from cgrl_sumo.sim.scenario import TASKS
 from cgrl_sumo.stats import mean_ci
 
 RESULT = "result.json"
-IMPORTED = "imported"  # rows of other sessions' results.csv, one JSON per cell (--results-from)
+IMPORTED = "imported"  # rows of results.csv files run elsewhere, one JSON per cell (--results-from)
 RESULT_COLUMNS = (
     "kind", "model", "task", "seed", "backend", "collision_pct", "arrival_pct", "avg_reward", "avg_speed",
     "crossing_time", "train_episodes", "eval_episodes", "wall_time",
@@ -90,7 +90,7 @@ _NUMBERS = ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "crossing
 
 
 def read_results_csv(path: Path, spec: SweepSpec, cells: list[Cell]) -> dict[Cell, ResultRow]:
-    """The rows of another session's (or machine's) results.csv that are cells of this grid,
+    """The rows of a results.csv run elsewhere (another machine, an earlier run) that are cells of this grid,
     checked against it: its backend, training and held-out episode counts must be the grid's
     (a row that differs is one line naming the file, line and field). Rows of other models,
     tasks or seeds are left out. The CSV does not record the grid's preset or ``--set``
@@ -178,7 +178,7 @@ def _digits(key: str) -> int:
 def table3_markdown(rows: list[ResultRow], spec: SweepSpec, imported: int = 0) -> str:
     """Rows the models (and references), column groups the tasks: C.R. % / A.R. / A.V.; then
     arrival rates and the paper's own Table III. ``imported``: how many of the learner rows
-    came from another session's results.csv (said in the header)."""
+    came from a results.csv run elsewhere (said in the header)."""
     tasks = [t for t in TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(TASKS))
     learners = [r for r in rows if r.kind == "model"]
     models = [m for m in spec.models if any(r.model == m for r in learners)]
@@ -201,7 +201,7 @@ def _table3_header(spec: SweepSpec, tasks: list[str], finished: int, imported: i
         f"seeds {', '.join(map(str, spec.seeds))}, learner preset `{spec.preset}`"
         + (f", settings {' '.join(spec.settings)}" if spec.settings else "")
         + f". {finished} of {expected} learner cells finished"
-        + (f" ({imported} of them imported from another session's results.csv)" if imported else "")
+        + (f" ({imported} of them imported from a results.csv run elsewhere)" if imported else "")
         + ("" if finished == expected else " (an entry without +- is one seed; rerun the same command to finish the rest)")
         + ". Mean +- 95% CI over seeds (Student t); best learner per column in bold; "
         "reference drivers below the rule (one run on the same held-out seeds).",

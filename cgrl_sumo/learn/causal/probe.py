@@ -1,5 +1,5 @@
 """A constructed task on which a causal mask either selects or does not: the probe behind
-``tests/causal/test_gate.py`` and ``benchmarks/causal_mask.py``.
+``tests/causal/test_gate.py`` and ``docs/studies/mask-collapse/constructed.py``.
 
 The ego (row 0) is linked to every present HV of a star graph; an HV *matters* when its
 heading feature (column 5, cos) is positive, and the return is the sum of the relevant HVs'

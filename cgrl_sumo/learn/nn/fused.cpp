@@ -264,7 +264,7 @@ Graphs prepare(const Tensor& features, const Tensor& adjacency, bool gcn, bool g
 Tensor linear(const Tensor& x, const Tensor& w, const Tensor& b) { return at::addmm(b, x, w.t()); }
 
 // Elementwise helpers as loops: a tensor-by-float op through ATen wraps the float as a double
-// tensor and converts it (two more ops, ~12 us here), a bool mask multiplies with a cast.
+// tensor and converts it (two more ops), a bool mask multiplies with a cast.
 Tensor& scale_(Tensor& t, float a) {  // t *= a
   float* d = t.data_ptr<float>();
   for (int64_t k = 0, n = t.numel(); k < n; ++k) d[k] *= a;

@@ -5,7 +5,7 @@ pass over each target's pairs), and the whole Q-network of
 one backward (:class:`FusedQNetwork`), forward and backward written by hand.
 
 At this size the network's cost is the number of ops, not arithmetic: a pure forward is
-about 90 small ops (each 5-20 us here, with autograd's bookkeeping) around a few matrix
+about 90 small ops (each microseconds, with autograd's bookkeeping) around a few matrix
 products; the fused network is one op from Python, runs the graph-local work
 (normalisation, propagation, ReLU + LayerNorm, masks, pooling) as plain loops on the rows
 that matter (present ones; padding rows are skipped) and hands the weight products to
@@ -54,7 +54,7 @@ def _build():
 
 def build(code: bytes, flags: tuple[str, ...]):
     """Compiles (or loads the cached) kernel of source ``code`` with ``flags`` (this one's:
-    ``SOURCE`` and ``CFLAGS``; benchmarks/kernel_ab.py builds another revision's). The source
+    ``SOURCE`` and ``CFLAGS``, or another revision's source to compare against). The source
     is copied to a folder named by :func:`kernel_name` first, so every checkout or install of
     the same source in one environment shares one build: built from each package's own path,
     ninja would rebuild whenever another copy had built last."""

@@ -201,7 +201,7 @@ def _logit_slots(pairs: AttentionPairs, N: int, heads: int) -> Tensor:
 def logit_width(nodes: int) -> int:
     """Row width of the attention logits: N rounded up to a multiple of 16 (the columns
     past N stay -inf). torch 2.13's CPU softmax over a last axis of 15 took 16x the time of
-    one of 16 (1.9 ms against 0.13 ms on a (128, 4, 15, *) tensor, measured here)."""
+    one of 16 (about 15x the time on a (128, 4, 15, *) tensor)."""
     return -(-nodes // 16) * 16
 
 

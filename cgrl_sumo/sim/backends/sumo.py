@@ -104,31 +104,7 @@ class SumoBackend:
             _active_libsumo = self
         self.demand = Demand(scenario.traffic, scenario.net)
         self._centre = scenario.net.centre  # read once: vehicles() runs every decision
-        self._ego_vars = (
-            self.tc.VAR_POSITION,
-            self.tc.VAR_ANGLE,
-            self.tc.VAR_SPEED,
-            self.tc.VAR_ROAD_ID,
-            self.tc.VAR_LANEPOSITION,
-        )
-        self._hv_vars = (self.tc.VAR_POSITION, self.tc.VAR_ANGLE, self.tc.VAR_SPEED)
-        self._turns: dict[str, int] | None = None  # route id -> turn code, when the observation shows intentions
-        if scenario.graph.intentions:
-            from cgrl_sumo.sim.network import route_turns
-
-            codes = route_turns(scenario.net_file, scenario.junction)
-            self._turns = {f"r_{entry}_{exit}": code for (entry, exit), code in codes.items()}
-            self._turns["ego_route"] = codes.get((scenario.ego.origin, scenario.ego.destination), -1)
-            self._ego_vars += (self.tc.VAR_ROUTE_ID,)
-            self._hv_vars += (self.tc.VAR_ROUTE_ID,)
-        self._lanes = scenario.graph.rule == "conflict"  # the conflict graph reads each vehicle's lane
-        if self._lanes:
-            self._ego_vars += (self.tc.VAR_LANE_ID,)
-            self._hv_vars += (self.tc.VAR_LANE_ID,)
-        self._accel = scenario.graph.accelerations
-        if self._accel:
-            self._ego_vars += (self.tc.VAR_ACCELERATION,)
-            self._hv_vars += (self.tc.VAR_ACCELERATION,)
+        self._subscribe_to(scenario)
         self._rng = np.random.default_rng(0)
         self._hv_serial = 0
         self._time = 0.0
@@ -138,6 +114,31 @@ class SumoBackend:
         self._last_ego: dict = {}
 
     # ------------------------------------------------------------------ set-up
+
+    def _subscribe_to(self, scenario: Scenario) -> None:
+        """The variables each step reads of the ego and of every HV: position, angle and
+        speed, then what the observation asks for (routes for intentions, lanes for the
+        conflict graph, accelerations)."""
+        tc = self.tc
+        self._ego_vars = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID, tc.VAR_LANEPOSITION)
+        self._hv_vars = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED)
+        self._turns: dict[str, int] | None = None  # route id -> turn code, when the observation shows intentions
+        if scenario.graph.intentions:
+            from cgrl_sumo.sim.network import route_turns
+
+            codes = route_turns(scenario.net_file, scenario.junction)
+            self._turns = {f"r_{entry}_{exit}": code for (entry, exit), code in codes.items()}
+            self._turns["ego_route"] = codes.get((scenario.ego.origin, scenario.ego.destination), -1)
+            self._ego_vars += (tc.VAR_ROUTE_ID,)
+            self._hv_vars += (tc.VAR_ROUTE_ID,)
+        self._lanes = scenario.graph.rule == "conflict"  # the conflict graph reads each vehicle's lane
+        if self._lanes:
+            self._ego_vars += (tc.VAR_LANE_ID,)
+            self._hv_vars += (tc.VAR_LANE_ID,)
+        self._accel = scenario.graph.accelerations
+        if self._accel:
+            self._ego_vars += (tc.VAR_ACCELERATION,)
+            self._hv_vars += (tc.VAR_ACCELERATION,)
 
     def _write_routes(self) -> None:
         traffic, ego = self.scenario.traffic, self.scenario.ego

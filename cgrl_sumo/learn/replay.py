@@ -1,0 +1,166 @@
+"""The replay memory: graph transitions in preallocated arrays, and the mini-batch they give.
+
+Rows are the ego, the present vehicles, then padding, so a batch is cropped to the last
+row any of its graphs uses (:meth:`ReplayBatch.cropped`) with the same maths.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+from torch import Tensor
+
+__all__ = ["ReplayBatch", "ReplayBuffer", "present_rows", "rows_used"]
+
+
+class ReplayBatch(NamedTuple):
+    """One sampled mini-batch (SB3's ReplayBufferSamples, for graphs)."""
+
+    features: Tensor  # (B, N, F)
+    adjacency: Tensor  # (B, N, N)
+    actions: Tensor  # (B,) int64
+    rewards: Tensor  # (B,)
+    next_features: Tensor  # (B, N, F)
+    next_adjacency: Tensor  # (B, N, N)
+    terminated: Tensor  # (B,) 1.0 on collision/arrival; truncation is not termination
+    discount: Tensor  # (B,) gamma^k, k the number of rewards summed in ``rewards`` (n-step)
+    weights: Tensor | None = None  # (B,) importance-sampling weights (prioritized replay), else None
+    index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
+    relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
+    rows: int | None = None  # the graphs' row count before a crop (:meth:`cropped`); None: not cropped
+    outcome: Tensor | None = None  # (B,) 1.0 if the transition's episode ended in a collision, 0.0 if not, -1.0 not yet known
+
+    def cropped(self) -> ReplayBatch:
+        """The batch without the rows no graph of it uses: ``features`` and ``adjacency`` cut
+        to the last present row of any of its graphs, ``next_*`` likewise (rows are ordered
+        ego first, then the present vehicles, so absent rows are a suffix). Absent rows have
+        no edges and every layer masks them, so Q and every loss term are the same; the
+        calibrated tasks fill 1-6 of 15 rows, and the update's cost grows with the rows.
+        The buffer's batches come cropped (:meth:`ReplayBuffer.batch`), and pass through."""
+        if self.rows is not None:
+            return self
+        n, n_next = present_rows(self.features.numpy()), present_rows(self.next_features.numpy())
+        return self._replace(rows=self.features.shape[1],
+            features=self.features[:, :n].contiguous(), adjacency=self.adjacency[:, :n, :n].contiguous(),
+            next_features=self.next_features[:, :n_next].contiguous(),
+            next_adjacency=self.next_adjacency[:, :n_next, :n_next].contiguous(),
+            relevant=None if self.relevant is None else self.relevant[:, :n].contiguous())
+
+
+def rows_used(features: np.ndarray) -> np.ndarray:
+    """The rows each graph needs: 1 + its last present row (at least 1: the ego's row).
+    Shapes: features (S, N, F) with column 0 the presence flag -> (S,) uint8"""
+    present = features[..., 0] > 0.5  # (S, N)
+    last = present.shape[1] - np.argmax(present[:, ::-1], axis=1)  # 1 + the last present row, where one is
+    return np.where(present.any(1), last, 1).astype(np.uint8)
+
+
+def present_rows(features: np.ndarray) -> int:
+    """The rows a batch needs: the most any of its graphs needs (:func:`rows_used`).
+    Shapes: features (B, N, F) with column 0 the presence flag."""
+    return int(rows_used(features).max())
+
+
+class ReplayBuffer:
+    """Circular buffer of graph transitions in preallocated numpy arrays.
+
+    Adjacencies are binary and stored as uint8 (the observed A; CGRL computes A_c from it).
+    Each slot's :func:`rows_used` of obs and next obs is kept beside them, so a batch's crop is
+    a maximum over its slots, not a pass over its features.
+    """
+
+    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, outcomes: bool = False):
+        self.capacity, self.size, self.position = capacity, 0, 0
+        N, F_ = rows, n_features
+        self.features = np.zeros((capacity, N, F_), dtype=np.float32)
+        self.adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
+        self.actions = np.zeros(capacity, dtype=np.int64)
+        self.rewards = np.zeros(capacity, dtype=np.float32)
+        self.next_features = np.zeros((capacity, N, F_), dtype=np.float32)
+        self.next_adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
+        self.terminated = np.zeros(capacity, dtype=np.float32)
+        self.discount = np.zeros(capacity, dtype=np.float32)
+        self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
+        # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
+        self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
+        self.outcome = np.zeros(capacity, dtype=np.float32) if outcomes else None  # learner.aux_collision's labels
+        self.rows = np.zeros(capacity, dtype=np.uint8)  # rows_used of features, next_features (derived; not saved)
+        self.next_rows = np.zeros(capacity, dtype=np.uint8)
+        self.max_priority = 1.0
+
+    def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
+            relevant: np.ndarray | None = None) -> None:
+        """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them;
+        ``relevant`` the (N,) relevance labels of obs' rows when the learner trains on them."""
+        i = self.position
+        if self.relevant is not None:
+            self.relevant[i] = 0 if relevant is None else relevant
+        if self.outcome is not None:
+            self.outcome[i] = -1.0  # known when the episode ends (:meth:`DQNLearner.observe`)
+        self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
+        self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
+        self.discount[i] = discount
+        self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
+        self.rows[i], self.next_rows[i] = rows_used(self.features[i : i + 1])[0], rows_used(self.next_features[i : i + 1])[0]
+        self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
+        self.position = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> ReplayBatch:
+        index = rng.integers(0, self.size, batch_size)
+        return self.batch(index)
+
+    def sample_prioritized(self, batch_size: int, rng: np.random.Generator, alpha: float, beta: float) -> ReplayBatch:
+        """Proportional prioritized sampling with importance weights normalised by their
+        maximum (an O(size) cumulative sum: the buffer of a 1000-episode run holds ~7000)."""
+        p = self.priority[: self.size] ** alpha
+        cumulative = np.cumsum(p)
+        index = np.minimum(np.searchsorted(cumulative, rng.random(batch_size) * cumulative[-1], side="right"), self.size - 1)
+        probability = p[index] / cumulative[-1]
+        weights = (self.size * probability) ** -beta
+        return self.batch(index)._replace(weights=torch.from_numpy((weights / weights.max()).astype(np.float32)), index=index)
+
+    def update_priorities(self, index: np.ndarray, td_errors: np.ndarray) -> None:
+        priority = np.abs(td_errors) + 1e-3
+        self.priority[index] = priority
+        self.max_priority = max(self.max_priority, float(priority.max()))
+
+    def batch(self, index: np.ndarray) -> ReplayBatch:
+        """The transitions at ``index``, cropped (:meth:`ReplayBatch.cropped`) as they are
+        gathered: their count is the maximum of the slots' stored row counts, so no pass over
+        the features and no torch op is spent on it."""
+        t = torch.from_numpy
+        n, n_next = int(self.rows[index].max()), int(self.next_rows[index].max())  # present_rows of the batch's obs, next obs
+        return ReplayBatch(
+            features=t(self.features[index, :n]),  # (B, n, F)
+            adjacency=t(self.adjacency[index, :n, :n].astype(np.float32)),  # (B, n, n)
+            actions=t(self.actions[index]),
+            rewards=t(self.rewards[index]),
+            next_features=t(self.next_features[index, :n_next]),
+            next_adjacency=t(self.next_adjacency[index, :n_next, :n_next].astype(np.float32)),
+            terminated=t(self.terminated[index]),
+            discount=t(self.discount[index]),
+            relevant=None if self.relevant is None else t(self.relevant[index, :n]),
+            rows=self.features.shape[1],
+            outcome=None if self.outcome is None else t(self.outcome[index]),
+        )
+
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority",
+              "relevant", "outcome")
+
+    def state_dict(self) -> dict:
+        """The filled part only, so a checkpoint is as small as the data."""
+        return ({"size": self.size, "position": self.position, "max_priority": self.max_priority}
+                | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS if getattr(self, k) is not None})
+
+    def load_state_dict(self, state: dict, gamma: float) -> None:
+        """``gamma`` fills the discounts of a buffer saved before they were stored (1-step);
+        priorities saved before prioritized replay existed are all 1."""
+        self.size, self.position = int(state["size"]), int(state["position"])
+        self.max_priority = float(state.get("max_priority", 1.0))
+        for k in self.ARRAYS:
+            if getattr(self, k) is not None:
+                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0, "outcome": -1.0}.get(k, gamma)
+        self.rows[: self.size], self.next_rows[: self.size] = rows_used(self.features[: self.size]), rows_used(self.next_features[: self.size])
