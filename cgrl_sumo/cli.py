@@ -189,11 +189,16 @@ def cmd_sweep_compare(args) -> int:
 def cmd_table(args) -> int:
     from pathlib import Path
 
-    from cgrl_sumo.experiments.tables import paired_table, parse_source, summary_table
+    from cgrl_sumo.experiments.tables import paired_table, parse_source, summary_table, table3_from_csv
     from cgrl_sumo.files import write_text
 
-    sources = [parse_source(text) for text in args.sources]
-    text = summary_table(sources) + (f"\n{paired_table(sources, args.paired)}" if args.paired else "")
+    if args.table3:
+        if len(args.sources) != 1 or args.paired:
+            raise InputError("--table3: takes one results CSV and no --paired")
+        text = table3_from_csv(Path(args.sources[0]))
+    else:
+        sources = [parse_source(text) for text in args.sources]
+        text = summary_table(sources) + (f"\n{paired_table(sources, args.paired)}" if args.paired else "")
     if args.out:
         write_text(Path(args.out), text)
     print(text, end="")
@@ -231,7 +236,7 @@ def cmd_frontier(args) -> int:
 
     for figure in frontier(args.sweeps, Path(args.out), args.tasks, args.episodes, Path(args.cache) if args.cache else None,
                            args.workers, args.backend, tuple(args.distances), tuple(args.horizons), progress=not args.no_progress,
-                           route=args.route_rule):
+                           route=args.route_rule, rules_from=Path(args.rules_from) if args.rules_from else None):
         print(f"wrote {figure} and {figure.with_suffix('.md')}")
     return 0
 
@@ -366,7 +371,7 @@ def _add_bench(sub) -> None:
     p.add_argument("--repeats", type=int, default=50, help="learner: timed updates per model")
     p.add_argument("--no-pyg", action="store_true", help="learner: skip the PyG sparse baseline")
     p.add_argument("--saturated", action="store_true",
-                   help="learner: synthetic graphs of 8-15 present vehicles (the first release's kept HVs) instead of "
+                   help="learner: synthetic graphs of 8-15 present vehicles (15 HVs kept in the scene) instead of "
                         "the task's own transitions")
     p.add_argument("--threads", type=int, default=None, help="learner: torch threads (default: the trainer's, 1)")
     p.add_argument("--resets", type=int, default=10_000, help="soak: resets of one env (default 10000)")
@@ -431,6 +436,7 @@ def _add_table(sub) -> None:
     p.add_argument("sources", nargs="+", metavar="[LABEL=]PATH[:MODEL]",
                    help="a sweep folder or results CSV, optionally labelled and cut to one model; a label given twice is one group")
     p.add_argument("--paired", default=None, metavar="LABEL", help="also each group's C.R. and A.V. minus this label's, by seed")
+    p.add_argument("--table3", action="store_true", help="the paper's Table III layout of one sweep's results CSV (as table3.md)")
     p.add_argument("--out", default=None, help="also write the table(s) to this markdown file")
     p.set_defaults(func=cmd_table)
 
@@ -475,6 +481,8 @@ def _add_frontier(sub) -> None:
     p.add_argument("--route-rule", action="store_true",
                    help="also the gap rule predicting each HV along its lane (prediction=route: the net's routes through the "
                         "junction), its points and front drawn beside the constant-velocity rule's")
+    p.add_argument("--rules-from", default=None, metavar="DIR",
+                   help="read the rule and reference points from the frontier-<task>.md tables in DIR instead of computing them")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_frontier)
 

@@ -13,7 +13,7 @@
     <!-- Demand (docs/environment.md): Poisson arrivals per arm entry, at most
          hv_count HVs in the scene; the ego's own arm carries none ahead of it, so the task is
          crossing the cross traffic, not queueing behind it. Calibrated in docs/studies/calibration;
-         demand="keep" is the saturated stress setting of the first release. -->
+         demand="keep" is the saturated stress setting. -->
     <traffic hv_count="15" demand="flow" main_rate="0.1" minor_rate="0.05" arm_rates="s_in=0" brake_in_junction="false" accel="6.0" decel="5.0" tau="1.5" min_gap="5.0" delta="4.0"
              desired_speed="8.0" speed_dev="0.0" length="5.0" width="2.0"/>
     <!-- Paper eq. 4-8, all weights 1 -->

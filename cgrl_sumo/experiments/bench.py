@@ -63,8 +63,8 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
 
 
 def _saturated_transitions(learner, count: int, rows: int, n_features: int, seed: int = 0) -> None:
-    """Fills the replay buffer with graphs shaped like a saturated intersection's (the first
-    release's 15 kept HVs: 8-15 present vehicles, about 30 directed edges each)."""
+    """Fills the replay buffer with graphs shaped like a saturated intersection's (15 HVs
+    kept in the scene: 8-15 present vehicles, about 30 directed edges each)."""
     rng = np.random.default_rng(seed)
     for _ in range(count):
         features = np.zeros((rows, n_features), dtype=np.float32)
@@ -124,7 +124,7 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
 
     The replay holds 1000 transitions of random-policy episodes on the task (its rows and
     feature columns, its 1-6 present vehicles on the calibrated demand); ``saturated``:
-    synthetic graphs of 8-15 present vehicles instead, as the first release's kept HVs."""
+    synthetic graphs of 8-15 present vehicles instead, as with 15 HVs kept in the scene."""
     import torch
 
     from cgrl_sumo.config import RunConfig

@@ -265,12 +265,28 @@ def published_rule_points(table: Path, kind: str = "gap") -> list[Point]:
     return points
 
 
+def published_points(table: Path) -> tuple[list[Point], list[Point]]:
+    """(rule points of both rules, references) of a table :func:`frontier_table` wrote, to its
+    two decimals: a figure redrawn with other learners needs no rule cache."""
+    if not Path(table).is_file():
+        raise InputError(f"{table}: --rules-from: no such frontier table (cgrl-sumo frontier writes frontier-<task>.md)")
+    references = []
+    for line in Path(table).read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 8 and cells[1] == "reference":
+            references.append(Point("reference", cells[0], float(cells[4]), float(cells[6]), float(cells[7]), float(cells[5]), 0.0, 1,
+                                    int(cells[3])))
+    return published_rule_points(table, "gap") + published_rule_points(table, "gap-route"), references
+
+
 def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episodes: int = 2000, cache: Path | None = None,
              workers: int = 1, backend: str = "sumo", distances=DISTANCES, horizons=HORIZONS, progress: bool = True,
-             route: bool = False) -> list[Path]:
+             route: bool = False, rules_from: Path | None = None) -> list[Path]:
     """Writes frontier-<task>.png and .md for each task (frontier-<backend>-<task> off SUMO; only
     the sweeps' rows evaluated on ``backend`` drawn); returns the figures' paths. ``route``:
-    the grid of the gap rule predicting HVs along their lanes too (``gap-route``)."""
+    the grid of the gap rule predicting HVs along their lanes too (``gap-route``).
+    ``rules_from``: a folder of frontier tables written before, whose rule and reference
+    points are read instead of computed (the same scenarios and held-out episodes)."""
     from cgrl_sumo.sim.backends import check_backend
     from cgrl_sumo.sim.scenario import resolve_path
 
@@ -292,14 +308,19 @@ def frontier(sweeps: list[str], out: Path, tasks: list[str] | None = None, episo
             print(f"frontier: {path}: no learner evaluated on {backend} (its rows: {', '.join(sorted(backends)) or 'none'})",
                   file=sys.stderr, flush=True)
     tasks = list(tasks or TASKS)
-    cache = Path(cache) if cache else Path("runs") / "frontier-cache"  # beside the runs: never in the figures' folder
-    rows = rule_points(tasks, episodes, cache, backend, distances, horizons, workers, progress, route)
+    stem_of = lambda task: task_name(task) if backend == "sumo" else f"{backend}-{task_name(task)}"  # beside SUMO's in one folder
+    if rules_from is not None:
+        published = {task: published_points(Path(rules_from) / f"frontier-{stem_of(task)}.md") for task in tasks}
+    else:
+        cache = Path(cache) if cache else Path("runs") / "frontier-cache"  # beside the runs: never in the figures' folder
+        rows = rule_points(tasks, episodes, cache, backend, distances, horizons, workers, progress, route)
+        published = {task: _points_of(rows[task]) for task in tasks}
     written = []
     Path(out).mkdir(parents=True, exist_ok=True)
     for task in tasks:
-        rules, references = _points_of(rows[task])
+        rules, references = published[task]
         learners = learner_points(labelled, task, backend)
-        stem = task_name(task) if backend == "sumo" else f"{backend}-{task_name(task)}"  # beside SUMO's in one folder
+        stem = stem_of(task)
         paper = paper_points(task) if backend == "highway" else []  # the paper's simulator, not its traffic
         write_text(Path(out) / f"frontier-{stem}.md", frontier_table(task, rules, references, learners, backend, paper))
         written.append(plot_frontier(task, rules, references, learners, Path(out) / f"frontier-{stem}.png", backend, paper))

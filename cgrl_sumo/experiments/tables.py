@@ -16,7 +16,7 @@ from pathlib import Path
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.stats import format_mean_ci, mean_ci
 
-__all__ = ["Source", "compare_table", "paired_table", "parse_source", "read_rows", "summary_table"]
+__all__ = ["Source", "compare_table", "paired_table", "parse_source", "read_rows", "summary_table", "table3_from_csv"]
 
 METRICS = (("collision_pct", "C.R. %", 1), ("arrival_pct", "arrival %", 1), ("avg_reward", "A.R.", 2), ("avg_speed", "A.V. m/s", 2))
 
@@ -133,3 +133,24 @@ def compare_table(a: Path, b: Path, names: tuple[str, str] = ("A", "B")) -> str:
                f"Per-cell C.R. difference: median {statistics.median(differences):.2f} points, largest {max(differences):.2f}.",
                f"{inside} of {learner_groups} (model, task) learner means over two or more seeds each inside the other's 95 % CI."]
     return "\n".join(summary) + "\n\n" + "\n".join(lines) + "\n"
+
+
+def table3_from_csv(path: Path) -> str:
+    """The paper's Table III layout (``table3.md``'s) from a sweep's results CSV: the grid is
+    the CSV's own (its models, bundled tasks, seeds, backend and episode counts), every row
+    checked as ``sweep --results-from`` checks it."""
+    from cgrl_sumo.experiments.sweep import SweepSpec, cells_of, table3_markdown
+    from cgrl_sumo.experiments.sweep.results import read_results_csv
+    from cgrl_sumo.learn.presets import MODELS
+    from cgrl_sumo.sim.scenario import TASKS
+
+    rows = read_rows(Path(path))
+    learners = [r for r in rows if r["kind"] == "model"]
+    if not learners:
+        raise InputError(f"{path}: results CSV: no learner rows")
+    spec = SweepSpec(models=tuple(m for m in MODELS if any(r["model"] == m for r in learners)),
+                     tasks=tuple(t for t in TASKS if any(r["task"] == t for r in rows)),
+                     seeds=tuple(sorted({int(r["seed"]) for r in learners})), backend=learners[0]["backend"],
+                     episodes=int(learners[0]["train_episodes"]), eval_episodes=int(learners[0]["eval_episodes"]))
+    found = read_results_csv(Path(path), spec, cells_of(spec))
+    return table3_markdown(list(found.values()), spec)

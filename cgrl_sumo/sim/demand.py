@@ -13,7 +13,7 @@ plus the jam distance plus an exponential, so a Poisson stream that never overla
 each exit edge the same with the exit's inflow (each entry's rate split evenly over its
 exits); the scenario's warm-up then lets queues form at the minor arms.
 
-``keep``: the stress setting of the first release: ``hv_count`` HVs on random slots of
+``keep``: the stress setting: ``hv_count`` HVs on random slots of
 every arm, and every HV that leaves replaced at a random arm entry (saturates 30 m arms).
 """
 

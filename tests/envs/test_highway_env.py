@@ -240,7 +240,7 @@ def test_a_copy_of_the_env_plays_on_as_the_episode_does(make):
 
     from cgrl_sumo.mdp.rollout import eval_episode_seed
 
-    spec = importlib.util.spec_from_file_location("hindsight", Path(__file__).parents[2] / "benchmarks" / "hindsight.py")
+    spec = importlib.util.spec_from_file_location("hindsight", Path(__file__).parents[2] / "docs" / "studies" / "hindsight" / "hindsight.py")
     hindsight = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(hindsight)
     env = make(backend="highway", scenario="left")

@@ -1,0 +1,99 @@
+"""Every command in the README and docs/ runs as written: each `cgrl-sumo` line is parsed by
+the real CLI (a flag or value it would refuse fails here), the cheap ones are run for real,
+each study script's `--help` runs, and the README's Python API example runs. Links to files
+in the repository point at files that exist."""
+
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cgrl_sumo.cli import build_parser
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").rglob("*.md"))
+# Cheap enough to run on every test run, and writing nothing into the repository.
+CHEAP = re.compile(r"^cgrl-sumo (table docs/|(simulate|compare) .*--episodes (\d|1\d)\b|[a-z-]+ --help$)")
+
+
+def commands(page: Path) -> list[str]:
+    """The shell commands of a page's code: indented or fenced lines that start with
+    cgrl-sumo, python docs/studies/ or docs/studies/, continuation lines joined, comments cut."""
+    found, text = [], page.read_text()
+    lines = text.splitlines()
+    in_fence, k = False, 0
+    while k < len(lines):
+        line = lines[k]
+        if line.strip().startswith("```"):
+            in_fence = not in_fence
+        code = in_fence or line.startswith("    ")
+        stripped = line.strip()
+        if code and re.match(r"(cgrl-sumo|python docs/studies/|docs/studies/)", stripped):
+            while stripped.endswith("\\") and k + 1 < len(lines):
+                k += 1
+                stripped = stripped[:-1] + " " + lines[k].strip()
+            found.append(stripped)
+        k += 1
+    return found
+
+
+def _without_comment(command: str) -> list[str]:
+    return shlex.split(command, comments=True)
+
+
+ALL = [(page.relative_to(ROOT), command) for page in PAGES for command in commands(page)]
+
+
+def test_the_pages_hold_commands():
+    assert len([c for _, c in ALL if c.startswith("cgrl-sumo")]) >= 20  # the extraction finds them
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("page, command", [pc for pc in ALL if pc[1].startswith("cgrl-sumo")], ids=lambda v: str(v)[:80])
+def test_every_cli_command_parses(page, command):
+    argv = _without_comment(command)[1:]
+    try:
+        build_parser().parse_args(argv)
+    except SystemExit as error:
+        assert error.code == 0, f"{page}: `{command}` is refused by the CLI"
+
+
+@pytest.mark.parametrize("page, command", [pc for pc in ALL if CHEAP.match(pc[1])], ids=lambda v: str(v)[:80])
+def test_cheap_commands_run(page, command):
+    done = subprocess.run([sys.executable, "-m", "cgrl_sumo.cli", *_without_comment(command)[1:]], cwd=ROOT,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, f"{page}: `{command}`:\n{done.stderr}"
+
+
+@pytest.mark.parametrize("script", sorted({_without_comment(c)[1] for _, c in ALL if c.startswith("python docs/studies/")}))
+def test_study_scripts_answer_help(script):
+    assert (ROOT / script).is_file(), script
+    done = subprocess.run([sys.executable, script, "--help"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "usage" in done.stdout, done.stderr
+
+
+@pytest.mark.unit
+def test_shell_studies_named_in_the_pages_exist():
+    for _, command in ALL:
+        if command.startswith("docs/studies/"):
+            assert (ROOT / _without_comment(command)[0]).is_file(), command
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_point_at_files(page):
+    for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text()):
+        if "://" in target:
+            continue
+        assert (page.parent / target).exists(), f"{page.relative_to(ROOT)} links to {target}, which does not exist"
+
+
+def test_the_python_api_example_runs():
+    readme = (ROOT / "README.md").read_text()
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "make_env" in b and ".learn(" not in b]
+    assert blocks, "the README shows the Python API"
+    done = subprocess.run([sys.executable, "-c", blocks[0]], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
