@@ -139,17 +139,13 @@ def test_supervised_run_stores_labels_and_evaluation_never_reads_them(tmp_path, 
 def test_render_of_an_oracle_run_plays_and_draws_its_privileged_edges(cli, tmp_path):
     """render plays an oracle run on the observation it was trained and evaluated on (the
     ego's edges SUMO's relevant HVs, which the frames draw), and refuses highway in one line."""
-    import argparse
-
-    from cgrl_sumo.cli import _render_source
+    from cgrl_sumo.experiments.render import episode_source
 
     done = cli("train", "--episodes", "1", "--out", str(tmp_path), "--set", "causal.mask=oracle", "--no-progress")
     assert done.returncode == 0, done.stderr
     (run,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     assert "cgrl-oracle" in run.name
-    args = argparse.Namespace(run=str(run), policy=None, backend=None, scenario="left", set=[], hv_count=None)
-    *_, options = _render_source(args)
-    assert options == {"relevance": False, "oracle_edges": True}
+    assert episode_source(run).env_options == {"relevance": False, "oracle_edges": True}
     gif = tmp_path / "oracle.gif"
     assert cli("render", str(run), "--episode-seed", "3", "--out", str(gif)).returncode == 0 and gif.stat().st_size > 0
     bad = cli("render", str(run), "--backend", "highway", "--out", str(tmp_path / "bad.gif"))
