@@ -65,6 +65,19 @@ def cmd_build_net(args) -> int:
     return 0
 
 
+def cmd_build_kernel(args) -> int:
+    """Builds the fused kernel ahead of time (containers, clusters, CI), or says why it cannot."""
+    from cgrl_sumo.learn.nn import fused
+
+    module = fused.fused_kernel()
+    record = fused.kernel_record()
+    if module is None:
+        raise InputError(f"build-kernel: the fused kernel cannot be used here: {record['cause']}")
+    print(f"fused kernel {record['kernel']} ready in {fused.build_root() / record['kernel']} (flags {' '.join(fused.CFLAGS)}; "
+          f"CPU {record['cpu']}, torch {record['torch']}, MKL {record['mkl']})")
+    return 0
+
+
 def cmd_simulate(args) -> int:
     overrides = _overrides(args)
     if args.demand_sweep:
@@ -288,6 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     _add_build_net(sub)
+    _add_build_kernel(sub)
     _add_simulate(sub)
     _add_render(sub)
     _add_compare(sub)
@@ -308,6 +322,12 @@ def _add_build_net(sub) -> None:
     p.add_argument("--prefix", default=None, help="sources PREFIX.nod.xml, PREFIX.edg.xml[, PREFIX.typ.xml] (default: networks/intersection)")
     p.add_argument("--output", default=None, help="output .net.xml (default: PREFIX.net.xml)")
     p.set_defaults(func=cmd_build_net)
+
+
+def _add_build_kernel(sub) -> None:
+    p = sub.add_parser("build-kernel", help="build the fused C++ kernel now (once per machine; TORCH_EXTENSIONS_DIR sets "
+                                            "where), instead of at the first training run")
+    p.set_defaults(func=cmd_build_kernel)
 
 
 def _add_simulate(sub) -> None:

@@ -10,7 +10,7 @@ import torch
 
 from cgrl_sumo.config import CausalConfig, LearnerConfig
 from cgrl_sumo.learn.presets import MODELS
-from cgrl_sumo.learn.runs import make_train_config, read_run_config
+from cgrl_sumo.learn.runs import load_checkpoint, make_train_config, read_run_config
 from cgrl_sumo.learn.train import Trainer
 
 
@@ -78,8 +78,30 @@ def test_run_folder_is_self_describing(tmp_path):
     for column in ("episode", "return", "length", "crashed", "arrived", "mean_speed", "mean_loss", "mean_td_loss", "epsilon", "steps",
                    "wall_time", "mi", "cmi", "sparsity", "vgae", "spread"):
         assert column in header
-    state = torch.load(trainer.run_dir / "checkpoint.pt", weights_only=False)
+    state = load_checkpoint(trainer.run_dir / "checkpoint.pt")  # data only: torch's weights_only unpickler
     assert state["episode"] == 2 and state["learner"]["buffer"]["size"] == trainer.learner.env_steps
+    assert saved["compute"]["path"] in ("fused", "pure") and saved["compute"]["cpu"]  # how the run computed
+
+
+def test_a_checkpoint_that_would_run_code_is_refused_and_runs_nothing(tmp_path, cli):
+    """A shared run folder's checkpoint.pt whose pickle calls os.system: refused in one line,
+    exit 2, and the command in it never runs."""
+    trainer = Trainer.create(make(tmp_path, 1), progress=False)
+    trainer.run()
+    marker = tmp_path / "ran"
+
+    class Payload:
+        def __reduce__(self):
+            import os
+
+            return os.system, (f"touch {marker}",)
+
+    torch.save({"learner": Payload(), "episode": 1}, trainer.run_dir / "checkpoint.pt")
+    for args in (("evaluate", str(trainer.run_dir), "--episodes", "1"), ("train", "--resume", str(trainer.run_dir))):
+        done = cli(*args)
+        assert done.returncode == 2 and "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+        assert "checkpoint.pt: checkpoint: holds something other than arrays and numbers" in done.stderr
+    assert not marker.exists()
 
 
 def test_a_loaded_policy_runs_on_the_runs_torch_threads(tmp_path):

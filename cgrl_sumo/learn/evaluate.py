@@ -11,6 +11,7 @@ import torch
 from cgrl_sumo.config import TrainConfig
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_json
+from cgrl_sumo.learn.nn.fused import kernel_record
 from cgrl_sumo.learn.qnetwork import QNetwork
 from cgrl_sumo.learn.runs import CHECKPOINT, load_checkpoint, privileged_env, read_run_config, run_scenario, snapshot_path
 from cgrl_sumo.mdp.env import make_env
@@ -129,6 +130,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
         "trained_on": config.run.backend,
         "trained_episodes": trained,
         "eval_seed": seed,
+        "compute": kernel_record(),  # how this evaluation computed the network: fused or pure, the CPU
     }
     out = run_dir / "evaluation"
     out.mkdir(exist_ok=True)

@@ -20,6 +20,7 @@ import dataclasses
 import json
 import os
 import platform
+import re
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -94,6 +95,8 @@ def run_scenario(saved: dict, path: str | Path | None = None) -> Scenario:
 def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenario_overrides: dict) -> None:
     import torch
 
+    from cgrl_sumo.learn.nn.fused import kernel_record
+
     saved = {
         "run_name": run_dir.name,
         "train": to_dict(config),
@@ -102,6 +105,7 @@ def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenari
         "scenario": {k: asdict(getattr(scenario, k)) for k in SCENARIO_SECTIONS}
         | {"task": scenario.task, "net_file": str(scenario.net_file), "junction": scenario.junction},
         "versions": {"cgrl_sumo": __version__, "torch": torch.__version__, "python": platform.python_version()},
+        "compute": kernel_record(),  # fused or pure, the kernel, the CPU, torch's MKL and vector ISA
     }
     write_text(run_dir / CONFIG, json.dumps(saved, indent=2, default=str))
 
@@ -154,14 +158,35 @@ def save_checkpoint(state: dict, run_dir: Path) -> None:
     replace_with(path, lambda tmp: torch.save(state, tmp))
 
 
+def _safe_globals() -> list:
+    """What a checkpoint may hold besides tensors and plain Python values: numpy arrays (the
+    replay buffer) and their dtypes. Nothing that can run code."""
+    import numpy as np
+
+    core = np._core if hasattr(np, "_core") else np.core  # numpy 2 renamed it
+    dtypes = [getattr(np.dtypes, name) for name in ("Float32DType", "Float64DType", "UInt8DType", "Int64DType", "BoolDType")
+              if hasattr(np, "dtypes") and hasattr(np.dtypes, name)]
+    return [core.multiarray._reconstruct, np.ndarray, np.dtype, *dtypes]
+
+
 def load_checkpoint(path: Path) -> dict:
-    """Reads a checkpoint; a missing or corrupt file is an InputError naming it."""
+    """Reads a checkpoint as data: torch's ``weights_only`` unpickler with numpy's arrays
+    allowed, so a file that holds anything else (code, other classes) is refused before any
+    of it runs. A missing, corrupt or foreign file is an InputError naming it."""
+    import pickle
+
     import torch
 
     if not path.is_file():
         raise InputError(f"{path}: checkpoint: not found")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        with torch.serialization.safe_globals(_safe_globals()):
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as error:
+        names = re.findall(r"GLOBAL ([\w.]+)", str(error)) or re.findall(r"global[s]? \[?'?([\w.]+)", str(error))
+        what = f" ({names[0]})" if names else ""
+        raise InputError(f"{path}: checkpoint: holds something other than arrays and numbers{what}; refused, nothing in it "
+                         "was run") from None
     except Exception as error:
         raise InputError(f"{path}: checkpoint: cannot be read ({type(error).__name__})") from None
     if not isinstance(state, dict) or "learner" not in state or "episode" not in state:

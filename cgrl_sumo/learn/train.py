@@ -22,6 +22,7 @@ from cgrl_sumo.config import PRIVILEGED_MASKS, TrainConfig, override
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import replace_with
 from cgrl_sumo.learn.learner import DQNLearner
+from cgrl_sumo.learn.nn.fused import fused_kernel
 from cgrl_sumo.learn.runs import (
     CHECKPOINT,
     CONFIG,
@@ -173,6 +174,7 @@ class Trainer:
 
     def run(self) -> Path:
         config, learner = self.config, self.learner
+        fused_kernel()  # a first run builds it: said before the progress bar starts, not in its middle
         env = make_env(backend=config.run.backend, scenario=self.scenario, **privileged_env(config))
         bar = _progress_bar(config.run.episodes, self.episode, self.progress, self.run_dir.name)
         recent_crashes: deque[bool] = deque(maxlen=100)

@@ -2,6 +2,11 @@
 gradient (features, weights, attention vector, edge weights), on binary and weighted graphs
 with absent rows; and the layer falls back to the pure path when the kernel is unavailable."""
 
+import json
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -72,28 +77,109 @@ def test_the_pure_path_when_the_kernel_is_missing(monkeypatch):
     assert fused.fused_usable(x.double()) is False  # float64 always takes the pure path
 
 
-def test_a_builder_killed_mid_build_does_not_hang_the_next_process():
-    """torch's build lock is a file its holder deletes; one left by a killed builder made
-    every later process wait forever (seen on a sweep). The kernel now loads past it."""
-    import fcntl
-    import subprocess
-    import sys
+def _python(code: str, **env) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=os.environ | env)
 
-    from torch.utils.cpp_extension import get_default_build_root
 
+def _copy_of_the_build(tmp_path: Path) -> Path:
+    """A cache holding this machine's finished build of the kernel, and nothing else."""
     name = fused.kernel_name()
-    baton = fused._baton(name)
-    with (Path(get_default_build_root()) / f"{name}_source" / "build.flock").open("a") as handle:
+    root = tmp_path / "extensions"
+    shutil.copytree(fused.build_root() / name, root / name, ignore=shutil.ignore_patterns("*.o", "build.ninja", ".ninja*"))
+    return root
+
+
+@pytest.mark.slow  # builds the kernel once more, in a cache of its own
+def test_a_builder_killed_mid_build_does_not_hang_the_next_process(tmp_path):
+    """torch's build lock is a file its holder deletes; one left by a killed builder made
+    every later process wait forever. A builder holds an flock first, so a baton it finds is
+    such a leftover and goes (here: a cache with the source and the baton, no library yet)."""
+    import fcntl
+
+    root = tmp_path / "extensions"
+    folder = root / fused.kernel_name()
+    folder.mkdir(parents=True)
+    with (folder / "build.flock").open("a") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)  # no builder is between acquire and release now
-        baton.touch()  # what a builder killed between acquire and release leaves
-    try:
-        done = subprocess.run([sys.executable, "-c", "from cgrl_sumo.learn.nn.fused import fused_kernel; "
-                               "assert fused_kernel() is not None"], capture_output=True, text=True, timeout=300)
-    finally:
-        left = baton.exists()
-        baton.unlink(missing_ok=True)
+        (folder / "lock").touch()  # what a builder killed between acquire and release leaves
+    done = _python("from cgrl_sumo.learn.nn.fused import fused_kernel; assert fused_kernel() is not None",
+                   TORCH_EXTENSIONS_DIR=str(root))
     assert done.returncode == 0, done.stderr
-    assert not left
+    assert not (folder / "lock").exists() and "building the fused kernel for this machine, once" in done.stderr
+
+
+def test_a_finished_build_loads_from_a_read_only_cache_named_by_torch_extensions_dir(tmp_path):
+    """A finished build is imported as it is: no lock, no ninja, nothing written (torch's load
+    would need its lock file writable); TORCH_EXTENSIONS_DIR says where it is."""
+    root = _copy_of_the_build(tmp_path)
+    before = sorted((p.name, p.stat().st_mtime_ns) for p in root.rglob("*"))
+    done = _python("import torch.utils.cpp_extension as ext\n"
+                   "ext.load = None  # a build would fail here\n"
+                   "from cgrl_sumo.learn.nn import fused\n"
+                   "module = fused.fused_kernel()\n"
+                   "print(module.__file__, fused.kernel_record()['path'])", TORCH_EXTENSIONS_DIR=str(root))
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [str(root / fused.kernel_name() / f"{fused.kernel_name()}.so"), "fused"]
+    assert sorted((p.name, p.stat().st_mtime_ns) for p in root.rglob("*")) == before
+
+
+def test_without_a_compiler_a_build_made_ahead_of_time_loads(tmp_path):
+    root = _copy_of_the_build(tmp_path)
+    done = _python("from cgrl_sumo.learn.nn import fused; print(fused.kernel_record()['path'])",
+                   TORCH_EXTENSIONS_DIR=str(root), CXX=str(tmp_path / "no-such-compiler"))
+    assert done.returncode == 0 and done.stdout.strip() == "fused", done.stderr
+
+
+@pytest.mark.parametrize("case", ["no compiler", "old cpu", "broken read-only entry"])
+def test_the_pure_path_with_one_line_naming_the_cause(tmp_path, case):
+    code = "import warnings\nfrom cgrl_sumo.learn.nn import fused\n"
+    env = {"TORCH_EXTENSIONS_DIR": str(tmp_path / "empty")}
+    if case == "no compiler":
+        env["CXX"] = str(tmp_path / "no-such-compiler")
+        cause = "no C++ compiler"
+    elif case == "old cpu":
+        (tmp_path / "cpuinfo").write_text("model name\t: An old CPU\nflags\t\t: fpu sse sse2 avx\n")
+        code += f"fused.cpu_lacks = lambda original=fused.cpu_lacks: original({str(tmp_path / 'cpuinfo')!r})\n"
+        cause = "the CPU has no AVX2 or FMA"
+    else:
+        root = _copy_of_the_build(tmp_path)
+        library = root / fused.kernel_name() / f"{fused.kernel_name()}.so"
+        library.write_bytes(b"not a library")
+        env["TORCH_EXTENSIONS_DIR"] = str(root)
+        code += "import os\nos.access = lambda path, mode: False  # read-only, as for a user without write access\n"
+        cause = f"the cached build {library} does not load"
+    code += ("with warnings.catch_warnings(record=True) as caught:\n    warnings.simplefilter('always')\n"
+             "    assert fused.fused_kernel() is None\n"
+             "print(len(caught)); print(caught[0].message); print(fused.kernel_record()['cause'])")
+    done = _python(code, **env)
+    assert done.returncode == 0, done.stderr
+    count, message, recorded = done.stdout.strip().splitlines()
+    assert count == "1" and cause in message and "pure PyTorch" in message and cause in recorded, done.stdout
+
+
+def test_training_carries_on_without_a_compiler(tmp_path, cli):
+    env_run = subprocess.run([sys.executable, "-m", "cgrl_sumo.cli", "train", "--model", "gcn-dqn", "--scenario", "right",
+                              "--episodes", "1", "--out", str(tmp_path / "runs"), "--no-progress"], capture_output=True, text=True,
+                             timeout=600, env=os.environ | {"CXX": str(tmp_path / "none"), "TORCH_EXTENSIONS_DIR": str(tmp_path / "x")})
+    assert env_run.returncode == 0, env_run.stderr
+    assert sum("no C++ compiler" in line for line in env_run.stderr.splitlines()) == 1
+    (run,) = (tmp_path / "runs").iterdir()
+    compute = json.loads((run / "config.json").read_text())["compute"]
+    assert compute["path"] == "pure" and compute["kernel"] is None and "no C++ compiler" in compute["cause"]
+
+
+def test_cpu_lacks_reads_the_cpu_flags(tmp_path):
+    info = tmp_path / "cpuinfo"
+    info.write_text("flags\t\t: fpu avx avx2 fma\n")
+    assert fused.cpu_lacks(str(info)) is None
+    info.write_text("flags\t\t: fpu avx fma\n")
+    assert fused.cpu_lacks(str(info)) == "the CPU has no AVX2"
+
+
+def test_a_failed_build_is_named_by_the_compilers_error():
+    message = ("Error building extension 'cgrl_sumo_gatv2_x': [1/2] c++ -MMD -MF fused.o.d -O3 ...\nFAILED: fused.o\n"
+               "fused.cpp:12:3: error: 'foo' was not declared in this scope\nninja: build stopped")
+    assert fused.compiler_cause(RuntimeError(message)) == "fused.cpp:12:3: error: 'foo' was not declared in this scope"
 
 
 def test_the_build_runs_the_ninja_package_whatever_path_says(monkeypatch):

@@ -153,33 +153,56 @@ def test_normalized_adjacency_known_answer():
     assert torch.allclose(normalized_adjacency(a), expected)
 
 
-@pytest.mark.parametrize("encoder", ["gcn", "gat", "gcn-gat"])
-@pytest.mark.parametrize("readout", ["mean", "ego-mean"])
-def test_pyg_baseline_is_the_same_network(encoder, readout):
-    """bench learner's PyG baseline computes the dense Q-network's Q with the same weights,
-    for every encoder and both readouts (so its timing compares like with like)."""
+def _same_networks(encoder: str, readout: str, dtype):
+    """The dense Q-network and the PyG baseline with the same weights, and a padded batch."""
     from cgrl_sumo.config import ModelConfig
     from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
     from cgrl_sumo.learn.qnetwork import QNetwork
 
     torch.manual_seed(0)
     config = ModelConfig(encoder=encoder, readout=readout)
-    dense, pyg = QNetwork(config).double().eval(), PyGQNetwork(config).double().eval()
+    dense, pyg = QNetwork(config).to(dtype).eval(), PyGQNetwork(config).to(dtype).eval()
+    names = {}  # PyG's parameter name -> the dense network's
     state = {}
     for key, value in dense.state_dict().items():
-        key = key.removeprefix("encoder.")
-        if encoder == "gcn" and key.startswith("conv_") and key.endswith("weight"):
-            key = key.replace("weight", "lin.weight")
-        elif key.startswith("conv_") and key.endswith("weight"):
-            key = key.replace("weight", "weight1")
-        elif key.endswith(".att"):
+        name = key.removeprefix("encoder.")
+        if encoder == "gcn" and name.startswith("conv_") and name.endswith("weight"):
+            name = name.replace("weight", "lin.weight")
+        elif name.startswith("conv_") and name.endswith("weight"):
+            name = name.replace("weight", "weight1")
+        elif name.endswith(".att"):
             value = value.unsqueeze(0)  # PyG's att is (1, heads, C)
-        state[key] = value
+        state[name], names[name] = value, key
     pyg.load_state_dict(state)
-    x, adjacency, mask, _ = random_graphs(torch.float64)
-    features = torch.zeros(x.shape[0], x.shape[1], 7, dtype=torch.float64)
-    features[..., 0] = mask.double()
-    features[..., 1:] = torch.randn(*x.shape[:2], 6, dtype=torch.float64) * mask.unsqueeze(-1)
+    x, adjacency, mask, _ = random_graphs(dtype)
+    features = torch.zeros(x.shape[0], x.shape[1], 7, dtype=dtype)
+    features[..., 0] = mask.to(dtype)
+    features[..., 1:] = torch.randn(*x.shape[:2], 6, dtype=dtype) * mask.unsqueeze(-1)
     features[:, 0, 0] = 1.0  # row 0, the ego, is always present
     adjacency = adjacency * features[..., 0].unsqueeze(-1) * features[..., 0].unsqueeze(-2)
+    return dense, pyg, names, features, adjacency
+
+
+@pytest.mark.parametrize("encoder", ["gcn", "gat", "gcn-gat"])
+@pytest.mark.parametrize("readout", ["mean", "ego-mean"])
+def test_pyg_baseline_is_the_same_network(encoder, readout):
+    """bench learner's PyG baseline computes the dense Q-network's Q with the same weights,
+    for every encoder and both readouts (so its timing compares like with like)."""
+    dense, pyg, _, features, adjacency = _same_networks(encoder, readout, torch.float64)
     torch.testing.assert_close(pyg(features, adjacency), dense(features, adjacency), rtol=1e-8, atol=1e-8)
+
+
+@pytest.mark.parametrize("encoder", ["gcn", "gat", "gcn-gat"])
+def test_float32_gradients_match_pyg(encoder):
+    """In float32, the path training takes (the fused kernel where it runs), Q and the gradient
+    of every weight agree with PyTorch Geometric's layers to float32 rounding."""
+    dense, pyg, names, features, adjacency = _same_networks(encoder, "mean", torch.float32)
+    weights = torch.randn(features.shape[0], 3, generator=torch.Generator().manual_seed(1))
+    q_dense, q_pyg = dense(features, adjacency), pyg(features, adjacency)
+    torch.testing.assert_close(q_dense, q_pyg, rtol=1e-4, atol=1e-5)
+    (q_dense * weights).sum().backward()
+    (q_pyg * weights).sum().backward()
+    grads = dict(dense.named_parameters())
+    for name, parameter in pyg.named_parameters():
+        expected = parameter.grad.reshape(grads[names[name]].shape)
+        torch.testing.assert_close(grads[names[name]].grad, expected, rtol=1e-3, atol=1e-5, msg=lambda m, n=name: f"{n}: {m}")

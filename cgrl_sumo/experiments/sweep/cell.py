@@ -63,6 +63,7 @@ def run_cell(cell: Cell, spec: SweepSpec, out: str) -> ResultRow:
         **_metrics(report), train_episodes=trainer.episode, eval_episodes=spec.eval_episodes,
         # training time summed over every attempt (kept in the checkpoint), plus the evaluation
         wall_time=round(trainer.wall_time + evaluation_time, 1), run_dir=str(trainer.run_dir),
+        kernel=report["compute"]["kernel"] or "pure", cpu=report["compute"]["cpu"],
     )
     write_json(result_path, row.to_json())
     return row

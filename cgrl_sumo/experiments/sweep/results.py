@@ -21,6 +21,7 @@ RESULT_COLUMNS = (
     "kind", "model", "task", "seed", "backend", "collision_pct", "arrival_pct", "avg_reward", "avg_speed",
     "crossing_time", "train_episodes", "eval_episodes", "wall_time",
 )
+COMPUTE_COLUMNS = ("kernel", "cpu")  # how a learner cell was computed (empty in rows written before they were kept)
 # Table III of the paper (highway-env): C.R. %, A.R., A.V. m/s per task.
 PAPER_TABLE3 = {
     "gcn-dqn": ((27.40, 4.79, 7.71), (15.45, 5.48, 7.69), (12.40, 5.86, 8.60)),
@@ -54,6 +55,8 @@ class ResultRow:
     policy: str = ""  # the reference driver; "" for a learner
     seed: int | None = None  # None for a reference
     run_dir: str = ""
+    kernel: str = ""  # the fused kernel's name, "pure" for the pure PyTorch path, "" for a reference
+    cpu: str = ""  # the CPU's model name
 
     @property
     def label(self) -> str:
@@ -159,7 +162,7 @@ def write_imported(out: Path, rows: dict[Cell, ResultRow]) -> None:
 def write_results(out: Path, spec: SweepSpec) -> None:
     rows = collect(out)
     text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=RESULT_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer = csv.DictWriter(text, fieldnames=RESULT_COLUMNS + COMPUTE_COLUMNS, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
     for row in sorted(rows, key=lambda r: (r.kind, r.label, r.task, str(r.seed))):
         writer.writerow(row.csv_row())

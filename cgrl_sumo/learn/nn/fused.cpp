@@ -8,13 +8,19 @@
 // both: (V, 2 H C) float32 contiguous, W_l x | W_r x per row (sources | targets); att: (H, C);
 // source: (E,) int64; log_weight: (E,) or empty. Row r of x_l is both + r * 2HC, of x_r both + r * 2HC + HC.
 
-// a * b + c as the scalar loops compute it: one FMA where the compiler contracts (-march with FMA)
-inline float mul_add(float a, float b, float c) {
-#ifdef __FMA__
-  return std::fma(a, b, c);
-#else
-  return a * b + c;
-#endif
+// a * b + c rounded once (an FMA): written where the source wants one. The build turns off
+// contraction (-ffp-contract=off), so every other a * b + c rounds twice, on every machine.
+inline float mul_add(float a, float b, float c) { return std::fma(a, b, c); }
+
+// sum_c a[c] b[c] in an order the source fixes: eight lanes (c mod 8, one AVX2 register)
+// summed in a fixed tree, whatever the compiler vectorises; the same bits on every machine
+inline float dot_fixed(const float* __restrict__ a, const float* __restrict__ b, int64_t n) {
+  float lane[8] = {0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f};
+  int64_t c = 0;
+  for (; c + 8 <= n; c += 8)
+    for (int k = 0; k < 8; ++k) lane[k] += a[c + k] * b[c + k];
+  for (int k = 0; c < n; ++c, ++k) lane[k] += a[c] * b[c];
+  return ((lane[0] + lane[4]) + (lane[2] + lane[6])) + ((lane[1] + lane[5]) + (lane[3] + lane[7]));
 }
 
 std::vector<torch::Tensor> gatv2_forward(torch::Tensor both, torch::Tensor att, torch::Tensor rowptr, torch::Tensor source,
@@ -108,12 +114,9 @@ std::vector<torch::Tensor> gatv2_backward(torch::Tensor grad_out, torch::Tensor 
         const float* __restrict__ lj = xl + j * R + h * C;
         float* __restrict__ glj = gxl + j * R + h * C;
         const float w = al[e * H + h];
-        float g = 0.f;
-#pragma omp simd reduction(+ : g)
-        for (int64_t c = 0; c < C; ++c) {
-          g += gi[c] * lj[c];
-          glj[c] += w * gi[c];
-        }
+        const float g = dot_fixed(gi, lj, C);
+#pragma omp simd
+        for (int64_t c = 0; c < C; ++c) glj[c] += w * gi[c];
         galpha[e - begin] = g;
         dot += w * g;
       }
@@ -329,10 +332,7 @@ Tensor propagate_backward(const Graphs& g, const Tensor& dy, const Tensor& x, fl
     for (int64_t k = 0; k < n_b; ++k) {
       if (gn) {
         const float* __restrict__ xq = xs + (b0 + k) * C;
-        float acc = 0.f;
-#pragma omp simd reduction(+ : acc)
-        for (int64_t i = 0; i < C; ++i) acc += dp[i] * xq[i];
-        gn[p * N + k] += scale * acc;
+        gn[p * N + k] += scale * dot_fixed(dp, xq, C);
       }
       const float c = scale * n[p * N + k];
       if (c == 0.f) continue;

@@ -9,10 +9,11 @@ about 90 small ops (each microseconds, with autograd's bookkeeping) around a few
 products; the fused network is one op from Python, runs the graph-local work
 (normalisation, propagation, ReLU + LayerNorm, masks, pooling) as plain loops on the rows
 that matter (present ones; padding rows are skipped) and hands the weight products to
-at::mm. It is built on first use with ``torch.utils.cpp_extension`` (gcc and ninja; about
-25-70 s once per machine, cached under ``~/.cache/torch_extensions``) and used for float32
-on the CPU; without a compiler, or with ``CGRL_SUMO_FUSED=0``, the layers run the pure
-PyTorch path, which computes the same values (``tests/nn/test_fused.py``,
+at::mm. It is built on first use with ``torch.utils.cpp_extension`` (gcc and ninja; about a
+minute once per machine, cached under ``TORCH_EXTENSIONS_DIR`` or ``~/.cache/torch_extensions``;
+``cgrl-sumo build-kernel`` builds it ahead of time) and used for float32 on an x86-64 CPU with
+AVX2 and FMA; without a compiler, on another CPU, or with ``CGRL_SUMO_FUSED=0``, the layers run
+the pure PyTorch path, which computes the same values (``tests/nn/test_fused.py``,
 ``tests/nn/test_fused_qnetwork.py``).
 """
 
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -27,61 +29,207 @@ import torch
 from torch import Tensor
 
 SOURCE = Path(__file__).with_name("fused.cpp")
-# -fno-trapping-math lets gcc vectorise the loops with a select (LeakyReLU's slope, the masks):
-# with traps assumed it will not compute both sides of one, and ran them scalar with a branch
-# taken at random (GATv2's attention 4-5x slower). -fno-math-errno: expf without errno. Both as
-# PyTorch's own build; neither reorders arithmetic.
-CFLAGS = ("-O3", "-march=native", "-fopenmp-simd", "-fno-trapping-math", "-fno-math-errno")
+# The kernel's arithmetic is the source's on every machine: fixed instruction sets (AVX2 with
+# FMA: one binary serves every such CPU; no -march=native, whose tuning changed how far gcc
+# contracted multiply-adds and how wide it made reductions), no contraction of a * b + c into
+# an FMA but where the source writes one (mul_add), and reductions written with a fixed number
+# of lanes. -fno-trapping-math lets gcc vectorise the loops with a select (LeakyReLU's slope,
+# the masks): with traps assumed it runs them scalar with a branch taken at random (GATv2's
+# attention 4-5x slower). -fno-math-errno: expf without errno. Neither reorders arithmetic.
+ISA_FLAGS = ("-mavx2", "-mfma")
+CFLAGS = ("-O3", *ISA_FLAGS, "-ffp-contract=off", "-fopenmp-simd", "-fno-trapping-math", "-fno-math-errno")
+CPU_FEATURES = ("avx2", "fma")  # what ISA_FLAGS need of the CPU at run time
 _state: dict = {}
 
 
+class KernelUnavailable(RuntimeError):
+    """The kernel cannot be used here; the message is the cause, in one line."""
+
+
 def fused_kernel():
-    """The compiled module, or None when it cannot be built (the reason warned once)."""
+    """The compiled module, or None when it cannot be used here (the cause warned once, and
+    kept for the run's record: :func:`kernel_record`)."""
     if "module" not in _state:
-        _state["module"] = None
-        if os.environ.get("CGRL_SUMO_FUSED", "1") != "0":
+        _state["module"], _state["cause"] = None, None
+        if os.environ.get("CGRL_SUMO_FUSED", "1") == "0":
+            _state["cause"] = "CGRL_SUMO_FUSED=0"
+        else:
             try:
                 _state["module"] = _build()
-            except Exception as error:  # no compiler, no ninja, a read-only cache: the pure path still works
-                first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-                warnings.warn(f"fused GATv2 kernel not built ({first[:200]}); using the pure PyTorch layers", stacklevel=2)
+            except Exception as error:  # no compiler, no ninja, an old CPU, a read-only cache: the pure path still works
+                _state["cause"] = str(error) if isinstance(error, KernelUnavailable) else compiler_cause(error)
+                warnings.warn(f"fused kernel not used ({_state['cause']}); the pure PyTorch layers run instead "
+                              "(the same maths, slower)", stacklevel=2)
     return _state["module"]
 
 
+def kernel_record() -> dict:
+    """How this process computes a network: ``path`` fused or pure, the kernel's name, why not
+    fused (when not), and what else moves the last bits (the CPU, torch, its MKL and ATen's
+    vector ISA). Runs write it beside their config; evaluations and sweep rows carry it."""
+    module = fused_kernel()
+    return {"path": "pure" if module is None else "fused", "kernel": None if module is None else kernel_name(),
+            "cause": _state.get("cause"), "cpu": cpu_model(), "torch": torch.__version__, "mkl": mkl_version(),
+            "aten_cpu_capability": torch.backends.cpu.get_cpu_capability()}
+
+
+def cpu_model() -> str:
+    """The CPU's model name (/proc/cpuinfo), else the platform's processor string."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        return platform.processor() or platform.machine()
+
+
+def mkl_version() -> str | None:
+    """The MKL torch was built with (``torch.__config__.show()``), or None."""
+    for line in torch.__config__.show().splitlines():
+        if "Math Kernel Library Version" in line:
+            return line.split("Version", 1)[1].strip().split("-")[0]
+    return None
+
+
+def cpu_lacks(cpuinfo: str = "/proc/cpuinfo") -> str | None:
+    """Why this CPU cannot run the kernel's instructions (None when it can)."""
+    import platform
+
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return f"not an x86-64 CPU ({platform.machine()})"
+    try:
+        with open(cpuinfo) as f:
+            flags = next(set(line.split(":", 1)[1].split()) for line in f if line.startswith("flags"))
+    except (OSError, StopIteration):
+        capability = torch.backends.cpu.get_cpu_capability()
+        return None if capability in ("AVX2", "AVX512") else f"the CPU has no AVX2 (ATen's capability: {capability})"
+    missing = [flag for flag in CPU_FEATURES if flag not in flags]
+    return f"the CPU has no {' or '.join(flag.upper() for flag in missing)}" if missing else None
+
+
+def compiler_version() -> str:
+    """The first line of the C++ compiler's ``--version`` (torch builds with ``$CXX``, else ``c++``)."""
+    import subprocess
+
+    compiler = os.environ.get("CXX", "c++")
+    try:
+        done = subprocess.run([compiler, "--version"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired):
+        raise KernelUnavailable(f"no C++ compiler ({compiler} not found; install gcc or set CXX)") from None
+    return (done.stdout.strip().splitlines() or [compiler])[0]
+
+
+def compiler_cause(error: BaseException) -> str:
+    """The line of a failed build that says why: the compiler's first ``error:``, else the
+    message's first line (ninja missing, ...)."""
+    text = str(error).strip()
+    for line in text.splitlines():
+        if "error:" in line or "fatal error" in line:
+            return line.strip()[:300]
+    return (text.splitlines()[0] if text else type(error).__name__)[:300]
+
+
+def build_root() -> Path:
+    """Where built kernels live: ``TORCH_EXTENSIONS_DIR`` (torch's own override), else torch's default cache."""
+    from torch.utils.cpp_extension import get_default_build_root
+
+    return Path(os.environ.get("TORCH_EXTENSIONS_DIR") or get_default_build_root())
+
+
 def _build():
+    reason = cpu_lacks()
+    if reason:
+        raise KernelUnavailable(reason)
     return build(SOURCE.read_bytes(), CFLAGS)
 
 
-def build(code: bytes, flags: tuple[str, ...]):
-    """Compiles (or loads the cached) kernel of source ``code`` with ``flags`` (this one's:
-    ``SOURCE`` and ``CFLAGS``, or another revision's source to compare against). The source
-    is copied to a folder named by :func:`kernel_name` first, so every checkout or install of
-    the same source in one environment shares one build: built from each package's own path,
-    ninja would rebuild whenever another copy had built last."""
-    from torch.utils.cpp_extension import get_default_build_root, load
-
+def build(code: bytes, flags: tuple[str, ...], announce: bool = True):
+    """Loads the finished build of source ``code`` with ``flags`` (read only: also from a
+    read-only cache), or compiles it first (``announce``: saying so, once, before the pause).
+    The build lives in ``build_root() / kernel_name(...)``, so every checkout or install of the
+    same source in one environment shares it. A broken entry (a library that does not load)
+    is built again where the cache is writable."""
     name = kernel_name(code, flags)
-    folder = Path(get_default_build_root()) / f"{name}_source"
-    folder.mkdir(parents=True, exist_ok=True)
-    source = folder / SOURCE.name
-    if not source.is_file() or source.read_bytes() != code:
-        tmp = folder / f"{SOURCE.name}.{os.getpid()}.tmp"
-        tmp.write_bytes(code)
-        os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
-    with _build_lock(folder / "build.flock", _baton(name)), _our_ninja():
-        return load(name=name, sources=[str(source)], extra_cflags=list(flags), verbose=False)
+    folder = build_root() / name
+    library = folder / f"{name}.so"
+    if library.is_file():
+        try:
+            return _import(name, library)
+        except ImportError as error:
+            if not os.access(folder, os.W_OK):
+                raise KernelUnavailable(f"the cached build {library} does not load ({compiler_cause(error)}) and "
+                                        "its folder is read-only") from None
+            library.unlink()  # broken: built again below
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        source = folder / SOURCE.name
+        if not source.is_file() or source.read_bytes() != code:
+            tmp = folder / f"{SOURCE.name}.{os.getpid()}.tmp"
+            tmp.write_bytes(code)
+            os.replace(tmp, source)  # atomic: a concurrent builder reads a whole file
+    except OSError as error:
+        raise KernelUnavailable(f"{folder}: cannot write the build ({error.strerror}); build it once where the cache is "
+                                "writable (cgrl-sumo build-kernel) or set TORCH_EXTENSIONS_DIR") from None
+    if announce:
+        print(f"cgrl-sumo: building the fused kernel for this machine, once (about a minute; cached in {folder})",
+              file=sys.stderr, flush=True)
+    from torch.utils.cpp_extension import load
+
+    with _build_lock(folder / "build.flock", folder / "lock"), _our_ninja():
+        module = load(name=name, sources=[str(source)], extra_cflags=list(flags), build_directory=str(folder), verbose=False)
+    import json
+
+    (folder / "key.json").write_text(json.dumps(kernel_key(code, flags, _state.get("compiler")), indent=1))
+    return module
 
 
-def kernel_name(code: bytes | None = None, flags: tuple[str, ...] = CFLAGS) -> str:
-    """The extension's name: the hash of the source, its flags and the torch it is built against, so
-    one build serves every copy of the source in one environment, and two environments
-    (a venv and CI's, whose torch include paths make another build command) do not rebuild
-    over each other's."""
+def _import(name: str, library: Path):
+    """A built extension module, imported from its file (no build, no lock: read-only is enough)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, library)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def kernel_key(code: bytes | None = None, flags: tuple[str, ...] = CFLAGS, compiler: str | None = None) -> dict:
+    """What a build depends on: the source's hash, the flags, the compiler's version and the
+    torch it is built against (its version and path: another environment's include paths
+    make another build command)."""
     import hashlib
 
     code = SOURCE.read_bytes() if code is None else code
-    flagged = " ".join(flags).encode()
-    return f"cgrl_sumo_gatv2_{hashlib.sha256(code + flagged + torch.__file__.encode()).hexdigest()[:12]}"
+    return {"source": hashlib.sha256(code).hexdigest(), "flags": " ".join(flags),
+            "compiler": compiler_version() if compiler is None else compiler, "torch": torch.__version__, "torch_path": torch.__file__}
+
+
+def kernel_name(code: bytes | None = None, flags: tuple[str, ...] = CFLAGS) -> str:
+    """The extension's name: a hash of :func:`kernel_key`, so one build serves every copy of
+    the source in one environment, and a build made with another compiler or torch is never
+    loaded in its place. Without a compiler, the name of a finished build of this source,
+    flags and torch (made ahead of time: ``cgrl-sumo build-kernel``), if the cache holds one."""
+    import hashlib
+    import json
+
+    if "compiler" not in _state:
+        try:
+            _state["compiler"] = compiler_version()
+        except KernelUnavailable:
+            _state["compiler"] = None
+    if _state["compiler"] is None:
+        wanted = {k: v for k, v in kernel_key(code, flags, compiler="").items() if k != "compiler"}
+        for key_file in sorted(build_root().glob("cgrl_sumo_gatv2_*/key.json")):
+            try:
+                found = json.loads(key_file.read_text())
+            except (OSError, ValueError):
+                continue
+            if {k: v for k, v in found.items() if k != "compiler"} == wanted and (key_file.parent / f"{key_file.parent.name}.so").is_file():
+                return key_file.parent.name
+        compiler_version()  # raises: no compiler, and no build made ahead of time
+    key = kernel_key(code, flags, _state["compiler"])
+    return f"cgrl_sumo_gatv2_{hashlib.sha256(repr(sorted(key.items())).encode()).hexdigest()[:12]}"
 
 
 @contextlib.contextmanager
@@ -104,15 +252,6 @@ def _our_ninja():
         yield
     finally:
         os.environ["PATH"] = old
-
-
-def _baton(name: str) -> Path | None:
-    """torch's lock file of the build (its build folder's ``lock``), if this torch says where."""
-    try:
-        from torch.utils.cpp_extension import _get_build_directory
-    except ImportError:
-        return None
-    return Path(_get_build_directory(name, verbose=False)) / "lock"
 
 
 @contextlib.contextmanager
