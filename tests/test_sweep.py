@@ -251,7 +251,7 @@ def test_sweep_joins_a_cluster_started_with_ray_start(tmp_path):
     head = subprocess.Popen([ray_bin, "start", "--head", "--port", str(port), "--num-cpus", "1", "--block",
                              "--include-dashboard=false", "--node-ip-address", "127.0.0.1", "--temp-dir", temp_dir,
                              "--disable-usage-stats"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True, env=env)
+                            preexec_fn=os.setsid, env=env)  # its own process group, stopped as one
     try:
         deadline = time.time() + 60
         while time.time() < deadline:

@@ -160,13 +160,14 @@ def save_checkpoint(state: dict, run_dir: Path) -> None:
 
 def _safe_globals() -> list:
     """What a checkpoint may hold besides tensors and plain Python values: numpy arrays (the
-    replay buffer) and their dtypes. Nothing that can run code."""
+    replay buffer) and their dtypes, and ``bytes`` (an empty array's data). Nothing that can
+    run code."""
     import numpy as np
 
     core = np._core if hasattr(np, "_core") else np.core  # numpy 2 renamed it
     dtypes = [getattr(np.dtypes, name) for name in ("Float32DType", "Float64DType", "UInt8DType", "Int64DType", "BoolDType")
               if hasattr(np, "dtypes") and hasattr(np.dtypes, name)]
-    return [core.multiarray._reconstruct, np.ndarray, np.dtype, *dtypes]
+    return [core.multiarray._reconstruct, np.ndarray, np.dtype, bytes, *dtypes]
 
 
 def load_checkpoint(path: Path) -> dict:
