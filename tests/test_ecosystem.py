@@ -285,3 +285,23 @@ def test_human_mode_draws_at_reset_and_step(make, monkeypatch):
     env.reset(seed=2)
     env.step(0)
     assert env.render() is None and shown == [(480, 480, 3)] * 3
+
+
+def test_sb3_dqn_trains_with_an_evaluation_callback_on_a_second_env_in_one_process():
+    """SB3's standard script: DQN on one env, EvalCallback on another, in one process (the
+    second runs on TraCI), each evaluation an episode of the second env."""
+    import gymnasium
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.monitor import Monitor
+
+    train_env = gymnasium.make(cgrl_sumo.ENV_ID, scenario="left")
+    eval_env = Monitor(gymnasium.make(cgrl_sumo.ENV_ID, scenario="left"))
+    try:
+        callback = EvalCallback(eval_env, eval_freq=20, n_eval_episodes=2, verbose=0)
+        DQN("MultiInputPolicy", train_env, learning_starts=10, verbose=0, seed=0).learn(total_timesteps=60, callback=callback)
+        assert callback.n_calls == 60 and callback.last_mean_reward != -float("inf")  # evaluated (its initial value is -inf)
+        assert eval_env.unwrapped.backend.traci and not train_env.unwrapped.backend.traci
+    finally:
+        eval_env.close()
+        train_env.close()

@@ -173,12 +173,6 @@ def test_hvs_on_minor_arms_yield(make):
     assert np.mean(minor) < 0.75 * np.mean(main)
 
 
-def test_second_libsumo_env_in_one_process_raises(make):
-    make(scenario="left")
-    with pytest.raises(RuntimeError, match="one simulation per process"):
-        cgrl_sumo.make_env(scenario="left")
-
-
 def test_users_own_scenario_and_net(tmp_path, make):
     """Another netconvert intersection (45 m arms, own edge names) works without code changes."""
     (tmp_path / "t.nod.xml").write_text(textwrap.dedent("""\
@@ -227,6 +221,40 @@ def test_traci_path_gives_the_libsumo_trajectory(make):
     for (features, rewards), (traci_features, traci_rewards) in zip(expected, got):
         assert rewards == traci_rewards
         assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(features, traci_features))
+
+
+def test_a_second_env_in_one_process_runs_on_traci_with_the_same_episodes(make, caplog):
+    """libsumo runs one simulation per process: the second and third envs of a process run on
+    TraCI (said once, in the log), and every one plays the same episodes."""
+    import logging
+
+    from cgrl_sumo.sim.backends import sumo
+
+    sumo._warned.clear()
+    first = make(scenario="left")
+    with caplog.at_level(logging.WARNING, logger="cgrl_sumo"):
+        second, third = make(scenario="left"), make(scenario="left")
+    assert (first.backend.traci, second.backend.traci, third.backend.traci) == (False, True, True)
+    assert sum("through TraCI" in record.getMessage() for record in caplog.records) == 1
+    actions = [1, 2, 0, 1, 1, 2, 0, 0, 1, 1, 1, 1, 1]
+    expected = _trajectory(first, 5, actions)
+    for env in (third, second):  # interleaved: each env has its own connection
+        features, rewards = _trajectory(env, 5, actions)
+        assert rewards == expected[1]
+        assert all(np.allclose(a, b, atol=1e-6) for a, b in zip(features, expected[0]))
+
+
+@pytest.mark.parametrize("backend", ["sumo", "highway"])
+def test_check_env_on_a_registered_env_with_warnings_as_errors(backend):
+    """gymnasium's checker on a gym.make env, render modes included: it builds further envs
+    from the spec, which on SUMO run on TraCI beside the first."""
+    env = gymnasium.make(cgrl_sumo.ENV_ID, scenario="left", backend=backend, render_mode="rgb_array")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            check_env(env.unwrapped)
+    finally:
+        env.close()
 
 
 def _features_trajectory(env, seed=3):

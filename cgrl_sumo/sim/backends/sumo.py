@@ -11,9 +11,10 @@ policy): speed mode 31 (safe speed, acceleration limits, right of way), Krauss w
 dawdling, and the junction-model parameters in ``SUMO_DRIVER``. It uses what SUMO knows
 (every foe's route and intention), so it is an upper reference, not a baseline.
 
-libsumo allows one simulation per process: parallel envs are separate processes (a second
-``SumoBackend`` in the same process raises). ``gui=True`` runs the same episode in
-sumo-gui through TraCI instead.
+libsumo allows one simulation per process: the first ``SumoBackend`` of a process runs on
+libsumo, any further one while it is open on TraCI (a sumo subprocess of its own, said once
+in a warning), with the same episodes; ``traci=True`` asks for TraCI. ``gui=True`` runs the
+same episode in sumo-gui through TraCI.
 """
 
 from __future__ import annotations
@@ -51,6 +52,24 @@ RELEVANCE_DISTANCE = 40.0  # [m] look-ahead of the ground truth "which HVs const
 _active_libsumo: SumoBackend | None = None
 
 
+_warned: set[str] = set()
+
+
+def _warn_once(message: str) -> None:
+    """A logged warning, once per process: not a Python warning, which gymnasium's checker and
+    test runs with warnings as errors would turn into a failure of a working env."""
+    if message not in _warned:
+        _warned.add(message)
+        import logging
+
+        logging.getLogger("cgrl_sumo").warning("cgrl-sumo: %s", message)
+
+
+def _close_quietly(connection) -> None:
+    with contextlib.suppress(Exception):  # closed already, or its sumo gone
+        connection.close()
+
+
 def _sumo_module(traci: bool):
     if traci:
         import traci
@@ -84,13 +103,17 @@ class SumoBackend:
         self.scenario = scenario
         self.ego_driver = ego_driver
         self.gui = gui
+        if not (gui or traci) and _active_libsumo is not None and not _active_libsumo.closed:
+            # libsumo runs one simulation per process: a second env (an evaluation env beside the
+            # training env, gymnasium's checker) runs on TraCI, a sumo process of its own, with
+            # the same episodes (tests/envs/test_sumo_env.py)
+            _warn_once("libsumo runs one simulation per process: this env and any further one run SUMO through TraCI "
+                       "(a sumo subprocess each; the same episodes, slower steps)")
+            traci = True
         self.traci = gui or traci  # TraCI over a socket (sumo-gui, or headless sumo with traci=True)
         self.sumo = _sumo_module(self.traci)
         self.tc = self.sumo.constants
-        if not self.traci and _active_libsumo is not None and not _active_libsumo.closed:
-            raise RuntimeError(
-                "libsumo runs one simulation per process; close the other env first or use one process per env"
-            )
+        self._label = f"cgrl_sumo_{id(self)}"  # a TraCI connection of its own: several can be open in one process
         self._dir = Path(tempfile.mkdtemp(prefix="cgrl_sumo_"))
         # removed by close(), and also when a backend nobody closed is collected or the process exits
         self._remove_dir = weakref.finalize(self, shutil.rmtree, self._dir, ignore_errors=True)
@@ -198,7 +221,13 @@ class SumoBackend:
             try:
                 # traci prints "Retrying in 1 seconds" while sumo-gui starts: keep stdout for results
                 with contextlib.redirect_stdout(sys.stderr):
-                    self.sumo.start([binary] + self._options(seed))
+                    if self.traci:
+                        self.sumo.start([binary] + self._options(seed), label=self._label)
+                        self.sumo = self.sumo.getConnection(self._label)  # the same domains, on this env's socket
+                        # an env nobody closed (SB3's evaluation env) still ends its sumo cleanly at exit
+                        weakref.finalize(self, _close_quietly, self.sumo)
+                    else:
+                        self.sumo.start([binary] + self._options(seed))
             except Exception as error:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
