@@ -144,18 +144,38 @@ def cmd_bench(args) -> int:
     return 0
 
 
+RUN_FLAGS = ("backend", "scenario", "model", "episodes", "seed", "out", "checkpoint_every", "preset")  # train's flags of [run]
+
+
+def _experiment(args, classes: dict) -> dict:
+    """``--config``'s sections, checked (one line naming the file, line and field), or {}."""
+    from cgrl_sumo.config import read_experiment
+
+    return read_experiment(args.config, classes) if getattr(args, "config", None) else {}
+
+
 def cmd_train(args) -> int:
+    from cgrl_sumo.config import SCENARIO_SECTIONS, CausalConfig, LearnerConfig, ModelConfig, experiment_pairs
     from cgrl_sumo.learn.runs import make_train_config
     from cgrl_sumo.learn.train import Trainer
 
     if args.resume:
+        if args.config:
+            raise InputError("--config: a resumed run keeps its own configuration (RUN/config.toml); give --episodes only")
         trainer = Trainer.resume(args.resume, episodes=args.episodes, progress=not args.no_progress)
     else:
-        episodes = RunConfig().episodes if args.episodes is None else args.episodes
-        run = {"backend": args.backend, "scenario": args.scenario, "episodes": episodes, "seed": args.seed,
-               "out": args.out, "checkpoint_every": args.checkpoint_every, "preset": args.preset}
-        settings, scenario_overrides = _settings(args, train=True)
-        config = make_train_config(args.model, run, settings)  # a bad --set value: ConfigError, printed by main
+        data = _experiment(args, {"run": RunConfig, "model": ModelConfig, "learner": LearnerConfig, "causal": CausalConfig}
+                           | SCENARIO_SECTIONS)
+        defaults, from_file = RunConfig(), data.get("run", {})
+        run = {field: getattr(args, field) if getattr(args, field) is not None else from_file.get(field, getattr(defaults, field))
+               for field in RUN_FLAGS}
+        model = run.pop("model")
+        other_run = {k: v for k, v in from_file.items() if k not in RUN_FLAGS}  # torch_threads, snapshots
+        pairs = experiment_pairs(data, skip=("run",)) + experiment_pairs({"run": other_run}) + list(args.set)
+        settings, scenario_overrides = split_settings(pairs, train=True)
+        if args.hv_count is not None:
+            scenario_overrides["traffic__hv_count"] = args.hv_count
+        config = make_train_config(model, run, settings)  # a bad --set value: ConfigError, printed by main
         trainer = Trainer.create(config, scenario_overrides, progress=not args.no_progress)
     run_dir = trainer.run()
     print(f"run folder: {run_dir} ({trainer.episode}/{trainer.config.run.episodes} episodes)")
@@ -172,13 +192,23 @@ def cmd_train(args) -> int:
     return 0
 
 
+SWEEP_FLAGS = ("models", "tasks", "seeds", "backend", "episodes", "eval_episodes", "preset", "checkpoint_every")
+
+
 def cmd_sweep(args) -> int:
+    from cgrl_sumo.config import SCENARIO_SECTIONS, CausalConfig, LearnerConfig, ModelConfig, experiment_pairs
     from cgrl_sumo.experiments.sweep import SweepSpec, run_sweep
 
+    data = _experiment(args, {"sweep": SweepSpec, "model": ModelConfig, "learner": LearnerConfig, "causal": CausalConfig}
+                       | SCENARIO_SECTIONS)
+    defaults, from_file = SweepSpec(), data.get("sweep", {})
+    grid = {field: getattr(args, field) if getattr(args, field) is not None else from_file.get(field, getattr(defaults, field))
+            for field in SWEEP_FLAGS}
     spec = SweepSpec(
-        models=tuple(args.models), tasks=tuple(args.tasks), seeds=tuple(args.seeds), backend=args.backend,
-        episodes=args.episodes, eval_episodes=args.eval_episodes, preset=args.preset, settings=tuple(args.set),
-        references=not args.no_references, checkpoint_every=args.checkpoint_every,
+        models=tuple(grid["models"]), tasks=tuple(grid["tasks"]), seeds=tuple(grid["seeds"]), backend=grid["backend"],
+        episodes=grid["episodes"], eval_episodes=grid["eval_episodes"], preset=grid["preset"],
+        settings=tuple(experiment_pairs(data, skip=("sweep",)) + list(from_file.get("settings", ())) + list(args.set)),
+        references=not args.no_references and from_file.get("references", True), checkpoint_every=grid["checkpoint_every"],
     )
     out = run_sweep(spec, args.out, address=args.address, workers=args.workers, progress=not args.no_progress,
                     results_from=args.results_from)
@@ -219,9 +249,10 @@ def cmd_table(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
+    from cgrl_sumo.config import SCENARIO_SECTIONS, experiment_pairs
     from cgrl_sumo.learn.evaluate import evaluate, format_report
 
-    _, overrides = split_settings(args.set)
+    _, overrides = split_settings(experiment_pairs(_experiment(args, SCENARIO_SECTIONS)) + list(args.set))
     report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress,
                       workers=args.workers, scenario=args.scenario, overrides=overrides)
     _print_json(report) if args.json else print(format_report(report))
@@ -403,37 +434,43 @@ def _add_train(sub) -> None:
     run = RunConfig()  # the CLI's defaults are the dataclass's
     p = sub.add_parser("train", help=f"train a model (default: {run.model}) on a scenario; resumable")
     _scenario_args(p)
-    p.add_argument("--model", default=run.model, help=f"{', '.join(MODELS)} (default: {run.model})")
+    p.add_argument("--model", default=None, help=f"{', '.join(MODELS)} (default: {run.model})")
     p.add_argument("--episodes", type=int, default=None,
                    help=f"training episodes (default {run.episodes}, as the paper; with --resume: extend to this many)")
-    p.add_argument("--seed", type=int, default=run.seed, help="master seed, 0-499 (evaluation seeds are disjoint)")
-    p.add_argument("--out", default=run.out, help=f"parent folder of run folders (default: {run.out})")
-    p.add_argument("--checkpoint-every", type=int, default=run.checkpoint_every,
+    p.add_argument("--seed", type=int, default=None, help=f"master seed, 0-499 (evaluation seeds are disjoint; default {run.seed})")
+    p.add_argument("--out", default=None, help=f"parent folder of run folders (default: {run.out})")
+    p.add_argument("--checkpoint-every", type=int, default=None,
                    help=f"episodes between checkpoints (default {run.checkpoint_every})")
-    p.add_argument("--preset", default=run.preset, choices=LEARNER_PRESETS,
+    p.add_argument("--preset", default=None, choices=LEARNER_PRESETS,
                    help="learner preset: default (learns in 1000 episodes, see README) or table2 (the paper's Table II as written)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="an experiment file (TOML): [run], [model], [learner], [causal] and scenario sections, the fields of "
+                        "--set; flags and --set apply on top. Every run writes its own as RUN/config.toml")
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run where it stopped (--episodes may extend it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=cmd_train, scenario=None, backend=None)
 
 
 def _add_sweep(sub) -> None:
     from cgrl_sumo.experiments.sweep import SweepSpec
 
-    grid = SweepSpec.__dataclass_fields__  # the sweep's defaults are its dataclass's
+    grid = SweepSpec()  # the sweep's defaults are its dataclass's
     p = sub.add_parser("sweep", help="the paper's Table III: models x tasks x seeds, each trained and evaluated, on Ray; resumable")
-    p.add_argument("--models", nargs="+", default=list(grid["models"].default), help="default: all seven")
-    p.add_argument("--tasks", nargs="+", default=list(grid["tasks"].default), help="bundled tasks or scenario XML paths")
-    p.add_argument("--seeds", nargs="+", type=int, default=list(grid["seeds"].default))
-    p.add_argument("--backend", default=grid["backend"].default, help="sumo (default) or highway")
-    p.add_argument("--episodes", type=int, default=grid["episodes"].default, help="training episodes per cell (paper: 1000)")
-    p.add_argument("--eval-episodes", type=int, default=grid["eval_episodes"].default, help="held-out test episodes per cell (paper: 2000)")
-    p.add_argument("--preset", default=grid["preset"].default, choices=LEARNER_PRESETS, help="learner preset of every cell")
+    p.add_argument("--models", nargs="+", default=None, help="default: all seven")
+    p.add_argument("--tasks", nargs="+", default=None, help=f"bundled tasks or scenario XML paths (default: {' '.join(grid.tasks)})")
+    p.add_argument("--seeds", nargs="+", type=int, default=None, help=f"default: {' '.join(map(str, grid.seeds))}")
+    p.add_argument("--backend", default=None, help="sumo (default) or highway")
+    p.add_argument("--episodes", type=int, default=None, help=f"training episodes per cell (paper and default: {grid.episodes})")
+    p.add_argument("--eval-episodes", type=int, default=None, help=f"held-out test episodes per cell (paper and default: {grid.eval_episodes})")
+    p.add_argument("--preset", default=None, choices=LEARNER_PRESETS, help="learner preset of every cell (default: default)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="applied to every cell (repeatable)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="an experiment file (TOML): [sweep] (the grid: models, tasks, seeds, episodes, ...), [model], [learner], "
+                        "[causal] and scenario sections; flags and --set apply on top")
     p.add_argument("--out", default="sweeps/table3", help="output folder (default: sweeps/table3)")
     p.add_argument("--address", default=None, help="join an existing Ray cluster (default: RAY_ADDRESS, else a local cluster)")
     p.add_argument("--workers", type=int, default=None, help="CPUs of the local cluster (default: all cores)")
-    p.add_argument("--checkpoint-every", type=int, default=grid["checkpoint_every"].default, help="episodes between a cell's checkpoints")
+    p.add_argument("--checkpoint-every", type=int, default=None, help=f"episodes between a cell's checkpoints (default {grid.checkpoint_every})")
     p.add_argument("--no-references", action="store_true", help="skip the constant/gap/sumo reference cells")
     p.add_argument("--results-from", action="append", default=[], metavar="CSV",
                    help="results.csv of the same grid run elsewhere (another machine, or an earlier run): its cells count as "
@@ -471,6 +508,8 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--scenario", default=None, help="evaluate on another task or scenario XML (the run's scenario overrides carry over)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                    help="scenario override for this evaluation, e.g. traffic.main_rate=0.2 (repeatable; recorded in the file name)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="an experiment file (TOML) of scenario sections ([traffic], [env], ...): other traffic than training's")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=cmd_evaluate)

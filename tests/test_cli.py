@@ -81,3 +81,50 @@ def test_bad_demand_is_one_line_and_writes_nothing(cli, tmp_path, args, words):
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
     assert all(w in done.stderr for w in words), done.stderr
     assert not figure.exists()
+
+
+@pytest.mark.slow
+def test_a_run_made_from_its_own_experiment_file_repeats_to_the_bit(tmp_path, cli):
+    """Every run writes its resolved configuration as RUN/config.toml; train --config reads it
+    back to the same run: the same episodes.csv to the digit."""
+    import csv
+
+    experiment = tmp_path / "exp.toml"
+    experiment.write_text('[run]\nmodel = "gcn-dqn"\nscenario = "right"\nepisodes = 3\nseed = 2\n\n'
+                          "[learner]\nlearning_starts = 8\nbatch_size = 8\n\n[traffic]\nmain_rate = 0.12\n")
+    cli("train", "--config", str(experiment), "--out", str(tmp_path / "a"), "--no-progress", check=True)
+    (first,) = (tmp_path / "a").iterdir()
+    cli("train", "--config", str(first / "config.toml"), "--out", str(tmp_path / "b"), "--no-progress", check=True)
+    (second,) = (tmp_path / "b").iterdir()
+    assert first.name == second.name == "sumo__right__gcn-dqn__s2"
+    logs = [[{k: v for k, v in row.items() if k != "wall_time"} for row in csv.DictReader((run / "episodes.csv").open())]
+            for run in (first, second)]
+    assert logs[0] == logs[1] and len(logs[0]) == 3
+    saved = json.loads((second / "config.json").read_text())
+    assert saved["train"]["learner"]["batch_size"] == 8 and saved["scenario_overrides"] == {"traffic__main_rate": "0.12"}
+
+
+def test_a_bad_experiment_file_is_one_line_and_writes_nothing(tmp_path, cli):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('# an experiment\n\n[learner]\nlr = "fast"\n')
+    for command in (("train", "--out", str(tmp_path / "runs")), ("sweep", "--out", str(tmp_path / "sweep"))):
+        done = cli(*command, "--config", str(bad))
+        assert done.returncode == 2 and done.stderr.strip() == f"cgrl-sumo: error: {bad}: line 4: learner.lr: cannot read 'fast' as float"
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "sweep").exists()
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text("[sweep]\nmodels = [\"cgrl\"]\nseeds = [0, 1]\nepisodez = 5\n")
+    done = cli("sweep", "--config", str(wrong), "--out", str(tmp_path / "sweep"))
+    assert done.returncode == 2 and "line 4: sweep.episodez: unknown field" in done.stderr
+
+
+@pytest.mark.unit
+def test_the_example_experiment_files_read():
+    from pathlib import Path
+
+    from cgrl_sumo.config import SCENARIO_SECTIONS, CausalConfig, LearnerConfig, ModelConfig, RunConfig, read_experiment
+    from cgrl_sumo.experiments.sweep import SweepSpec
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    assert read_experiment(examples / "main-job.toml", {"run": RunConfig, "learner": LearnerConfig} | SCENARIO_SECTIONS)["run"]["model"] == "cgrl"
+    grid = read_experiment(examples / "table3.toml", {"sweep": SweepSpec, "model": ModelConfig, "causal": CausalConfig})["sweep"]
+    assert len(grid["models"]) * len(grid["tasks"]) * len(grid["seeds"]) == 63

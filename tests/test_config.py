@@ -81,3 +81,35 @@ def test_a_decision_interval_below_or_between_steps_is_refused(interval):
     step, or not a whole number of steps, is one error naming the field."""
     with pytest.raises(ConfigError, match="decision_interval"):
         build(EnvConfig, {"step_length": "0.1", "decision_interval": interval})
+
+
+def test_an_experiment_file_names_the_line_and_field_of_a_bad_value(tmp_path):
+    from cgrl_sumo.config import LearnerConfig, RunConfig, experiment_pairs, read_experiment
+    from cgrl_sumo.errors import InputError
+
+    classes = {"run": RunConfig, "learner": LearnerConfig}
+    good = tmp_path / "good.toml"
+    good.write_text('[run]\nmodel = "gcn-dqn"\nsnapshots = [250, 500]\n\n[learner]\nlr = 0.001\nprioritized = true\n')
+    data = read_experiment(good, classes)
+    assert experiment_pairs(data) == ["run.model=gcn-dqn", "run.snapshots=250 500", "learner.lr=0.001", "learner.prioritized=true"]
+    cases = {
+        '[run]\nseed = 1\n\n[learner]\nlr = "fast"\n': "line 5: learner.lr: cannot read 'fast' as float",
+        '[run]\nseed = 1\n[lerner]\nlr = 1.0\n': "line 3: [lerner]: unknown section (known: run, learner)",
+        '[learner]\n# a comment\ngamma = 0.9\nlrr = 1.0\n': "line 4: learner.lrr: unknown field",
+        '[learner\nlr = 1\n': "--config: not valid TOML",
+    }
+    for k, (text, message) in enumerate(cases.items()):
+        bad = tmp_path / f"bad{k}.toml"
+        bad.write_text(text)
+        with pytest.raises(InputError) as error:
+            read_experiment(bad, classes)
+        assert str(error.value).startswith(f"{bad}: ") and message in str(error.value), str(error.value)
+
+
+def test_an_experiment_text_reads_back_to_its_values(tmp_path):
+    from cgrl_sumo.config import experiment_text, read_experiment
+
+    sections = {"learner": {"lr": 0.000123456789, "double": False, "per_beta_steps": 7000}, "traffic": {"arm_rates": ["s_in=0"]}}
+    path = tmp_path / "x.toml"
+    path.write_text(experiment_text(sections, header="a header\nof two lines"))
+    assert read_experiment(path, {"learner": LearnerConfig, "traffic": TrafficConfig}) == sections

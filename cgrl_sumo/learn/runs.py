@@ -25,7 +25,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from cgrl_sumo.config import PRIVILEGED_MASKS, SCENARIO_SECTIONS, GraphConfig, TrainConfig, build, override, to_dict
+from cgrl_sumo.config import PRIVILEGED_MASKS, SCENARIO_SECTIONS, GraphConfig, TrainConfig, build, json_ready, override, to_dict
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import replace_with, write_text
 from cgrl_sumo.learn.presets import MODEL_PRESETS, learner_preset, preset
@@ -39,6 +39,7 @@ EPISODE_COLUMNS = (
 CAUSAL_COLUMNS = ("mi", "cmi", "sparsity", "vgae", "spread")
 CHECKPOINT = "checkpoint.pt"
 CONFIG = "config.json"
+EXPERIMENT = "config.toml"  # the run as an experiment file (train --config)
 LOG = "episodes.csv"
 
 
@@ -108,6 +109,24 @@ def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenari
         "compute": kernel_record(),  # fused or pure, the kernel, the CPU, torch's MKL and vector ISA
     }
     write_text(run_dir / CONFIG, json.dumps(saved, indent=2, default=str))
+    write_text(run_dir / EXPERIMENT, experiment_of(config, scenario, scenario_overrides))
+
+
+def experiment_of(config: TrainConfig, scenario: Scenario, scenario_overrides: dict) -> str:
+    """The run as an experiment file: ``cgrl-sumo train --config`` reads it back to the same run
+    (its run fields, every model, learner and causal field resolved, and the scenario fields it
+    overrode)."""
+    from cgrl_sumo.config import experiment_text
+    from cgrl_sumo.sim.scenario import TASKS
+
+    sections = {name: json_ready(asdict(getattr(config, name))) for name in ("run", "model", "learner", "causal")}
+    if config.run.scenario not in TASKS:  # a file: where it is, wherever the experiment file is read from
+        sections["run"]["scenario"] = str(scenario.path)
+    for key in scenario_overrides:  # the value the scenario resolved it to, typed
+        section, _, field = key.partition("__")
+        sections.setdefault(section, {})[field] = json_ready(getattr(getattr(scenario, section), field))
+    return experiment_text(sections, header=f"cgrl-sumo {__version__}: `cgrl-sumo train --config THIS_FILE --out FOLDER` "
+                                            "repeats this run")
 
 
 # Fields added after runs were written with the behaviour they now make optional: a
