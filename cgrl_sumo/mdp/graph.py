@@ -294,11 +294,12 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     distance = np.hypot(vehicles.x[1:] - vehicles.x[0], vehicles.y[1:] - vehicles.y[0])
     rows = np.concatenate(([0], 1 + np.argsort(distance, kind="stable")[: N - 1]))  # (n,) the ego, then the nearest
     n = rows.size
-    x, y, vx, vy = vehicles.x[rows], vehicles.y[rows], vehicles.vx[rows], vehicles.vy[rows]
+    kinematics = (vehicles.x[rows], vehicles.y[rows], vehicles.vx[rows], vehicles.vy[rows], vehicles.heading[rows])  # (n,) each
+    x, y = kinematics[:2]
     features = np.zeros((N, len(feature_names(graph))), dtype=np.float32)
-    _kinematics(features[:n], x, y, vx, vy, vehicles.heading[rows], graph, env)
+    _kinematics(features[:n], *kinematics, graph, env)
     ego_arc = road.path.project(x[0], y[0])[0] if needs_road(graph) else None  # [m] along its path (map features, approach, conflict rule)
-    _optional_columns(features[:n], vehicles, rows, graph, env, road, ego_arc)
+    _optional_columns(features[:n], kinematics, vehicles, rows, graph, env, road, ego_arc)
     adjacency = np.zeros((N, N), dtype=np.float32)
     adjacency[:n, :n] = _edges(vehicles, rows, x, y, graph, road, ego_arc)
     return Graph(features, adjacency, rows)
@@ -335,11 +336,12 @@ def _kinematics(features: np.ndarray, x, y, vx, vy, heading, graph: GraphConfig,
     features[:, 6] = np.sin(heading)
 
 
-def _optional_columns(features: np.ndarray, vehicles: Vehicles, rows: np.ndarray, graph: GraphConfig, env: EnvConfig,
-                      road: Road | None, ego_arc: float | None) -> None:
+def _optional_columns(features: np.ndarray, kinematics: tuple, vehicles: Vehicles, rows: np.ndarray, graph: GraphConfig,
+                      env: EnvConfig, road: Road | None, ego_arc: float | None) -> None:
     """The option columns after the paper's, in :func:`feature_names`' order, in place.
+    ``kinematics``: the rows' (x, y, vx, vy, heading), gathered once by :func:`build_graph`.
     Shapes: features (n, F), rows (n,)."""
-    x, y, vx, vy, heading = vehicles.x[rows], vehicles.y[rows], vehicles.vx[rows], vehicles.vy[rows], vehicles.heading[rows]
+    x, y, vx, vy, heading = kinematics
     column = len(FEATURES)
     if graph.map_features:
         _map_features(features[:, column : column + 3], x, y, heading, road.path, ego_arc, graph.conflict_scale)
