@@ -20,7 +20,6 @@ import dataclasses
 import json
 import os
 import platform
-import re
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -179,13 +178,12 @@ def save_checkpoint(state: dict, run_dir: Path) -> None:
 
 def _safe_globals() -> list:
     """What a checkpoint may hold besides tensors and plain Python values: numpy arrays (the
-    replay buffer) and their dtypes, and ``bytes`` (an empty array's data). Nothing that can
-    run code."""
+    replay buffer), their dtypes, and ``bytes`` (an empty array's data). Nothing that can run code."""
     import numpy as np
 
     core = np._core if hasattr(np, "_core") else np.core  # numpy 2 renamed it
     dtypes = [getattr(np.dtypes, name) for name in ("Float32DType", "Float64DType", "UInt8DType", "Int64DType", "BoolDType")
-              if hasattr(np, "dtypes") and hasattr(np.dtypes, name)]
+              if hasattr(np, "dtypes")]  # numpy >= 1.25 pickles a dtype through its class
     return [core.multiarray._reconstruct, np.ndarray, np.dtype, bytes, *dtypes]
 
 
@@ -199,14 +197,15 @@ def load_checkpoint(path: Path) -> dict:
 
     if not path.is_file():
         raise InputError(f"{path}: checkpoint: not found")
+    allowed = _safe_globals()
     try:
-        with torch.serialization.safe_globals(_safe_globals()):
+        with torch.serialization.safe_globals(allowed):
             state = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as error:
-        names = re.findall(r"GLOBAL ([\w.]+)", str(error)) or re.findall(r"global[s]? \[?'?([\w.]+)", str(error))
-        what = f" ({names[0]})" if names else ""
-        raise InputError(f"{path}: checkpoint: holds something other than arrays and numbers{what}; refused, nothing in it "
-                         "was run") from None
+    except pickle.UnpicklingError:
+        known = {f"{g.__module__}.{g.__qualname__}" for g in allowed}
+        foreign = [name for name in torch.serialization.get_unsafe_globals_in_checkpoint(path) if name not in known]
+        raise InputError(f"{path}: checkpoint: holds something other than arrays and numbers"
+                         f"{f' ({foreign[0]})' if foreign else ''}; refused, nothing in it was run") from None
     except Exception as error:
         raise InputError(f"{path}: checkpoint: cannot be read ({type(error).__name__})") from None
     if not isinstance(state, dict) or "learner" not in state or "episode" not in state:
