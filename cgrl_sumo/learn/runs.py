@@ -201,9 +201,13 @@ def load_checkpoint(path: Path) -> dict:
     try:
         with torch.serialization.safe_globals(allowed):
             state = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError:
+    except pickle.UnpicklingError as error:
+        try:  # a readable file that holds other globals, or not a torch file at all
+            names = torch.serialization.get_unsafe_globals_in_checkpoint(path)
+        except Exception:
+            raise InputError(f"{path}: checkpoint: cannot be read ({type(error).__name__})") from None
         known = {f"{g.__module__}.{g.__qualname__}" for g in allowed}
-        foreign = [name for name in torch.serialization.get_unsafe_globals_in_checkpoint(path) if name not in known]
+        foreign = [name for name in names if name not in known]
         raise InputError(f"{path}: checkpoint: holds something other than arrays and numbers"
                          f"{f' ({foreign[0]})' if foreign else ''}; refused, nothing in it was run") from None
     except Exception as error:
