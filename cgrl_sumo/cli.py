@@ -144,19 +144,8 @@ def cmd_bench(args) -> int:
     return 0
 
 
-RUN_FLAGS = ("backend", "scenario", "model", "episodes", "seed", "out", "checkpoint_every", "preset")  # train's flags of [run]
-
-
-def _experiment(args, classes: dict) -> dict:
-    """``--config``'s sections, checked (one line naming the file, line and field), or {}."""
-    from cgrl_sumo.config import read_experiment
-
-    return read_experiment(args.config, classes) if getattr(args, "config", None) else {}
-
-
 def cmd_train(args) -> int:
-    from cgrl_sumo.config import SCENARIO_SECTIONS, CausalConfig, LearnerConfig, ModelConfig, experiment_pairs
-    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.learn.runs import experiment_train_config
     from cgrl_sumo.learn.train import Trainer
 
     if args.resume:
@@ -164,18 +153,9 @@ def cmd_train(args) -> int:
             raise InputError("--config: a resumed run keeps its own configuration (RUN/config.toml); give --episodes only")
         trainer = Trainer.resume(args.resume, episodes=args.episodes, progress=not args.no_progress)
     else:
-        data = _experiment(args, {"run": RunConfig, "model": ModelConfig, "learner": LearnerConfig, "causal": CausalConfig}
-                           | SCENARIO_SECTIONS)
-        defaults, from_file = RunConfig(), data.get("run", {})
-        run = {field: getattr(args, field) if getattr(args, field) is not None else from_file.get(field, getattr(defaults, field))
-               for field in RUN_FLAGS}
-        model = run.pop("model")
-        other_run = {k: v for k, v in from_file.items() if k not in RUN_FLAGS}  # torch_threads, snapshots
-        pairs = experiment_pairs(data, skip=("run",)) + experiment_pairs({"run": other_run}) + list(args.set)
-        settings, scenario_overrides = split_settings(pairs, train=True)
-        if args.hv_count is not None:
-            scenario_overrides["traffic__hv_count"] = args.hv_count
-        config = make_train_config(model, run, settings)  # a bad --set value: ConfigError, printed by main
+        run = {field: getattr(args, field) for field in ("backend", "scenario", "episodes", "seed", "out", "checkpoint_every", "preset")}
+        pairs = list(args.set) + ([f"traffic.hv_count={args.hv_count}"] if args.hv_count is not None else [])
+        config, scenario_overrides = experiment_train_config(args.model, run, pairs, args.config)  # bad values: one line, by main
         trainer = Trainer.create(config, scenario_overrides, progress=not args.no_progress)
     run_dir = trainer.run()
     print(f"run folder: {run_dir} ({trainer.episode}/{trainer.config.run.episodes} episodes)")
@@ -192,24 +172,14 @@ def cmd_train(args) -> int:
     return 0
 
 
-SWEEP_FLAGS = ("models", "tasks", "seeds", "backend", "episodes", "eval_episodes", "preset", "checkpoint_every")
-
-
 def cmd_sweep(args) -> int:
-    from cgrl_sumo.config import SCENARIO_SECTIONS, CausalConfig, LearnerConfig, ModelConfig, experiment_pairs
-    from cgrl_sumo.experiments.sweep import SweepSpec, run_sweep
+    from cgrl_sumo.experiments.sweep import run_sweep
+    from cgrl_sumo.experiments.sweep.spec import spec_from
 
-    data = _experiment(args, {"sweep": SweepSpec, "model": ModelConfig, "learner": LearnerConfig, "causal": CausalConfig}
-                       | SCENARIO_SECTIONS)
-    defaults, from_file = SweepSpec(), data.get("sweep", {})
-    grid = {field: getattr(args, field) if getattr(args, field) is not None else from_file.get(field, getattr(defaults, field))
-            for field in SWEEP_FLAGS}
-    spec = SweepSpec(
-        models=tuple(grid["models"]), tasks=tuple(grid["tasks"]), seeds=tuple(grid["seeds"]), backend=grid["backend"],
-        episodes=grid["episodes"], eval_episodes=grid["eval_episodes"], preset=grid["preset"],
-        settings=tuple(experiment_pairs(data, skip=("sweep",)) + list(from_file.get("settings", ())) + list(args.set)),
-        references=not args.no_references and from_file.get("references", True), checkpoint_every=grid["checkpoint_every"],
-    )
+    grid = {field: getattr(args, field) for field in ("models", "tasks", "seeds", "backend", "episodes", "eval_episodes", "preset",
+                                                       "checkpoint_every")}
+    grid["references"] = False if args.no_references else None
+    spec = spec_from(grid, args.set, args.config)
     out = run_sweep(spec, args.out, address=args.address, workers=args.workers, progress=not args.no_progress,
                     results_from=args.results_from)
     print((out / "table3.md").read_text())
@@ -249,10 +219,11 @@ def cmd_table(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from cgrl_sumo.config import SCENARIO_SECTIONS, experiment_pairs
+    from cgrl_sumo.config import SCENARIO_SECTIONS, experiment_pairs, read_experiment
     from cgrl_sumo.learn.evaluate import evaluate, format_report
 
-    _, overrides = split_settings(experiment_pairs(_experiment(args, SCENARIO_SECTIONS)) + list(args.set))
+    experiment = read_experiment(args.config, SCENARIO_SECTIONS) if args.config else {}
+    _, overrides = split_settings(experiment_pairs(experiment) + list(args.set))
     report = evaluate(args.run_dir, episodes=args.episodes, seed=args.seed, backend=args.backend, progress=not args.no_progress,
                       workers=args.workers, scenario=args.scenario, overrides=overrides)
     _print_json(report) if args.json else print(format_report(report))

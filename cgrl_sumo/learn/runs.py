@@ -52,6 +52,22 @@ def make_train_config(model: str, run: dict[str, Any], settings: dict[str, Any] 
     return override(TrainConfig(), values)
 
 
+def experiment_train_config(model: str | None = None, run: dict[str, Any] | None = None, pairs: list[str] = (),
+                            experiment: Path | str | None = None) -> tuple[TrainConfig, dict]:
+    """The TrainConfig and scenario overrides of a run: an experiment file's sections
+    (``experiment``, checked: :func:`~cgrl_sumo.config.read_experiment`), then the model and
+    run fields given (``run``: a None value is not given), then ``--set`` pairs, each on top of
+    the one before."""
+    from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig, RunConfig, experiment_pairs, read_experiment, split_settings
+
+    classes = {"run": RunConfig, "model": ModelConfig, "learner": LearnerConfig, "causal": CausalConfig} | SCENARIO_SECTIONS
+    data = read_experiment(experiment, classes) if experiment else {}
+    fields = data.get("run", {}) | {k: v for k, v in (run or {}).items() if v is not None}
+    model = model or fields.get("model", RunConfig().model)  # make_train_config sets run.model to it
+    settings, scenario_overrides = split_settings(experiment_pairs(data, skip=("run",)) + list(pairs), train=True)
+    return make_train_config(model, fields, settings), scenario_overrides
+
+
 def model_name(config: TrainConfig) -> str:
     """The model the resolved flags describe: a preset name when they match one (so a
     ``cgrl`` preset with ``model.causal=false`` is named ``gcn-gat-d3qn``), else the flags."""

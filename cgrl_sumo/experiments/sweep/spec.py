@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 from cgrl_sumo.config import split_settings
 from cgrl_sumo.errors import InputError
@@ -80,6 +81,19 @@ def cells_of(spec: SweepSpec) -> list[Cell]:
         policies = [p for p in REFERENCES if p != "sumo" or spec.backend == "sumo"]
         cells += [Cell(task, policy=policy) for task in spec.tasks for policy in policies]
     return cells
+
+
+def spec_from(grid: dict | None = None, settings: list[str] = (), experiment: Path | str | None = None) -> SweepSpec:
+    """A sweep's grid: an experiment file's ``[sweep]`` and settings sections (``experiment``,
+    checked: :func:`~cgrl_sumo.config.read_experiment`), then the grid fields given (``grid``:
+    a None value is not given), then ``--set`` pairs."""
+    from cgrl_sumo.config import SCENARIO_SECTIONS, CausalConfig, LearnerConfig, ModelConfig, experiment_pairs, read_experiment
+
+    classes = {"sweep": SweepSpec, "model": ModelConfig, "learner": LearnerConfig, "causal": CausalConfig} | SCENARIO_SECTIONS
+    data = read_experiment(experiment, classes) if experiment else {}
+    fields = data.get("sweep", {}) | {k: v for k, v in (grid or {}).items() if v is not None}
+    fields["settings"] = experiment_pairs(data, skip=("sweep",)) + list(fields.get("settings", ())) + list(settings)
+    return SweepSpec(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})
 
 
 def settings_of(spec: SweepSpec) -> tuple[dict, dict]:
