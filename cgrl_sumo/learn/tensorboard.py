@@ -10,8 +10,8 @@ protos. Scalars need three messages of that proto, so they are encoded here by h
 
 This keeps ``tensorboard`` (and its protobuf and grpc) out of the runtime dependencies;
 ``tensorboard --logdir RUNS`` reads the files (tests read them back with TensorBoard's own
-``EventAccumulator``). An episode's event of eight scalars, flushed, costs about a tenth of
-what ``torch.utils.tensorboard.SummaryWriter`` spends on the same event.
+``EventAccumulator``). It writes an episode's scalars with no protobuf encoder and no
+background thread, which ``torch.utils.tensorboard.SummaryWriter`` needs.
 """
 
 from __future__ import annotations

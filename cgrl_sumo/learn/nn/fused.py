@@ -34,8 +34,8 @@ SOURCE = Path(__file__).with_name("fused.cpp")
 # contracted multiply-adds and how wide it made reductions), no contraction of a * b + c into
 # an FMA but where the source writes one (mul_add), and reductions written with a fixed number
 # of lanes. -fno-trapping-math lets gcc vectorise the loops with a select (LeakyReLU's slope,
-# the masks): with traps assumed it runs them scalar with a branch taken at random (GATv2's
-# attention 4-5x slower). -fno-math-errno: expf without errno. Neither reorders arithmetic.
+# the masks): with traps assumed it runs them scalar with a branch taken at random, and
+# GATv2's attention several times slower. -fno-math-errno: expf without errno. Neither reorders arithmetic.
 ISA_FLAGS = ("-mavx2", "-mfma")
 CFLAGS = ("-O3", *ISA_FLAGS, "-ffp-contract=off", "-fopenmp-simd", "-fno-trapping-math", "-fno-math-errno")
 CPU_FEATURES = ("avx2", "fma")  # what ISA_FLAGS need of the CPU at run time

@@ -200,8 +200,8 @@ def _logit_slots(pairs: AttentionPairs, N: int, heads: int) -> Tensor:
 
 def logit_width(nodes: int) -> int:
     """Row width of the attention logits: N rounded up to a multiple of 16 (the columns
-    past N stay -inf). torch 2.13's CPU softmax over a last axis of 15 took 16x the time of
-    one of 16 (about 15x the time on a (128, 4, 15, *) tensor)."""
+    past N stay -inf): torch's CPU softmax runs a last axis of 16 in whole vector lanes and
+    one of 15 slower."""
     return -(-nodes // 16) * 16
 
 
