@@ -586,8 +586,9 @@ def _toml():
     return tomllib
 
 
-def _line_of(text: str, section: str, field: str | None = None) -> int:
-    """The 1-based line of ``[section]`` (or of ``field = ...`` inside it) in a TOML text; 0 if not found."""
+def _line_of(text: str, section: str | None, field: str | None = None) -> int:
+    """The 1-based line of ``[section]`` (or of ``field = ...`` inside it; section None: above
+    every table) in a TOML text; 0 if not found."""
     current = None
     for number, line in enumerate(text.splitlines(), start=1):
         stripped = line.split("#", 1)[0].strip()
@@ -628,7 +629,7 @@ def read_experiment(path: Path | str, classes: dict[str, type]) -> dict[str, dic
         raise InputError(f"{path}: --config: not valid TOML ({error})") from None
     for section, fields in data.items():
         if section not in classes or not isinstance(fields, dict):
-            where = _line_of(text, section) or _line_of(text, "", section)
+            where = _line_of(text, section) if isinstance(fields, dict) else _line_of(text, None, section)  # a key above any [section]
             raise InputError(f"{path}: line {where}: [{section}]: unknown section (known: {', '.join(classes)})")
         cls = classes[section]
         hints, names = typing.get_type_hints(cls), {f.name for f in dataclasses.fields(cls)}
@@ -637,7 +638,7 @@ def read_experiment(path: Path | str, classes: dict[str, type]) -> dict[str, dic
             if name not in names:
                 raise InputError(f"{path}: line {where}: {section}.{name}: unknown field (known: {', '.join(sorted(names))})")
             try:
-                _convert(_as_setting(value) if not dataclasses.is_dataclass(hints[name]) else value, hints[name], name)
+                _convert(_as_setting(value), hints[name], name)  # the text --set would pass, read as --set reads it
             except ConfigError as error:
                 raise InputError(f"{path}: line {where}: {section}.{name}: {error.message}") from None
     return data
@@ -652,9 +653,10 @@ def experiment_pairs(data: dict[str, dict[str, Any]], skip: tuple[str, ...] = ()
 def _toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if value != value else ("inf" if value > 0 else "-inf")  # TOML's spellings
     if isinstance(value, (int, float)):
-        return repr(value) if not (isinstance(value, float) and not math.isfinite(value)) else ("nan" if value != value else
-                                                                                             ("inf" if value > 0 else "-inf"))
+        return repr(value)
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'

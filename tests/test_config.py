@@ -97,6 +97,7 @@ def test_an_experiment_file_names_the_line_and_field_of_a_bad_value(tmp_path):
         '[run]\nseed = 1\n[lerner]\nlr = 1.0\n': "line 3: [lerner]: unknown section (known: run, learner)",
         '[learner]\n# a comment\ngamma = 0.9\nlrr = 1.0\n': "line 4: learner.lrr: unknown field",
         '[learner\nlr = 1\n': "--config: not valid TOML",
+        '# no table\nlr = 0.1\n[learner]\n': "line 2: [lr]: unknown section",
     }
     for k, (text, message) in enumerate(cases.items()):
         bad = tmp_path / f"bad{k}.toml"
