@@ -73,15 +73,20 @@ def kernel_record() -> dict:
             "aten_cpu_capability": torch.backends.cpu.get_cpu_capability()}
 
 
+def _cpuinfo(key: str, path: str = "/proc/cpuinfo") -> str | None:
+    """The first ``key : value`` of /proc/cpuinfo (Linux), or None where there is none."""
+    try:
+        with open(path) as f:
+            return next((line.split(":", 1)[1].strip() for line in f if line.startswith(key)), None)
+    except OSError:
+        return None
+
+
 def cpu_model() -> str:
     """The CPU's model name (/proc/cpuinfo), else the platform's processor string."""
     import platform
 
-    try:
-        with open("/proc/cpuinfo") as f:
-            return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        return platform.processor() or platform.machine()
+    return _cpuinfo("model name") or platform.processor() or platform.machine()
 
 
 def mkl_version() -> str | None:
@@ -98,13 +103,11 @@ def cpu_lacks(cpuinfo: str = "/proc/cpuinfo") -> str | None:
 
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return f"not an x86-64 CPU ({platform.machine()})"
-    try:
-        with open(cpuinfo) as f:
-            flags = next(set(line.split(":", 1)[1].split()) for line in f if line.startswith("flags"))
-    except (OSError, StopIteration):
+    flags = _cpuinfo("flags", cpuinfo)
+    if flags is None:  # not Linux: ATen's own reading of the CPU
         capability = torch.backends.cpu.get_cpu_capability()
         return None if capability in ("AVX2", "AVX512") else f"the CPU has no AVX2 (ATen's capability: {capability})"
-    missing = [flag for flag in CPU_FEATURES if flag not in flags]
+    missing = [flag for flag in CPU_FEATURES if flag not in flags.split()]
     return f"the CPU has no {' or '.join(flag.upper() for flag in missing)}" if missing else None
 
 
