@@ -59,9 +59,19 @@ def test_the_conflict_graph_study_runs():
 
 
 def test_the_hindsight_study_runs():
-    done = run_script(sys.executable, str(STUDIES / "hindsight" / "hindsight.py"), "--tasks", "right", "--episodes", "2",
+    """Its row for the 2-decision foresight, on the held-out episodes, with `constant` replayed
+    on them as the package's own simulate plays it."""
+    import json
+
+    done = run_script(sys.executable, str(STUDIES / "hindsight" / "hindsight.py"), "--tasks", "right", "--episodes", "3",
                       "--horizon", "2")
-    assert "right" in done.stdout
+    row = next(line for line in done.stdout.splitlines() if line.startswith("| right | 2 decisions | 3 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    constant = run_script(sys.executable, "-m", "cgrl_sumo.cli", "simulate", "--scenario", "right", "--policy", "constant",
+                          "--episodes", "3", "--heldout", "--json")
+    summary = json.loads(constant.stdout)
+    assert float(cells[3]) == pytest.approx(summary["collision_pct"]) and float(cells[4]) == pytest.approx(summary["avg_speed"], abs=0.01)
+    assert 0.0 <= float(cells[5]) <= 100.0 and 0.0 <= float(cells[9]) <= 100.0
 
 
 def test_the_learners_line_study_reads_the_committed_rows():
