@@ -58,7 +58,7 @@ def test_the_conflict_graph_study_runs():
     assert done.stdout.count("| right |") == 3  # paper, radius, conflict
 
 
-def test_the_hindsight_study_runs():
+def test_the_hindsight_study_runs(cli):
     """Its row for the 2-decision foresight, on the held-out episodes, with `constant` replayed
     on them as the package's own simulate plays it."""
     import json
@@ -67,8 +67,7 @@ def test_the_hindsight_study_runs():
                       "--horizon", "2")
     row = next(line for line in done.stdout.splitlines() if line.startswith("| right | 2 decisions | 3 |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    constant = run_script(sys.executable, "-m", "cgrl_sumo.cli", "simulate", "--scenario", "right", "--policy", "constant",
-                          "--episodes", "3", "--heldout", "--json")
+    constant = cli("simulate", "--scenario", "right", "--policy", "constant", "--episodes", "3", "--heldout", "--json", check=True)
     summary = json.loads(constant.stdout)
     assert float(cells[3]) == pytest.approx(summary["collision_pct"]) and float(cells[4]) == pytest.approx(summary["avg_speed"], abs=0.01)
     assert 0.0 <= float(cells[5]) <= 100.0 and 0.0 <= float(cells[9]) <= 100.0
