@@ -172,6 +172,26 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_rllib(args) -> int:
+    from cgrl_sumo.learn.runs import experiment_train_config
+
+    run = {field: getattr(args, field) for field in ("backend", "scenario", "episodes", "seed", "out")}
+    pairs = list(args.set) + ([f"traffic.hv_count={args.hv_count}"] if args.hv_count is not None else [])
+    config, scenario_overrides = experiment_train_config(args.model, run, pairs, args.config)
+    from cgrl_sumo.learn.rllib import train_rllib  # RLlib is an optional extra: a missing install is one line
+
+    run_dir = train_rllib(config, args.algo, scenario_overrides, env_runners=args.env_runners, address=args.address,
+                          progress=not args.no_progress)
+    print(f"run folder: {run_dir}")
+    if not args.eval_episodes:
+        print(f"next: cgrl-sumo evaluate {run_dir} --episodes 2000     # held-out C.R. / A.R. / A.V.")
+        return 0
+    from cgrl_sumo.learn.evaluate import evaluate, format_report
+
+    print(format_report(evaluate(run_dir, episodes=args.eval_episodes, workers=args.eval_workers, progress=not args.no_progress)))
+    return 0
+
+
 def cmd_sweep(args) -> int:
     from cgrl_sumo.experiments.sweep import run_sweep
     from cgrl_sumo.experiments.sweep.spec import spec_from
@@ -310,6 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_bench(sub)
     _add_train(sub)
     _add_sweep(sub)
+    _add_rllib(sub)
     _add_evaluate(sub)
     _add_plot(sub)
     _add_frontier(sub)
@@ -420,6 +441,26 @@ def _add_train(sub) -> None:
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a run where it stopped (--episodes may extend it)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train, scenario=None, backend=None)
+
+
+def _add_rllib(sub) -> None:
+    run = RunConfig()
+    p = sub.add_parser("rllib", help="train a model's graph network with RLlib's DQN or PPO (pip install \"cgrl-sumo[rllib]\"); "
+                                     "writes a run folder that evaluate reads; resumable")
+    p.add_argument("--algo", default="dqn", choices=("dqn", "ppo"), help="RLlib algorithm (default: dqn)")
+    _scenario_args(p)
+    p.add_argument("--model", default=None, help=f"whose graph network: {', '.join(MODELS)} (default: {run.model})")
+    p.add_argument("--episodes", type=int, default=None, help=f"training episodes, counted by RLlib (default {run.episodes})")
+    p.add_argument("--seed", type=int, default=None, help=f"master seed (default {run.seed})")
+    p.add_argument("--out", default=None, help=f"parent folder of run folders (default: {run.out})")
+    p.add_argument("--config", default=None, metavar="FILE", help="an experiment file (TOML), as train's")
+    p.add_argument("--env-runners", type=int, default=0,
+                   help="RLlib env-runner processes, one SUMO each (default 0: sampling in this process)")
+    p.add_argument("--address", default=None, help="a Ray cluster's address (ray start; default: a local cluster)")
+    p.add_argument("--eval-episodes", type=int, default=0, help="then evaluate on this many held-out episodes (default 0: no)")
+    p.add_argument("--eval-workers", type=int, default=1, help="processes for that evaluation (default 1)")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=cmd_rllib, scenario=None, backend=None)
 
 
 def _add_sweep(sub) -> None:

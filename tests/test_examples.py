@@ -28,3 +28,9 @@ def test_the_sb3_example_trains_evaluates_on_a_second_env_and_records_a_video(tm
     out = run_example("sb3_dqn.py", "--timesteps", "60", "--eval-freq", "20", "--out", "sb3", cwd=tmp_path)
     assert "evaluations at steps [20, 40, 60]" in out, out
     assert (tmp_path / "sb3" / "dqn.zip").is_file() and list((tmp_path / "sb3" / "video").glob("*.mp4"))
+
+
+def test_the_rllib_example_trains_the_graph_network_and_evaluates_its_greedy_policy(tmp_path):
+    pytest.importorskip("ray.rllib")
+    out = run_example("rllib_dqn.py", "--episodes", "15", "--eval-episodes", "3", "--learning-starts", "16", cwd=tmp_path)
+    assert "RLlib DQN gcn-gat-d3qn" in out and "3 held-out episodes" in out, out

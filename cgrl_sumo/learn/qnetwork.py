@@ -143,15 +143,21 @@ class FusedUpdate(NamedTuple):
 class QHead(nn.Module):
     """Two fully connected layers with ReLU, then a plain or dueling head (paper eq. 14).
 
-    Shapes: graph embedding (B, hidden), or (B, 2 hidden) with the ego-mean readout -> Q (B, n_actions)
+    ``n_actions=None`` keeps the two FC layers only: the trunk under another library's heads
+    (RLlib's, :mod:`cgrl_sumo.learn.rllib`), whose forward returns the FC layers' output.
+
+    Shapes: graph embedding (B, hidden), or (B, 2 hidden) with the ego-mean readout -> Q (B, n_actions), or (B, fc_hidden)
     """
 
-    def __init__(self, config: ModelConfig, n_actions: int = 3):
+    def __init__(self, config: ModelConfig, n_actions: int | None = 3):
         super().__init__()
         self.dueling = config.dueling
         F_ = config.fc_hidden
         width = config.hidden * (2 if config.readout == "ego-mean" else 1)
         self.fc = nn.Sequential(nn.Linear(width, F_), nn.ReLU(), nn.Linear(F_, F_), nn.ReLU())
+        self.outputs = n_actions is not None
+        if not self.outputs:
+            return
         if config.dueling:
             self.value, self.advantage = nn.Linear(F_, 1), nn.Linear(F_, n_actions)
         else:
@@ -165,6 +171,8 @@ class QHead(nn.Module):
 
     def forward(self, embedding: Tensor) -> Tensor:
         latent = self.fc(embedding)  # (B, F)
+        if not self.outputs:
+            return latent
         if not self.dueling:
             return self.head(latent)
         advantage = self.advantage(latent)  # (B, A)
@@ -191,7 +199,7 @@ class QNetwork(nn.Module):
     Shapes: features (B, N, 7), adjacency (B, N, N) -> (B, n_actions)
     """
 
-    def __init__(self, config: ModelConfig, causal: CausalConfig | None = None, in_features: int = 7, n_actions: int = 3):
+    def __init__(self, config: ModelConfig, causal: CausalConfig | None = None, in_features: int = 7, n_actions: int | None = 3):
         super().__init__()
         self.config = config
         self.vgae = None
