@@ -33,7 +33,7 @@ from cgrl_sumo.config import CausalConfig, ModelConfig, TrainConfig, to_dict
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_text
 from cgrl_sumo.learn.qnetwork import QNetwork
-from cgrl_sumo.learn.runs import FolderLock, run_name, save_checkpoint, scenario_of, write_config
+from cgrl_sumo.learn.runs import CHECKPOINT, FolderLock, run_name, save_checkpoint, scenario_of, write_config
 from cgrl_sumo.sim.scenario import Scenario
 
 try:
@@ -350,6 +350,8 @@ def train_rllib(config: TrainConfig, algorithm: str, scenario_overrides: dict | 
         record = _record(run_dir)
         if record and _without_episodes(record["train"]) != _without_episodes(to_dict(config)):
             raise InputError(f"{run_dir}: run folder: holds another configuration's run; pick another --seed/--out")
+        if int(record.get("episodes", 0)) >= config.run.episodes and (run_dir / CHECKPOINT).is_file():
+            return run_dir  # trained as far as asked already
         torch.set_num_threads(config.run.torch_threads)
         if not ray.is_initialized():
             ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")

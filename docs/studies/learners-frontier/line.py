@@ -48,14 +48,14 @@ def fit_line(speeds: list[float], rates: list[float], at: float) -> dict:
             "slope": slope, "slope_ci": t * residual / math.sqrt(sxx), "intercept": intercept, "residual": residual}
 
 
-def read_points(paths: list[Path], episodes: int, models: list[str] | None, tasks: list[str] | None
+def read_points(paths: list[Path], episodes: int, models: list[str] | None, tasks: list[str] | None, kind: str = "model"
                 ) -> dict[tuple[str, str], list[tuple[float, float]]]:
-    """(model, task) -> the (C.R., A.V.) of every "model" row trained for ``episodes``."""
+    """(model, task) -> the (C.R., A.V.) of every row of ``kind`` trained for ``episodes``."""
     points: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for path in paths:
         with path.open(newline="") as f:
             for row in csv.DictReader(f):
-                if row["kind"] != "model" or int(row["train_episodes"]) != episodes:
+                if row["kind"] != kind or int(row["train_episodes"]) != episodes:
                     continue
                 if (models and row["model"] not in models) or (tasks and row["task"] not in tasks):
                     continue
@@ -74,10 +74,12 @@ def main() -> None:
     parser.add_argument("--front", type=Path, default=None, help="docs/figures: the gap rule's front at --at beside the line")
     parser.add_argument("--against", type=Path, default=None,
                         help="a results CSV whose runs are read against the line: C.R. minus the line's at each run's A.V.")
+    parser.add_argument("--against-kind", default="model",
+                        help="the kind of the --against rows to read (default model; rllib: docs/studies/rllib's RLlib runs)")
     args = parser.parse_args()
     points = read_points(args.results, args.episodes, args.models, args.tasks)
     if args.against is not None:
-        return against(points, read_points([args.against], args.episodes, args.models, args.tasks))
+        return against(points, read_points([args.against], args.episodes, args.models, args.tasks, args.against_kind))
     print(f"| model | task | runs | A.V. range, m/s | slope, points per m/s | C.R. of the line at {args.at:g} m/s | "
           f"residual sd, points | runs inside the corner | gap rule's front at {args.at:g} m/s |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")

@@ -21,8 +21,11 @@ from pathlib import Path
 
 from cgrl_sumo.stats import format_mean_ci
 
-COLUMNS = ("learner", "env_runners", "seed", "episodes", "env_steps", "train_s", "collision_pct", "avg_speed", "arrival_pct",
-           "eval_episodes")
+# The sweep's results columns (kind "model": the project's learner, "rllib": RLlib's DQN; train_episodes
+# the budget asked for), then what this comparison adds: the episodes RLlib ran, env steps, runners, time.
+COLUMNS = ("kind", "model", "task", "seed", "backend", "collision_pct", "arrival_pct", "avg_speed", "train_episodes",
+           "eval_episodes", "episodes_run", "env_steps", "env_runners", "train_s")
+LEARNERS = {"model": "cgrl-sumo", "rllib": "RLlib DQN"}
 
 
 def cli(*args: str) -> None:
@@ -37,21 +40,21 @@ def evaluation(run_dir: Path, episodes: int) -> dict:
     return json.loads(path.read_text())
 
 
-def row(learner: str, runners: int | str, seed: int, run_dir: Path, eval_episodes: int) -> dict:
+def row(kind: str, runners: int | str, seed: int, run_dir: Path, budget: int, eval_episodes: int) -> dict:
     from cgrl_sumo.learn.runs import load_checkpoint
 
     report = evaluation(run_dir, eval_episodes)
-    if learner == "cgrl-sumo":
+    if kind == "model":
         state = load_checkpoint(run_dir / "checkpoint.pt")
         episodes, train_s = int(state["episode"]), float(state["wall_time"])
         steps = int(state["learner"]["env_steps"])
     else:
         record = json.loads((run_dir / "rllib.json").read_text())
         episodes, train_s, steps = record["episodes"], record["wall_time"], record["env_steps"]
-    return {"learner": learner, "env_runners": runners, "seed": seed, "episodes": episodes, "env_steps": steps,
-            "train_s": round(train_s, 1), "collision_pct": round(report["collision_pct"], 2),
-            "avg_speed": round(report["avg_speed"], 3), "arrival_pct": round(report["arrival_pct"], 2),
-            "eval_episodes": eval_episodes}
+    return {"kind": kind, "model": report["model"], "task": report["scenario"], "seed": seed, "backend": report["backend"],
+            "collision_pct": round(report["collision_pct"], 2), "arrival_pct": round(report["arrival_pct"], 2),
+            "avg_speed": round(report["avg_speed"], 3), "train_episodes": budget, "eval_episodes": eval_episodes,
+            "episodes_run": episodes, "env_steps": steps, "env_runners": runners, "train_s": round(train_s, 1)}
 
 
 def run(out: Path, model: str, task: str, seeds: list[int], episodes: int, eval_episodes: int, runners: list[int]) -> list[dict]:
@@ -61,13 +64,13 @@ def run(out: Path, model: str, task: str, seeds: list[int], episodes: int, eval_
         if not (ours / "checkpoint.pt").is_file() or _episodes(ours) < episodes:
             cli("train", "--model", model, "--scenario", task, "--seed", str(seed), "--episodes", str(episodes),
                 "--out", str(out / "ours"), "--no-progress", *(["--resume", str(ours)] if (ours / "config.json").is_file() else []))
-        rows.append(row("cgrl-sumo", "", seed, ours, eval_episodes))
+        rows.append(row("model", "", seed, ours, episodes, eval_episodes))
     for count in runners:
         for seed in seeds if count == runners[0] else seeds[:1]:
             parent = out / f"rllib-r{count}"
             cli("rllib", "--model", model, "--scenario", task, "--seed", str(seed), "--episodes", str(episodes), "--out", str(parent),
                 "--env-runners", str(count), "--no-progress")
-            rows.append(row("rllib-dqn", count, seed, parent / f"sumo__{task}__{model}__s{seed}__rllib-dqn", eval_episodes))
+            rows.append(row("rllib", count, seed, parent / f"sumo__{task}__{model}__s{seed}__rllib-dqn", episodes, eval_episodes))
     return rows
 
 
@@ -83,12 +86,12 @@ def table(rows: list[dict]) -> str:
              "| --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault((r["learner"], str(r["env_runners"])), []).append(r)
+        groups.setdefault((LEARNERS[r["kind"]], str(r["env_runners"])), []).append(r)
     for (learner, runners), group in groups.items():
         def values(key: str, group: list[dict] = group) -> list[float]:
             return [float(r[key]) for r in group]
 
-        lines.append(f"| {learner} | {runners or '-'} | {len(group)} | {format_mean_ci(values('episodes'), 0)} | "
+        lines.append(f"| {learner} | {runners or '-'} | {len(group)} | {format_mean_ci(values('episodes_run'), 0)} | "
                      f"{format_mean_ci(values('collision_pct'), 2)} | {format_mean_ci(values('avg_speed'), 2)} | "
                      f"{format_mean_ci(values('train_s'), 0)} |")
     return "\n".join(lines)
