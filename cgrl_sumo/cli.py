@@ -226,9 +226,18 @@ def cmd_table(args) -> int:
     from cgrl_sumo.files import write_text
 
     if args.table3:
-        if len(args.sources) != 1 or args.paired:
-            raise InputError("--table3: takes one results CSV and no --paired")
+        if len(args.sources) != 1 or args.paired or args.rank:
+            raise InputError("--table3: takes one results CSV and no --paired or --rank (its table holds the ranking)")
         text = table3_from_csv(Path(args.sources[0]))
+    elif args.rank or args.profile:
+        from cgrl_sumo.experiments.ranking import profile_figure, ranking_markdown
+        from cgrl_sumo.experiments.tables import labelled_rows
+
+        rows = labelled_rows([parse_source(text) for text in args.sources])
+        of = args.of or ("cgrl" if any(row["model"] == "cgrl" for row in rows) else None)
+        text = ranking_markdown(rows, of=of) if args.rank else ""
+        if args.profile:
+            print(f"wrote {profile_figure(rows, Path(args.profile))}")
     else:
         sources = [parse_source(text) for text in args.sources]
         text = summary_table(sources) + (f"\n{paired_table(sources, args.paired)}" if args.paired else "")
@@ -257,8 +266,15 @@ def cmd_plot(args) -> int:
 
     first = Path(args.run_dirs[0])
     out = Path(args.out) if args.out else first / "curves.png"
-    if (first / "sweep.json").is_file():  # a sweep folder: the paper's Fig. 3
+    if (first / "sweep.json").is_file():  # a sweep folder: the paper's Fig. 3, and rliable's profiles beside it
         print(f"wrote {plot_sweep(first, out, window=args.window)}")
+        from cgrl_sumo.experiments.ranking import profile_figure
+        from cgrl_sumo.experiments.tables import read_rows
+
+        try:
+            print(f"wrote {profile_figure(read_rows(first), out.with_name(f'{out.stem}-profile.png'))}")
+        except InputError:  # fewer than 2 seeds of every model on every task: no profile to draw
+            pass
     else:
         print(f"wrote {plot_runs([Path(d) for d in args.run_dirs], out, window=args.window)}")
     return 0
@@ -506,6 +522,12 @@ def _add_table(sub) -> None:
                    help="a sweep folder or results CSV, optionally labelled and cut to one model; a label given twice is one group")
     p.add_argument("--paired", default=None, metavar="LABEL", help="also each group's C.R. and A.V. minus this label's, by seed")
     p.add_argument("--table3", action="store_true", help="the paper's Table III layout of one sweep's results CSV (as table3.md)")
+    p.add_argument("--rank", action="store_true",
+                   help="rliable's statistics instead: IQM of C.R. and A.V. over seeds and tasks with stratified-bootstrap "
+                        "intervals, and the probability that --of improves on each other model")
+    p.add_argument("--of", default=None, help="with --rank: the model whose probability of improvement is given (default: cgrl, "
+                                              "when its rows are there; with labels, LABEL:MODEL)")
+    p.add_argument("--profile", default=None, metavar="FIGURE", help="write rliable's performance profiles of C.R. (a PNG)")
     p.add_argument("--out", default=None, help="also write the table(s) to this markdown file")
     p.set_defaults(func=cmd_table)
 
@@ -528,7 +550,8 @@ def _add_evaluate(sub) -> None:
 
 
 def _add_plot(sub) -> None:
-    p = sub.add_parser("plot", help="training curves (reward and loss, smoothed) of runs, or of a sweep folder (the paper's Fig. 3), as a PNG")
+    p = sub.add_parser("plot", help="training curves (reward and loss, smoothed) of runs, or of a sweep folder (the paper's Fig. 3, "
+                                    "and rliable's performance profiles of C.R. beside it as OUT-profile.png), as a PNG")
     p.add_argument("run_dirs", nargs="+")
     p.add_argument("--out", default=None, help="PNG path (default: <first run>/curves.png)")
     p.add_argument("--window", type=int, default=50, help="smoothing window in episodes")

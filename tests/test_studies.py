@@ -85,3 +85,15 @@ def test_the_speed_study_runs_on_a_run(tmp_path, cli):
     run = next(tmp_path.iterdir())
     done = run_script(sys.executable, str(STUDIES / "learners-frontier" / "speed_given_up.py"), str(run), "--episodes", "3")
     assert run.name in done.stdout
+
+
+def test_the_rllib_study_runs_both_learners_and_reads_its_committed_rows(tmp_path):
+    pytest.importorskip("ray.rllib")
+    script = str(STUDIES / "rllib" / "compare.py")
+    rows = tmp_path / "rows.csv"
+    done = run_script(sys.executable, script, str(tmp_path / "runs"), "--seeds", "0", "--episodes", "12", "--eval-episodes", "3",
+                      "--runners", "0", "--csv", str(rows))
+    assert "| cgrl-sumo | - | 1 | 12 |" in done.stdout and "| RLlib DQN | 0 | 1 |" in done.stdout, done.stdout
+    assert rows.read_text().splitlines()[0].startswith("kind,model,task,seed,backend,collision_pct")
+    published = run_script(sys.executable, script, "--results-from", str(ROOT / "docs" / "data" / "rllib-dqn-left.csv"))
+    assert "| RLlib DQN | 0 | 3 |" in published.stdout

@@ -16,7 +16,7 @@ from pathlib import Path
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.stats import format_mean_ci, mean_ci
 
-__all__ = ["Source", "compare_table", "paired_table", "parse_source", "read_rows", "summary_table", "table3_from_csv"]
+__all__ = ["Source", "compare_table", "labelled_rows", "paired_table", "parse_source", "read_rows", "summary_table", "table3_from_csv"]
 
 METRICS = (("collision_pct", "C.R. %", 1), ("arrival_pct", "arrival %", 1), ("avg_reward", "A.R.", 2), ("avg_speed", "A.V. m/s", 2))
 
@@ -72,6 +72,21 @@ def _groups(sources: list[Source]) -> dict[tuple[str, str, str], dict[str, dict]
     if not groups:
         raise InputError(f"{', '.join(str(s.path) for s in sources)}: no result rows (of the models asked for)")
     return groups
+
+
+def labelled_rows(sources: list[Source]) -> list[dict]:
+    """The rows of every source, a model named ``LABEL:MODEL`` when the sources carry more
+    than one label (two sweeps of one model stay apart); for :mod:`~cgrl_sumo.experiments.ranking`."""
+    labels = {s.label for s in sources}
+    rows = []
+    for source in sources:
+        for row in read_rows(source.path):
+            if source.model and row["model"] != source.model:
+                continue
+            rows.append(row | ({"model": f"{source.label}:{row['model']}"} if len(labels) > 1 else {}))
+    if not rows:
+        raise InputError(f"{', '.join(str(s.path) for s in sources)}: no result rows (of the models asked for)")
+    return rows
 
 
 def summary_table(sources: list[Source]) -> str:

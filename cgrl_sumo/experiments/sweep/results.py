@@ -191,8 +191,22 @@ def table3_markdown(rows: list[ResultRow], spec: SweepSpec, imported: int = 0) -
     lines += _learner_lines(learners, models, tasks)
     lines += _reference_lines([r for r in rows if r.kind == "reference"], references, tasks)
     lines += _arrival_lines(rows, models + references, tasks)
+    lines += _ranking_lines(learners)
     lines += _paper_lines()
     return "\n".join(lines) + "\n"
+
+
+def _ranking_lines(learners: list[ResultRow]) -> list[str]:
+    """rliable's IQM and CGRL's probability of improvement (:mod:`~cgrl_sumo.experiments.ranking`),
+    where the models have 2+ seeds on every task; nothing otherwise."""
+    from cgrl_sumo.experiments.ranking import ranking_markdown
+
+    rows = [r.csv_row() for r in learners]
+    try:
+        text = ranking_markdown(rows, of="cgrl", strict=False)
+    except InputError:  # one seed, or no task every model finished
+        return []
+    return ["", "Which model is better, and how sure (rliable):", "", *text.rstrip("\n").splitlines()]
 
 
 def _table3_header(spec: SweepSpec, tasks: list[str], finished: int, imported: int = 0) -> list[str]:
