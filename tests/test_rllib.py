@@ -169,3 +169,9 @@ def test_cgrl_sumo_rllib_writes_a_run_folder_that_evaluate_reads_and_resumes_it(
     assert other.returncode == 2 and "holds another configuration's run" in other.stderr and "Traceback" not in other.stderr
     bad = cli("rllib", "--out", str(out), "--set", "learner.guide=0.5")
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "learner.guide" in bad.stderr
+
+
+def test_a_bad_address_is_one_line(cli, tmp_path):
+    done = cli("rllib", "--out", str(tmp_path), "--address", "127.0.0.1:9", "--episodes", "5")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "no Ray head node" in done.stderr, done.stderr
+    assert not any(tmp_path.iterdir())  # nothing written

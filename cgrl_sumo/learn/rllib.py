@@ -32,6 +32,7 @@ from torch import nn
 from cgrl_sumo.config import CausalConfig, ModelConfig, TrainConfig, to_dict
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import write_text
+from cgrl_sumo.learn.cluster import connect
 from cgrl_sumo.learn.qnetwork import QNetwork
 from cgrl_sumo.learn.runs import CHECKPOINT, FolderLock, run_name, save_checkpoint, scenario_of, write_config
 from cgrl_sumo.sim.scenario import Scenario
@@ -345,6 +346,8 @@ def train_rllib(config: TrainConfig, algorithm: str, scenario_overrides: dict | 
     run_dir = rllib_run_dir(config, scenario, algorithm)
     config = for_algorithm(config, algorithm)
     check_config(algorithm, config)
+    if not ray.is_initialized():
+        connect(address, None)  # a bad --address is one line, before anything is written
     lock = FolderLock(run_dir)
     try:
         record = _record(run_dir)
@@ -353,8 +356,6 @@ def train_rllib(config: TrainConfig, algorithm: str, scenario_overrides: dict | 
         if int(record.get("episodes", 0)) >= config.run.episodes and (run_dir / CHECKPOINT).is_file():
             return run_dir  # trained as far as asked already
         torch.set_num_threads(config.run.torch_threads)
-        if not ray.is_initialized():
-            ray.init(address=address, include_dashboard=False, log_to_driver=False, logging_level="ERROR")
         algo_config = algorithm_config(algorithm, config, scenario, scenario_overrides, env_runners)
         resumed = (run_dir / RLLIB).is_dir() and record
         algo = Algorithm.from_checkpoint(str((run_dir / RLLIB).resolve())) if resumed else algo_config.build_algo()

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import sys
 import time
@@ -17,6 +16,7 @@ from cgrl_sumo.experiments.sweep.cell import finished_row, run_cell
 from cgrl_sumo.experiments.sweep.results import ResultRow, read_results_csv, write_imported, write_results
 from cgrl_sumo.experiments.sweep.spec import Cell, SweepSpec, cells_of, settings_of
 from cgrl_sumo.files import write_json
+from cgrl_sumo.learn.cluster import connect
 
 
 def _check_grid(spec: SweepSpec, out: Path) -> None:
@@ -42,41 +42,6 @@ def _write_grid(spec: SweepSpec, out: Path) -> None:
     if not path.is_file():
         out.mkdir(parents=True, exist_ok=True)
         write_json(path, {"grid": spec.to_json(), "created": time.strftime("%Y-%m-%dT%H:%M:%S")})
-
-
-def _reachable(address: str) -> None:
-    """A closed or unknown host:port is one clear line now, not minutes of Ray retries."""
-    import socket
-
-    host, _, port = address.removeprefix("ray://").rpartition(":")
-    if not host or not port.isdigit():
-        if address == "auto":
-            return
-        raise InputError(f"--address {address}: expected HOST:PORT of a Ray head node (or auto)")
-    try:
-        socket.create_connection((host, int(port)), timeout=3.0).close()
-    except OSError as error:
-        raise InputError(f"--address {address}: no Ray head node answers there ({error.strerror or error})") from None
-
-
-def _connect(address: str | None, workers: int | None) -> int:
-    """Starts (or joins) the Ray cluster; returns the number of CPUs it offers."""
-    import ray
-
-    address = address or os.environ.get("RAY_ADDRESS") or None
-    if address:
-        _reachable(address)
-    try:
-        if address:
-            ray.init(address=address, log_to_driver=False, logging_level="ERROR")
-        else:
-            # "local": always a new cluster of our own, never one that another `ray start` left running
-            ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False,
-                     log_to_driver=False, logging_level="ERROR")
-    except Exception as error:  # ray raises ConnectionError, RuntimeError or its own types
-        first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise InputError(f"--address {address}: cannot join the Ray cluster ({first})") from None
-    return int(ray.cluster_resources().get("CPU", 1))
 
 
 def _interrupt(signum, frame) -> None:
@@ -130,7 +95,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, address: str | None = None, work
     done, todo, imported = _plan(spec, out, cells, results_from)
     import ray
 
-    cpus = _connect(address, workers)
+    cpus = connect(address, workers)
     from cgrl_sumo.learn.runs import FolderLock
 
     try:  # one driver per --out, held until this process ends (taken once Ray is up: a bad --address writes nothing)
