@@ -59,6 +59,26 @@ def sumolib_net(net_file: Path):
         raise InputError(f"{net_file}: net: cannot read SUMO net ({error})") from None
 
 
+VEHICLE_CLASS = "passenger"  # the ego's and the HVs' (SUMO's default vType class)
+
+
+def drives_on(edge) -> bool:
+    """A road the ego and the HVs may use: a normal edge (not internal, a walking area or a
+    crossing) with a lane that allows passenger cars (an OSM import's sidewalks, bike and bus
+    lanes are other lanes of it, or other edges)."""
+    return edge.getFunction() == "" and edge.allows(VEHICLE_CLASS)
+
+
+def car_lanes(edge) -> list:
+    """The edge's lanes that allow passenger cars, from the right."""
+    return [lane for lane in edge.getLanes() if lane.allows(VEHICLE_CLASS)]
+
+
+def _car_connections(edge, out) -> list:
+    """The connections from ``edge`` to ``out`` between lanes that allow passenger cars."""
+    return [c for c in edge.getConnections(out) if c.getFromLane().allows(VEHICLE_CLASS) and c.getToLane().allows(VEHICLE_CLASS)]
+
+
 @lru_cache(maxsize=16)
 def read_net(net_file: Path, junction: str) -> NetInfo:
     """The junction's arms, routes and frame (cached per file and junction).
@@ -76,12 +96,12 @@ def read_net(net_file: Path, junction: str) -> NetInfo:
     if node.getType() == "unregulated":
         raise InputError(f"{net_file}: net: junction {junction!r} is 'unregulated': SUMO registers no collisions there "
                          "(build it with netconvert's default or --default.junctions.type priority)")
-    incoming = sorted((e for e in node.getIncoming() if e.getFunction() != "internal"), key=lambda e: e.getID())
-    outgoing = sorted((e for e in node.getOutgoing() if e.getFunction() != "internal"), key=lambda e: e.getID())
+    incoming = sorted((e for e in node.getIncoming() if drives_on(e)), key=lambda e: e.getID())
+    outgoing = sorted((e for e in node.getOutgoing() if drives_on(e)), key=lambda e: e.getID())
     routes = []
     for edge in incoming:
         for out in sorted(edge.getOutgoing(), key=lambda e: e.getID()):
-            if out in outgoing and out.getToNode() is not edge.getFromNode():  # no U-turn
+            if out in outgoing and out.getToNode() is not edge.getFromNode() and _car_connections(edge, out):  # no U-turn
                 routes.append((edge.getID(), out.getID()))
     entries = tuple(sorted({entry for entry, _ in routes}))
     if not entries:
@@ -94,7 +114,7 @@ def read_net(net_file: Path, junction: str) -> NetInfo:
         edge_lengths={e.getID(): e.getLength() for e in arms},
         entries=entries,
         routes=tuple(routes),
-        lane_width=net.getEdge(entries[0]).getLane(0).getWidth(),
+        lane_width=car_lanes(net.getEdge(entries[0]))[0].getWidth(),
         main_entries=tuple(e for e in entries if net.getEdge(e).getPriority() == top),
         junction=junction,
         centre=(float(x), float(y)),
@@ -110,7 +130,7 @@ def route_turns(net_file: Path, junction: str) -> dict[tuple[str, str], int]:
     codes = {"l": 0, "L": 0, "t": 0, "s": 1, "r": 2, "R": 2}
     turns = {}
     for entry, exit in read_net(net_file, junction).routes:
-        for connection in net.getEdge(entry).getConnections(net.getEdge(exit)):
+        for connection in _car_connections(net.getEdge(entry), net.getEdge(exit)):
             turns[(entry, exit)] = codes.get(connection.getDirection(), 1)
             break
     return turns
@@ -144,18 +164,20 @@ def conflict_lanes(net_file: Path, junction: str, origin: str, destination: str)
     connections."""
     net = sumolib_net(net_file)
     node = net.getNode(junction)
-    lanes = net.getEdge(origin).getLanes()
+    lanes = car_lanes(net.getEdge(origin))
     lane = next((c for c in lanes if any(x.getTo().getID() == destination for x in c.getOutgoing())), lanes[0])
-    mine = [c for c in lane.getOutgoing() if c.getTo().getID() == destination]
+    mine = [c for c in lane.getOutgoing() if c.getTo().getID() == destination and c.getToLane().allows(VEHICLE_CLASS)]
     if not mine:
         raise InputError(f"{net_file}: net: no connection from {origin} to {destination} at {junction!r}")
     ego_index = node.getLinkIndex(mine[0])
     foes, via = set(), {}
     for edge in node.getIncoming():
-        if edge.getFunction() == "internal":
+        if not drives_on(edge):  # internal lanes, walking areas, crossings: no HV approaches on them
             continue
-        for candidate in edge.getLanes():
+        for candidate in car_lanes(edge):
             for connection in candidate.getOutgoing():
+                if not connection.getToLane().allows(VEHICLE_CLASS):  # onto a sidewalk or a walking area
+                    continue
                 chain = _via_chain(net, connection)
                 if chain:
                     via[(connection.getFromLane().getID(), connection.getToLane().getID())] = chain[0]
@@ -167,7 +189,7 @@ def conflict_lanes(net_file: Path, junction: str, origin: str, destination: str)
                 if node.areFoes(ego_index, index) or node.forbids(connection, mine[0]) or node.forbids(mine[0], connection):
                     foes.add(candidate.getID())
                     foes.update(chain)
-    exits = {x.getID() for x in net.getEdge(destination).getLanes()}
+    exits = {x.getID() for x in car_lanes(net.getEdge(destination))}
     own = {lane.getID(), *_via_chain(net, mine[0])} | exits
     return ConflictLanes(frozenset(foes), frozenset(own), frozenset(exits), via)
 
@@ -178,11 +200,11 @@ def ego_path(net_file: Path, origin: str, destination: str) -> tuple[tuple[float
     destination, in net coordinates: map geometry only (what a driver sees of the road).
     On a multi-lane arm, the first lane (from the right) that leads to the destination."""
     net = sumolib_net(net_file)
-    lanes = net.getEdge(origin).getLanes()
+    lanes = car_lanes(net.getEdge(origin))
     lane = next((candidate for candidate in lanes if any(c.getTo().getID() == destination for c in candidate.getOutgoing())), lanes[0])
     points = list(lane.getShape())
     for connection in lane.getOutgoing():
-        if connection.getTo().getID() != destination:
+        if connection.getTo().getID() != destination or not connection.getToLane().allows(VEHICLE_CLASS):
             continue
         via = connection.getViaLaneID()
         while via:  # a junction may chain internal lanes

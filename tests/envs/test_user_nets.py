@@ -16,8 +16,10 @@ from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
 ARMS = {"n": (0, 1), "s": (0, -1), "e": (1, 0), "w": (-1, 0)}
 
 
-def build_user_net(folder, arms=("n", "s", "e", "w"), arm=50.0, lanes=1, width=3.5, centre=(200.0, 100.0)):
-    """A priority junction at ``centre`` with a north-south main road, as a new user builds it."""
+def build_user_net(folder, arms=("n", "s", "e", "w"), arm=50.0, lanes=1, width=3.5, centre=(200.0, 100.0), pedestrians=False):
+    """A priority junction at ``centre`` with a north-south main road, as a new user builds it;
+    with ``pedestrians``, netconvert guesses sidewalks and crossings as an OSM import has them
+    (a sidewalk lane on every edge, walking areas and crossings at the junction)."""
     cx, cy = centre
     nodes = [f'<node id="C" x="{cx}" y="{cy}" type="priority"/>']
     edges = []
@@ -30,7 +32,8 @@ def build_user_net(folder, arms=("n", "s", "e", "w"), arm=50.0, lanes=1, width=3
                          f'priority="{priority}" width="{width}"/>')
     (folder / "user.nod.xml").write_text("<nodes>\n" + "\n".join(nodes) + "\n</nodes>\n")
     (folder / "user.edg.xml").write_text("<edges>\n" + "\n".join(edges) + "\n</edges>\n")
-    subprocess.run([netconvert_binary(), "-n", "user.nod.xml", "-e", "user.edg.xml", "-o", "user.net.xml"],
+    walking = ["--sidewalks.guess", "true", "--sidewalks.guess.max-speed", "20", "--crossings.guess", "true"] if pedestrians else []
+    subprocess.run([netconvert_binary(), "-n", "user.nod.xml", "-e", "user.edg.xml", "-o", "user.net.xml", *walking],
                    cwd=folder, check=True, capture_output=True)
     return folder / "user.net.xml"
 
@@ -51,9 +54,10 @@ def _ego_position(obs, scenario):
     return x_low + (features[1] + 1) * (x_high - x_low) / 2, y_low + (features[2] + 1) * (y_high - y_low) / 2
 
 
-@pytest.mark.parametrize("case", ["shifted", "two-lane", "t-junction"])
+@pytest.mark.parametrize("case", ["shifted", "two-lane", "t-junction", "sidewalks"])
 def test_user_net_loads_observes_in_the_junction_frame_and_runs_the_task(tmp_path, make, case):
-    kwargs = {"shifted": {}, "two-lane": {"lanes": 2}, "t-junction": {"arms": ("s", "e", "w")}}[case]
+    kwargs = {"shifted": {}, "two-lane": {"lanes": 2}, "t-junction": {"arms": ("s", "e", "w")},
+              "sidewalks": {"lanes": 2, "pedestrians": True}}[case]
     net = build_user_net(tmp_path, **kwargs)
     scenario = load_scenario(user_scenario(tmp_path, net))
     info = scenario.net
@@ -67,6 +71,7 @@ def test_user_net_loads_observes_in_the_junction_frame_and_runs_the_task(tmp_pat
     obs, _ = env.reset(seed=0)
     x, y = _ego_position(obs, scenario)
     lane_offset = 3.5 * kwargs.get("lanes", 1)
+    lane_offset += 2.0 * kwargs.get("pedestrians", False)  # netconvert's 2 m sidewalk at the kerb
     assert 0.0 < x < lane_offset + 0.5  # right-hand traffic: east of the centre line, in the junction's frame
     assert -60.0 < y < -5.0  # on the south arm, about 45 m before the junction centre
     results = run_episodes(env, make_policy("accelerate"), [0, 1])
@@ -97,3 +102,33 @@ def test_fifty_metre_arms_keep_the_frame_and_arrival(tmp_path, make):
     obs, _ = env.reset(seed=0)
     x, y = _ego_position(obs, scenario)
     assert abs(x) < 5 and -60 < y < 0 and np.all(np.abs(obs["features"]) <= 1)
+
+
+def wheel_city_net(name: str):
+    """A city net imported from OpenStreetMap that SUMO's wheel ships (read in place)."""
+    from pathlib import Path
+
+    sumo = pytest.importorskip("sumo")
+    path = Path(sumo.__file__).parent / "tools" / "game" / name
+    if not path.is_file():
+        pytest.skip(f"the installed SUMO has no {name}")
+    return path
+
+
+def test_a_junction_of_an_osm_city_net_keeps_walking_areas_and_sidewalks_out_of_the_task(tmp_path, make):
+    import re
+
+    net = wheel_city_net("DRT/osm.net.xml")  # sidewalks, walking areas, crossings, '#' and '-' in edge ids
+    text = (SCENARIO_DIR / "left.xml").read_text()
+    text = text.replace('<net file="../networks/intersection.net.xml"/>', f'<net file="{net}" junction="1560223636"/>')
+    text = text.replace('origin="s_in" destination="w_out"', 'origin="38159999#4" destination="142575704#12"')
+    path = tmp_path / "osm-left.xml"
+    path.write_text(re.sub(r' arm_rates="[^"]*"', "", text))
+    scenario = load_scenario(path)
+    assert set(scenario.net.entries) == {"-142575704#12", "-38159999#5", "142575704#11", "38159999#4"}
+    assert not any(exit.startswith(":") for _, exit in scenario.net.routes)  # no walking area is an exit
+    for driver, policy in (("agent", "constant"), ("agent", "gap"), ("sumo", "constant")):
+        env = make(scenario=scenario, ego_driver=driver)
+        results = run_episodes(env, make_policy(policy, scenario), [0, 1, 2])  # the demand's HVs route on car lanes only
+        assert all(r.length >= 1 for r in results)
+        env.close()
