@@ -144,6 +144,22 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_junctions(args) -> int:
+    from pathlib import Path
+
+    from cgrl_sumo.sim.junctions import format_junctions, task_junctions
+
+    net = Path(args.net)
+    if not net.is_file():
+        raise InputError(f"{net}: net: not found")
+    found = task_junctions(net)
+    if args.json:
+        _print_json({"net": str(net), "junctions": [j.to_json() for j in found]})
+    else:
+        print(format_junctions(net, found), end="")
+    return 0
+
+
 def cmd_train(args) -> int:
     from cgrl_sumo.learn.runs import experiment_train_config
     from cgrl_sumo.learn.train import Trainer
@@ -344,6 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_render(sub)
     _add_compare(sub)
     _add_bench(sub)
+    _add_junctions(sub)
     _add_train(sub)
     _add_sweep(sub)
     _add_rllib(sub)
@@ -436,6 +453,14 @@ def _add_bench(sub) -> None:
     p.add_argument("--resets", type=int, default=10_000, help="soak: resets of one env (default 10000)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
+
+
+def _add_junctions(sub) -> None:
+    p = sub.add_parser("junctions", help="the junctions of a net that can be tasks: type, and per arm its bearing, priority, "
+                                         "lanes, speed limit, length and the left/straight/right movements from it")
+    p.add_argument("net", help="a SUMO .net.xml (an OpenStreetMap import included)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_junctions)
 
 
 def _add_train(sub) -> None:

@@ -16,12 +16,13 @@ from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
 ARMS = {"n": (0, 1), "s": (0, -1), "e": (1, 0), "w": (-1, 0)}
 
 
-def build_user_net(folder, arms=("n", "s", "e", "w"), arm=50.0, lanes=1, width=3.5, centre=(200.0, 100.0), pedestrians=False):
+def build_user_net(folder, arms=("n", "s", "e", "w"), arm=50.0, lanes=1, width=3.5, centre=(200.0, 100.0), pedestrians=False,
+                   junction_type="priority"):
     """A priority junction at ``centre`` with a north-south main road, as a new user builds it;
     with ``pedestrians``, netconvert guesses sidewalks and crossings as an OSM import has them
     (a sidewalk lane on every edge, walking areas and crossings at the junction)."""
     cx, cy = centre
-    nodes = [f'<node id="C" x="{cx}" y="{cy}" type="priority"/>']
+    nodes = [f'<node id="C" x="{cx}" y="{cy}" type="{junction_type}"/>']
     edges = []
     for name in arms:
         dx, dy = ARMS[name]
@@ -132,3 +133,53 @@ def test_a_junction_of_an_osm_city_net_keeps_walking_areas_and_sidewalks_out_of_
         results = run_episodes(env, make_policy(policy, scenario), [0, 1, 2])  # the demand's HVs route on car lanes only
         assert all(r.length >= 1 for r in results)
         env.close()
+
+
+def test_junctions_lists_the_task_junctions_with_their_arms_and_movements(tmp_path, cli):
+    import json
+
+    from cgrl_sumo.sim.junctions import task_junctions
+    from cgrl_sumo.sim.network import NETWORK_DIR
+
+    (bundled,) = task_junctions(NETWORK_DIR / "intersection.net.xml")
+    assert (bundled.id, bundled.type, bundled.minor) == ("C", "priority", ("n_in", "s_in"))
+    arms = {a.entry: a for a in bundled.arms}
+    assert arms["s_in"].movements == {"right": "e_out", "straight": "n_out", "left": "w_out"} and arms["s_in"].exit == "s_out"
+    assert abs(arms["e_in"].bearing - 90) < 5 and abs(arms["s_in"].bearing - 180) < 5  # compass: east 90, south 180
+    assert bundled.tasks() == {"left": ["n_in", "s_in"], "straight": ["n_in", "s_in"], "right": ["n_in", "s_in"]}
+
+    t_tasks = {"left": ["e_in"], "straight": ["e_in", "w_in"], "right": ["w_in"]}  # the stem s is the main road here
+    for case, kwargs, tasks in (("t", {"arms": ("s", "e", "w")}, t_tasks),
+                                ("rbl", {"junction_type": "right_before_left"}, None),
+                                ("walks", {"pedestrians": True, "lanes": 2}, None)):
+        folder = tmp_path / case
+        folder.mkdir()
+        (junction,) = task_junctions(build_user_net(folder, **kwargs))
+        assert all(not a.entry.startswith(":") for a in junction.arms) and len(junction.arms) == len(kwargs.get("arms", ARMS))
+        if tasks is not None:  # from the T's minor cross road: no left from the west, no right from the east
+            assert junction.tasks() == tasks
+        if case == "rbl":  # equal arms: every one is minor
+            assert junction.type == "right_before_left" and set(junction.minor) == {f"{a}_in" for a in ARMS}
+        if case == "walks":
+            assert {a.lanes for a in junction.arms} == {2}  # the sidewalk is not a car lane
+    signals = tmp_path / "tls"
+    signals.mkdir()
+    net = build_user_net(signals, junction_type="traffic_light")
+    assert task_junctions(net) == []
+    done = cli("junctions", str(net))
+    assert done.returncode == 0 and "no junction that can be a task" in done.stdout
+    listed = json.loads(cli("junctions", str(NETWORK_DIR / "intersection.net.xml"), "--json", check=True).stdout)
+    assert listed["junctions"][0]["id"] == "C" and listed["junctions"][0]["tasks"]["left"] == ["n_in", "s_in"]
+    missing = cli("junctions", str(tmp_path / "nowhere.net.xml"))
+    assert missing.returncode == 2 and missing.stderr.count("\n") == 1 and "nowhere.net.xml" in missing.stderr
+
+
+def test_junctions_of_an_osm_city_net():
+    from cgrl_sumo.sim.junctions import task_junctions
+
+    found = {j.id: j for j in task_junctions(wheel_city_net("DRT/osm.net.xml"))}
+    junction = found["1560223636"]
+    assert {a.entry for a in junction.arms} == {"-142575704#12", "-38159999#5", "142575704#11", "38159999#4"}
+    assert junction.tasks()["left"] == ["-38159999#5", "38159999#4"]  # the two minor arms, priority 4 against 5
+    assert dict(junction.arms[[a.entry for a in junction.arms].index("38159999#4")].movements)["left"] == "142575704#12"
+    assert all(j.type in ("priority", "priority_stop", "right_before_left", "allway_stop") for j in found.values())
