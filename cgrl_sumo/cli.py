@@ -160,6 +160,25 @@ def cmd_junctions(args) -> int:
     return 0
 
 
+def cmd_scenario(args) -> int:
+    from pathlib import Path
+
+    from cgrl_sumo.sim.junctions import write_scenarios
+
+    net = Path(args.net)
+    if not net.is_file():
+        raise InputError(f"{net}: net: not found")
+    tasks, skipped = (TASKS, []) if args.task == "all" else ((args.task,), None)
+    written = write_scenarios(net, args.junction, Path(args.out), tasks, skipped)
+    for reason in skipped or []:
+        print(f"skipped: {reason}")
+    for path in written:
+        print(f"wrote {path}")
+        print(f"  cgrl-sumo simulate --scenario {path} --policy gap --episodes 20")
+        print(f"  cgrl-sumo train --scenario {path}")
+    return 0
+
+
 def cmd_train(args) -> int:
     from cgrl_sumo.learn.runs import experiment_train_config
     from cgrl_sumo.learn.train import Trainer
@@ -361,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_compare(sub)
     _add_bench(sub)
     _add_junctions(sub)
+    _add_scenario(sub)
     _add_train(sub)
     _add_sweep(sub)
     _add_rllib(sub)
@@ -461,6 +481,16 @@ def _add_junctions(sub) -> None:
     p.add_argument("net", help="a SUMO .net.xml (an OpenStreetMap import included)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_junctions)
+
+
+def _add_scenario(sub) -> None:
+    p = sub.add_parser("scenario", help="write a scenario XML per task at a junction of a net (from cgrl-sumo junctions), in the "
+                                        "bundled tasks' schema: the ego on a minor arm, the junction as it is in its net")
+    p.add_argument("net", help="a SUMO .net.xml")
+    p.add_argument("--junction", required=True, help="the junction's id")
+    p.add_argument("--out", required=True, help="folder for the scenario files")
+    p.add_argument("--task", default="all", choices=(*TASKS, "all"), help="which task (default: all the junction has)")
+    p.set_defaults(func=cmd_scenario)
 
 
 def _add_train(sub) -> None:

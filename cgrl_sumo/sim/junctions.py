@@ -125,3 +125,102 @@ def format_junctions(net_file: Path, junctions: list[JunctionInfo]) -> str:
             lines.append(f"  {a.entry}{' (minor)' if a.entry in j.minor else ''} | {a.bearing:g} | {a.priority} | {a.lanes} | "
                          f"{a.speed:g} | {a.length:g} | {exit_text} | {moves}")
     return "\n".join(lines) + "\n"
+
+
+APPROACH = 25.0  # [m] the ego starts this far before the junction, as on the bundled 30 m arms (depart_pos 5)
+MIN_ARRIVAL = 5.0  # [m] the shortest arrival_pos a written task takes; a shorter exit cannot be one
+
+
+def check_task_junction(net_file: Path, info: JunctionInfo) -> None:
+    """One InputError naming the junction and why it cannot be a task."""
+    where = f"{net_file}: junction {info.id}"
+    if info.type not in TASK_TYPES:
+        kind = "signalized" if "traffic_light" in info.type else "not regulated" if info.type == "unregulated" else "not a crossing"
+        raise InputError(f"{where}: type {info.type} is {kind}; a task's junction is one of {', '.join(TASK_TYPES)}")
+    if len(info.arms) < 3:
+        raise InputError(f"{where}: {len(info.arms)} car arm(s); a task needs 3 or more")
+    if not info.tasks():
+        raise InputError(f"{where}: no left, straight or right movement from a minor arm")
+
+
+def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list[str] | None = None) -> list[dict]:
+    """For each task asked for: the minor arm it leaves from (the longest that has it: room for
+    the ego's approach), its exit, and the ego's depart and arrival positions; an InputError for a
+    task the junction does not have or whose exit is too short to arrive on. With ``skip`` (a
+    list), such a task is left out and its reason appended instead (an InputError if none is left)."""
+    info = describe(net_file, junction)
+    check_task_junction(net_file, info)
+    available = info.tasks()
+    arms = {a.entry: a for a in info.arms}
+    plans = []
+    for task in tasks:
+        try:
+            plans.append(_plan(net_file, junction, task, available, arms))
+        except InputError as error:
+            if skip is None:
+                raise
+            skip.append(str(error))
+    if not plans:
+        raise InputError(skip[-1] if skip else f"{net_file}: junction {junction}: no task")
+    return plans
+
+
+def _plan(net_file: Path, junction: str, task: str, available: dict, arms: dict) -> dict:
+    if task not in available:
+        raise InputError(f"{net_file}: junction {junction}: no {task} movement from a minor arm (it has: {', '.join(available)})")
+    net = sumolib_net(net_file)
+    exit_length = lambda entry: net.getEdge(arms[entry].movements[task]).getLength()  # noqa: E731
+    # the minor arm whose exit has room to arrive on, then the longest (room for the ego's approach)
+    origin = max(available[task], key=lambda entry: (exit_length(entry) - 1.5 >= MIN_ARRIVAL, arms[entry].length, entry))
+    exit, length = arms[origin].movements[task], exit_length(origin)
+    arrival = min(APPROACH, math.floor(10 * (length - 1.5)) / 10)  # the schema keeps it over 1 m short of the end
+    if arrival < MIN_ARRIVAL:
+        raise InputError(f"{net_file}: junction {junction}: the {task} exit {exit} is {length:.1f} m long, too short to arrive on "
+                         f"(an arm is one edge; arriving needs {MIN_ARRIVAL + 1.5:g} m)")
+    return {"task": task, "origin": origin, "destination": exit, "depart_pos": max(0.0, round(arms[origin].length - APPROACH, 1)),
+            "arrival_pos": arrival}
+
+
+def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, ...], skipped: list[str] | None = None) -> list[Path]:
+    """One scenario XML per task on the junction as it is in its net (``<net junction=...>``), in
+    the bundled task's schema and values: the ego on a minor arm, no HV demand ahead of it on its
+    own arm, the bundled demand rates by the arms' priorities. Each file is loaded back before it
+    is kept; an existing file is not overwritten. Returns the paths written. ``skipped``: as
+    :func:`plan_tasks`'s ``skip`` (the tasks that cannot be, left out with their reasons)."""
+    import xml.etree.ElementTree as ET
+
+    from cgrl_sumo.files import write_text
+    from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
+
+    plans = plan_tasks(net_file, junction, tasks, skipped)
+    stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in junction)
+    paths = [Path(out) / f"{stem}-{plan['task']}.xml" for plan in plans]
+    taken = [p for p in paths if p.exists()]
+    if taken:
+        raise InputError(f"{taken[0]}: exists already; pick another --out (nothing was written)")
+    texts = []
+    for plan in plans:
+        tree = ET.parse(SCENARIO_DIR / f"{plan['task']}.xml")
+        root = tree.getroot()
+        root.find("net").attrib.clear()
+        root.find("net").attrib.update({"file": str(Path(net_file).resolve()), "junction": junction})
+        ego = root.find("ego")
+        ego.attrib.update({"origin": plan["origin"], "destination": plan["destination"], "depart_pos": f"{plan['depart_pos']:g}",
+                           "arrival_pos": f"{plan['arrival_pos']:g}"})
+        root.find("traffic").attrib["arm_rates"] = f"{plan['origin']}=0"
+        body = ET.tostring(root, encoding="unicode")
+        comment = (f"<!-- The {plan['task']} task at junction {junction} of {Path(net_file).name}, written by cgrl-sumo scenario "
+                   f"from the bundled {plan['task']}.xml: the ego from {plan['origin']} to {plan['destination']}. Edit freely. -->")
+        texts.append(f'<?xml version="1.0" encoding="UTF-8"?>\n{comment}\n{body}\n')
+    Path(out).mkdir(parents=True, exist_ok=True)
+    written = []
+    try:
+        for path, text in zip(paths, texts):
+            write_text(path, text)
+            written.append(path)
+            load_scenario(path)  # the schema's own checks, on the file as written
+    except InputError:
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise
+    return written

@@ -183,3 +183,29 @@ def test_junctions_of_an_osm_city_net():
     assert junction.tasks()["left"] == ["-38159999#5", "38159999#4"]  # the two minor arms, priority 4 against 5
     assert dict(junction.arms[[a.entry for a in junction.arms].index("38159999#4")].movements)["left"] == "142575704#12"
     assert all(j.type in ("priority", "priority_stop", "right_before_left", "allway_stop") for j in found.values())
+
+
+def test_scenario_writes_each_task_of_a_junction_and_refuses_what_cannot_be_one(tmp_path, cli):
+    from cgrl_sumo.sim.network import NETWORK_DIR
+
+    out = tmp_path / "mine"
+    done = cli("scenario", str(NETWORK_DIR / "intersection.net.xml"), "--junction", "C", "--out", str(out), check=True)
+    assert done.stdout.count("wrote ") == 3 and "cgrl-sumo train --scenario" in done.stdout
+    for task in ("left", "straight", "right"):  # on the bundled net, the bundled tasks' own values
+        mine, bundled = load_scenario(out / f"C-{task}.xml"), load_scenario(task)
+        assert (mine.task, mine.junction, mine.ego, mine.traffic, mine.reward, mine.graph, mine.env) == (
+            bundled.task, bundled.junction, bundled.ego, bundled.traffic, bundled.reward, bundled.graph, bundled.env)
+    again = cli("scenario", str(NETWORK_DIR / "intersection.net.xml"), "--junction", "C", "--out", str(out), "--task", "left")
+    assert again.returncode == 2 and "exists already" in again.stderr and again.stderr.count("\n") == 1
+
+    signals = tmp_path / "tls"
+    signals.mkdir()
+    city = wheel_city_net("DRT/osm.net.xml")
+    for args, words in (
+        ([str(NETWORK_DIR / "intersection.net.xml"), "--junction", "nowhere"], ["no junction 'nowhere'"]),
+        ([str(build_user_net(signals, junction_type="traffic_light")), "--junction", "C"], ["traffic_light", "signalized"]),
+        ([str(city), "--junction", "1560223254", "--task", "straight"], ["no straight movement", "left, right"]),
+    ):
+        bad = cli("scenario", *args, "--out", str(tmp_path / "bad"))
+        assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and all(w in bad.stderr for w in words), bad.stderr
+        assert not (tmp_path / "bad").exists()  # nothing written
