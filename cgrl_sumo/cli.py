@@ -170,8 +170,8 @@ def cmd_scenario(args) -> int:
         raise InputError(f"{net}: net: not found")
     tasks, skipped = (TASKS, []) if args.task == "all" else ((args.task,), None)
     written = write_scenarios(net, args.junction, Path(args.out), tasks, skipped)
-    for reason in skipped or []:
-        print(f"skipped: {reason}")
+    for task, reason in skipped or []:
+        print(f"skipped {task}: {reason}")
     for path in written:
         print(f"wrote {path}")
         print(f"  cgrl-sumo simulate --scenario {path} --policy gap --episodes 20")

@@ -97,3 +97,15 @@ def test_the_rllib_study_runs_both_learners_and_reads_its_committed_rows(tmp_pat
     assert rows.read_text().splitlines()[0].startswith("kind,model,task,seed,backend,collision_pct")
     published = run_script(sys.executable, script, "--results-from", str(ROOT / "docs" / "data" / "rllib-dqn-left.csv"))
     assert "| RLlib DQN | 0 | 3 |" in published.stdout
+
+
+def test_the_real_junctions_study_writes_and_runs_drawn_junctions(tmp_path):
+    pytest.importorskip("sumo")
+    script = str(STUDIES / "real-junctions" / "sample.py")
+    rows = tmp_path / "rows.csv"
+    done = run_script(sys.executable, script, str(tmp_path / "out"), "--junctions", "2", "--episodes", "2", "--workers", "1",
+                      "--csv", str(rows))
+    assert done.stdout.startswith("seed 0: 2 of ") and "| sumo <= constant |" in done.stdout
+    assert "Traceback" not in done.stdout and rows.read_text().startswith("net,junction,type,arms,task")
+    published = run_script(sys.executable, script, "--results-from", str(ROOT / "docs" / "data" / "real-junctions-sample.csv"))
+    assert published.stdout.count("\n") >= 60

@@ -129,6 +129,7 @@ def format_junctions(net_file: Path, junctions: list[JunctionInfo]) -> str:
 
 APPROACH = 25.0  # [m] the ego starts this far before the junction, as on the bundled 30 m arms (depart_pos 5)
 MIN_ARRIVAL = 5.0  # [m] the shortest arrival_pos a written task takes; a shorter exit cannot be one
+MIN_ORIGIN = 10.0  # [m] the shortest origin edge a written task starts on (the ego's 5 m and room to brake)
 
 
 def check_task_junction(net_file: Path, info: JunctionInfo) -> None:
@@ -143,11 +144,11 @@ def check_task_junction(net_file: Path, info: JunctionInfo) -> None:
         raise InputError(f"{where}: no left, straight or right movement from a minor arm")
 
 
-def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list[str] | None = None) -> list[dict]:
+def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list[tuple[str, str]] | None = None) -> list[dict]:
     """For each task asked for: the minor arm it leaves from (the longest that has it: room for
     the ego's approach), its exit, and the ego's depart and arrival positions; an InputError for a
     task the junction does not have or whose exit is too short to arrive on. With ``skip`` (a
-    list), such a task is left out and its reason appended instead (an InputError if none is left)."""
+    list), such a task is left out and (task, reason) appended instead (an InputError if none is left)."""
     info = describe(net_file, junction)
     check_task_junction(net_file, info)
     available = info.tasks()
@@ -159,9 +160,9 @@ def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list
         except InputError as error:
             if skip is None:
                 raise
-            skip.append(str(error))
+            skip.append((task, str(error)))
     if not plans:
-        raise InputError(skip[-1] if skip else f"{net_file}: junction {junction}: no task")
+        raise InputError(skip[-1][1] if skip else f"{net_file}: junction {junction}: no task")
     return plans
 
 
@@ -171,17 +172,26 @@ def _plan(net_file: Path, junction: str, task: str, available: dict, arms: dict)
     net = sumolib_net(net_file)
     exit_length = lambda entry: net.getEdge(arms[entry].movements[task]).getLength()  # noqa: E731
     # the minor arm whose exit has room to arrive on, then the longest (room for the ego's approach)
-    origin = max(available[task], key=lambda entry: (exit_length(entry) - 1.5 >= MIN_ARRIVAL, arms[entry].length, entry))
+    origin = max(available[task], key=lambda entry: (exit_length(entry) - 1.5 >= MIN_ARRIVAL and arms[entry].length >= MIN_ORIGIN,
+                                                     arms[entry].length, entry))
     exit, length = arms[origin].movements[task], exit_length(origin)
+    if arms[origin].length < MIN_ORIGIN:
+        raise InputError(f"{net_file}: junction {junction}: the {task} task's minor arm {origin} is {arms[origin].length:.1f} m long, "
+                         f"too short to start on (an arm is one edge; starting needs {MIN_ORIGIN:g} m)")
     arrival = min(APPROACH, math.floor(10 * (length - 1.5)) / 10)  # the schema keeps it over 1 m short of the end
     if arrival < MIN_ARRIVAL:
         raise InputError(f"{net_file}: junction {junction}: the {task} exit {exit} is {length:.1f} m long, too short to arrive on "
                          f"(an arm is one edge; arriving needs {MIN_ARRIVAL + 1.5:g} m)")
-    return {"task": task, "origin": origin, "destination": exit, "depart_pos": max(0.0, round(arms[origin].length - APPROACH, 1)),
-            "arrival_pos": arrival}
+    depart = max(0.0, round(arms[origin].length - APPROACH, 1))
+    # On a short origin SUMO refuses to insert a car that cannot stop before the junction: the
+    # speed it can stop from over the room it has, at half the ego's 9 m/s^2, to the half m/s
+    room = max(arms[origin].length - depart - 1.0, 0.0)
+    speed_cap = max(1.0, math.floor(2 * math.sqrt(2 * 4.5 * room)) / 2)
+    return {"task": task, "origin": origin, "destination": exit, "depart_pos": depart, "arrival_pos": arrival, "speed_cap": speed_cap}
 
 
-def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, ...], skipped: list[str] | None = None) -> list[Path]:
+def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, ...],
+                    skipped: list[tuple[str, str]] | None = None) -> list[Path]:
     """One scenario XML per task on the junction as it is in its net (``<net junction=...>``), in
     the bundled task's schema and values: the ego on a minor arm, no HV demand ahead of it on its
     own arm, the bundled demand rates by the arms' priorities. Each file is loaded back before it
@@ -206,7 +216,8 @@ def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, 
         root.find("net").attrib.update({"file": str(Path(net_file).resolve()), "junction": junction})
         ego = root.find("ego")
         ego.attrib.update({"origin": plan["origin"], "destination": plan["destination"], "depart_pos": f"{plan['depart_pos']:g}",
-                           "arrival_pos": f"{plan['arrival_pos']:g}"})
+                           "arrival_pos": f"{plan['arrival_pos']:g}",
+                           "depart_speed": f"{min(float(ego.attrib['depart_speed']), plan['speed_cap']):g}"})
         root.find("traffic").attrib["arm_rates"] = f"{plan['origin']}=0"
         body = ET.tostring(root, encoding="unicode")
         comment = (f"<!-- The {plan['task']} task at junction {junction} of {Path(net_file).name}, written by cgrl-sumo scenario "
