@@ -308,8 +308,8 @@ def cmd_plot(args) -> int:
 
         try:
             print(f"wrote {profile_figure(read_rows(first), out.with_name(f'{out.stem}-profile.png'))}")
-        except InputError:  # fewer than 2 seeds of every model on every task: no profile to draw
-            pass
+        except InputError as error:  # fewer than 2 seeds of every model on every task: no profile to draw
+            print(f"no performance profiles: {error}", file=sys.stderr)
     else:
         print(f"wrote {plot_runs([Path(d) for d in args.run_dirs], out, window=args.window)}")
     return 0
