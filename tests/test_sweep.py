@@ -235,6 +235,33 @@ def test_a_killed_worker_resumes_and_matches_an_uninterrupted_run(tmp_path):
     assert json.loads((clean_out / "runs" / run_dir.name / "result.json").read_text()) == clean
 
 
+_ONE_WORKER = """
+import json, sys
+from cgrl_sumo.experiments.sweep.cell import run_cell
+from cgrl_sumo.experiments.sweep.spec import SweepSpec, cells_of
+spec = SweepSpec(models=("cgrl", "gcn-dqn"), tasks=("right",), seeds=(0,), episodes=8, eval_episodes=5, references=False)
+print(json.dumps([run_cell(cell, spec, sys.argv[1]).to_json() for cell in cells_of(spec)]))
+"""
+
+
+@pytest.mark.slow
+def test_cells_run_one_after_another_in_a_worker_give_a_fresh_workers_results(cli, tmp_path):
+    """Sweep workers are reused from cell to cell: the second cell of a worker (after another
+    model's training and evaluation, libsumo closed and restarted) gives the row a sweep of
+    that cell alone gives."""
+    shared = subprocess.run([sys.executable, "-c", _ONE_WORKER, str(tmp_path / "shared")], capture_output=True, text=True,
+                            timeout=600)
+    assert shared.returncode == 0, shared.stderr
+    second = json.loads(shared.stdout.splitlines()[-1])[1]
+    assert second["model"] == "gcn-dqn"
+    alone = cli("sweep", "--models", "gcn-dqn", "--tasks", "right", "--seeds", "0", "--no-references", "--episodes", "8",
+                "--eval-episodes", "5", "--workers", "1", "--no-progress", "--out", str(tmp_path / "alone"))
+    assert alone.returncode == 0, alone.stderr
+    fresh = json.loads((tmp_path / "alone" / "runs" / "sumo__right__gcn-dqn__s0" / "result.json").read_text())
+    for key in ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "crossing_time"):
+        assert second[key] == fresh[key], key
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -20,11 +20,16 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
               overrides: dict | None = None) -> dict:
     """Env decision steps/s under a random policy, beside raw stepping of the same episodes.
 
-    The raw pass restarts the same simulations (same seeds, so the same traffic) and runs
-    as many simulator steps with no observation, graph, reward or ego control around
-    them. Both passes include the resets. ``overrides`` are scenario fields (``--set``).
+    The raw pass restarts the same simulations (same seeds) and runs as many simulator steps
+    with no observation, graph, reward or ego control around them; on SUMO the HVs the env's
+    demand added enter at the same times, handed to SUMO up front (the same traffic, and
+    no Python between steps). Both passes include the resets. ``overrides`` are scenario
+    fields (``--set``).
     """
     env = make_env(backend=backend, scenario=scenario, **(overrides or {}))
+    replay = hasattr(env.backend, "arrival_log")
+    if replay:
+        env.backend.arrival_log = []
     policy, rng = make_policy("random"), np.random.default_rng(seed)
     episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
     done_steps, episode = 0, 0
@@ -40,11 +45,14 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
     backend_sim = env.backend
     start = time.perf_counter()
     reset_time = 0.0
-    for backend_seed, length in episodes:
+    arrivals = backend_sim.arrival_log if replay else [()] * len(episodes)
+    if replay:
+        backend_sim.arrival_log = None
+    for (backend_seed, length), added in zip(episodes, arrivals):
         before = time.perf_counter()
         backend_sim.reset(backend_seed)
         reset_time += time.perf_counter() - before
-        backend_sim.simulate_raw(length * substeps)
+        backend_sim.simulate_raw(length * substeps, added)
     raw_time = time.perf_counter() - start
     env.close()
     sim_steps = done_steps * substeps

@@ -87,8 +87,9 @@ class Demand:
         # on 4 values is most of a step's Python (the draws are the same either way).
         if self._chances[0] != dt:
             self._chances = (dt, (self.rates * dt).tolist())
-        draws = rng.random(len(self.entries)).tolist()
-        hits = [i for i, (u, chance) in enumerate(zip(draws, self._chances[1])) if u < chance]
+        chances = self._chances[1]
+        draws = rng.random(len(chances)).tolist()
+        hits = [i for i, u in enumerate(draws) if u < chances[i]]
         if not hits:
             return []
         if len(hits) > room:

@@ -77,15 +77,15 @@ def _episodes(env, seeds):
 
 
 @pytest.mark.parametrize("scenario,demand", [("left", "flow"), ("straight", "flow"), ("right", "keep")])
-def test_a_reset_from_the_saved_state_gives_the_episodes_of_a_reload(make, scenario, demand):
-    """Resets restore the time-0 state instead of reloading SUMO; the episodes are bitwise
-    those of a reload with each episode's seed, in any order (SUMO's own RNG, which a
-    reload reseeds and a restore does not, decides nothing in them)."""
+def test_a_cleared_reset_gives_the_episodes_of_a_reload(make, scenario, demand):
+    """Resets clear the running simulation instead of reloading SUMO; the episodes are
+    bitwise those of a reload with each episode's seed, in any order (SUMO's own RNG, which a
+    reload reseeds and a clear does not, and its clock, which runs on, decide nothing)."""
     env = make(scenario=scenario, traffic__demand=demand)
     assert env.backend.fast_reset
     seeds = list(range(100, 120))
     restored = _episodes(env, seeds[::-1])
-    assert env.backend._state_file.exists()
+    assert env.backend.sumo.simulation.getTime() > 100.0  # the clock ran on: no reload happened
     env.backend.fast_reset = False  # simulation.load(seed) at every reset, as before
     reloaded = _episodes(env, seeds)
     for seed in seeds:

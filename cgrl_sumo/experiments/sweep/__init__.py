@@ -1,9 +1,10 @@
 """The paper's experiment as one command (``cgrl-sumo sweep``): models x tasks x seeds on Ray.
 
 Every cell is a run folder (:class:`~cgrl_sumo.learn.train.Trainer`), trained and then evaluated
-on the held-out seeds, as one Ray task: one CPU, a fresh worker process per cell
-(``max_calls=1``: libsumo runs one simulation per process) and retries on worker death
-(``max_retries``). A retried or rerun cell resumes from its own checkpoint; a finished cell
+on the held-out seeds, as one Ray task: one CPU, run one after another in long-lived worker
+processes (libsumo runs one simulation per process, and each cell closes its own before the
+next starts; a cell's results depend on its seeds only, not on the cells before it in its
+worker), and retries on worker death (``max_retries``). A retried or rerun cell resumes from its own checkpoint; a finished cell
 (its ``result.json`` written) is skipped, so rerunning the same command is idempotent. The
 reference drivers (``constant``, ``gap``, ``sumo``) run once per task on the same held-out
 seeds as extra cells.

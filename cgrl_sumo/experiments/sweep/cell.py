@@ -32,11 +32,25 @@ def finished_row(cell: Cell, spec: SweepSpec, out: Path) -> ResultRow | None:
 
 
 def run_cell(cell: Cell, spec: SweepSpec, out: str) -> ResultRow:
-    """Trains (or resumes) and evaluates one cell; returns its results row. Idempotent."""
+    """Trains (or resumes) and evaluates one cell; returns its results row. Idempotent.
+    Runs in a worker that may have run other cells before: it starts from no open simulation
+    and leaves none, and sets its own thread count and seeds."""
+    import gc
+
     import torch
 
+    from cgrl_sumo.sim.backends.sumo import close_libsumo
+
     torch.set_num_threads(1)
-    out_dir = Path(out)
+    close_libsumo()  # left open by a cell that failed in this worker: libsumo runs one at a time
+    try:
+        return _run_cell(cell, spec, Path(out))
+    finally:
+        close_libsumo()
+        gc.collect()  # the cell's replay buffer and networks, before the next cell allocates its own
+
+
+def _run_cell(cell: Cell, spec: SweepSpec, out_dir: Path) -> ResultRow:
     if cell.policy:
         return _run_reference(cell, spec, out_dir)
     from cgrl_sumo.learn.evaluate import evaluate

@@ -1,5 +1,5 @@
 """The sweep's driver: starts or joins a Ray cluster, submits every unfinished cell as one
-task (one CPU, a fresh worker per cell, retries on worker death), reports progress, and
+task (one CPU, workers reused from cell to cell, retries on worker death), reports progress, and
 writes results.csv and table3.md."""
 
 from __future__ import annotations
@@ -140,7 +140,9 @@ def _run_cells(todo: list[Cell], spec: SweepSpec, out: Path, done: list[ResultRo
     shuts Ray down and re-raises: every cell resumes from its checkpoint on a rerun."""
     import ray
 
-    remote_cell = ray.remote(num_cpus=1, max_calls=1, max_retries=max_retries)(run_cell)
+    # Workers are reused (Ray's default for tasks): a fresh process per cell cost ~3 s of start-up
+    # and imports each; a cell closes its SUMO and collects its garbage before it returns.
+    remote_cell = ray.remote(num_cpus=1, max_retries=max_retries)(run_cell)
     start = time.perf_counter()
     pending = {remote_cell.remote(cell, spec, str(out)): cell for cell in todo}
     failed: list[tuple[Cell, str]] = []

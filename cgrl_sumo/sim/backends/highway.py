@@ -424,8 +424,9 @@ class HighwayBackend:
         """highway-env has no ground truth of who constrains the ego."""
         return None
 
-    def simulate_raw(self, steps: int) -> None:
-        """Steps the road with nothing around it (the baseline of ``bench env``)."""
+    def simulate_raw(self, steps: int, arrivals: tuple = ()) -> None:
+        """Steps the road with nothing around it (the baseline of ``bench env``; no HV
+        enters: ``arrivals`` is the SUMO backend's)."""
         for _ in range(steps):
             self.env.road.act()
             self.env.road.step(self.scenario.env.step_length)

@@ -65,6 +65,13 @@ def _warn_once(message: str) -> None:
         logging.getLogger("cgrl_sumo").warning("cgrl-sumo: %s", message)
 
 
+def close_libsumo() -> None:
+    """Closes the process's libsumo simulation, if one is open (a worker that runs one task
+    after another starts each from none)."""
+    if _active_libsumo is not None and not _active_libsumo.closed:
+        _active_libsumo.close()
+
+
 def _close_quietly(connection) -> None:
     with contextlib.suppress(Exception):  # closed already, or its sumo gone
         connection.close()
@@ -83,15 +90,17 @@ def _sumo_module(traci: bool):
 class SumoBackend:
     """One SUMO simulation of a scenario, restarted at every reset with the episode seed.
 
-    A reset restores the state saved right after the first load (``simulation.loadState``)
-    instead of reloading the net and routes: ``simulation.load`` re-registers every SUMO
-    option and re-parses both files, most of a reset's time. The two give the same episodes
-    as long as nothing SUMO draws at random matters. Two things it draws do, and only a
-    load seeds them (``--seed``), so those envs reload at every reset (``fast_reset`` says
-    which; tests/envs/test_sumo_env.py checks the episodes equal bitwise): the HVs' speed
-    factors when ``traffic.speed_dev`` > 0, and SUMO's own driver for the ego
-    (``ego_driver="sumo"``), whose speed factor SUMO draws at its insertion (its vType keeps
-    SUMO's default speed distribution, as the published references were measured).
+    A reset clears the running simulation (every vehicle removed, then one empty step) instead
+    of reloading the net and routes: ``simulation.load`` re-registers every SUMO option and
+    re-parses both files, and even ``simulation.loadState`` of the empty net costs twice a
+    whole cleared reset. The episodes are bitwise a reload's as long as nothing SUMO draws at
+    random matters, and SUMO's clock, which runs on across episodes, decides nothing (its
+    times are integer milliseconds). Two things SUMO draws do matter, and only a load seeds
+    them (``--seed``), so those envs reload at every reset (``fast_reset`` says which;
+    tests/envs/test_sumo_env.py checks the episodes equal bitwise): the HVs' speed factors
+    when ``traffic.speed_dev`` > 0, and SUMO's own driver for the ego (``ego_driver="sumo"``),
+    whose speed factor SUMO draws at its insertion (its vType keeps SUMO's default speed
+    distribution, as the published references were measured).
     """
 
     name = "sumo"
@@ -119,7 +128,6 @@ class SumoBackend:
         self._remove_dir = weakref.finalize(self, shutil.rmtree, self._dir, ignore_errors=True)
         self._routes_file = self._dir / "traffic.rou.xml"
         self._write_routes()
-        self._state_file = self._dir / "start.xml"  # the simulation at time 0, empty
         self.fast_reset = scenario.traffic.speed_dev == 0 and ego_driver == "agent"  # see the class docstring
         self._started = False
         self.closed = False
@@ -127,6 +135,7 @@ class SumoBackend:
             _active_libsumo = self
         self.demand = Demand(scenario.traffic, scenario.net)
         self._centre = scenario.net.centre  # read once: vehicles() runs every decision
+        self._dt, self._substeps = scenario.env.step_length, scenario.env.substeps  # read once: every simulation step needs them
         self._subscribe_to(scenario)
         self._rng = np.random.default_rng(0)
         self._hv_serial = 0
@@ -135,6 +144,11 @@ class SumoBackend:
         self._ego_state: dict = {}
         self._ego_in = False
         self._last_ego: dict = {}
+        # bench env's record of the HVs each episode adds after its reset, to replay in the raw
+        # pass: None (nothing recorded), or a list that gets one [(seconds after the ego's entry, route)] per episode
+        self.arrival_log: list[list[tuple[float, str]]] | None = None
+        self._episode_log: list[tuple[float, str]] | None = None
+        self._entry_time = 0.0
 
     # ------------------------------------------------------------------ set-up
 
@@ -231,18 +245,33 @@ class SumoBackend:
             except Exception as error:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
-            if self.fast_reset:
-                self.sumo.simulation.saveState(str(self._state_file))
         elif self.fast_reset:
-            self.sumo.simulation.loadState(str(self._state_file))
+            self._clear()
         else:
             self.sumo.load(self._options(seed))
+
+    def _clear(self) -> None:
+        """Every vehicle out of the simulation: the running ones, the ones queued for
+        insertion, and the ones added in the last step, which SUMO inserts in the next (so the
+        emptying step repeats until SUMO expects none)."""
+        s = self.sumo
+        for _ in range(3):  # a vehicle added in the last step is inserted in the first
+            for vid in s.vehicle.getIDList():
+                s.vehicle.unsubscribe(vid)  # a removed vehicle left subscribed makes the next step raise
+                s.vehicle.remove(vid)
+            for vid in s.simulation.getPendingVehicles():
+                s.vehicle.remove(vid)
+            s.simulationStep()
+            if s.simulation.getMinExpectedNumber() == 0:
+                return
+        raise RuntimeError(f"SUMO still expects {s.simulation.getMinExpectedNumber()} vehicles after clearing the simulation")
 
     # ------------------------------------------------------------------ episode
 
     def reset(self, seed: int) -> None:
         """Restarts the simulation: HVs at random places, warm-up, then the ego enters."""
         s, scenario = self.sumo, self.scenario
+        self._episode_log = None
         self._load(seed)
         self._rng = np.random.default_rng(seed)
         self._hv_serial = 0
@@ -281,6 +310,9 @@ class SumoBackend:
                 f"{ego.depart_pos} m with {ego.depart_speed} m/s (too close to the junction to stop?)"
             )
         self._time = 0.0
+        if self.arrival_log is not None:
+            self._episode_log, self._entry_time = [], s.simulation.getTime()
+            self.arrival_log.append(self._episode_log)
 
     def _ego_entry_point(self) -> tuple[float, float]:
         ego = self.scenario.ego
@@ -297,50 +329,56 @@ class SumoBackend:
         vid = f"hv{self._hv_serial}"
         self._hv_serial += 1
         self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max")
+        if self._episode_log is not None:
+            self._episode_log.append((self.sumo.simulation.getTime() - self._entry_time, route))
 
     def _sim_step(self, arrivals: bool = True) -> None:
         s = self.sumo
         s.simulationStep()
-        for vid in s.simulation.getDepartedIDList():
-            s.vehicle.subscribe(vid, self._ego_vars if vid == EGO else self._hv_vars)
-            self._ego_in = self._ego_in or vid == EGO
-        arrived = s.simulation.getArrivedIDList()
-        if arrived:
-            self._ego_in = self._ego_in and EGO not in arrived
+        departed = s.simulation.getDepartedIDList()
+        if departed:
+            for vid in departed:
+                s.vehicle.subscribe(vid, self._ego_vars if vid == EGO else self._hv_vars)
+            self._ego_in = self._ego_in or EGO in departed
+        if self._ego_in and EGO in s.simulation.getArrivedIDList():
+            self._ego_in = False
         if arrivals:
             # New HVs wait at their arm entry until it has room (SUMO's insertion queue);
             # queued ones count towards the cap.
             in_scene = s.simulation.getMinExpectedNumber() - self._ego_in
-            for entry, exit in self.demand.arrivals(self._rng, self.scenario.env.step_length, in_scene):
+            for entry, exit in self.demand.arrivals(self._rng, self._dt, in_scene):
                 self._add_hv(f"r_{entry}_{exit}")
         # Asking for the results of a vehicle not yet in the net would add an empty entry.
         self._ego_state = s.vehicle.getSubscriptionResults(EGO) if self._ego_in else {}
 
     def advance(self, target_speed: float) -> StepFlags:
         """Runs one decision interval with the ego tracking ``target_speed``."""
-        s, tc, scenario = self.sumo, self.tc, self.scenario
-        dt, ego = scenario.env.step_length, scenario.ego
+        s, ego, dt = self.sumo, self.scenario.ego, self._dt
+        speed_of, road_of, position_of = self.tc.VAR_SPEED, self.tc.VAR_ROAD_ID, self.tc.VAR_LANEPOSITION
+        set_speed, colliding = s.vehicle.setSpeed, s.simulation.getCollidingVehiclesIDList
+        agent = self.ego_driver == "agent"
         crashed = arrived = False
-        for _ in range(scenario.env.substeps):
-            if self.ego_driver == "agent":
-                speed = self._ego_state[tc.VAR_SPEED]
-                s.vehicle.setSpeed(EGO, next_speed(speed, target_speed, dt, ego))
+        for _ in range(self._substeps):
+            if agent:
+                set_speed(EGO, next_speed(self._ego_state[speed_of], target_speed, dt, ego))
             self._sim_step()
             self._time += dt
-            if not self._ego_state:  # SUMO removed it at the route's end
+            state = self._ego_state
+            if not state:  # SUMO removed it at the route's end
                 arrived = True
                 break
-            road = self._ego_state[tc.VAR_ROAD_ID]
-            if road == ego.destination and math.isnan(self._crossing_time):
+            on_exit = state[road_of] == ego.destination
+            if on_exit and math.isnan(self._crossing_time):
                 self._crossing_time = self._time
-            if EGO in s.simulation.getCollidingVehiclesIDList():
+            if EGO in colliding():
                 crashed = True
                 break
-            if road == ego.destination and self._ego_state[tc.VAR_LANEPOSITION] >= ego.arrival_pos:
+            if on_exit and state[position_of] >= ego.arrival_pos:
                 arrived = True
                 break
-        speed = float(self._ego_state.get(tc.VAR_SPEED, 0.0)) if self._ego_state else 0.0
-        on_road = bool(self._ego_state.get(tc.VAR_ROAD_ID, "")) or arrived
+        state = self._ego_state
+        speed = float(state.get(speed_of, 0.0)) if state else 0.0
+        on_road = bool(state.get(road_of, "")) or arrived if state else arrived
         return StepFlags(crashed, arrived, on_road, speed, self._crossing_time)
 
     def vehicles(self) -> Vehicles:
@@ -387,10 +425,19 @@ class SumoBackend:
         relevant.discard(EGO)
         return relevant
 
-    def simulate_raw(self, steps: int) -> None:
-        """Steps the simulation with nothing around it (the baseline of ``bench env``)."""
+    def simulate_raw(self, steps: int, arrivals: list[tuple[float, str]] = ()) -> None:
+        """Steps the simulation with nothing around it (the baseline of ``bench env``).
+        ``arrivals`` (an episode of :attr:`arrival_log`): the same HVs enter at the same times,
+        handed to SUMO before the first step, so SUMO simulates the env's traffic with no
+        Python between its steps."""
+        s, start = self.sumo, self.sumo.simulation.getTime()
+        for offset, route in arrivals:
+            vid = f"hv{self._hv_serial}"
+            self._hv_serial += 1
+            s.vehicle.add(vid, route, typeID="hv", departLane="best", departPos="base", departSpeed="max",
+                          depart=f"{start + offset:.3f}")
         for _ in range(steps):
-            self.sumo.simulationStep()
+            s.simulationStep()
 
     def close(self) -> None:
         if self.closed:
