@@ -39,6 +39,7 @@ def test_bench_env_json(cli):
     result = json.loads(cli("bench", "env", "--steps", "50", "--json", check=True).stdout)
     assert result["decision_steps"] >= 50 and result["sim_steps_per_decision"] == 10
     assert result["env_steps_per_s"] > 0 and result["raw_sim_steps_per_s"] > 0 and result["reset_ms"] > 0
+    assert result["rounds"] == 3  # the env and raw passes alternate, medians reported
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")

@@ -17,56 +17,60 @@ from cgrl_sumo.mdp.rollout import episode_steps, train_episode_seed
 
 
 def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, seed: int = 0,
-              overrides: dict | None = None) -> dict:
+              overrides: dict | None = None, rounds: int = 3) -> dict:
     """Env decision steps/s under a random policy, beside raw stepping of the same episodes.
 
     The raw pass restarts the same simulations (same seeds) and runs as many simulator steps
     with no observation, graph, reward or ego control around them; on SUMO the HVs the env's
     demand added enter at the same times, handed to SUMO up front (the same traffic, and
-    no Python between steps). Both passes include the resets. ``overrides`` are scenario
-    fields (``--set``).
+    no Python between steps). Both passes include the resets. The two passes alternate for
+    ``rounds`` rounds on the same episodes and each figure is the median of its rounds, so a
+    moment of machine noise moves one round, not the ratio. ``overrides`` are scenario fields
+    (``--set``).
     """
     env = make_env(backend=backend, scenario=scenario, **(overrides or {}))
     replay = hasattr(env.backend, "arrival_log")
-    if replay:
-        env.backend.arrival_log = []
-    policy, rng = make_policy("random"), np.random.default_rng(seed)
-    episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
-    done_steps, episode = 0, 0
-    start = time.perf_counter()
-    while done_steps < steps:
-        length = sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, episode), rng))
-        episodes.append((env.backend_seed, length))
-        done_steps += length
-        episode += 1
-    env_time = time.perf_counter() - start
-
-    substeps = env.scenario.env.substeps
-    backend_sim = env.backend
-    start = time.perf_counter()
-    reset_time = 0.0
-    arrivals = backend_sim.arrival_log if replay else [()] * len(episodes)
-    if replay:
-        backend_sim.arrival_log = None
-    for (backend_seed, length), added in zip(episodes, arrivals):
-        before = time.perf_counter()
-        backend_sim.reset(backend_seed)
-        reset_time += time.perf_counter() - before
-        backend_sim.simulate_raw(length * substeps, added)
-    raw_time = time.perf_counter() - start
+    substeps, backend_sim = env.scenario.env.substeps, env.backend
+    env_times, raw_times, reset_times = [], [], []
+    count = None  # the episodes of the first round: every later round plays the same ones
+    for _ in range(max(1, rounds)):
+        policy, rng = make_policy("random"), np.random.default_rng(seed)
+        if replay:
+            backend_sim.arrival_log = []
+        episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
+        done_steps = 0
+        start = time.perf_counter()
+        while (count is None and done_steps < steps) or (count is not None and len(episodes) < count):
+            length = sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, len(episodes)), rng))
+            episodes.append((env.backend_seed, length))
+            done_steps += length
+        env_times.append(time.perf_counter() - start)
+        count = len(episodes)
+        arrivals = backend_sim.arrival_log if replay else [()] * len(episodes)
+        if replay:
+            backend_sim.arrival_log = None
+        start, reset_time = time.perf_counter(), 0.0
+        for (backend_seed, length), added in zip(episodes, arrivals):
+            before = time.perf_counter()
+            backend_sim.reset(backend_seed)
+            reset_time += time.perf_counter() - before
+            backend_sim.simulate_raw(length * substeps, added)
+        raw_times.append(time.perf_counter() - start)
+        reset_times.append(reset_time / len(episodes))
     env.close()
-    sim_steps = done_steps * substeps
+    env_time, raw_time = float(np.median(env_times)), float(np.median(raw_times))
     return {
         "backend": backend,
         "scenario": scenario,
         "decision_steps": done_steps,
-        "episodes": len(episodes),
+        "episodes": count,
+        "rounds": len(env_times),
         "env_steps_per_s": done_steps / env_time,
-        "raw_sim_steps_per_s": sim_steps / raw_time,
+        "raw_sim_steps_per_s": done_steps * substeps / raw_time,
         "raw_decision_steps_per_s": done_steps / raw_time,
         "sim_steps_per_decision": substeps,
-        "env_over_raw": env_time / raw_time,
-        "reset_ms": reset_time / len(episodes) * 1e3,  # the backend's reset alone (restart, warm-up, the ego's entry)
+        "env_over_raw": float(np.median(np.asarray(env_times) / np.asarray(raw_times))),
+        "reset_ms": float(np.median(reset_times)) * 1e3,  # the backend's reset alone (restart, warm-up, the ego's entry)
     }
 
 
@@ -301,7 +305,8 @@ def format_soak(result: dict) -> str:
 def format_env(result: dict) -> str:
     """:func:`bench_env`'s result in one line."""
     raw = "SUMO" if result["backend"] == "sumo" else result["backend"]
-    return (f"env: {result['env_steps_per_s']:.0f} decision steps/s over {result['decision_steps']} steps; "
+    return (f"env: {result['env_steps_per_s']:.0f} decision steps/s over {result['decision_steps']} steps "
+            f"(median of {result['rounds']} rounds); "
             f"raw {raw}: {result['raw_sim_steps_per_s']:.0f} sim steps/s "
             f"({result['raw_decision_steps_per_s']:.0f} decisions/s, {result['sim_steps_per_decision']} sim steps each); "
             f"env cost / raw cost = {result['env_over_raw']:.2f}; a reset {result['reset_ms']:.1f} ms")
