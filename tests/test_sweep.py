@@ -248,16 +248,18 @@ print(json.dumps([run_cell(cell, spec, sys.argv[1]).to_json() for cell in cells_
 def test_cells_run_one_after_another_in_a_worker_give_a_fresh_workers_results(cli, tmp_path):
     """Sweep workers are reused from cell to cell: the second cell of a worker (after another
     model's training and evaluation, libsumo closed and restarted) gives the row a sweep of
-    that cell alone gives."""
+    that cell alone gives, where it evaluates on two processes (the cluster's other CPU idle)."""
     shared = subprocess.run([sys.executable, "-c", _ONE_WORKER, str(tmp_path / "shared")], capture_output=True, text=True,
                             timeout=600)
     assert shared.returncode == 0, shared.stderr
     second = json.loads(shared.stdout.splitlines()[-1])[1]
     assert second["model"] == "gcn-dqn"
     alone = cli("sweep", "--models", "gcn-dqn", "--tasks", "right", "--seeds", "0", "--no-references", "--episodes", "8",
-                "--eval-episodes", "5", "--workers", "1", "--no-progress", "--out", str(tmp_path / "alone"))
+                "--eval-episodes", "5", "--workers", "2", "--no-progress", "--out", str(tmp_path / "alone"))
     assert alone.returncode == 0, alone.stderr
     fresh = json.loads((tmp_path / "alone" / "runs" / "sumo__right__gcn-dqn__s0" / "result.json").read_text())
+    (report,) = (tmp_path / "alone" / "runs" / "sumo__right__gcn-dqn__s0" / "evaluation").glob("*.json")
+    assert json.loads(report.read_text())["workers"] == 2  # the idle CPU evaluated too
     for key in ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "crossing_time"):
         assert second[key] == fresh[key], key
 

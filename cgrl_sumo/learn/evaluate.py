@@ -130,6 +130,7 @@ def evaluate(run_dir: Path, episodes: int = 2000, seed: int = 0, backend: str | 
         "trained_on": config.run.backend,
         "trained_episodes": trained,
         "eval_seed": seed,
+        "workers": workers,  # processes the episodes ran on (the same results on any number)
         "compute": kernel_record(),  # how this evaluation computed the network: fused or pure, the CPU
     }
     out = run_dir / "evaluation"
@@ -182,7 +183,11 @@ def run_seeds(policy: LoadedPolicy, backend: str, seeds: list[int], scenario: Sc
 
 
 def _worker_share(run_dir: str, backend: str, seeds: list[int], scenario: Scenario, snapshot: int | None) -> list:
-    """One worker process's share of an evaluation (top level, so it pickles for spawn)."""
+    """One worker process's share of an evaluation (top level, so it pickles for spawn), on
+    one torch thread, as the trainer's and a sweep cell's evaluation run."""
+    import torch
+
+    torch.set_num_threads(1)
     policy = load_policy(Path(run_dir), snapshot)
     return run_seeds(policy, backend, seeds, scenario)
 

@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 import cgrl_sumo
 from cgrl_sumo.mdp.policies import make_policy
 from cgrl_sumo.mdp.rollout import run_episodes, summarize
+from cgrl_sumo.sim.backends.sumo import _ego_speed_factor
 from cgrl_sumo.sim.network import build_net
 
 
@@ -77,15 +78,20 @@ def _episodes(env, seeds):
 
 
 @pytest.mark.parametrize("scenario,demand", [("left", "flow"), ("straight", "flow"), ("right", "keep")])
-def test_a_cleared_reset_gives_the_episodes_of_a_reload(make, scenario, demand):
-    """Resets clear the running simulation instead of reloading SUMO; the episodes are
-    bitwise those of a reload with each episode's seed, in any order (SUMO's own RNG, which a
-    reload reseeds and a clear does not, and its clock, which runs on, decide nothing)."""
+def test_a_reset_from_the_saved_state_gives_the_episodes_of_a_reload(make, scenario, demand):
+    """Resets restore the time-0 state instead of reloading SUMO; the episodes are bitwise
+    those of a reload with each episode's seed, in any order (SUMO's own RNG, which a
+    reload reseeds and a restore does not, decides nothing in them). Every episode starts on
+    SUMO's clock at 0: a clock that ran on across episodes changes a few junction decisions
+    in a thousand, so an episode would depend on the ones before it."""
     env = make(scenario=scenario, traffic__demand=demand)
     assert env.backend.fast_reset
     seeds = list(range(100, 120))
     restored = _episodes(env, seeds[::-1])
-    assert env.backend.sumo.simulation.getTime() > 100.0  # the clock ran on: no reload happened
+    assert env.backend._state_file.exists()
+    env.reset(seed=5)
+    start = env.scenario.env.warmup + env.scenario.env.step_length  # the warm-up, then the ego's entry step
+    assert env.backend.sumo.simulation.getTime() == pytest.approx(start)
     env.backend.fast_reset = False  # simulation.load(seed) at every reset, as before
     reloaded = _episodes(env, seeds)
     for seed in seeds:
@@ -97,13 +103,27 @@ def test_a_cleared_reset_gives_the_episodes_of_a_reload(make, scenario, demand):
         assert any(crashed for crashed, _ in flags) and any(arrived for _, arrived in flags)
 
 
-@pytest.mark.parametrize("settings", [{"traffic__speed_dev": 0.1}, {"ego_driver": "sumo"}], ids=["hv-speeds", "sumo-driver"])
-def test_what_sumo_draws_reloads_at_each_reset(make, settings):
-    """Two things SUMO draws from its RNG, which only a reload seeds, decide episodes: each
-    HV's speed factor when speed_dev > 0, and the speed factor of SUMO's own driver for the
-    ego (the ``sumo`` reference; a reset from the saved state changed 172 of 300 of its left
-    episodes). Those envs reload, and an episode does not depend on the ones before it."""
-    env = make(scenario="left", **settings)
+def test_sumo_s_own_driver_restores_with_the_episodes_of_a_reload(make):
+    """SUMO's driver for the ego draws its speed factor from the episode's seed (not from
+    SUMO's RNG, which only a reload seeds): resets from the saved state give a reload's
+    episodes, in any order, and the factor differs between episodes."""
+    env = make(scenario="left", ego_driver="sumo")
+    assert env.backend.fast_reset
+    seeds = list(range(100, 115))
+    restored = _episodes(env, seeds[::-1])
+    env.backend.fast_reset = False
+    reloaded = _episodes(env, seeds)
+    for seed in seeds:
+        a, b = restored[seed], reloaded[seed]
+        assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b)), seed
+    factors = {_ego_speed_factor(seed) for seed in seeds}
+    assert len(factors) == len(seeds) and all(0.5 < f < 1.5 for f in factors)
+
+
+def test_drawn_hv_speeds_reload_at_each_reset(make):
+    """SUMO draws each HV's speed factor when speed_dev > 0, from its RNG, which only a
+    reload seeds: those envs reload, and an episode does not depend on the ones before it."""
+    env = make(scenario="left", traffic__speed_dev=0.1)
     assert not env.backend.fast_reset
     alone, after_others = _episodes(env, [7, 2]), _episodes(env, [9, 8, 2, 3, 7])
     for seed in (7, 2):

@@ -70,7 +70,7 @@ def _run_cell(cell: Cell, spec: SweepSpec, out_dir: Path) -> ResultRow:
     if not trainer.done:  # interrupted
         raise RuntimeError(f"{trainer.run_dir}: training stopped at episode {trainer.episode}")
     start = time.perf_counter()
-    report = evaluate(trainer.run_dir, episodes=spec.eval_episodes, progress=False)
+    report = evaluate(trainer.run_dir, episodes=spec.eval_episodes, progress=False, workers=_evaluation_workers())
     evaluation_time = time.perf_counter() - start
     row = ResultRow(
         kind="model", model=cell.model, task=trainer.scenario.task, seed=cell.seed, backend=spec.backend,
@@ -81,6 +81,21 @@ def _run_cell(cell: Cell, spec: SweepSpec, out_dir: Path) -> ResultRow:
     )
     write_json(result_path, row.to_json())
     return row
+
+
+def _evaluation_workers() -> int:
+    """2 when a CPU of the cluster stays idle (the sweep's last cells: nothing queued is
+    waiting for it), else 1. The results are the same either way: each episode depends on its
+    seed only, and the episodes are summarised in seed order."""
+    import ray
+
+    if not ray.is_initialized():
+        return 1
+    for _ in range(2):  # idle now and a second later: not a CPU between one cell and the next
+        if ray.available_resources().get("CPU", 0.0) < 1.0:
+            return 1
+        time.sleep(1.0)
+    return 2
 
 
 def _metrics(summary: dict) -> dict:

@@ -47,6 +47,9 @@ SUMO_DRIVER_SPEED_MODE = 31
 # a prioritised link reaches the conflict point; jmIgnoreFoeProb 0 never ignores a foe.
 SUMO_DRIVER = {"carFollowModel": "Krauss", "sigma": "0", "impatience": "0", "jmTimegapMinor": "1",
                "jmIgnoreFoeProb": "0", "jmCrossingGap": "10", "jmDriveAfterYellowTime": "0"}
+# SUMO's default speed factor of a passenger car, normc(mean, deviation, min, max): the
+# distribution SUMO's own driver for the ego draws its factor from (``_ego_speed_factor``).
+EGO_SPEED_FACTOR = (1.0, 0.1, 0.2, 2.0)
 EGO_DRIVERS = ("agent", "sumo")
 RELEVANCE_DISTANCE = 40.0  # [m] look-ahead of the ground truth "which HVs constrain the ego"
 _active_libsumo: SumoBackend | None = None
@@ -63,6 +66,20 @@ def _warn_once(message: str) -> None:
         import logging
 
         logging.getLogger("cgrl_sumo").warning("cgrl-sumo: %s", message)
+
+
+def _ego_speed_factor(seed: int, least: float = 0.0) -> float:
+    """The speed factor of SUMO's own driver for the ego in an episode: ``EGO_SPEED_FACTOR``'s
+    normal distribution, redrawn outside its bounds (as SUMO's ``normc``) and below ``least``
+    (as SUMO redraws a factor too low for a given departure speed on its lane), from a stream
+    of the episode's seed apart from the demand's."""
+    mean, deviation, low, high = EGO_SPEED_FACTOR
+    rng = np.random.default_rng([seed, 1])
+    low = max(low, least)
+    while True:
+        factor = float(rng.normal(mean, deviation))
+        if low <= factor <= high:
+            return factor
 
 
 def close_libsumo() -> None:
@@ -90,17 +107,18 @@ def _sumo_module(traci: bool):
 class SumoBackend:
     """One SUMO simulation of a scenario, restarted at every reset with the episode seed.
 
-    A reset clears the running simulation (every vehicle removed, then one empty step) instead
-    of reloading the net and routes: ``simulation.load`` re-registers every SUMO option and
-    re-parses both files, and even ``simulation.loadState`` of the empty net costs twice a
-    whole cleared reset. The episodes are bitwise a reload's as long as nothing SUMO draws at
-    random matters, and SUMO's clock, which runs on across episodes, decides nothing (its
-    times are integer milliseconds). Two things SUMO draws do matter, and only a load seeds
-    them (``--seed``), so those envs reload at every reset (``fast_reset`` says which;
-    tests/envs/test_sumo_env.py checks the episodes equal bitwise): the HVs' speed factors
-    when ``traffic.speed_dev`` > 0, and SUMO's own driver for the ego (``ego_driver="sumo"``),
-    whose speed factor SUMO draws at its insertion (its vType keeps SUMO's default speed
-    distribution, as the published references were measured).
+    A reset restores the state saved right after the first load (``simulation.loadState``)
+    instead of reloading the net and routes: ``simulation.load`` re-registers every SUMO option
+    and re-parses both files, most of a reset's time. The two give the same episodes as long as
+    nothing SUMO draws at random matters. (Clearing the vehicles out of the running simulation
+    would be faster still, but SUMO's clock would then run on across episodes, and a few
+    junction decisions in a thousand depend on it: an episode would depend on the ones before
+    it.) One thing SUMO draws does matter, and only a load seeds it (``--seed``): the HVs'
+    speed factors when ``traffic.speed_dev`` > 0, so those envs reload at every reset
+    (``fast_reset`` says which; tests/envs/test_sumo_env.py checks the episodes equal
+    bitwise). SUMO's own driver for the ego (``ego_driver="sumo"``) has its speed factor drawn
+    here from the episode's seed, in SUMO's default distribution for cars
+    (``EGO_SPEED_FACTOR``), instead of by SUMO at its insertion, so it restores too.
     """
 
     name = "sumo"
@@ -128,7 +146,8 @@ class SumoBackend:
         self._remove_dir = weakref.finalize(self, shutil.rmtree, self._dir, ignore_errors=True)
         self._routes_file = self._dir / "traffic.rou.xml"
         self._write_routes()
-        self.fast_reset = scenario.traffic.speed_dev == 0 and ego_driver == "agent"  # see the class docstring
+        self._state_file = self._dir / "start.xml"  # the simulation at time 0, empty
+        self.fast_reset = scenario.traffic.speed_dev == 0  # see the class docstring
         self._started = False
         self.closed = False
         if not self.traci:
@@ -194,7 +213,7 @@ class SumoBackend:
     <vType id="ego" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
            maxSpeed="{max(ego.target_speeds) + 1.0}" minGap="0" length="{ego.length}" width="{ego.width}"
            color="1,0,0"/>
-    <vType id="ego_sumo" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
+    <vType id="ego_sumo" vClass="passenger" speedFactor="1" speedDev="0" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
            maxSpeed="{max(ego.target_speeds)}" minGap="0" length="{ego.length}" width="{ego.width}"
            color="0,0,1" {sumo_driver}/>
 {routes}
@@ -245,26 +264,12 @@ class SumoBackend:
             except Exception as error:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
+            if self.fast_reset:
+                self.sumo.simulation.saveState(str(self._state_file))
         elif self.fast_reset:
-            self._clear()
+            self.sumo.simulation.loadState(str(self._state_file))
         else:
             self.sumo.load(self._options(seed))
-
-    def _clear(self) -> None:
-        """Every vehicle out of the simulation: the running ones, the ones queued for
-        insertion, and the ones added in the last step, which SUMO inserts in the next (so the
-        emptying step repeats until SUMO expects none)."""
-        s = self.sumo
-        for _ in range(3):  # a vehicle added in the last step is inserted in the first
-            for vid in s.vehicle.getIDList():
-                s.vehicle.unsubscribe(vid)  # a removed vehicle left subscribed makes the next step raise
-                s.vehicle.remove(vid)
-            for vid in s.simulation.getPendingVehicles():
-                s.vehicle.remove(vid)
-            s.simulationStep()
-            if s.simulation.getMinExpectedNumber() == 0:
-                return
-        raise RuntimeError(f"SUMO still expects {s.simulation.getMinExpectedNumber()} vehicles after clearing the simulation")
 
     # ------------------------------------------------------------------ episode
 
@@ -301,6 +306,9 @@ class SumoBackend:
             EGO, "ego_route", typeID="ego_sumo" if sumo_drives else "ego", departLane="best",
             departPos=repr(ego.depart_pos), departSpeed=repr(ego.depart_speed),
         )
+        if sumo_drives:  # a factor that lets it depart at its departure speed on its lanes' limit
+            limit = max(s.lane.getMaxSpeed(f"{ego.origin}_{k}") for k in range(s.edge.getLaneNumber(ego.origin)))
+            s.vehicle.setSpeedFactor(EGO, _ego_speed_factor(seed, ego.depart_speed / limit))
         s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)
         s.vehicle.setLaneChangeMode(EGO, 0)
         self._sim_step(arrivals=False)  # no replacement may take the ego's place
