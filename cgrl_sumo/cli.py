@@ -193,7 +193,9 @@ def cmd_train(args) -> int:
         config, scenario_overrides = experiment_train_config(args.model, run, pairs, args.config)  # bad values: one line, by main
         trainer = Trainer.create(config, scenario_overrides, progress=not args.no_progress)
     run_dir = trainer.run()
-    print(f"run folder: {run_dir} ({trainer.episode}/{trainer.config.run.episodes} episodes)")
+    demos = trainer.config.learner.demo_episodes
+    print(f"run folder: {run_dir} ({trainer.episode}/{trainer.config.run.episodes} episodes"
+          + (f", plus {demos} demonstration episodes of {trainer.config.learner.demo_policy})" if demos else ")"))
     if trainer.episode:
         s = trainer.summary()
         print(f"last {s['episodes']} training episodes: C.R. {s['collision_pct']:.1f} %, arrival {s['arrival_pct']:.1f} %, "

@@ -340,6 +340,9 @@ class CausalConfig:
         return int(round(self.latent * self.causal_fraction))
 
 
+DEMONSTRATORS = ("gap",)  # learner.demo_policy: the policies that play demonstrations
+
+
 @dataclass(frozen=True)
 class LearnerConfig:
     """D3QN and its variants (paper IV-C, Table II)."""
@@ -402,9 +405,43 @@ class LearnerConfig:
     # et al. 2022), meant to go with a higher replay ratio (gradient_steps). A 1000-episode
     # run is about 9000 env steps.
     reset_every: int = 0
+    # Learning from demonstrations (DQfD, Hester et al. 2018; 0 episodes disables): before the
+    # first episode, demo_episodes episodes of the demonstrator (DEMONSTRATORS: the `gap` rule
+    # at guide_distance / guide_horizon) are played on seeds of the run's own, with the
+    # training reward, and kept for good in the replay buffer beside the agent's transitions;
+    # demo_pretrain updates on them alone come first; then every batch draws demo_ratio of its
+    # rows from them, and those rows add DQfD's large-margin loss
+    # max_a [Q(s, a) + demo_margin 1(a != a_E)] - Q(s, a_E) at weight demo_weight. The update
+    # then runs on the module path. Demonstration episodes count in the run's budget beside
+    # its own (the training summary, results.csv's demo_episodes).
+    demo_episodes: int = 0
+    demo_policy: str = "gap"
+    demo_ratio: float = 0.25
+    demo_margin: float = 0.8
+    demo_weight: float = 1.0
+    demo_pretrain: int = 1000
+    # A collision-rate constraint (0 disables): the C.R. [%] of training episodes the user
+    # accepts. The weight of the collision term becomes a Lagrange multiplier learned by dual
+    # ascent after each episode, lambda <- max(0, lambda + lagrange_lr (crashed - target)),
+    # from -collision_penalty; the replay keeps each transition's discounted collisions apart
+    # from its reward and the TD target reads r - lambda c with the multiplier of now
+    # (constrained RL, Altman 1999; the RCPO of Tessler et al. 2019 in DQN's setting).
+    target_collision_pct: float = 0.0
+    lagrange_lr: float = 1.0  # [reward per episode] the multiplier's step size
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
+        _require(self.demo_policy in DEMONSTRATORS, "demo_policy",
+                 f"unknown demonstrator {self.demo_policy!r} (known: {', '.join(DEMONSTRATORS)})")
+        _require(self.demo_episodes >= 0, "demo_episodes", f"must be >= 0 (0: no demonstrations), got {self.demo_episodes}")
+        _require(self.demo_pretrain >= 0, "demo_pretrain", f"must be >= 0, got {self.demo_pretrain}")
+        _require(0.0 < self.demo_ratio < 1.0, "demo_ratio", f"must be in (0, 1) (a share of each batch), got {self.demo_ratio}")
+        _non_negative(self, "demo_margin", "demo_weight")
+        _require(self.target_collision_pct == 0.0 or 0.0 < self.target_collision_pct < 100.0, "target_collision_pct",
+                 f"must be in (0, 100) [%] (0: no constraint), got {self.target_collision_pct}")
+        _positive(self, "lagrange_lr")
+        _require(not (self.demo_episodes and self.prioritized), "demo_episodes",
+                 "demonstrations and prioritized replay do not go together yet (set learner.prioritized=false)")
         _require(0.0 <= self.guide <= 1.0, "guide", f"must be in [0, 1] (a fraction of the exploratory actions), got {self.guide}")
         _positive(self, "guide_distance", "guide_horizon")
         for name in ("epsilon", "epsilon_start"):

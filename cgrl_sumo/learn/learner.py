@@ -53,8 +53,11 @@ class DQNLearner:
             net.load_state_dict(self.q_target.state_dict())
         self.optimizer = FlatAdam(self.q_online, lr=learner.lr)
         aux = learner.aux_collision > 0
+        self.constrained = learner.target_collision_pct > 0
         self.buffer = ReplayBuffer(learner.buffer_size, rows, n_features, labels=model.causal and causal.mask == "supervised",
-                                   outcomes=aux)
+                                   outcomes=aux, costs=self.constrained)
+        # learner.target_collision_pct's Lagrange multiplier: the collision term's weight, from the penalty's
+        self.multiplier = -learner.collision_penalty
         self.aux_head, self.aux_optimizer = None, None  # learner.aux_collision's head, outside the policy
         if aux:
             width = model.hidden * (2 if model.readout == "ego-mean" else 1)
@@ -102,11 +105,11 @@ class DQNLearner:
         ``truncated`` ends the episode too: its pending n-step transitions enter the buffer.
         ``relevant``: obs' relevance labels (stored for causal.mask=supervised). ``crashed``:
         the step ended in a collision (its episode's outcome, for learner.aux_collision)."""
-        self._store(obs, action, reward, next_obs, terminated, truncated, relevant)
-        if self.buffer.outcome is not None and (terminated or truncated):
-            self.buffer.outcome[self.episode_slots] = float(crashed)
-            self.episode_slots.clear()
+        self._remember(obs, action, reward, next_obs, terminated, truncated, relevant, crashed)
         self.env_steps += 1
+        if self.constrained and (terminated or truncated):  # dual ascent on the episode's collision
+            c = self.config
+            self.multiplier = max(0.0, self.multiplier + c.lagrange_lr * (float(crashed) - c.target_collision_pct / 100.0))
         c = self.config
         if c.reset_every and self.env_steps % c.reset_every == 0:
             self.reset_online()
@@ -115,6 +118,32 @@ class DQNLearner:
         if c.lr_decay_steps:
             self.optimizer.param_groups[0]["lr"] = self.learning_rate()
         for _ in range(c.gradient_steps):
+            stats = self.update(self._sample())
+        return stats
+
+    def _remember(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool,
+                  relevant: np.ndarray | None, crashed: bool) -> None:
+        """The buffer's side of :meth:`observe`: the (n-step) transition, and its episode's
+        outcome once the episode ends (learner.aux_collision)."""
+        self._store(obs, action, reward, next_obs, terminated, truncated, relevant, crashed)
+        if self.buffer.outcome is not None and (terminated or truncated):
+            self.buffer.outcome[self.episode_slots] = float(crashed)
+            self.episode_slots.clear()
+
+    def observe_demo(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool,
+                     crashed: bool = False) -> None:
+        """Stores a demonstrator's transition (learner.demo_episodes), before any of the
+        agent's: no env step is counted and no update runs."""
+        if self.buffer.reserved or self.env_steps:
+            raise RuntimeError("demonstrations go into the replay buffer before the agent's first step")
+        self._remember(obs, action, reward, next_obs, terminated, truncated, None, crashed)
+
+    def pretrain_on_demos(self) -> UpdateStats | None:
+        """Keeps the demonstrations stored so far for good (:meth:`ReplayBuffer.reserve`),
+        then runs learner.demo_pretrain updates on them alone (DQfD's pretraining phase)."""
+        self.buffer.reserve()
+        stats = None
+        for _ in range(self.config.demo_pretrain):
             stats = self.update(self._sample())
         return stats
 
@@ -131,26 +160,34 @@ class DQNLearner:
 
     def _sample(self) -> ReplayBatch:
         c = self.config
-        if not c.prioritized:
-            return self.buffer.sample(c.batch_size, self.rng)
-        beta = self._linear(c.per_beta, 1.0, c.per_beta_steps)
-        return self.buffer.sample_prioritized(c.batch_size, self.rng, c.per_alpha, beta)
+        if self.buffer.reserved:  # demonstrations: demo_ratio of the batch from them
+            batch = self.buffer.sample_with_demos(c.batch_size, self.rng, c.demo_ratio)
+        elif not c.prioritized:
+            batch = self.buffer.sample(c.batch_size, self.rng)
+        else:
+            beta = self._linear(c.per_beta, 1.0, c.per_beta_steps)
+            batch = self.buffer.sample_prioritized(c.batch_size, self.rng, c.per_alpha, beta)
+        if batch.cost is not None:  # the constraint: the collisions weighted by the multiplier of now
+            batch = batch._replace(rewards=batch.rewards - float(self.multiplier) * batch.cost)
+        return batch
 
     def _store(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool,
-               relevant: np.ndarray | None = None) -> None:
+               relevant: np.ndarray | None = None, crashed: bool = False) -> None:
         """n-step: a transition enters the buffer once n rewards follow it or its episode ends,
-        with their discounted sum, the state n steps on and gamma^k for the k summed. The
-        pending observations are held by reference (the env builds fresh arrays each step)."""
+        with their discounted sum, the state n steps on and gamma^k for the k summed (and the
+        discounted sum of their collisions, for the constraint). The pending observations are
+        held by reference (the env builds fresh arrays each step)."""
         n, gamma = self.config.n_step, self.config.gamma
-        self.pending.append((obs, action, reward, relevant))
+        self.pending.append((obs, action, reward, relevant, crashed))
         done = terminated or truncated
         while self.pending and (len(self.pending) == n or done):
             k = len(self.pending)  # rewards summed: n, or fewer at the episode's end
-            ret = sum(r * gamma**i for i, (_, _, r, _) in enumerate(self.pending))
-            first_obs, first_action, _, first_relevant = self.pending.popleft()
+            ret = sum(r * gamma**i for i, (_, _, r, _, _) in enumerate(self.pending))
+            cost = sum(float(hit) * gamma**i for i, (_, _, _, _, hit) in enumerate(self.pending)) if self.constrained else 0.0
+            first_obs, first_action, _, first_relevant, _ = self.pending.popleft()
             if self.buffer.outcome is not None:
                 self.episode_slots.append(self.buffer.position)
-            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma**k, first_relevant)
+            self.buffer.add(first_obs, first_action, ret, next_obs, terminated, gamma**k, first_relevant, cost)
             if not done:
                 break
 
@@ -166,7 +203,7 @@ class DQNLearner:
         c = self.config
         batch = batch.cropped()  # a no-op for the buffer's batches, which are cropped as drawn
         aux = self.aux_head is not None
-        if not aux and self._by_hand(batch):  # on the fused kernels: the same loss and gradients in one call, no autograd
+        if not aux and batch.demo is None and self._by_hand(batch):  # on the fused kernels: the same loss and gradients in one call, no autograd
             return self._update_by_hand(batch)
         rows = batch.rows or batch.features.shape[1]  # CGRL draws its samples as for uncropped graphs (the same draws)
         with torch.no_grad():
@@ -203,6 +240,11 @@ class DQNLearner:
 
             objective, causal_terms = causal_objective(causal, q.detach().argmax(1), self.causal_config, batch.relevant)
         loss = td_loss if objective is None else td_loss + self.causal_config.beta * objective
+        if batch.demo is not None and bool(batch.demo.any()):  # DQfD's large-margin loss on the demonstrations' rows
+            margin = torch.full_like(q, c.demo_margin).scatter_(1, batch.actions.unsqueeze(1), 0.0)
+            demo_loss = ((q + margin).max(1).values - q_taken)[batch.demo].mean()
+            loss = loss + c.demo_weight * demo_loss
+            causal_terms = causal_terms | {"demo": demo_loss.item()}
         if aux:
             aux_loss = self._aux_loss(embedding, batch.outcome)
             loss = loss + c.aux_collision * aux_loss
@@ -292,6 +334,7 @@ class DQNLearner:
             "torch_rng": torch.get_rng_state(),
             "env_steps": self.env_steps,
             "updates": self.updates,
+            "multiplier": float(self.multiplier),
         } | ({} if self.aux_head is None else {"aux_head": self.aux_head.state_dict(),
                                                 "aux_optimizer": self.aux_optimizer.state_dict()}) | (
             {"q_history": [net.state_dict() for net in self.q_history]} if self.q_history else {})
@@ -304,6 +347,7 @@ class DQNLearner:
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         self.env_steps, self.updates = int(state["env_steps"]), int(state["updates"])
+        self.multiplier = float(state.get("multiplier", -self.config.collision_penalty))
         if self.aux_head is not None:
             if "aux_head" not in state:
                 raise KeyError("aux_head (the checkpoint was trained without learner.aux_collision)")

@@ -31,6 +31,8 @@ class ReplayBatch(NamedTuple):
     relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
     rows: int | None = None  # the graphs' row count before a crop (:meth:`cropped`); None: not cropped
     outcome: Tensor | None = None  # (B,) 1.0 if the transition's episode ended in a collision, 0.0 if not, -1.0 not yet known
+    demo: Tensor | None = None  # (B,) bool: the rows drawn from the demonstrations (learner.demo_episodes), else None
+    cost: Tensor | None = None  # (B,) the discounted collisions summed in ``rewards``' steps (learner.target_collision_pct)
 
     def cropped(self) -> ReplayBatch:
         """The batch without the rows no graph of it uses: ``features`` and ``adjacency`` cut
@@ -68,10 +70,13 @@ class ReplayBuffer:
 
     Adjacencies are binary and stored as uint8 (the observed A; CGRL computes A_c from it).
     Each slot's :func:`rows_used` of obs and next obs is kept beside them, so a batch's crop is
-    a maximum over its slots, not a pass over its features.
+    a maximum over its slots, not a pass over its features. Demonstrations, added first and
+    then kept by :meth:`reserve`, hold slots ``[0, reserved)`` for good: the agent's
+    transitions circle through the rest.
     """
 
-    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, outcomes: bool = False):
+    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, outcomes: bool = False,
+                 costs: bool = False):
         self.capacity, self.size, self.position = capacity, 0, 0
         N, F_ = rows, n_features
         self.features = np.zeros((capacity, N, F_), dtype=np.float32)
@@ -86,15 +91,26 @@ class ReplayBuffer:
         # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
         self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
         self.outcome = np.zeros(capacity, dtype=np.float32) if outcomes else None  # learner.aux_collision's labels
+        self.cost = np.zeros(capacity, dtype=np.float32) if costs else None  # learner.target_collision_pct's collisions
         self.rows = np.zeros(capacity, dtype=np.uint8)  # rows_used of features, next_features (derived; not saved)
         self.next_rows = np.zeros(capacity, dtype=np.uint8)
         self.max_priority = 1.0
+        self.reserved = 0  # slots [0, reserved) hold demonstrations, never overwritten
+
+    def reserve(self) -> None:
+        """Keeps every transition added so far (the demonstrations) for good."""
+        if self.size >= self.capacity:
+            raise ValueError(f"the demonstrations fill the replay buffer ({self.capacity} slots): raise learner.buffer_size")
+        self.reserved = self.size
 
     def add(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, discount: float,
-            relevant: np.ndarray | None = None) -> None:
+            relevant: np.ndarray | None = None, cost: float = 0.0) -> None:
         """``reward`` is the discounted sum of the rewards up to ``next_obs``, ``discount`` gamma^k for k of them;
-        ``relevant`` the (N,) relevance labels of obs' rows when the learner trains on them."""
+        ``relevant`` the (N,) relevance labels of obs' rows when the learner trains on them; ``cost``
+        the discounted sum of the collisions among those steps (kept when the buffer keeps costs)."""
         i = self.position
+        if self.cost is not None:
+            self.cost[i] = cost
         if self.relevant is not None:
             self.relevant[i] = 0 if relevant is None else relevant
         if self.outcome is not None:
@@ -105,12 +121,21 @@ class ReplayBuffer:
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
         self.rows[i], self.next_rows[i] = rows_used(self.features[i : i + 1])[0], rows_used(self.next_features[i : i + 1])[0]
         self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
-        self.position = (i + 1) % self.capacity
+        self.position = i + 1 if i + 1 < self.capacity else self.reserved
         self.size = min(self.size + 1, self.capacity)
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> ReplayBatch:
         index = rng.integers(0, self.size, batch_size)
         return self.batch(index)
+
+    def sample_with_demos(self, batch_size: int, rng: np.random.Generator, ratio: float) -> ReplayBatch:
+        """``ratio`` of the batch (rounded) from the demonstrations, the rest from the agent's
+        transitions; all of it from the demonstrations while there are none of the agent's."""
+        demos = batch_size if self.size == self.reserved else int(round(ratio * batch_size))
+        index = rng.integers(0, self.reserved, demos)
+        if demos < batch_size:
+            index = np.concatenate([index, rng.integers(self.reserved, self.size, batch_size - demos)])
+        return self.batch(index)._replace(demo=torch.from_numpy(index < self.reserved))
 
     def sample_prioritized(self, batch_size: int, rng: np.random.Generator, alpha: float, beta: float) -> ReplayBatch:
         """Proportional prioritized sampling with importance weights normalised by their
@@ -145,14 +170,15 @@ class ReplayBuffer:
             relevant=None if self.relevant is None else t(self.relevant[index, :n]),
             rows=self.features.shape[1],
             outcome=None if self.outcome is None else t(self.outcome[index]),
+            cost=None if self.cost is None else t(self.cost[index]),
         )
 
     ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority",
-              "relevant", "outcome")
+              "relevant", "outcome", "cost")
 
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
-        return ({"size": self.size, "position": self.position, "max_priority": self.max_priority}
+        return ({"size": self.size, "position": self.position, "max_priority": self.max_priority, "reserved": self.reserved}
                 | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS if getattr(self, k) is not None})
 
     def load_state_dict(self, state: dict, gamma: float) -> None:
@@ -160,7 +186,9 @@ class ReplayBuffer:
         priorities saved before prioritized replay existed are all 1."""
         self.size, self.position = int(state["size"]), int(state["position"])
         self.max_priority = float(state.get("max_priority", 1.0))
+        self.reserved = int(state.get("reserved", 0))
         for k in self.ARRAYS:
             if getattr(self, k) is not None:
-                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0, "outcome": -1.0}.get(k, gamma)
+                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0, "outcome": -1.0,
+                                                                             "cost": 0.0}.get(k, gamma)
         self.rows[: self.size], self.next_rows[: self.size] = rows_used(self.features[: self.size]), rows_used(self.next_features[: self.size])

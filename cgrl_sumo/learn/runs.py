@@ -235,8 +235,11 @@ def load_checkpoint(path: Path) -> dict:
 
 def columns_of(config: TrainConfig) -> tuple[str, ...]:
     """episodes.csv's columns: CGRL adds its causal terms, the supervised mask its BCE,
-    learner.aux_collision its auxiliary BCE ("aux")."""
+    learner.aux_collision its auxiliary BCE ("aux"), demonstrations their margin loss ("demo"),
+    the collision-rate constraint its multiplier ("multiplier")."""
     aux = ("aux",) if config.learner.aux_collision > 0 else ()
+    aux += ("demo",) if config.learner.demo_episodes > 0 else ()
+    aux += ("multiplier",) if config.learner.target_collision_pct > 0 else ()
     if not config.model.causal:
         return EPISODE_COLUMNS + aux
     return EPISODE_COLUMNS + CAUSAL_COLUMNS + (("supervised",) if config.causal.mask == "supervised" else ()) + aux

@@ -43,8 +43,10 @@ from cgrl_sumo.learn.runs import (
     write_config,
 )
 from cgrl_sumo.learn.tensorboard import EventWriter
+
+DEMONSTRATIONS = "demonstrations.json"  # a run's demonstration episodes (learner.demo_episodes), in its folder
 from cgrl_sumo.mdp.env import make_env
-from cgrl_sumo.mdp.rollout import LoopTimer, episode_steps, frozen_setup, train_episode_seed
+from cgrl_sumo.mdp.rollout import LoopTimer, demo_episode_seed, episode_steps, frozen_setup, train_episode_seed
 from cgrl_sumo.sim.backends import check_backend
 from cgrl_sumo.version import __version__
 
@@ -184,6 +186,9 @@ class Trainer:
         board = EventWriter(self.run_dir)  # TensorBoard scalars beside episodes.csv
         try:
             with frozen_setup():  # the set-up's objects out of the collector's passes the loop triggers
+                if config.learner.demo_episodes and not learner.buffer.reserved:  # before the first episode, once
+                    self._demonstrate(env)
+                    self.save_checkpoint()
                 while self.episode < config.run.episodes:
                     start, updates_before = time.perf_counter(), learner.updates
                     row = self._run_episode(env)
@@ -221,18 +226,49 @@ class Trainer:
                 self.lock.release()
         return self.run_dir
 
+    def _demonstrate(self, env) -> dict[str, Any]:
+        """learner.demo_episodes episodes of the demonstrator on the run's own demonstration
+        seeds, with the training reward, into the replay buffer; then the pretraining updates.
+        Their record is the run folder's demonstrations.json (the budget beside the agent's)."""
+        from cgrl_sumo.files import write_json
+        from cgrl_sumo.mdp.policies import GapAcceptance
+
+        c = self.config.learner
+        policy = GapAcceptance(self.scenario, horizon=c.guide_horizon, safe_distance=c.guide_distance)
+        crashes, transitions, start = 0, 0, time.perf_counter()
+        for k in range(c.demo_episodes):
+            seed = demo_episode_seed(self.config.run.seed, k)
+            for step in episode_steps(env, policy, seed, np.random.default_rng(seed)):
+                crashed = bool(step.info["crashed"])
+                penalty = 0.0 if self.learner.constrained else c.collision_penalty  # the constraint weighs it at sampling
+                self.learner.observe_demo(step.obs, step.action, step.reward + penalty * float(crashed),
+                                          step.next_obs, step.terminated, step.truncated, crashed)
+                transitions += 1
+                crashes += crashed
+        self.learner.pretrain_on_demos()
+        record = {"policy": c.demo_policy, "episodes": c.demo_episodes, "transitions": transitions,
+                  "collision_pct": 100.0 * crashes / c.demo_episodes, "pretrain_updates": c.demo_pretrain,
+                  "wall_time": round(time.perf_counter() - start, 3)}
+        self.wall_time += record["wall_time"]
+        write_json(self.run_dir / DEMONSTRATIONS, record)
+        if self.progress:
+            print(f"demonstrations: {c.demo_episodes} episodes of {c.demo_policy} ({transitions} transitions, "
+                  f"C.R. {record['collision_pct']:.1f} %), then {c.demo_pretrain} pretraining updates", flush=True)
+        return record
+
     def _run_episode(self, env) -> dict[str, Any]:
         learner = self.learner
         total, speeds, losses, td_losses = 0.0, [], [], []
         causal_sums: dict[str, list[float]] = {k: [] for k in self.columns[len(EPISODE_COLUMNS):]}
         epsilon, info = learner.epsilon(), {}
-        penalty = self.config.learner.collision_penalty
+        penalty = 0.0 if learner.constrained else self.config.learner.collision_penalty
         seed = train_episode_seed(self.config.run.seed, self.episode)
         labels = self.config.model.causal and self.config.causal.mask == "supervised"  # stored with each transition
         timer = self.timer
         for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng, timer):
             epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
-            trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises
+            trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises (the
+            # constraint's multiplier takes the penalty's place at sampling: penalty 0 then)
             transition = (step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated,
                           step.obs_info.get("relevant") if labels else None, bool(step.info["crashed"]))
             stats = learner.observe(*transition) if timer is None else timer.call("learn", learner.observe, *transition)
@@ -254,6 +290,8 @@ class Trainer:
         }
         for k, values in causal_sums.items():
             row[k] = round(float(np.mean(values)), 6) if values else ""
+        if learner.constrained:  # the multiplier after this episode's dual step
+            row["multiplier"] = round(learner.multiplier, 6)
         return row
 
 
@@ -270,6 +308,8 @@ def _board_scalars(row: dict, crashes: deque, arrivals: deque, updates_per_s: fl
         "train/updates_per_s": updates_per_s,
         "train/mean_speed": float(row["mean_speed"]),
     }
+    if "multiplier" in row:  # learner.target_collision_pct's Lagrange multiplier
+        scalars["train/collision_multiplier"] = float(row["multiplier"])
     if "sparsity" in row:  # CGRL: ||A_c|| / ||A|| (the mean gate) and the spread of p_ij
         scalars |= {"causal/ac_mean": number(row["sparsity"]), "causal/ac_spread": number(row["spread"]),
                     "causal/vgae": number(row["vgae"]), "causal/mi": number(row["mi"]), "causal/cmi": number(row["cmi"])}

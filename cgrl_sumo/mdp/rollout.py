@@ -45,6 +45,15 @@ def train_episode_seed(run_seed: int, episode: int) -> int:
     return run_seed * SEED_STRIDE + episode
 
 
+DEMO_OFFSET = 900_000  # a run's demonstration episodes take its seeds from here on (its own episodes stay below)
+
+
+def demo_episode_seed(run_seed: int, episode: int) -> int:
+    """The seed of a run's demonstration episode (learner.demo_episodes): the run's own block
+    of seeds, above any episode it trains on, apart from the held-out ones."""
+    return run_seed * SEED_STRIDE + DEMO_OFFSET + episode
+
+
 def eval_episode_seed(eval_seed: int, episode: int) -> int:
     return EVAL_SEED_BASE + eval_seed * SEED_STRIDE + episode
 

@@ -78,6 +78,7 @@ def _run_cell(cell: Cell, spec: SweepSpec, out_dir: Path) -> ResultRow:
         # training time summed over every attempt (kept in the checkpoint), plus the evaluation
         wall_time=round(trainer.wall_time + evaluation_time, 1), run_dir=str(trainer.run_dir),
         kernel=report["compute"]["kernel"] or "pure", cpu=report["compute"]["cpu"],
+        demo_episodes=config.learner.demo_episodes,
     )
     write_json(result_path, row.to_json())
     return row

@@ -22,6 +22,9 @@ RESULT_COLUMNS = (
     "crossing_time", "train_episodes", "eval_episodes", "wall_time",
 )
 COMPUTE_COLUMNS = ("kernel", "cpu")  # how a learner cell was computed (empty in rows written before they were kept)
+# a learner's demonstration episodes (learner.demo_episodes), its budget beside train_episodes
+# (0 in rows written before it was kept)
+BUDGET_COLUMNS = ("demo_episodes",)
 # Table III of the paper (highway-env): C.R. %, A.R., A.V. m/s per task.
 PAPER_TABLE3 = {
     "gcn-dqn": ((27.40, 4.79, 7.71), (15.45, 5.48, 7.69), (12.40, 5.86, 8.60)),
@@ -57,6 +60,7 @@ class ResultRow:
     run_dir: str = ""
     kernel: str = ""  # the fused kernel's name, "pure" for the pure PyTorch path, "" for a reference
     cpu: str = ""  # the CPU's model name
+    demo_episodes: int = 0  # the demonstrator's episodes a learner trained on beside its own train_episodes
 
     @property
     def label(self) -> str:
@@ -129,6 +133,7 @@ def read_results_csv(path: Path, spec: SweepSpec, cells: list[Cell]) -> dict[Cel
             raise InputError(f"{path}: line {line}: a second row for cell {cell.name}")
         row = {"kind": data["kind"], "task": data["task"], "backend": data["backend"], "seed": seed,
                "train_episodes": number("train_episodes", int), "eval_episodes": number("eval_episodes", int),
+               "demo_episodes": number("demo_episodes", int) if data.get("demo_episodes") else 0,
                **{k: number(k) for k in _NUMBERS}}
         row["policy" if cell.policy else "model"] = data["model"]
         found[cell] = ResultRow.from_json(row)
@@ -162,7 +167,8 @@ def write_imported(out: Path, rows: dict[Cell, ResultRow]) -> None:
 def write_results(out: Path, spec: SweepSpec) -> None:
     rows = collect(out)
     text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=RESULT_COLUMNS + COMPUTE_COLUMNS, extrasaction="ignore", lineterminator="\n")
+    writer = csv.DictWriter(text, fieldnames=RESULT_COLUMNS + COMPUTE_COLUMNS + BUDGET_COLUMNS, extrasaction="ignore",
+                            lineterminator="\n")
     writer.writeheader()
     for row in sorted(rows, key=lambda r: (r.kind, r.label, r.task, str(r.seed))):
         writer.writerow(row.csv_row())
@@ -187,7 +193,7 @@ def table3_markdown(rows: list[ResultRow], spec: SweepSpec, imported: int = 0) -
     models = [m for m in spec.models if any(r.model == m for r in learners)]
     references = sorted({r.policy for r in rows if r.kind == "reference"},
                         key=lambda p: REFERENCES.index(p) if p in REFERENCES else 99)
-    lines = _table3_header(spec, tasks, finished=len(learners), imported=imported)
+    lines = _table3_header(spec, tasks, learners, imported=imported)
     lines += _learner_lines(learners, models, tasks)
     lines += _reference_lines([r for r in rows if r.kind == "reference"], references, tasks)
     lines += _arrival_lines(rows, models + references, tasks)
@@ -209,12 +215,16 @@ def _ranking_lines(learners: list[ResultRow]) -> list[str]:
     return ["", "Which model is better, and how sure (rliable):", "", *text.rstrip("\n").splitlines()]
 
 
-def _table3_header(spec: SweepSpec, tasks: list[str], finished: int, imported: int = 0) -> list[str]:
+def _table3_header(spec: SweepSpec, tasks: list[str], rows: list[ResultRow], imported: int = 0) -> list[str]:
+    finished = len(rows)
     expected = len(spec.models) * len(spec.tasks) * len(spec.seeds)
+    demos = sorted({r.demo_episodes for r in rows if r.demo_episodes})
     return [
         f"# Table III on the {spec.backend} backend",
         "",
-        f"{spec.episodes} training episodes per cell, {spec.eval_episodes} held-out test episodes, "
+        f"{spec.episodes} training episodes per cell"
+        + (f" plus {'/'.join(map(str, demos))} demonstration episodes" if demos else "")
+        + f", {spec.eval_episodes} held-out test episodes, "
         f"seeds {', '.join(map(str, spec.seeds))}, learner preset `{spec.preset}`"
         + (f", settings {' '.join(spec.settings)}" if spec.settings else "")
         + f". {finished} of {expected} learner cells finished"

@@ -1,0 +1,107 @@
+"""Learning from demonstrations (learner.demo_*): the reserved replay slots, the batch's
+share of demonstrations, DQfD's large-margin loss, and a training run that plays them first."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cgrl_sumo.config import CausalConfig, ConfigError, LearnerConfig, ModelConfig
+from cgrl_sumo.learn.learner import DQNLearner
+from cgrl_sumo.learn.replay import ReplayBuffer
+
+N = 15
+
+
+def _graph(rng, n=3):
+    features = np.zeros((N, 7), dtype=np.float32)
+    features[:n] = rng.uniform(-1, 1, (n, 7))
+    features[:n, 0] = 1
+    return {"features": features, "adjacency": np.zeros((N, N), dtype=np.float32)}
+
+
+def _add(buffer, rng, count, action=0):
+    for _ in range(count):
+        buffer.add(_graph(rng), action, 1.0, _graph(rng), False, 0.99)
+
+
+@pytest.mark.unit
+def test_reserved_demonstrations_outlive_the_agent_s_wrapping_transitions():
+    rng = np.random.default_rng(0)
+    buffer = ReplayBuffer(capacity=20, rows=N)
+    _add(buffer, rng, 5, action=2)  # the demonstrations
+    buffer.reserve()
+    kept = buffer.features[:5].copy()
+    _add(buffer, rng, 60, action=1)  # four times around the agent's 15 slots
+    assert buffer.reserved == 5 and buffer.size == 20
+    assert np.array_equal(buffer.features[:5], kept) and (buffer.actions[:5] == 2).all() and (buffer.actions[5:] == 1).all()
+    state = buffer.state_dict()
+    again = ReplayBuffer(capacity=20, rows=N)
+    again.load_state_dict(state, gamma=0.99)
+    assert again.reserved == 5 and again.position == buffer.position
+
+
+@pytest.mark.unit
+def test_a_batch_draws_its_share_of_demonstrations_and_only_them_before_the_agent_acts():
+    rng = np.random.default_rng(1)
+    buffer = ReplayBuffer(capacity=100, rows=N)
+    _add(buffer, rng, 10, action=2)
+    buffer.reserve()
+    alone = buffer.sample_with_demos(16, rng, ratio=0.25)
+    assert alone.demo.all() and (alone.actions == 2).all()
+    _add(buffer, rng, 30, action=1)
+    batch = buffer.sample_with_demos(16, rng, ratio=0.25)
+    assert int(batch.demo.sum()) == 4 and (batch.actions[batch.demo] == 2).all() and (batch.actions[~batch.demo] == 1).all()
+
+
+@pytest.mark.unit
+def test_the_large_margin_loss_is_dqfd_s_on_the_demonstration_rows():
+    """J_E = mean over demonstration rows of max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E), with
+    l = margin off the demonstrated action: computed by hand on the online network's Q."""
+    rng = np.random.default_rng(2)
+    config = LearnerConfig(batch_size=8, demo_episodes=1, demo_margin=0.8, demo_pretrain=0)
+    learner = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
+    for k in range(6):
+        learner.observe_demo(_graph(rng), k % 3, 1.0, _graph(rng), False, False)
+    learner.observe_demo(_graph(rng), 1, 1.0, _graph(rng), True, False)
+    learner.pretrain_on_demos()
+    batch = learner._sample()
+    assert batch.demo.all()
+    with torch.no_grad():
+        q = learner.q_online(batch.features, batch.adjacency, sample=True)
+    margin = torch.full_like(q, 0.8)
+    margin[torch.arange(q.shape[0]), batch.actions] = 0.0
+    expected = ((q + margin).max(1).values - q[torch.arange(q.shape[0]), batch.actions]).mean().item()
+    stats = learner.update(batch)
+    assert stats.causal["demo"] == pytest.approx(expected, rel=1e-6)
+    assert expected > 0  # an untrained network does not rank the demonstrated actions first by 0.8
+
+
+@pytest.mark.unit
+@pytest.mark.parametrize("fields,word", [({"demo_policy": "teacher"}, "unknown demonstrator"),
+                                         ({"demo_ratio": 1.0}, "demo_ratio"),
+                                         ({"demo_episodes": 5, "prioritized": True}, "prioritized"),
+                                         ({"demo_episodes": -1}, "demo_episodes")])
+def test_bad_demonstration_settings_are_named(fields, word):
+    with pytest.raises(ConfigError, match=word):
+        LearnerConfig(**fields)
+
+
+def test_a_run_plays_its_demonstrations_first_and_counts_them(cli, tmp_path):
+    out = tmp_path / "runs"
+    done = cli("train", "--model", "gcn-dqn", "--scenario", "right", "--episodes", "3", "--out", str(out), "--no-progress",
+               "--set", "learner.demo_episodes=4", "--set", "learner.demo_pretrain=6", "--set", "learner.batch_size=8",
+               "--set", "learner.learning_starts=0")
+    assert done.returncode == 0, done.stderr
+    assert "plus 4 demonstration episodes of gap" in done.stdout
+    (run_dir,) = out.iterdir()
+    record = json.loads((run_dir / "demonstrations.json").read_text())
+    assert record["episodes"] == 4 and record["transitions"] > 4 and record["pretrain_updates"] == 6
+    rows = list(csv.DictReader(open(run_dir / "episodes.csv")))
+    assert len(rows) == 3 and "demo" in rows[0] and rows[-1]["demo"] != ""  # the margin loss ran in the agent's updates
+    assert int(rows[0]["updates"]) > 6  # the pretraining updates, then the agent's own
+    resumed = cli("train", "--resume", str(run_dir), "--episodes", "4", "--no-progress")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "demonstrations:" not in resumed.stdout  # played once, kept in the checkpoint's buffer
