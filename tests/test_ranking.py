@@ -82,3 +82,20 @@ def test_cgrl_sumo_table_rank_and_profile(tmp_path, flag, capsys):
         assert figure.stat().st_size > 10_000
     assert main(["table", str(path), "--rank", "--of", "gat-d3qn"]) == 2
     assert "--of gat-d3qn" in capsys.readouterr().err
+
+
+def test_the_intervals_are_the_same_on_every_call_and_leave_numpy_s_generator_as_it_was():
+    """rliable 1.2 resamples from numpy's global generator: the intervals are seeded through
+    it, so a table is the same every time it is made, and the caller's global draws go on."""
+    import numpy as np
+
+    rows = rows_of({"cgrl": {"left": [1.0, 4.0, 2.0, 9.0, 3.0], "right": [2.0, 1.0, 5.0, 3.0, 8.0]},
+                    "gcn-dqn": {"left": [3.0, 2.0, 7.0, 4.0, 1.0], "right": [4.0, 6.0, 2.0, 1.0, 3.0]}})
+    np.random.seed(5)
+    expected_next = np.random.random()
+    np.random.seed(5)
+    first = iqm_estimates(rows, "collision_pct", reps=300), improvement_estimates(rows, "cgrl", "collision_pct", reps=300)
+    assert np.random.random() == expected_next
+    np.random.seed(11)  # another global state: the same intervals
+    second = iqm_estimates(rows, "collision_pct", reps=300), improvement_estimates(rows, "cgrl", "collision_pct", reps=300)
+    assert first == second

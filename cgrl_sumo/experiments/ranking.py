@@ -40,13 +40,21 @@ def _rliable():
 
 
 def _estimates(library, scores: dict, func, reps: int, seed: int):
-    """rliable's interval estimates, seeded (the same table on every run). arch, under rliable,
-    warns that a RandomState seed will go; rliable 1.2 passes no other kind."""
+    """rliable's interval estimates, seeded: the same table on every run. rliable 1.2's
+    stratified bootstrap draws its resamples from numpy's global generator
+    (``np.random.choice`` in ``update_indices``), not from the ``random_state`` it is given,
+    so the global generator is seeded for the call and put back after it. arch, under
+    rliable, warns that a RandomState seed will go; rliable 1.2 passes no other kind."""
     import warnings
 
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="random_state is deprecated")
-        return library.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="random_state is deprecated")
+            return library.get_interval_estimates(scores, func, reps=reps, random_state=np.random.RandomState(seed))
+    finally:
+        np.random.set_state(saved)
 
 
 def score_matrices(rows: list[dict], metric: str) -> tuple[dict[str, np.ndarray], list[str]]:

@@ -213,7 +213,7 @@ class SumoBackend:
     <vType id="ego" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
            maxSpeed="{max(ego.target_speeds) + 1.0}" minGap="0" length="{ego.length}" width="{ego.width}"
            color="1,0,0"/>
-    <vType id="ego_sumo" vClass="passenger" speedFactor="1" speedDev="0" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
+    <vType id="ego_sumo" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
            maxSpeed="{max(ego.target_speeds)}" minGap="0" length="{ego.length}" width="{ego.width}"
            color="0,0,1" {sumo_driver}/>
 {routes}
@@ -306,7 +306,10 @@ class SumoBackend:
             EGO, "ego_route", typeID="ego_sumo" if sumo_drives else "ego", departLane="best",
             departPos=repr(ego.depart_pos), departSpeed=repr(ego.depart_speed),
         )
-        if sumo_drives:  # a factor that lets it depart at its departure speed on its lanes' limit
+        # SUMO's own driver: the factor of the episode's seed replaces the one SUMO draws at the add
+        # (its vType keeps SUMO's distribution, so the add itself accepts a departure speed above
+        # the lane's limit, as SUMO then draws a factor high enough), before its insertion
+        if sumo_drives:
             limit = max(s.lane.getMaxSpeed(f"{ego.origin}_{k}") for k in range(s.edge.getLaneNumber(ego.origin)))
             s.vehicle.setSpeedFactor(EGO, _ego_speed_factor(seed, ego.depart_speed / limit))
         s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)

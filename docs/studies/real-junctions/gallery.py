@@ -33,7 +33,11 @@ def scenarios(out: Path) -> list[tuple[str, str, Path]]:
     found = []
     for net, junction in GALLERY:
         folder = out / "scenarios" / f"{net.replace('/', '--')}--{junction}"
-        written = sorted(folder.glob("*-left.xml")) or write_scenarios(game / net, junction, folder, ("left",))
+        written = sorted(folder.glob("*-left.xml"))
+        if not written:
+            written = write_scenarios(game / net, junction, folder, ("left",))
+            text = written[0].read_text()  # one grid of four left tasks: each its own task name
+            written[0].write_text(text.replace('<scenario task="left">', f'<scenario task="{junction}-left">', 1))
         found.append((net, junction, written[0]))
     return found
 
