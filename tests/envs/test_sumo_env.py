@@ -322,3 +322,11 @@ def test_an_env_nobody_closed_leaves_no_temporary_folder(tmp_path):
     finally:
         env.close()
     assert not folder.exists()
+
+
+def test_sumo_s_driver_departs_on_a_street_slower_than_half_its_departure_speed():
+    """A factor above the distribution's bound is the one that lets the ego depart (a
+    departure speed of 9 m/s on a 15 km/h street needs 2.16): drawn at once, not looked for
+    forever; in reach of the distribution, a draw at or above what departing needs."""
+    assert _ego_speed_factor(3, least=9.0 / 4.17) == pytest.approx(9.0 / 4.17)
+    assert all(0.9 <= _ego_speed_factor(seed, least=0.9) <= 2.0 for seed in range(50))

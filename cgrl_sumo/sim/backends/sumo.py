@@ -72,14 +72,16 @@ def _ego_speed_factor(seed: int, least: float = 0.0) -> float:
     """The speed factor of SUMO's own driver for the ego in an episode: ``EGO_SPEED_FACTOR``'s
     normal distribution, redrawn outside its bounds (as SUMO's ``normc``) and below ``least``
     (as SUMO redraws a factor too low for a given departure speed on its lane), from a stream
-    of the episode's seed apart from the demand's."""
+    of the episode's seed apart from the demand's. Where 100 draws find none (a departure
+    speed above twice a slow street's limit), ``least`` itself."""
     mean, deviation, low, high = EGO_SPEED_FACTOR
     rng = np.random.default_rng([seed, 1])
     low = max(low, least)
-    while True:
+    for _ in range(100):
         factor = float(rng.normal(mean, deviation))
         if low <= factor <= high:
             return factor
+    return max(least, EGO_SPEED_FACTOR[2])
 
 
 def close_libsumo() -> None:
