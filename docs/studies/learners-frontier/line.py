@@ -74,12 +74,15 @@ def main() -> None:
     parser.add_argument("--front", type=Path, default=None, help="docs/figures: the gap rule's front at --at beside the line")
     parser.add_argument("--against", type=Path, default=None,
                         help="a results CSV whose runs are read against the line: C.R. minus the line's at each run's A.V.")
+    parser.add_argument("--against-episodes", type=int, default=None,
+                        help="the --against runs' training episodes (default: --episodes; a plain run at the same total budget)")
     parser.add_argument("--against-kind", default="model",
                         help="the kind of the --against rows to read (default model; rllib: docs/studies/rllib's RLlib runs)")
     args = parser.parse_args()
     points = read_points(args.results, args.episodes, args.models, args.tasks)
     if args.against is not None:
-        return against(points, read_points([args.against], args.episodes, args.models, args.tasks, args.against_kind))
+        episodes = args.episodes if args.against_episodes is None else args.against_episodes
+        return against(points, read_points([args.against], episodes, args.models, args.tasks, args.against_kind))
     print(f"| model | task | runs | A.V. range, m/s | slope, points per m/s | C.R. of the line at {args.at:g} m/s | "
           f"residual sd, points | runs inside the corner | gap rule's front at {args.at:g} m/s |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
