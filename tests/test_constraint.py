@@ -29,7 +29,7 @@ def _learner(**fields):
 def test_the_replay_keeps_each_transition_s_discounted_collisions_apart_from_its_reward():
     rng = np.random.default_rng(0)
     learner = _learner(n_step=3, gamma=0.9)
-    for k, crashed in enumerate((False, False, True)):
+    for crashed in (False, False, True):
         learner.observe(_obs(rng), 0, 1.0, _obs(rng), crashed, False, crashed=crashed)
     buffer = learner.buffer
     assert buffer.size == 3

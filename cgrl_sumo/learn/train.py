@@ -43,12 +43,12 @@ from cgrl_sumo.learn.runs import (
     write_config,
 )
 from cgrl_sumo.learn.tensorboard import EventWriter
-
-DEMONSTRATIONS = "demonstrations.json"  # a run's demonstration episodes (learner.demo_episodes), in its folder
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.rollout import LoopTimer, demo_episode_seed, episode_steps, frozen_setup, train_episode_seed
 from cgrl_sumo.sim.backends import check_backend
 from cgrl_sumo.version import __version__
+
+DEMONSTRATIONS = "demonstrations.json"  # a run's demonstration episodes (learner.demo_episodes), in its folder
 
 
 class Trainer:
