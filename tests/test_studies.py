@@ -109,3 +109,13 @@ def test_the_real_junctions_study_writes_and_runs_drawn_junctions(tmp_path):
     assert "Traceback" not in done.stdout and rows.read_text().startswith("net,junction,type,arms,task")
     published = run_script(sys.executable, script, "--results-from", str(ROOT / "docs" / "data" / "real-junctions-sample.csv"))
     assert published.stdout.count("\n") >= 60
+
+
+def test_the_gallery_prints_its_published_rows_as_its_page_shows_them():
+    script = str(STUDIES / "real-junctions" / "gallery.py")
+    published = run_script(sys.executable, script, "--results-from", str(ROOT / "docs" / "data" / "real-junctions-gallery.csv"))
+    assert published.returncode == 0, published.stderr
+    lines = [line for line in published.stdout.splitlines() if line.startswith("| ")]
+    assert len(lines) == 6 and "| A10KW/osm.net.xml | 2840903189 | 21.7 / 9.00 |" in published.stdout
+    page = (STUDIES / "real-junctions" / "README.md").read_text()
+    assert all(line in page for line in lines)  # the page's table is the rows'

@@ -40,7 +40,7 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
         episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
         done_steps = 0
         start = time.perf_counter()
-        while (count is None and done_steps < steps) or (count is not None and len(episodes) < count):
+        while done_steps < steps if count is None else len(episodes) < count:
             length = sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, len(episodes)), rng))
             episodes.append((env.backend_seed, length))
             done_steps += length

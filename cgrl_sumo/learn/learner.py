@@ -102,15 +102,17 @@ class DQNLearner:
     def observe(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool,
                 truncated: bool, relevant: np.ndarray | None = None, crashed: bool = False) -> UpdateStats | None:
         """Stores a transition and runs the updates when they are due (the last one's stats).
-        ``truncated`` ends the episode too: its pending n-step transitions enter the buffer.
-        ``relevant``: obs' relevance labels (stored for causal.mask=supervised). ``crashed``:
-        the step ended in a collision (its episode's outcome, for learner.aux_collision)."""
+        ``reward`` is the env's (the scenario's reward); ``crashed``: the step ended in a
+        collision, which adds learner.collision_penalty to the stored reward (the replay only),
+        or, under learner.target_collision_pct, the multiplier at sampling, and is its
+        episode's outcome for learner.aux_collision. ``truncated`` ends the episode too: its
+        pending n-step transitions enter the buffer. ``relevant``: obs' relevance labels
+        (stored for causal.mask=supervised)."""
+        c = self.config
         self._remember(obs, action, reward, next_obs, terminated, truncated, relevant, crashed)
         self.env_steps += 1
         if self.constrained and (terminated or truncated):  # dual ascent on the episode's collision
-            c = self.config
             self.multiplier = max(0.0, self.multiplier + c.lagrange_lr * (float(crashed) - c.target_collision_pct / 100.0))
-        c = self.config
         if c.reset_every and self.env_steps % c.reset_every == 0:
             self.reset_online()
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
@@ -123,8 +125,11 @@ class DQNLearner:
 
     def _remember(self, obs: dict, action: int, reward: float, next_obs: dict, terminated: bool, truncated: bool,
                   relevant: np.ndarray | None, crashed: bool) -> None:
-        """The buffer's side of :meth:`observe`: the (n-step) transition, and its episode's
-        outcome once the episode ends (learner.aux_collision)."""
+        """The buffer's side of :meth:`observe`: the (n-step) transition with the penalty on a
+        collision (none under the constraint, whose multiplier weighs the stored collisions at
+        sampling), and its episode's outcome once the episode ends (learner.aux_collision)."""
+        if not self.constrained:
+            reward = reward + self.config.collision_penalty * float(crashed)
         self._store(obs, action, reward, next_obs, terminated, truncated, relevant, crashed)
         if self.buffer.outcome is not None and (terminated or truncated):
             self.buffer.outcome[self.episode_slots] = float(crashed)
@@ -138,14 +143,12 @@ class DQNLearner:
             raise RuntimeError("demonstrations go into the replay buffer before the agent's first step")
         self._remember(obs, action, reward, next_obs, terminated, truncated, None, crashed)
 
-    def pretrain_on_demos(self) -> UpdateStats | None:
+    def pretrain_on_demos(self) -> None:
         """Keeps the demonstrations stored so far for good (:meth:`ReplayBuffer.reserve`),
         then runs learner.demo_pretrain updates on them alone (DQfD's pretraining phase)."""
         self.buffer.reserve()
-        stats = None
         for _ in range(self.config.demo_pretrain):
-            stats = self.update(self._sample())
-        return stats
+            self.update(self._sample())
 
     def reset_online(self) -> None:
         """learner.reset_every's reset: the online network takes a fresh initialisation (drawn

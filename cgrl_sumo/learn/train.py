@@ -240,9 +240,8 @@ class Trainer:
             seed = demo_episode_seed(self.config.run.seed, k)
             for step in episode_steps(env, policy, seed, np.random.default_rng(seed)):
                 crashed = bool(step.info["crashed"])
-                penalty = 0.0 if self.learner.constrained else c.collision_penalty  # the constraint weighs it at sampling
-                self.learner.observe_demo(step.obs, step.action, step.reward + penalty * float(crashed),
-                                          step.next_obs, step.terminated, step.truncated, crashed)
+                self.learner.observe_demo(step.obs, step.action, step.reward, step.next_obs, step.terminated, step.truncated,
+                                          crashed)
                 transitions += 1
                 crashes += crashed
         self.learner.pretrain_on_demos()
@@ -261,15 +260,13 @@ class Trainer:
         total, speeds, losses, td_losses = 0.0, [], [], []
         causal_sums: dict[str, list[float]] = {k: [] for k in self.columns[len(EPISODE_COLUMNS):]}
         epsilon, info = learner.epsilon(), {}
-        penalty = 0.0 if learner.constrained else self.config.learner.collision_penalty
         seed = train_episode_seed(self.config.run.seed, self.episode)
         labels = self.config.model.causal and self.config.causal.mask == "supervised"  # stored with each transition
         timer = self.timer
         for step in episode_steps(env, lambda obs, rng: learner.act(obs), seed, learner.rng, timer):
             epsilon = learner.epsilon()  # the rate this action was drawn with (env_steps moves in observe)
-            trained_reward = step.reward + penalty * float(step.info["crashed"])  # what the learner optimises (the
-            # constraint's multiplier takes the penalty's place at sampling: penalty 0 then)
-            transition = (step.obs, step.action, trained_reward, step.next_obs, step.terminated, step.truncated,
+            # the env's reward: the learner adds the collision penalty to what it stores (the replay only)
+            transition = (step.obs, step.action, step.reward, step.next_obs, step.terminated, step.truncated,
                           step.obs_info.get("relevant") if labels else None, bool(step.info["crashed"]))
             stats = learner.observe(*transition) if timer is None else timer.call("learn", learner.observe, *transition)
             if stats is not None:

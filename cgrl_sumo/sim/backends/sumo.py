@@ -81,7 +81,7 @@ def _ego_speed_factor(seed: int, least: float = 0.0) -> float:
         factor = float(rng.normal(mean, deviation))
         if low <= factor <= high:
             return factor
-    return max(least, EGO_SPEED_FACTOR[2])
+    return low
 
 
 def close_libsumo() -> None:
@@ -166,10 +166,10 @@ class SumoBackend:
         self._ego_in = False
         self._last_ego: dict = {}
         # bench env's record of the HVs each episode adds after its reset, to replay in the raw
-        # pass: None (nothing recorded), or a list that gets one [(seconds after the ego's entry, route)] per episode
+        # pass: None (nothing recorded), or a list that gets one [(SUMO's time, route)] per episode
+        # (a reset restores time 0, so the times hold for a replay after the same reset)
         self.arrival_log: list[list[tuple[float, str]]] | None = None
         self._episode_log: list[tuple[float, str]] | None = None
-        self._entry_time = 0.0
 
     # ------------------------------------------------------------------ set-up
 
@@ -324,7 +324,7 @@ class SumoBackend:
             )
         self._time = 0.0
         if self.arrival_log is not None:
-            self._episode_log, self._entry_time = [], s.simulation.getTime()
+            self._episode_log = []
             self.arrival_log.append(self._episode_log)
 
     def _ego_entry_point(self) -> tuple[float, float]:
@@ -338,12 +338,12 @@ class SumoBackend:
             route = f"r_{placement.edge}_{placement.exit}" if placement.exit else f"x_{placement.edge}"
             self._add_hv(route, f"{placement.position:.2f}")
 
-    def _add_hv(self, route: str, position: str = "base") -> None:
+    def _add_hv(self, route: str, position: str = "base", depart: str = "now") -> None:
         vid = f"hv{self._hv_serial}"
         self._hv_serial += 1
-        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max")
+        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart)
         if self._episode_log is not None:
-            self._episode_log.append((self.sumo.simulation.getTime() - self._entry_time, route))
+            self._episode_log.append((self.sumo.simulation.getTime(), route))
 
     def _sim_step(self, arrivals: bool = True) -> None:
         s = self.sumo
@@ -389,10 +389,9 @@ class SumoBackend:
             if on_exit and state[position_of] >= ego.arrival_pos:
                 arrived = True
                 break
-        state = self._ego_state
-        speed = float(state.get(speed_of, 0.0)) if state else 0.0
-        on_road = bool(state.get(road_of, "")) or arrived if state else arrived
-        return StepFlags(crashed, arrived, on_road, speed, self._crossing_time)
+        state = self._ego_state  # {} once SUMO removed the ego
+        return StepFlags(crashed, arrived, arrived or bool(state.get(road_of, "")), float(state.get(speed_of, 0.0)),
+                         self._crossing_time)
 
     def vehicles(self) -> Vehicles:
         """Every vehicle in the scene, ego first, centres in the common frame (origin at the
@@ -443,14 +442,10 @@ class SumoBackend:
         ``arrivals`` (an episode of :attr:`arrival_log`): the same HVs enter at the same times,
         handed to SUMO before the first step, so SUMO simulates the env's traffic with no
         Python between its steps."""
-        s, start = self.sumo, self.sumo.simulation.getTime()
-        for offset, route in arrivals:
-            vid = f"hv{self._hv_serial}"
-            self._hv_serial += 1
-            s.vehicle.add(vid, route, typeID="hv", departLane="best", departPos="base", departSpeed="max",
-                          depart=f"{start + offset:.3f}")
+        for time, route in arrivals:
+            self._add_hv(route, depart=f"{time:.3f}")
         for _ in range(steps):
-            s.simulationStep()
+            self.sumo.simulationStep()
 
     def close(self) -> None:
         if self.closed:

@@ -17,19 +17,21 @@ import argparse
 import csv
 from pathlib import Path
 
+from sample import add_rows_arguments, city_nets_dir, print_saved_rows, write_rows  # beside this script
+
 GALLERY = (("DRT/osm.net.xml", "1652675108"), ("DRT/osm.net.xml", "38918537"), ("bs3d/bs.net.xml", "247378385"),
            ("A10KW/osm.net.xml", "2840903189"))
 MODELS = ("gcn-gat-d3qn", "cgrl")
 DRIVERS = ("constant", "gap", "sumo") + MODELS
+COLUMNS = ("net", "junction", "task", "kind", "model", "seed", "collision_pct", "arrival_pct", "avg_reward", "avg_speed",
+           "crossing_time", "train_episodes", "eval_episodes", "wall_time")
 
 
 def scenarios(out: Path) -> list[tuple[str, str, Path]]:
     """(net label, junction, its left task's scenario XML), written once into ``out``."""
-    import sumo
-
     from cgrl_sumo.sim.junctions import write_scenarios
 
-    game = Path(sumo.__file__).parent / "tools" / "game"
+    game = city_nets_dir()
     found = []
     for net, junction in GALLERY:
         folder = out / "scenarios" / f"{net.replace('/', '--')}--{junction}"
@@ -80,24 +82,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", nargs="?", help="folder for the scenarios, the sweep and its runs (outside the repository)")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--csv", default=None, help="write the rows here")
     parser.add_argument("--figures", default=None, help="write each junction's frame here (gallery-<junction>.png)")
-    parser.add_argument("--results-from", default=None, metavar="CSV", help="print the table of rows written before; run nothing")
+    add_rows_arguments(parser)
     args = parser.parse_args()
-    if args.results_from:
-        with open(args.results_from, newline="") as f:
-            print(table(list(csv.DictReader(f))))
+    if print_saved_rows(parser, args, table):
         return
-    if not args.out:
-        parser.error("give the output folder, or --results-from")
     rows = run(Path(args.out).resolve(), args.workers, Path(args.figures) if args.figures else None)
-    if args.csv:
-        columns = ["net", "junction", "task", "kind", "model", "seed", "collision_pct", "arrival_pct", "avg_reward",
-                   "avg_speed", "crossing_time", "train_episodes", "eval_episodes", "wall_time"]
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
-            writer.writeheader()
-            writer.writerows(rows)
+    write_rows(args.csv, rows, COLUMNS)
     print(table(rows))
 
 

@@ -28,10 +28,15 @@ COLUMNS = ("net", "junction", "type", "arms", "task", "origin", "destination", "
            "arrival_pct", "avg_speed", "error")
 
 
-def city_nets() -> list[Path]:
+def city_nets_dir() -> Path:
+    """Where SUMO's wheel installed its city nets (read in place, never copied)."""
     import sumo
 
-    return sorted((Path(sumo.__file__).parent / "tools" / "game").rglob("*.net.xml*"))
+    return Path(sumo.__file__).parent / "tools" / "game"
+
+
+def city_nets() -> list[Path]:
+    return sorted(city_nets_dir().rglob("*.net.xml*"))
 
 
 def label(net: Path) -> str:
@@ -110,6 +115,33 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def add_rows_arguments(parser: argparse.ArgumentParser) -> None:
+    """The real-junction scripts' --csv and --results-from (gallery.py's too)."""
+    parser.add_argument("--csv", default=None, help="write the rows here")
+    parser.add_argument("--results-from", default=None, metavar="CSV", help="print the table of rows written before; run nothing")
+
+
+def print_saved_rows(parser: argparse.ArgumentParser, args, table) -> bool:
+    """With --results-from: prints ``table`` of its rows and says so (run nothing); without
+    it, the output folder must be given."""
+    if args.results_from:
+        with open(args.results_from, newline="") as f:
+            print(table(list(csv.DictReader(f))))
+        return True
+    if not args.out:
+        parser.error("give the output folder, or --results-from")
+    return False
+
+
+def write_rows(path: str | None, rows: list[dict], columns) -> None:
+    """The rows as a CSV at ``path`` (--csv), columns in that order; nothing without a path."""
+    if path:
+        with open(path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+            writer.writeheader()
+            writer.writerows(rows)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", nargs="?", help="folder for the written scenarios and results (outside the repository)")
@@ -117,15 +149,10 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200, help="held-out episodes per task and driver")
     parser.add_argument("--seed", type=int, default=0, help="the draw's seed")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--csv", default=None, help="write the rows here")
-    parser.add_argument("--results-from", default=None, metavar="CSV", help="print the table of rows written before; run nothing")
+    add_rows_arguments(parser)
     args = parser.parse_args()
-    if args.results_from:
-        with open(args.results_from, newline="") as f:
-            print(table(list(csv.DictReader(f))))
+    if print_saved_rows(parser, args, table):
         return
-    if not args.out:
-        parser.error("give the output folder, or --results-from")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     pool_of = candidates(city_nets())
@@ -149,11 +176,7 @@ def main() -> None:
             print(f"{len(rows)} rows, {time.perf_counter() - start:.0f} s: {found[0]['net']} {found[0]['junction']}", flush=True)
     order = {(label(n), j): k for k, (n, j, _, _) in enumerate(drawn)}
     rows.sort(key=lambda r: (order[(r["net"], r["junction"])], r["task"], r["policy"]))
-    if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=COLUMNS)
-            writer.writeheader()
-            writer.writerows(rows)
+    write_rows(args.csv, rows, COLUMNS)
     print(table(rows))
 
 
