@@ -14,7 +14,6 @@ one grid (resumable: rerun the same command); ``cgrl-sumo render`` draws the fra
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 from sample import add_rows_arguments, city_nets_dir, print_saved_rows, write_rows  # beside this script
@@ -48,22 +47,21 @@ def run(out: Path, workers: int, figures: Path | None) -> list[dict]:
     """The sweep of every junction's left task; the frames; one row per junction and driver."""
     from cgrl_sumo.experiments.render import render_episode
     from cgrl_sumo.experiments.sweep import SweepSpec, run_sweep
+    from cgrl_sumo.experiments.sweep.results import collect
     from cgrl_sumo.sim.scenario import load_scenario
 
     tasks = scenarios(out)
     spec = SweepSpec(models=MODELS, tasks=tuple(str(path) for _, _, path in tasks), seeds=(0,), episodes=1000,
                      eval_episodes=2000)
     sweep = run_sweep(spec, out / "sweep", workers=workers)
-    results = list(csv.DictReader(open(sweep / "results.csv", newline="")))
+    results = collect(sweep)  # the sweep's rows, as its results.csv holds them
     rows = []
     for net, junction, path in tasks:
         task = load_scenario(path).task
-        for result in (r for r in results if r["task"] == task):
-            rows.append({"net": net, "junction": junction, "task": task} | result)
+        rows += [{"net": net, "junction": junction} | r.csv_row() for r in results if r.task == task]
         if figures is not None:
-            (run_dir,) = (sweep / "runs").glob(f"*__{task}__cgrl__s0")
-            frame = figures / f"gallery-{junction}.png"
-            print(render_episode(frame, run=run_dir))
+            (cgrl,) = (r for r in results if r.task == task and r.model == "cgrl")
+            print(render_episode(figures / f"gallery-{junction}.png", run=cgrl.run_dir))
     return rows
 
 
