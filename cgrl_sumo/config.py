@@ -428,6 +428,10 @@ class LearnerConfig:
     # (constrained RL, Altman 1999; the RCPO of Tessler et al. 2019 in DQN's setting).
     target_collision_pct: float = 0.0
     lagrange_lr: float = 1.0  # [reward per episode] the multiplier's step size
+    # The episodes the dual step reads: "greedy", those in which the agent took no exploratory
+    # action (the C.R. of the policy being learned, which is what the target states); "all",
+    # every training episode (exploration's collisions too, so early on far above the target).
+    lagrange_episodes: str = "greedy"
 
     def __post_init__(self) -> None:
         _require(0.0 <= self.gamma <= 1.0, "gamma", "must be in [0, 1]")
@@ -440,6 +444,8 @@ class LearnerConfig:
         _require(self.target_collision_pct == 0.0 or 0.0 < self.target_collision_pct < 100.0, "target_collision_pct",
                  f"must be in (0, 100) [%] (0: no constraint), got {self.target_collision_pct}")
         _positive(self, "lagrange_lr")
+        _require(self.lagrange_episodes in ("greedy", "all"), "lagrange_episodes",
+                 f"must be greedy or all, got {self.lagrange_episodes!r}")
         _require(not (self.demo_episodes and self.prioritized), "demo_episodes",
                  "demonstrations and prioritized replay do not go together yet (set learner.prioritized=false)")
         _require(0.0 <= self.guide <= 1.0, "guide", f"must be in [0, 1] (a fraction of the exploratory actions), got {self.guide}")

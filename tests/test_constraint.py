@@ -78,10 +78,27 @@ def test_a_target_outside_0_100_is_named(value):
 def test_a_constrained_run_logs_its_multiplier(cli, tmp_path):
     out = tmp_path / "runs"
     done = cli("train", "--model", "gcn-dqn", "--scenario", "left", "--episodes", "6", "--out", str(out), "--no-progress",
-               "--set", "learner.target_collision_pct=8", "--set", "learner.lagrange_lr=0.5")
+               "--set", "learner.target_collision_pct=8", "--set", "learner.lagrange_lr=0.5", "--set", "learner.lagrange_episodes=all")
     assert done.returncode == 0, done.stderr
     (run_dir,) = out.iterdir()
     rows = list(csv.DictReader(open(run_dir / "episodes.csv")))
     values = [float(r["multiplier"]) for r in rows]
     steps = [0.5 * (int(r["crashed"]) - 0.08) for r in rows]
     assert values == pytest.approx(list(13.0 + np.cumsum(steps)))  # from the default penalty's 13, never down to 0 here
+
+
+@pytest.mark.unit
+def test_by_default_the_dual_step_reads_only_episodes_without_an_exploratory_action():
+    rng = np.random.default_rng(3)
+    learner = _learner(lagrange_lr=1.0, collision_penalty=-1.0, epsilon_start=1.0, epsilon=1.0)
+    learner.act(_obs(rng))  # epsilon 1: an exploratory action
+    learner.observe(_obs(rng), 0, 1.0, _obs(rng), True, False, crashed=True)
+    assert learner.multiplier == 1.0  # an exploring episode does not move it
+    learner.observe(_obs(rng), 0, 1.0, _obs(rng), True, False, crashed=True)  # the next one took no exploratory action
+    assert learner.multiplier == pytest.approx(1.92)
+    every = _learner(lagrange_lr=1.0, collision_penalty=-1.0, epsilon_start=1.0, epsilon=1.0, lagrange_episodes="all")
+    every.act(_obs(rng))
+    every.observe(_obs(rng), 0, 1.0, _obs(rng), True, False, crashed=True)
+    assert every.multiplier == pytest.approx(1.92)
+    with pytest.raises(ConfigError, match="lagrange_episodes"):
+        LearnerConfig(lagrange_episodes="some")

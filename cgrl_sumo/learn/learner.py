@@ -58,6 +58,7 @@ class DQNLearner:
                                    outcomes=aux, costs=self.constrained)
         # learner.target_collision_pct's Lagrange multiplier: the collision term's weight, from the penalty's
         self.multiplier = -learner.collision_penalty
+        self._explored = False  # the running episode took an exploratory action (learner.lagrange_episodes)
         self.aux_head, self.aux_optimizer = None, None  # learner.aux_collision's head, outside the policy
         if aux:
             width = model.hidden * (2 if model.readout == "ego-mean" else 1)
@@ -94,6 +95,7 @@ class DQNLearner:
         """epsilon-greedy on the online network; under learner.guide an exploratory action is
         the guide's with that probability, else uniform (no extra draw without a guide)."""
         if self.rng.random() < self.epsilon():
+            self._explored = True  # this episode is not the greedy policy's (learner.lagrange_episodes)
             if self.guide is not None and self.rng.random() < self.config.guide:
                 return int(self.guide(obs, self.rng))
             return int(self.rng.integers(3))
@@ -111,8 +113,10 @@ class DQNLearner:
         c = self.config
         self._remember(obs, action, reward, next_obs, terminated, truncated, relevant, crashed)
         self.env_steps += 1
-        if self.constrained and (terminated or truncated):  # dual ascent on the episode's collision
-            self.multiplier = max(0.0, self.multiplier + c.lagrange_lr * (float(crashed) - c.target_collision_pct / 100.0))
+        if terminated or truncated:
+            if self.constrained and (c.lagrange_episodes == "all" or not self._explored):  # dual ascent on its collision
+                self.multiplier = max(0.0, self.multiplier + c.lagrange_lr * (float(crashed) - c.target_collision_pct / 100.0))
+            self._explored = False
         if c.reset_every and self.env_steps % c.reset_every == 0:
             self.reset_online()
         if self.env_steps < c.learning_starts or self.buffer.size < c.batch_size or self.env_steps % c.train_frequency:
