@@ -163,15 +163,17 @@ def cmd_junctions(args) -> int:
 def cmd_scenario(args) -> int:
     from pathlib import Path
 
-    from cgrl_sumo.sim.junctions import write_scenarios
+    from cgrl_sumo.sim.junctions import cut_name, write_scenarios
 
     net = Path(args.net)
     if not net.is_file():
         raise InputError(f"{net}: net: not found")
     tasks, skipped = (TASKS, []) if args.task == "all" else ((args.task,), None)
-    written = write_scenarios(net, args.junction, Path(args.out), tasks, skipped)
+    written = write_scenarios(net, args.junction, Path(args.out), tasks, skipped, radius=args.radius)
     for task, reason in skipped or []:
         print(f"skipped {task}: {reason}")
+    if args.radius is not None:
+        print(f"wrote {Path(args.out) / cut_name(args.junction)} (junction {args.junction} and its arms up to {args.radius:g} m)")
     for path in written:
         print(f"wrote {path}")
         print(f"  cgrl-sumo simulate --scenario {path} --policy gap --episodes 20")
@@ -492,6 +494,9 @@ def _add_scenario(sub) -> None:
     p.add_argument("--junction", required=True, help="the junction's id")
     p.add_argument("--out", required=True, help="folder for the scenario files")
     p.add_argument("--task", default="all", choices=(*TASKS, "all"), help="which task (default: all the junction has)")
+    p.add_argument("--radius", type=float, default=None,
+                   help="[m] also cut the junction's arms up to this far out into a net of their own, beside the scenarios, "
+                        "which then use it (its right of way checked against the city's, link by link)")
     p.set_defaults(func=cmd_scenario)
 
 

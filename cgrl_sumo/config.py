@@ -86,11 +86,14 @@ class EnvConfig:
 class EgoConfig:
     """The autonomous ego vehicle: fixed route, speed set by the agent through the ladder."""
 
-    origin: str = "s_in"  # edge id the ego departs on
-    destination: str = "w_out"  # edge id the ego must reach
-    depart_pos: float = 5.0  # [m] position along the origin edge at which the ego enters
+    # The ego's route. origin: the junction's entry edge the ego departs on, or a route of edges
+    # (space-separated) that ends at it; destination: the junction's exit edge it arrives on, or
+    # a route of edges that starts at it.
+    origin: str = "s_in"
+    destination: str = "w_out"
+    depart_pos: float = 5.0  # [m] position along the origin's first edge at which the ego enters
     depart_speed: float = 9.0  # [m/s] initial speed (highway-env starts the ego at 9-10 m/s)
-    arrival_pos: float = 25.0  # [m] distance along the destination edge that counts as arrival
+    arrival_pos: float = 25.0  # [m] distance along the destination's last edge that counts as arrival
     target_speeds: tuple[float, ...] = (0.0, 4.5, 9.0)  # [m/s] the action ladder
     speed_time_constant: float = 0.6  # [s] first-order speed tracking (highway-env TAU_ACC)
     max_accel: float = 6.0  # [m/s^2] acceleration limit of the speed controller
@@ -108,7 +111,29 @@ class EgoConfig:
             "target_speeds",
             "must be strictly increasing",
         )
+        _require(bool(self.origin.split()), "origin", "must name an edge")
+        _require(bool(self.destination.split()), "destination", "must name an edge")
         _require(self.origin != self.destination, "destination", "must differ from origin")
+
+    @property
+    def origin_route(self) -> tuple[str, ...]:
+        """The origin's edges, the first one the ego departs on, the last the junction's entry."""
+        return tuple(self.origin.split())
+
+    @property
+    def destination_route(self) -> tuple[str, ...]:
+        """The destination's edges, the first the junction's exit, the last the one it arrives on."""
+        return tuple(self.destination.split())
+
+    @property
+    def entry(self) -> str:
+        """The edge the ego enters the junction from."""
+        return self.origin_route[-1]
+
+    @property
+    def exit(self) -> str:
+        """The edge the ego leaves the junction by."""
+        return self.destination_route[0]
 
 
 DEMANDS = ("flow", "keep")

@@ -57,8 +57,8 @@ class EgoPath:
     def of(cls, scenario) -> EgoPath:
         from cgrl_sumo.sim.network import ego_path
 
-        points = np.asarray(ego_path(scenario.net_file, scenario.ego.origin, scenario.ego.destination)) - np.asarray(scenario.net.centre)
-        return cls(points, scenario.net.edge_lengths[scenario.ego.origin])
+        path = ego_path(scenario.net_file, scenario.ego.origin_route, scenario.ego.destination_route)
+        return cls(np.asarray(path.points) - np.asarray(scenario.net.centre), path.stop_line)
 
     def project(self, x: float, y: float) -> tuple[float, np.ndarray]:
         """Arc length of a point's projection on the path, and the segment's direction there."""
@@ -133,7 +133,10 @@ class LanePaths:
         net, centre = scenario.net, np.asarray(scenario.net.centre)
         codes = route_turns(scenario.net_file, scenario.junction)
         routes = [route for route in net.routes if route in codes]
-        paths = [EgoPath(np.asarray(ego_path(scenario.net_file, *route)) - centre, net.edge_lengths[route[0]]) for route in routes]
+        paths = []
+        for entry, exit in routes:  # each along its arms' chains
+            path = ego_path(scenario.net_file, net.chain(entry), net.chain(exit))
+            paths.append(EgoPath(np.asarray(path.points) - centre, path.stop_line))
         return cls(paths, [codes[route] for route in routes])
 
     def locate(self, x: np.ndarray, y: np.ndarray, heading: np.ndarray,
@@ -212,7 +215,7 @@ class Road(NamedTuple):
 
         conflicts = lanes = None
         if scenario.graph.rule == "conflict":
-            conflicts = conflict_lanes(scenario.net_file, scenario.junction, scenario.ego.origin, scenario.ego.destination)
+            conflicts = conflict_lanes(scenario.net_file, scenario.junction, scenario.ego.origin_route, scenario.ego.destination_route)
         if scenario.graph.approach and scenario.graph.approach_prediction == "route":
             lanes = LanePaths.of(scenario)
         return cls(EgoPath.of(scenario), conflicts, scenario.ego, lanes)

@@ -40,7 +40,9 @@ class FrameRenderer:
         self.scenario, self.size = scenario, size
         net = sumolib_net(scenario.net_file)
         cx, cy = scenario.net.centre
-        self.extent = extent or min(100.0, max(scenario.net.edge_lengths.values()) + 15.0)
+        arms = scenario.net  # the longest arm (its chain, inside arm_length), and a margin
+        reach = max(sum(arms.span(e)[1] - arms.span(e)[0] for e in arms.chain(arm)) for arm in (arms.chains or arms.edge_lengths))
+        self.extent = extent or min(100.0, reach + 15.0)
         self.scale = size / (2 * self.extent)  # [px/m]
         self.centre = (cx, cy)
         self.background = self._draw_road(net)

@@ -5,13 +5,15 @@ Both backends ask this module which HVs enter and where the initial ones stand, 
 
 ``flow`` (the default): every arm entry is a Bernoulli trial per simulator step with
 probability ``rate * dt``, SUMO's ``<flow probability=...>`` semantics: a Poisson stream
-of ``rate`` veh/s. Each arrival takes a uniformly random exit (no U-turn). Arrivals while
-``hv_count`` HVs are in the scene (queued ones included) are dropped, so ``hv_count`` is a
-cap. The initial HVs are placed in the demand's free-flow steady state: on each entry edge
-a stationary renewal process of density ``rate / v0`` (veh/m; headways one vehicle length
-plus the jam distance plus an exponential, so a Poisson stream that never overlaps), on
-each exit edge the same with the exit's inflow (each entry's rate split evenly over its
-exits); the scenario's warm-up then lets queues form at the minor arms.
+of ``rate`` veh/s entering at the arm's far end. Each arrival takes a uniformly random exit
+(no U-turn). Arrivals while ``hv_count`` HVs are in the scene (queued ones included) are
+dropped, so ``hv_count`` is a cap. The initial HVs are placed in the demand's free-flow
+steady state: on each edge of an entry's arm a stationary renewal process of density
+``rate / v0`` (veh/m; headways one vehicle length plus the jam distance plus an
+exponential, so a Poisson stream that never overlaps), on each edge of an exit's arm the
+same with the exit's inflow (each entry's rate split evenly over its exits); the scenario's
+warm-up then lets queues form at the minor arms. An arm is its chain of edges up to the
+net's ``arm_length`` (:class:`~cgrl_sumo.sim.network.NetInfo`).
 
 ``keep``: the stress setting: ``hv_count`` HVs on random slots of
 every arm, and every HV that leaves replaced at a random arm entry (saturates 30 m arms).
@@ -36,9 +38,9 @@ def entry_rate(net: NetInfo, entry: str, traffic: TrafficConfig) -> float:
 
 
 class Placement(NamedTuple):
-    edge: str  # the edge the HV starts on
+    edge: str  # the edge the HV starts on (any edge of an arm's chain)
     position: float  # [m] front bumper along the edge
-    exit: str | None  # its exit edge when it starts on an entry edge; None on an exit edge
+    exit: str | None  # its exit edge when it starts on an entry's arm; None on an exit's
 
 
 def edge_slots(edge_length: float, length: float, min_gap: float, jitter: float) -> list[float]:
@@ -102,19 +104,21 @@ class Demand:
         slot = traffic.length + traffic.min_gap
         placements: list[Placement] = []
         if traffic.demand == "keep":
-            slots = [
-                (edge, position)
-                for edge, length in net.edge_lengths.items()
-                for position in edge_slots(length, traffic.length, traffic.min_gap, float(rng.uniform()))
-            ]
+            slots = []
+            for edge in net.edge_lengths:
+                start, end = net.span(edge)  # the part of the edge inside its arm
+                slots += [(edge, start + position) for position in edge_slots(end - start, traffic.length, traffic.min_gap, float(rng.uniform()))]
             order = rng.permutation(len(slots))
             for k in order[: traffic.hv_count]:
                 edge, position = slots[k]
-                exit = self.random_exit(edge, rng) if edge in self.exits else None
+                arm = net.arm_of(edge)
+                exit = self.random_exit(arm, rng) if arm in self.exits else None
                 placements.append(Placement(edge, position, exit))
             return placements
-        for edge, length in net.edge_lengths.items():
-            rate = float(self.rates[self.entries.index(edge)]) if edge in self.exits else self.exit_inflow(edge)
+        for edge in net.edge_lengths:
+            start, end = net.span(edge)  # the part of the edge inside its arm
+            arm = net.arm_of(edge)
+            rate = float(self.rates[self.entries.index(arm)]) if arm in self.exits else self.exit_inflow(arm)
             if rate <= 0:
                 continue
             # Headways slot + Exp(mean - slot) keep the mean v0 / rate and never overlap; the
@@ -122,11 +126,11 @@ class Demand:
             mean_headway = max(traffic.desired_speed / rate, slot + 1e-6)  # [m] between fronts
             spread = mean_headway - slot
             if rng.random() < slot / mean_headway:
-                position = traffic.length + rng.uniform(0.0, slot)
+                position = start + traffic.length + rng.uniform(0.0, slot)
             else:
-                position = traffic.length + slot + rng.exponential(spread)
-            while position <= length:
-                exit = self.random_exit(edge, rng) if edge in self.exits else None
+                position = start + traffic.length + slot + rng.exponential(spread)
+            while position <= end:
+                exit = self.random_exit(arm, rng) if arm in self.exits else None
                 placements.append(Placement(edge, float(position), exit))
                 position += slot + rng.exponential(spread)
         if len(placements) > traffic.hv_count:

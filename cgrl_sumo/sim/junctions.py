@@ -2,7 +2,8 @@
 regulated, with three car arms or more, each arm described as a user picks one by.
 
 An arm is a road meeting the junction: its incoming edge (where HVs and the ego approach)
-and the outgoing edge back along it, when the road is two-way. Only lanes that allow
+and the outgoing edge back along it, when the road is two-way, each with the chain of edges
+that continues it up to ``arm_length`` from the junction (:func:`~cgrl_sumo.sim.network.arm_chain`). Only lanes that allow
 passenger cars count (:func:`~cgrl_sumo.sim.network.drives_on`). The minor arms are those
 whose incoming edge has less than the highest priority; at a junction of equal arms
 (``right_before_left``, ``allway_stop``, equal priorities) every arm is minor. From each minor
@@ -17,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from cgrl_sumo.errors import InputError
-from cgrl_sumo.sim.network import _car_connections, car_lanes, drives_on, sumolib_net
+from cgrl_sumo.sim.network import ARM_LENGTH, _car_connections, arm_chain, car_lanes, drives_on, read_net, sumolib_net
 
 TASK_TYPES = ("priority", "priority_stop", "right_before_left", "allway_stop")  # regulated, unsignalized
 MOVEMENTS = {"l": "left", "L": "left", "s": "straight", "r": "right", "R": "right"}
@@ -31,9 +32,11 @@ class Arm:
     priority: int  # the entry's edge priority
     lanes: int  # the entry's car lanes
     speed: float  # [m/s] the entry's speed limit
-    length: float  # [m] the entry edge's length
-    exit_length: float | None  # [m] the exit edge's
+    length: float  # [m] the entry's chain's length: the arm's, up to arm_length
+    exit_length: float | None  # [m] the exit's chain's
     movements: dict[str, str] = field(default_factory=dict)  # left/straight/right -> exit edge, from this arm
+    chain: tuple[str, ...] = ()  # the entry's chain, in driving order (ending at the entry)
+    exit_chain: tuple[str, ...] = ()  # the exit's chain, in driving order (starting at the exit)
 
 
 @dataclass(frozen=True)
@@ -56,15 +59,24 @@ class JunctionInfo:
         return asdict(self) | {"tasks": self.tasks()}
 
 
-def _bearing(node, edge, incoming: bool) -> float:
-    """Compass bearing from the junction to the edge's far end (its shape's point off the junction)."""
+BEARING_REACH = 20.0  # [m] an arm's bearing is to its road this far out (past the lane offset of a short edge)
+
+
+def _bearing(net, node, chain: tuple[str, ...]) -> float:
+    """Compass bearing from the junction to the entry's road, BEARING_REACH out along its
+    chain (its far end if shorter): the far node of the first edge out that reaches it."""
     x0, y0 = node.getCoord()[:2]
-    shape = edge.getShape()
-    x, y = (shape[0] if incoming else shape[-1])[:2]
+    reach, far = 0.0, None
+    for edge in reversed(chain):  # from the junction outwards
+        far = net.getEdge(edge).getFromNode()
+        reach += net.getEdge(edge).getLength()
+        if reach >= BEARING_REACH:
+            break
+    x, y = far.getCoord()[:2]
     return round(math.degrees(math.atan2(x - x0, y - y0)) % 360.0, 1)
 
 
-def describe(net_file: Path, junction: str) -> JunctionInfo:
+def describe(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> JunctionInfo:
     """One junction's arms and movements (any type; :func:`task_junctions` filters)."""
     net = sumolib_net(net_file)
     if not net.hasNode(junction):
@@ -84,10 +96,14 @@ def describe(net_file: Path, junction: str) -> JunctionInfo:
                 if movement is not None and movement not in movements:
                     movements[movement] = out.getID()
         lanes = car_lanes(edge)
+        chain = arm_chain(net, edge, True, arm_length)
+        exit_chain = arm_chain(net, back, False, arm_length) if back is not None else ()
+        chain_length = lambda ids: round(sum(net.getEdge(e).getLength() for e in ids), 1)  # noqa: E731
         arms.append(Arm(entry=edge.getID(), exit=back.getID() if back is not None else None,
-                        bearing=_bearing(node, edge, incoming=True), priority=edge.getPriority(), lanes=len(lanes),
-                        speed=round(lanes[0].getSpeed(), 2), length=round(edge.getLength(), 1),
-                        exit_length=round(back.getLength(), 1) if back is not None else None, movements=movements))
+                        bearing=_bearing(net, node, chain), priority=edge.getPriority(), lanes=len(lanes),
+                        speed=round(lanes[0].getSpeed(), 2), length=chain_length(chain),
+                        exit_length=chain_length(exit_chain) if back is not None else None, movements=movements,
+                        chain=chain, exit_chain=exit_chain))
     top = max((a.priority for a in arms), default=0)
     equal = node.getType() in ("right_before_left", "allway_stop") or all(a.priority == top for a in arms)
     minor = tuple(a.entry for a in arms if equal or a.priority < top)
@@ -120,10 +136,12 @@ def format_junctions(net_file: Path, junctions: list[JunctionInfo]) -> str:
         lines += ["", f"{j.id} ({j.type}, {len(j.arms)} arms): {tasks}",
                   "  entry | bearing deg | priority | lanes | speed m/s | length m | exit (length m) | movements"]
         for a in j.arms:
-            exit_text = f"{a.exit} ({a.exit_length:g})" if a.exit is not None else "- (one-way)"
+            exit_edges = f", {len(a.exit_chain)} edges" if len(a.exit_chain) > 1 else ""
+            exit_text = f"{a.exit} ({a.exit_length:g}{exit_edges})" if a.exit is not None else "- (one-way)"
             moves = " ".join(f"{m}:{edge}" for m, edge in a.movements.items()) or "-"
+            edges = f" ({len(a.chain)} edges)" if len(a.chain) > 1 else ""
             lines.append(f"  {a.entry}{' (minor)' if a.entry in j.minor else ''} | {a.bearing:g} | {a.priority} | {a.lanes} | "
-                         f"{a.speed:g} | {a.length:g} | {exit_text} | {moves}")
+                         f"{a.speed:g} | {a.length:g}{edges} | {exit_text} | {moves}")
     return "\n".join(lines) + "\n"
 
 
@@ -144,7 +162,8 @@ def check_task_junction(net_file: Path, info: JunctionInfo) -> None:
         raise InputError(f"{where}: no left, straight or right movement from a minor arm")
 
 
-def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list[tuple[str, str]] | None = None) -> list[dict]:
+def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list[tuple[str, str]] | None = None,
+               arm_length: float = ARM_LENGTH) -> list[dict]:
     """For each task asked for: the minor arm it leaves from (the longest that has it: room for
     the ego's approach), its exit, and the ego's depart and arrival positions; an InputError for a
     task the junction does not have or whose exit is too short to arrive on. With ``skip`` (a
@@ -156,7 +175,7 @@ def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list
     plans = []
     for task in tasks:
         try:
-            plans.append(_plan(net_file, junction, task, available, arms))
+            plans.append(_plan(net_file, junction, task, available, arms, arm_length))
         except InputError as error:
             if skip is None:
                 raise
@@ -166,66 +185,125 @@ def plan_tasks(net_file: Path, junction: str, tasks: tuple[str, ...], skip: list
     return plans
 
 
-def _plan(net_file: Path, junction: str, task: str, available: dict, arms: dict) -> dict:
+def _plan(net_file: Path, junction: str, task: str, available: dict, arms: dict, arm_length: float) -> dict:
     if task not in available:
         raise InputError(f"{net_file}: junction {junction}: no {task} movement from a minor arm (it has: {', '.join(available)})")
-    net = sumolib_net(net_file)
-    exit_length = lambda entry: net.getEdge(arms[entry].movements[task]).getLength()  # noqa: E731
+    net, info = sumolib_net(net_file), read_net(net_file, junction, arm_length)
+    length = lambda edges: sum(net.getEdge(e).getLength() for e in edges)  # noqa: E731
+    exit_room = lambda entry: length(info.chain(arms[entry].movements[task]))  # noqa: E731
+    origin_room = lambda entry: length(info.chain(entry))  # noqa: E731
     # the minor arm whose exit has room to arrive on, then the longest (room for the ego's approach)
-    origin = max(available[task], key=lambda entry: (exit_length(entry) - 1.5 >= MIN_ARRIVAL and arms[entry].length >= MIN_ORIGIN,
-                                                     arms[entry].length, entry))
-    exit, length = arms[origin].movements[task], exit_length(origin)
-    if arms[origin].length < MIN_ORIGIN:
-        raise InputError(f"{net_file}: junction {junction}: the {task} task's minor arm {origin} is {arms[origin].length:.1f} m long, "
-                         f"too short to start on (an arm is one edge; starting needs {MIN_ORIGIN:g} m)")
-    arrival = min(APPROACH, math.floor(10 * (length - 1.5)) / 10)  # the schema keeps it over 1 m short of the end
+    origin = max(available[task], key=lambda entry: (exit_room(entry) - 1.5 >= MIN_ARRIVAL and origin_room(entry) >= MIN_ORIGIN,
+                                                     origin_room(entry), entry))
+    exit = arms[origin].movements[task]
+    if origin_room(origin) < MIN_ORIGIN:
+        raise InputError(f"{net_file}: junction {junction}: the {task} task's minor arm {origin} is {origin_room(origin):.1f} m long "
+                         f"up to the next junction, too short to start on (starting needs {MIN_ORIGIN:g} m)")
+    total = exit_room(origin)
+    arrival = min(APPROACH, math.floor(10 * (total - 1.5)) / 10)  # [m] past the junction; the schema keeps it over 1 m short of the end
     if arrival < MIN_ARRIVAL:
-        raise InputError(f"{net_file}: junction {junction}: the {task} exit {exit} is {length:.1f} m long, too short to arrive on "
-                         f"(an arm is one edge; arriving needs {MIN_ARRIVAL + 1.5:g} m)")
-    depart = max(0.0, round(arms[origin].length - APPROACH, 1))
+        raise InputError(f"{net_file}: junction {junction}: the {task} exit {exit} is {total:.1f} m long up to the next junction, "
+                         f"too short to arrive on (arriving needs {MIN_ARRIVAL + 1.5:g} m)")
+    # the origin: the edges of its arm from the one APPROACH before the junction (all, if shorter)
+    origin_route, ahead = [], 0.0  # ahead: [m] from the start of origin_route[0] to the junction
+    for edge in reversed(info.chain(origin)):
+        origin_route.insert(0, edge)
+        ahead += net.getEdge(edge).getLength()
+        if ahead >= APPROACH:
+            break
+    first = net.getEdge(origin_route[0]).getLength()
+    depart = min(max(0.0, round(ahead - APPROACH, 1)), math.floor(10 * (first - 0.1)) / 10)
+    # the destination: the edges of the exit's arm up to the one the ego arrives on
+    destination_route, behind = [], 0.0  # behind: [m] from the junction to the start of the last edge
+    for edge in info.chain(exit):
+        destination_route.append(edge)
+        if behind + net.getEdge(edge).getLength() - 1.5 >= arrival:
+            break
+        behind += net.getEdge(edge).getLength()
+    arrival_pos = math.floor(10 * (arrival - behind) + 1e-6) / 10
     # On a short origin SUMO refuses to insert a car that cannot stop before the junction: the
     # speed it can stop from over the room it has, at half the ego's 9 m/s^2, to the half m/s
-    room = max(arms[origin].length - depart - 1.0, 0.0)
+    room = max(ahead - depart - 1.0, 0.0)
     speed_cap = max(1.0, math.floor(2 * math.sqrt(2 * 4.5 * room)) / 2)
-    return {"task": task, "origin": origin, "destination": exit, "depart_pos": depart, "arrival_pos": arrival, "speed_cap": speed_cap}
+    return {"task": task, "entry": origin, "origin": " ".join(origin_route), "destination": " ".join(destination_route),
+            "depart_pos": depart, "arrival_pos": arrival_pos, "speed_cap": speed_cap}
+
+
+def _stem(junction: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in junction)
+
+
+def cut_name(junction: str) -> str:
+    """The file name of a junction's cut (``scenario --radius``), beside its scenarios."""
+    return f"{_stem(junction)}.net.xml"
 
 
 def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, ...],
-                    skipped: list[tuple[str, str]] | None = None) -> list[Path]:
+                    skipped: list[tuple[str, str]] | None = None, radius: float | None = None) -> list[Path]:
     """One scenario XML per task on the junction as it is in its net (``<net junction=...>``), in
     the bundled task's schema and values: the ego on a minor arm, no HV demand ahead of it on its
     own arm, the bundled demand rates by the arms' priorities. Each file is loaded back before it
     is kept; an existing file is not overwritten. Returns the paths written. ``skipped``: as
-    :func:`plan_tasks`'s ``skip`` (the tasks that cannot be, left out with their reasons)."""
+    :func:`plan_tasks`'s ``skip`` (the tasks that cannot be, left out with their reasons).
+
+    With ``radius`` [m], the junction's arms up to that far out are cut into a net of their own
+    (:func:`~cgrl_sumo.sim.cut.cut_net`, beside the scenarios), which the scenarios use with
+    ``arm_length`` = ``radius``: the same arms, routes and right of way as in the city."""
+    import tempfile
     import xml.etree.ElementTree as ET
 
     from cgrl_sumo.files import write_text
     from cgrl_sumo.sim.scenario import SCENARIO_DIR, load_scenario
 
-    plans = plan_tasks(net_file, junction, tasks, skipped)
-    stem = "".join(c if c.isalnum() or c in "-_." else "_" for c in junction)
-    paths = [Path(out) / f"{stem}-{plan['task']}.xml" for plan in plans]
+    out = Path(out)
+    where = f"{net_file}: junction {junction}"
+    if radius is not None and not APPROACH <= radius < float("inf"):
+        raise InputError(f"{where}: --radius {radius:g} m: the ego starts {APPROACH:g} m before the junction, "
+                         f"so its arm needs a radius of {APPROACH:g} m or more")
+    stem = _stem(junction)
+    cut = out / cut_name(junction)
+    if radius is not None and cut.exists():
+        raise InputError(f"{cut}: exists already; pick another --out (nothing was written)")
+    plans = plan_tasks(net_file, junction, tasks, skipped, arm_length=radius or ARM_LENGTH)
+    paths = [out / f"{stem}-{plan['task']}.xml" for plan in plans]
     taken = [p for p in paths if p.exists()]
     if taken:
         raise InputError(f"{taken[0]}: exists already; pick another --out (nothing was written)")
+    cut_text = None
+    if radius is not None:  # cut in a scratch folder first: a refused cut leaves nothing behind
+        from cgrl_sumo.sim.cut import cut_net
+
+        with tempfile.TemporaryDirectory(prefix="cgrl_sumo_cut_") as scratch:
+            staged = Path(scratch) / cut.name
+            cut_net(net_file, junction, radius, staged)
+            if plan_tasks(staged, junction, tuple(p["task"] for p in plans), arm_length=radius) != plans:
+                raise InputError(f"{where}: the cut's arms differ from the city's (nothing was written)")
+            cut_text = staged.read_text(encoding="utf-8")
     texts = []
     for plan in plans:
         tree = ET.parse(SCENARIO_DIR / f"{plan['task']}.xml")
         root = tree.getroot()
         root.find("net").attrib.clear()
-        root.find("net").attrib.update({"file": str(Path(net_file).resolve()), "junction": junction})
+        if radius is None:
+            root.find("net").attrib.update({"file": str(Path(net_file).resolve()), "junction": junction})
+        else:
+            root.find("net").attrib.update({"file": cut.name, "junction": junction, "arm_length": f"{radius:g}"})
         ego = root.find("ego")
         ego.attrib.update({"origin": plan["origin"], "destination": plan["destination"], "depart_pos": f"{plan['depart_pos']:g}",
                            "arrival_pos": f"{plan['arrival_pos']:g}",
                            "depart_speed": f"{min(float(ego.attrib['depart_speed']), plan['speed_cap']):g}"})
-        root.find("traffic").attrib["arm_rates"] = f"{plan['origin']}=0"
+        root.find("traffic").attrib["arm_rates"] = f"{plan['entry']}=0"
         body = ET.tostring(root, encoding="unicode")
-        comment = (f"<!-- The {plan['task']} task at junction {junction} of {Path(net_file).name}, written by cgrl-sumo scenario "
-                   f"from the bundled {plan['task']}.xml: the ego from {plan['origin']} to {plan['destination']}. Edit freely. -->")
+        cut_words = f" (cut to its arms up to {radius:g} m: {cut.name})" if radius is not None else ""
+        comment = (f"<!-- The {plan['task']} task at junction {junction} of {Path(net_file).name}{cut_words}, written by cgrl-sumo "
+                   f"scenario from the bundled {plan['task']}.xml: the ego from {plan['origin']} to {plan['destination']}. Edit freely. -->")
         texts.append(f'<?xml version="1.0" encoding="UTF-8"?>\n{comment}\n{body}\n')
-    Path(out).mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     written = []
     try:
+        if cut_text is not None:
+            write_text(cut, cut_text)
+            written.append(cut)
         for path, text in zip(paths, texts):
             write_text(path, text)
             written.append(path)
@@ -234,4 +312,4 @@ def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, 
         for path in written:
             path.unlink(missing_ok=True)
         raise
-    return written
+    return [path for path in written if path != cut]

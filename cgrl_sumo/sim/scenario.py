@@ -37,7 +37,16 @@ from cgrl_sumo.config import (
 )
 from cgrl_sumo.errors import ConfigError, InputError
 from cgrl_sumo.sim.demand import edge_slots
-from cgrl_sumo.sim.network import NETWORK_DIR, NetInfo, bundled_dir, read_net, sumolib_net  # noqa: F401  (NETWORK_DIR, NetInfo re-exported)
+from cgrl_sumo.sim.network import (  # noqa: F401  (NETWORK_DIR, NetInfo re-exported)
+    ARM_LENGTH,
+    NETWORK_DIR,
+    NetInfo,
+    _car_connections,
+    _road_continues,
+    bundled_dir,
+    read_net,
+    sumolib_net,
+)
 
 TASKS = ("left", "straight", "right")
 
@@ -60,10 +69,11 @@ class Scenario:
     traffic: TrafficConfig
     reward: RewardConfig
     graph: GraphConfig
+    arm_length: float = ARM_LENGTH  # [m] how far the arms reach from the junction (<net arm_length=...>)
 
     @property
     def net(self) -> NetInfo:
-        return read_net(self.net_file, self.junction)
+        return read_net(self.net_file, self.junction, self.arm_length)
 
     def with_overrides(self, **values: Any) -> Scenario:
         """A copy with fields replaced: ``hv_count=0`` or ``traffic__hv_count=0``.
@@ -106,19 +116,27 @@ def resolve_path(name_or_path: str | Path) -> Path:
     return path.resolve()
 
 
-def _net_element(element: ET.Element, path: Path) -> tuple[Path, str | None]:
-    """``<net file=... [junction=...]>``: the net file (resolved beside the scenario) and the junction."""
+def _net_element(element: ET.Element, path: Path) -> tuple[Path, str | None, float]:
+    """``<net file=... [junction=...] [arm_length=...]>``: the net file (resolved beside the
+    scenario), the junction and how far its arms reach."""
     where = str(path)
     file_attr = element.attrib.get("file")
-    extra = set(element.attrib) - {"file", "junction"}
+    extra = set(element.attrib) - {"file", "junction", "arm_length"}
     if extra:
-        raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file, junction)")
+        raise InputError(f"{where}: <net> {sorted(extra)[0]}: unknown attribute (known: file, junction, arm_length)")
+    text = element.attrib.get("arm_length", str(ARM_LENGTH))
+    try:
+        arm_length = float(text)
+    except ValueError:
+        arm_length = float("nan")
+    if not (arm_length > 0 and arm_length < float("inf")):
+        raise InputError(f"{where}: <net> arm_length: {text!r} is not a positive length [m]")
     if not file_attr:
         raise InputError(f"{where}: <net> file: missing")
     net_file = (path.parent / file_attr).resolve()
     if not net_file.is_file():
         raise InputError(f"{where}: <net> file: {file_attr} not found (looked at {net_file})")
-    return net_file, element.attrib.get("junction")
+    return net_file, element.attrib.get("junction"), arm_length
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -128,12 +146,13 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     root, task = _root_of(path)
     net_file = None
     junction = None
+    arm_length = ARM_LENGTH
     sections: dict[str, Any] = {}
     for element in root:
         if not isinstance(element.tag, str):  # comments
             continue
         if element.tag == "net":
-            net_file, junction = _net_element(element, path)
+            net_file, junction, arm_length = _net_element(element, path)
             continue
         if element.tag not in SECTIONS:
             raise InputError(
@@ -159,6 +178,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         traffic=sections.get("traffic", TrafficConfig()),
         reward=sections.get("reward", RewardConfig()),
         graph=sections.get("graph", GraphConfig()),
+        arm_length=arm_length,
     )
     _check_against_net(scenario, where)
     return scenario
@@ -189,29 +209,51 @@ def _junction_of(net_file: Path, junction: str | None, ego: EgoConfig, where: st
         if not net.hasNode(junction):
             raise InputError(f"{where}: <net> junction: node {junction!r} is not in {net_file.name}")
         return junction
-    if not net.hasEdge(ego.origin):
-        raise InputError(f"{where}: <ego> origin: edge {ego.origin!r} is not in {net_file.name}")
-    return net.getEdge(ego.origin).getToNode().getID()
+    if not net.hasEdge(ego.entry):
+        raise InputError(f"{where}: <ego> origin: edge {ego.entry!r} is not in {net_file.name}")
+    edge = net.getEdge(ego.entry)
+    node, seen = edge.getToNode(), set()
+    while node.getID() not in seen:  # along the road to where it meets others (an OSM road's edges end at shape nodes)
+        seen.add(node.getID())
+        onward = _road_continues(node, edge, False)
+        if onward is None:
+            break
+        edge, node = onward, onward.getToNode()
+    return node.getID()
 
 
 def _check_against_net(scenario: Scenario, where: str) -> None:
     net = scenario.net
     ego = scenario.ego
-    for name in ("origin", "destination"):
-        edge = getattr(ego, name)
+    graph = sumolib_net(scenario.net_file)
+    for name, route in (("origin", ego.origin_route), ("destination", ego.destination_route)):
+        for edge in route:
+            if not graph.hasEdge(edge):
+                raise InputError(f"{where}: <ego> {name}: edge {edge!r} is not in {scenario.net_file.name}")
+        for a, b in zip(route, route[1:]):
+            if not _car_connections(graph.getEdge(a), graph.getEdge(b)):
+                raise InputError(f"{where}: <ego> {name}: no car lane of {a!r} leads to {b!r}")
+    for name, edge in (("origin", ego.entry), ("destination", ego.exit)):
         if edge not in net.edge_lengths:
-            where_not = f"an arm of junction {net.junction!r}" if sumolib_net(scenario.net_file).hasEdge(edge) else f"in {scenario.net_file.name}"
-            raise InputError(f"{where}: <ego> {name}: edge {edge!r} is not {where_not}")
-    if (ego.origin, ego.destination) not in net.routes:
+            raise InputError(f"{where}: <ego> {name}: edge {edge!r} is not an arm of junction {net.junction!r}")
+        arm = net.arm_of(edge)
+        if arm != edge:  # further out on the arm: the route to (or from) the junction is needed
+            chain = net.chain(arm)
+            k = chain.index(edge)
+            route = chain[k:] if chain[-1] == arm else chain[: k + 1]
+            raise InputError(f"{where}: <ego> {name}: edge {edge!r} does not meet junction {net.junction!r}; "
+                             f"give the route along its arm, {' '.join(route)!r}")
+    if (ego.entry, ego.exit) not in net.routes:
         raise InputError(
-            f"{where}: <ego> destination: {ego.destination!r} is not reachable from {ego.origin!r} through "
+            f"{where}: <ego> destination: {ego.exit!r} is not reachable from {ego.entry!r} through "
             f"junction {net.junction!r} (U-turns excluded)"
         )
-    if ego.depart_pos >= net.edge_lengths[ego.origin]:
-        raise InputError(f"{where}: <ego> depart_pos: {ego.depart_pos} m is beyond the origin edge ({net.edge_lengths[ego.origin]:.1f} m)")
-    if ego.arrival_pos >= net.edge_lengths[ego.destination] - 1.0:
+    first, last = graph.getEdge(ego.origin_route[0]).getLength(), graph.getEdge(ego.destination_route[-1]).getLength()
+    if ego.depart_pos >= first:
+        raise InputError(f"{where}: <ego> depart_pos: {ego.depart_pos} m is beyond the origin edge ({first:.1f} m)")
+    if ego.arrival_pos >= last - 1.0:
         raise InputError(
-            f"{where}: <ego> arrival_pos: must be at least 1 m short of the destination edge's end ({net.edge_lengths[ego.destination]:.1f} m)"
+            f"{where}: <ego> arrival_pos: must be at least 1 m short of the destination edge's end ({last:.1f} m)"
         )
     traffic = scenario.traffic
     for edge in traffic.rate_overrides:
@@ -222,7 +264,7 @@ def _check_against_net(scenario: Scenario, where: str) -> None:
             )
 
     slot = traffic.length + traffic.min_gap
-    capacity = sum(len(edge_slots(length, traffic.length, traffic.min_gap, 0.0)) for length in net.edge_lengths.values())
+    capacity = sum(len(edge_slots(end - start, traffic.length, traffic.min_gap, 0.0)) for start, end in map(net.span, net.edge_lengths))
     if traffic.demand == "keep" and traffic.hv_count > capacity:
         raise InputError(
             f"{where}: <traffic> hv_count: {traffic.hv_count} HVs do not fit in {scenario.net_file.name} "

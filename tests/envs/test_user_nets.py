@@ -17,20 +17,33 @@ ARMS = {"n": (0, 1), "s": (0, -1), "e": (1, 0), "w": (-1, 0)}
 
 
 def build_user_net(folder, arms=("n", "s", "e", "w"), arm=50.0, lanes=1, width=3.5, centre=(200.0, 100.0), pedestrians=False,
-                   junction_type="priority"):
+                   junction_type="priority", pieces=1, rotation=0.0):
     """A priority junction at ``centre`` with a north-south main road, as a new user builds it;
     with ``pedestrians``, netconvert guesses sidewalks and crossings as an OSM import has them
-    (a sidewalk lane on every edge, walking areas and crossings at the junction)."""
+    (a sidewalk lane on every edge, walking areas and crossings at the junction). ``pieces`` > 1
+    cuts every road into that many edges with ids as an OSM import has them (``s:in#0``
+    farthest out to ``s:in#3`` at the junction, its other direction ``-s:in#0`` at the junction
+    onwards); ``rotation`` [deg] turns the junction anticlockwise."""
+    import math
+
     cx, cy = centre
+    turn = math.radians(rotation)
     nodes = [f'<node id="C" x="{cx}" y="{cy}" type="{junction_type}"/>']
     edges = []
     for name in arms:
         dx, dy = ARMS[name]
-        nodes.append(f'<node id="{name.upper()}" x="{cx + dx * (arm + 10)}" y="{cy + dy * (arm + 10)}"/>')
+        dx, dy = dx * math.cos(turn) - dy * math.sin(turn), dx * math.sin(turn) + dy * math.cos(turn)
+        span = arm + 10
+        points = ["C"] + [f"{name.upper()}{k}" if k < pieces else name.upper() for k in range(1, pieces + 1)]  # from the junction out
+        for k, node in enumerate(points[1:], start=1):
+            nodes.append(f'<node id="{node}" x="{cx + dx * span * k / pieces:.3f}" y="{cy + dy * span * k / pieces:.3f}"/>')
         priority = 2 if name in "ns" else 1
-        for edge, start, end in ((f"{name}_in", name.upper(), "C"), (f"{name}_out", "C", name.upper())):
-            edges.append(f'<edge id="{edge}" from="{start}" to="{end}" numLanes="{lanes}" speed="13.9" '
-                         f'priority="{priority}" width="{width}"/>')
+        for k in range(pieces):
+            near, far = points[k], points[k + 1]
+            inward, outward = (f"{name}_in", f"{name}_out") if pieces == 1 else (f"{name}:in#{pieces - 1 - k}", f"-{name}:in#{k}")
+            for edge, start, end in ((inward, far, near), (outward, near, far)):
+                edges.append(f'<edge id="{edge}" from="{start}" to="{end}" numLanes="{lanes}" speed="13.9" '
+                             f'priority="{priority}" width="{width}"/>')
     (folder / "user.nod.xml").write_text("<nodes>\n" + "\n".join(nodes) + "\n</nodes>\n")
     (folder / "user.edg.xml").write_text("<edges>\n" + "\n".join(edges) + "\n</edges>\n")
     walking = ["--sidewalks.guess", "true", "--sidewalks.guess.max-speed", "20", "--crossings.guess", "true"] if pedestrians else []
@@ -209,3 +222,138 @@ def test_scenario_writes_each_task_of_a_junction_and_refuses_what_cannot_be_one(
         bad = cli("scenario", *args, "--out", str(tmp_path / "bad"))
         assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and all(w in bad.stderr for w in words), bad.stderr
         assert not (tmp_path / "bad").exists()  # nothing written
+
+
+def test_roads_cut_into_chains_of_short_edges_are_arms_of_several_edges(tmp_path, make, cli):
+    """As an OSM import leaves a road: cut into 15 m edges (ids with '#', '-', ':'), rotated,
+    with sidewalks and crossings. An arm is the chain up to the junction; HVs enter at its far
+    end, the ego's origin and destination are routes of several edges, and the gap rule plans
+    on the whole path."""
+    from cgrl_sumo.mdp.graph import EgoPath
+    from cgrl_sumo.sim.junctions import APPROACH
+    from cgrl_sumo.sim.network import read_net
+
+    net = build_user_net(tmp_path, arm=50.0, pieces=4, rotation=30.0, pedestrians=True)
+    info = read_net(net.resolve(), "C")
+    assert info.entries == ("e:in#3", "n:in#3", "s:in#3", "w:in#3") and len(info.routes) == 12
+    assert info.chain("s:in#3") == ("s:in#0", "s:in#1", "s:in#2", "s:in#3")
+    assert info.chain("-w:in#0") == ("-w:in#0", "-w:in#1", "-w:in#2", "-w:in#3")
+    assert len(info.edge_lengths) == 32 and info.spans == {}  # 52.5 m arms, inside the default 100 m
+    assert info.route("s:in#1", "-w:in#0") == ("s:in#1", "s:in#2", "s:in#3", "-w:in#0", "-w:in#1", "-w:in#2", "-w:in#3")
+
+    cli("scenario", str(net), "--junction", "C", "--out", str(tmp_path / "tasks"), check=True)
+    scenario = load_scenario(tmp_path / "tasks" / "C-left.xml")
+    ego = scenario.ego
+    assert len(ego.origin_route) > 1 and ego.entry == "w:in#3" and len(ego.destination_route) > 1 and ego.exit == "-n:in#0"
+    path = EgoPath.of(scenario)
+    assert path.stop_line - ego.depart_pos == pytest.approx(APPROACH, abs=0.05)  # it starts 25 m before the junction, two edges out
+    assert np.all(path.lengths > 0)
+
+    env = make(scenario=scenario)
+    constant = run_episodes(env, make_policy("constant", scenario), list(range(40)))
+    gap = run_episodes(env, make_policy("gap", scenario), list(range(40)))
+    assert sum(r.arrived for r in constant) > 20 and all(np.isfinite(r.crossing_time) for r in constant if r.arrived)
+    assert sum(r.crashed for r in gap) < sum(r.crashed for r in constant)  # it sees the traffic on its path
+    env.reset(seed=1)
+    roads = set()
+    for _ in range(8):
+        env.step(1)
+        sumo = env.unwrapped.backend.sumo
+        roads |= {sumo.vehicle.getRoadID(v) for v in sumo.vehicle.getIDList() if v != "ego"}
+    normal = {road for road in roads if not road.startswith(":")}
+    assert normal <= set(info.edge_lengths) and normal & {chain[0] for chain in info.chains.values() if chain[-1] in info.entries}
+    env.close()  # libsumo runs one simulation per process
+    sumo_driver = make(scenario=scenario, ego_driver="sumo")  # SUMO's own driver on the same routes
+    assert all(r.length >= 1 for r in run_episodes(sumo_driver, make_policy("constant", scenario), [0, 1, 2]))
+
+
+def test_arm_length_ends_the_arms_inside_their_far_edges(tmp_path, make):
+    from cgrl_sumo.sim.network import read_net
+
+    net = build_user_net(tmp_path, arm=50.0, pieces=4)
+    info = read_net(net.resolve(), "C", 40.0)  # 7.5 + 15 + 15 m < 40 m: the fourth edge reaches 52.5
+    assert info.chain("s:in#3") == ("s:in#0", "s:in#1", "s:in#2", "s:in#3")
+    assert info.span("s:in#0") == pytest.approx((12.5, 15.0)) and info.span("-s:in#3") == pytest.approx((0.0, 2.5))
+    path = user_scenario(tmp_path, net, "w:in#2 w:in#3", "-n:in#0 -n:in#1", ' junction="C" arm_length="40"')
+    path.write_text(path.read_text().replace('arrival_pos="25.0"', 'arrival_pos="10"').replace('arm_rates="s_in=0"', 'arm_rates="w:in#3=0"'))
+    scenario = load_scenario(path)
+    assert scenario.net.spans == info.spans
+    env = make(scenario=scenario)
+    sumo = env.unwrapped.backend.sumo
+    for seed in range(3):
+        env.reset(seed=seed)
+        for _ in range(10):
+            env.step(1)
+            for v in sumo.vehicle.getIDList():
+                road, position = sumo.vehicle.getRoadID(v), sumo.vehicle.getLanePosition(v)
+                if road in info.spans:  # HVs enter 40 m before the junction and leave 40 m after it
+                    start, end = info.spans[road]
+                    assert start - 0.01 <= position <= end + 1.5, (road, position)
+
+
+def test_an_origin_or_destination_off_the_junction_names_the_route_to_give(tmp_path, cli):
+    net = build_user_net(tmp_path, arm=50.0, pieces=4)
+    for origin, destination, extra, words in (
+        ("w:in#2", "-n:in#0", "", ["<ego> origin", "does not meet junction", "'w:in#2 w:in#3'"]),
+        ("w:in#3", "-n:in#1", "", ["<ego> destination", "'-n:in#0 -n:in#1'"]),
+        ("w:in#1 w:in#3", "-n:in#0", "", ["<ego> origin", "no car lane of 'w:in#1' leads to 'w:in#3'"]),
+        ("w:in#3", "-n:in#0", ' arm_length="0"', ["<net> arm_length", "'0'"]),
+    ):
+        path = user_scenario(tmp_path, net, origin, destination, extra)
+        with pytest.raises(InputError) as error:
+            load_scenario(path)
+        assert all(w in str(error.value) for w in words), str(error.value)
+        done = cli("simulate", "--scenario", str(path), "--episodes", "1")
+        assert done.returncode == 2 and done.stderr.count("\n") == 1 and str(path) in done.stderr
+
+
+def test_a_cut_keeps_the_junction_s_right_of_way_and_its_references(tmp_path, cli):
+    """``scenario --radius``: the arms up to the radius as a net of their own. netconvert's own
+    cut rebuilds the junction's request table (on the wheel's 2019 OSM import, another right of
+    way); this one keeps it link by link, and constant's and SUMO's driver's C.R. on the cut
+    agree with the city's within their intervals."""
+    import json
+
+    from cgrl_sumo.sim.cut import link_table
+    from cgrl_sumo.sim.network import read_net, sumolib_net
+
+    city = build_user_net(tmp_path, arm=150.0, pieces=8, pedestrians=True)  # 160 m roads in 20 m edges
+    out = tmp_path / "cut"
+    done = cli("scenario", str(city), "--junction", "C", "--out", str(out), "--task", "left", "--radius", "50", check=True)
+    cut = out / "C.net.xml"
+    assert f"wrote {cut}" in done.stdout and len(list(out.iterdir())) == 2
+    assert link_table(cut, "C") == link_table(city, "C") and len(link_table(city, "C")) == 16 * 16  # 4 arms x 4 links (turnarounds too)
+    assert len(sumolib_net(cut).getEdges()) < len(sumolib_net(city).getEdges())
+    assert read_net(cut.resolve(), "C", 50.0).chains == read_net(city.resolve(), "C", 50.0).chains
+    on_cut = load_scenario(out / "C-left.xml")
+    assert (on_cut.net_file, on_cut.arm_length) == (cut.resolve(), 50.0)
+    text = (out / "C-left.xml").read_text().replace('file="C.net.xml"', f'file="{city.resolve()}"')
+    (tmp_path / "city-left.xml").write_text(text)  # the same task on the whole net
+    rates = {}
+    for name, path in (("city", tmp_path / "city-left.xml"), ("cut", out / "C-left.xml")):
+        for policy in ("constant", "sumo"):
+            shown = cli("simulate", "--scenario", str(path), "--policy", policy, "--episodes", "150", "--heldout", "--json", check=True)
+            report = json.loads(shown.stdout)
+            rates[(name, policy)] = (report["collision_pct"], report["collision_pct_ci95"])
+    for policy in ("constant", "sumo"):
+        (a, ci_a), (b, ci_b) = rates[("city", policy)], rates[("cut", policy)]
+        assert abs(a - b) <= max(ci_a, ci_b), rates
+
+    bad = cli("scenario", str(city), "--junction", "C", "--out", str(tmp_path / "short"), "--radius", "10")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "--radius 10 m" in bad.stderr
+    assert not (tmp_path / "short").exists()
+    again = cli("scenario", str(city), "--junction", "C", "--out", str(out), "--task", "left", "--radius", "50")
+    assert again.returncode == 2 and "exists already" in again.stderr and cut.stat().st_size > 0
+
+
+def test_the_cut_of_an_osm_city_junction_keeps_its_links_where_netconvert_s_does_not(tmp_path):
+    from cgrl_sumo.sim.cut import cut_net, link_table
+    from cgrl_sumo.sim.network import netconvert_binary, read_net
+
+    city = wheel_city_net("DRT/osm.net.xml")
+    kept = cut_net(city, "38918537", 100.0, tmp_path / "ours.net.xml")
+    assert kept["links"] == 256 and link_table(tmp_path / "ours.net.xml", "38918537") == link_table(city, "38918537")
+    edges = set(read_net(city, "38918537", 100.0).edge_lengths)
+    subprocess.run([netconvert_binary(), "-s", str(city), "--keep-edges.explicit", ",".join(sorted(edges)),
+                    "-o", str(tmp_path / "netconvert.net.xml")], check=True, capture_output=True)
+    assert link_table(tmp_path / "netconvert.net.xml", "38918537") != link_table(city, "38918537")

@@ -68,6 +68,12 @@ def _warn_once(message: str) -> None:
         logging.getLogger("cgrl_sumo").warning("cgrl-sumo: %s", message)
 
 
+def _position(metres: float, zero: str | None = None) -> str:
+    """A departure or arrival position for SUMO, in the text the placements use; ``zero``
+    stands for 0 m (``"base"``: SUMO's default departure, a vehicle's rear at the edge start)."""
+    return zero if zero is not None and metres == 0.0 else f"{metres:.2f}"
+
+
 def _ego_speed_factor(seed: int, least: float = 0.0) -> float:
     """The speed factor of SUMO's own driver for the ego in an episode: ``EGO_SPEED_FACTOR``'s
     normal distribution, redrawn outside its bounds (as SUMO's ``normc``) and below ``least``
@@ -155,6 +161,23 @@ class SumoBackend:
         if not self.traci:
             _active_libsumo = self
         self.demand = Demand(scenario.traffic, scenario.net)
+        # (entry, exit) -> (the route an arriving HV drives, where it departs): the far end of the entry's arm
+        net = scenario.net
+        self._arrival_routes = {(entry, exit): (f"r_{net.chain(entry)[0]}_{exit}", _position(net.span(net.chain(entry)[0])[0], "base"))
+                                for entry, exit in net.routes}
+        # route id -> where on its last edge an HV leaves, where its arm ends before the edge does
+        self._route_ends = {}
+        for entry, exit in net.routes:
+            last = net.chain(exit)[-1]
+            if net.span(last)[1] < net.edge_lengths[last]:
+                self._route_ends.update({f"r_{edge}_{exit}": _position(net.span(last)[1]) for edge in net.chain(entry)})
+        for edge in net.edge_lengths:
+            last = net.rest(edge)[-1]
+            if net.arm_of(edge) not in net.entries and net.span(last)[1] < net.edge_lengths[last]:
+                self._route_ends[f"x_{edge}"] = _position(net.span(last)[1])
+        # the ego's destination edges (it has crossed once on one) and the one it arrives on
+        self._destination = frozenset(scenario.ego.destination_route)
+        self._arrival_edge = scenario.ego.destination_route[-1]
         self._centre = scenario.net.centre  # read once: vehicles() runs every decision
         self._dt, self._substeps = scenario.env.step_length, scenario.env.substeps  # read once: every simulation step needs them
         self._subscribe_to(scenario)
@@ -168,8 +191,8 @@ class SumoBackend:
         # bench env's record of the HVs each episode adds after its reset, to replay in the raw
         # pass: None (nothing recorded), or a list that gets one [(SUMO's time, route)] per episode
         # (a reset restores time 0, so the times hold for a replay after the same reset)
-        self.arrival_log: list[list[tuple[float, str]]] | None = None
-        self._episode_log: list[tuple[float, str]] | None = None
+        self.arrival_log: list[list[tuple[float, str, str]]] | None = None  # (time, route, departure position)
+        self._episode_log: list[tuple[float, str, str]] | None = None
 
     # ------------------------------------------------------------------ set-up
 
@@ -184,9 +207,9 @@ class SumoBackend:
         if scenario.graph.intentions:
             from cgrl_sumo.sim.network import route_turns
 
-            codes = route_turns(scenario.net_file, scenario.junction)
-            self._turns = {f"r_{entry}_{exit}": code for (entry, exit), code in codes.items()}
-            self._turns["ego_route"] = codes.get((scenario.ego.origin, scenario.ego.destination), -1)
+            codes, net = route_turns(scenario.net_file, scenario.junction), scenario.net
+            self._turns = {f"r_{edge}_{exit}": code for (entry, exit), code in codes.items() for edge in net.chain(entry)}
+            self._turns["ego_route"] = codes.get((scenario.ego.entry, scenario.ego.exit), -1)
             self._ego_vars += (tc.VAR_ROUTE_ID,)
             self._hv_vars += (tc.VAR_ROUTE_ID,)
         self._lanes = scenario.graph.rule == "conflict"  # the conflict graph reads each vehicle's lane
@@ -202,9 +225,13 @@ class SumoBackend:
         traffic, ego = self.scenario.traffic, self.scenario.ego
         net = self.scenario.net
         sumo_driver = " ".join(f'{k}="{v}"' for k, v in SUMO_DRIVER.items())
+        # r_<edge>_<exit>: from any edge of an entry's arm through the junction to the end of the
+        # exit's arm; x_<edge>: from an edge of an exit's arm to its end
         routes = "\n".join(
-            [f'    <route id="r_{entry}_{exit}" edges="{entry} {exit}"/>' for entry, exit in net.routes]
-            + [f'    <route id="x_{edge}" edges="{edge}"/>' for edge in net.edge_lengths if edge not in net.entries]
+            [f'    <route id="r_{edge}_{exit}" edges="{" ".join(net.route(edge, exit))}"/>'
+             for entry, exit in net.routes for edge in net.chain(entry)]
+            + [f'    <route id="x_{edge}" edges="{" ".join(net.rest(edge))}"/>'
+               for edge in net.edge_lengths if net.arm_of(edge) not in net.entries]
         )
         self._routes_file.write_text(
             f"""<routes>
@@ -219,7 +246,7 @@ class SumoBackend:
            maxSpeed="{max(ego.target_speeds)}" minGap="0" length="{ego.length}" width="{ego.width}"
            color="0,0,1" {sumo_driver}/>
 {routes}
-    <route id="ego_route" edges="{ego.origin} {ego.destination}"/>
+    <route id="ego_route" edges="{" ".join(ego.origin_route + ego.destination_route)}"/>
 </routes>
 """
         )
@@ -312,7 +339,8 @@ class SumoBackend:
         # (its vType keeps SUMO's distribution, so the add itself accepts a departure speed above
         # the lane's limit, as SUMO then draws a factor high enough), before its insertion
         if sumo_drives:
-            limit = max(s.lane.getMaxSpeed(f"{ego.origin}_{k}") for k in range(s.edge.getLaneNumber(ego.origin)))
+            start = ego.origin_route[0]
+            limit = max(s.lane.getMaxSpeed(f"{start}_{k}") for k in range(s.edge.getLaneNumber(start)))
             s.vehicle.setSpeedFactor(EGO, _ego_speed_factor(seed, ego.depart_speed / limit))
         s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)
         s.vehicle.setLaneChangeMode(EGO, 0)
@@ -329,7 +357,7 @@ class SumoBackend:
 
     def _ego_entry_point(self) -> tuple[float, float]:
         ego = self.scenario.ego
-        x, y = self.sumo.simulation.convert2D(ego.origin, ego.depart_pos, 0)
+        x, y = self.sumo.simulation.convert2D(ego.origin_route[0], ego.depart_pos, 0)
         return x, y
 
     def _place_initial_traffic(self) -> None:
@@ -341,9 +369,14 @@ class SumoBackend:
     def _add_hv(self, route: str, position: str = "base", depart: str = "now") -> None:
         vid = f"hv{self._hv_serial}"
         self._hv_serial += 1
-        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart)
+        end = self._route_ends.get(route)
+        if end is None:
+            self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart)
+        else:  # its exit's arm ends before the route's last edge does: it leaves there
+            self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart,
+                                  arrivalPos=end)
         if self._episode_log is not None:
-            self._episode_log.append((self.sumo.simulation.getTime(), route))
+            self._episode_log.append((self.sumo.simulation.getTime(), route, position))
 
     def _sim_step(self, arrivals: bool = True) -> None:
         s = self.sumo
@@ -359,8 +392,8 @@ class SumoBackend:
             # New HVs wait at their arm entry until it has room (SUMO's insertion queue);
             # queued ones count towards the cap.
             in_scene = s.simulation.getMinExpectedNumber() - self._ego_in
-            for entry, exit in self.demand.arrivals(self._rng, self._dt, in_scene):
-                self._add_hv(f"r_{entry}_{exit}")
+            for pair in self.demand.arrivals(self._rng, self._dt, in_scene):
+                self._add_hv(*self._arrival_routes[pair])
         # Asking for the results of a vehicle not yet in the net would add an empty entry.
         self._ego_state = s.vehicle.getSubscriptionResults(EGO) if self._ego_in else {}
 
@@ -370,6 +403,7 @@ class SumoBackend:
         speed_of, road_of, position_of = self.tc.VAR_SPEED, self.tc.VAR_ROAD_ID, self.tc.VAR_LANEPOSITION
         set_speed, colliding = s.vehicle.setSpeed, s.simulation.getCollidingVehiclesIDList
         agent = self.ego_driver == "agent"
+        destination, arrival_edge = self._destination, self._arrival_edge
         crashed = arrived = False
         for _ in range(self._substeps):
             if agent:
@@ -380,13 +414,13 @@ class SumoBackend:
             if not state:  # SUMO removed it at the route's end
                 arrived = True
                 break
-            on_exit = state[road_of] == ego.destination
-            if on_exit and math.isnan(self._crossing_time):
+            road = state[road_of]
+            if road in destination and math.isnan(self._crossing_time):
                 self._crossing_time = self._time
             if EGO in colliding():
                 crashed = True
                 break
-            if on_exit and state[position_of] >= ego.arrival_pos:
+            if road == arrival_edge and state[position_of] >= ego.arrival_pos:
                 arrived = True
                 break
         state = self._ego_state  # {} once SUMO removed the ego
@@ -437,13 +471,13 @@ class SumoBackend:
         relevant.discard(EGO)
         return relevant
 
-    def simulate_raw(self, steps: int, arrivals: list[tuple[float, str]] = ()) -> None:
+    def simulate_raw(self, steps: int, arrivals: list[tuple[float, str, str]] = ()) -> None:
         """Steps the simulation with nothing around it (the baseline of ``bench env``).
         ``arrivals`` (an episode of :attr:`arrival_log`): the same HVs enter at the same times,
         handed to SUMO before the first step, so SUMO simulates the env's traffic with no
         Python between its steps."""
-        for time, route in arrivals:
-            self._add_hv(route, depart=f"{time:.3f}")
+        for time, route, position in arrivals:
+            self._add_hv(route, position, depart=f"{time:.3f}")
         for _ in range(steps):
             self.sumo.simulationStep()
 
