@@ -140,3 +140,17 @@ def test_snapshots_feed_budget_curves(tmp_path, cli):
         none = cli("budget", str(run_dir), "--episodes", "2", flag, name, "--out", str(tmp_path / "n.png"))
         assert none.returncode == 2 and f"{flag}: no run of '{name}'" in none.stderr and "Traceback" not in none.stderr
         assert len(none.stderr.strip().splitlines()) == 1 and not (tmp_path / "n.png").exists()
+
+
+def test_budget_curves_keep_a_learner_with_demonstrations_apart_from_the_plain_one(tmp_path, cli):
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.learn.train import Trainer
+
+    small = {"learner.learning_starts": 2, "learner.batch_size": 2}
+    runs = [Trainer.create(make_train_config("gcn-dqn", {"scenario": "right", "episodes": 2, "out": str(tmp_path / name)},
+                                             small | extra), progress=False).run()
+            for name, extra in (("plain", {}), ("demos", {"learner.demo_episodes": 2, "learner.demo_pretrain": 2}))]
+    done = cli("budget", *map(str, runs), "--episodes", "2", "--out", str(tmp_path / "b.png"))
+    assert done.returncode == 0, done.stderr
+    labels = [line.split(" | ")[0] for line in (tmp_path / "b.md").read_text().splitlines() if line.startswith("| gcn")]
+    assert sorted(labels) == ["| gcn-dqn", "| gcn-dqn + 2 demonstrations"]

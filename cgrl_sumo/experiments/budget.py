@@ -81,23 +81,28 @@ def budget_points(runs: list[Path], episodes: int, workers: int = 1, progress: b
                     print(f"budget: {run_dir.name} after {trained} episodes: {episodes} episodes of evaluation seed {seed}",
                           file=sys.stderr, flush=True)
                 report = evaluate(run_dir, episodes=episodes, seed=seed, progress=False, workers=workers, snapshot=snapshot)
+            demos = config.learner.demo_episodes
             rows.append({"run": run_dir.name, "model": config.run.model, "task": saved["scenario"]["task"], "seed": config.run.seed,
-                         "trained_episodes": trained, "collision_pct": report["collision_pct"],
+                         "label": f"{config.run.model} + {demos} demonstrations" if demos else config.run.model,
+                         "demo_episodes": demos, "trained_episodes": trained, "collision_pct": report["collision_pct"],
                          "arrival_pct": report["arrival_pct"], "avg_speed": report["avg_speed"], "avg_reward": report["avg_reward"],
                          "eval_episodes": episodes})
     return rows
 
 
 def _groups(rows: list[dict]) -> dict[tuple[str, str], dict[int, list[dict]]]:
+    """{(label, task): {own training episodes: rows}}; a label is the model, and the
+    demonstration episodes a run learned from beside its own (learner.demo_episodes)."""
     groups: dict[tuple[str, str], dict[int, list[dict]]] = {}
     for r in rows:
-        groups.setdefault((r["model"], r["task"]), {}).setdefault(r["trained_episodes"], []).append(r)
+        groups.setdefault((r.get("label", r["model"]), r["task"]), {}).setdefault(r["trained_episodes"], []).append(r)
     return groups
 
 
 def budget_table(rows: list[dict]) -> str:
     lines = ["# Budget curves", "", f"Held-out C.R. / A.V. / arrival ({rows[0]['eval_episodes']} episodes, the seeds of "
-             "`evaluate --seed 0`) against training episodes; mean over runs, min-max beside.", "",
+             "`evaluate --seed 0`) against the run's own training episodes (a run that also learned from demonstration "
+             "episodes names them in its label); mean over runs, min-max beside.", "",
              "| model | task | training episodes | runs | C.R. % | C.R. min-max | A.V. m/s | arrival % |",
              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (model, task), by_budget in _groups(rows).items():
