@@ -365,7 +365,11 @@ class CausalConfig:
         return int(round(self.latent * self.causal_fraction))
 
 
-DEMONSTRATORS = ("gap",)  # learner.demo_policy: the policies that play demonstrations
+# learner.demo_policy: the policies that play demonstrations. "sumo": SUMO's own driver, a
+# privileged teacher (its junction model knows every foe's route and right of way), at
+# training only; its actions are the ladder's read off its speed (DEMO_SPEED_BAND).
+DEMONSTRATORS = ("gap", "sumo")
+DEMO_SPEED_BAND = 0.5  # [m/s] SUMO's driver's speed change over a decision that reads as accelerate / decelerate
 
 
 @dataclass(frozen=True)
@@ -432,7 +436,7 @@ class LearnerConfig:
     reset_every: int = 0
     # Learning from demonstrations (DQfD, Hester et al. 2018; 0 episodes disables): before the
     # first episode, demo_episodes episodes of the demonstrator (DEMONSTRATORS: the `gap` rule
-    # at guide_distance / guide_horizon) are played on seeds of the run's own, with the
+    # at guide_distance / guide_horizon, or SUMO's driver) are played on seeds of the run's own, with the
     # training reward, and kept for good in the replay buffer beside the agent's transitions;
     # demo_pretrain updates on them alone come first; then every batch draws demo_ratio of its
     # rows from them, and those rows add DQfD's large-margin loss

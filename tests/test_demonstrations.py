@@ -105,3 +105,45 @@ def test_a_run_plays_its_demonstrations_first_and_counts_them(cli, tmp_path):
     resumed = cli("train", "--resume", str(run_dir), "--episodes", "4", "--no-progress")
     assert resumed.returncode == 0, resumed.stderr
     assert "demonstrations:" not in resumed.stdout  # played once, kept in the checkpoint's buffer
+
+
+@pytest.mark.unit
+def test_sumo_s_driver_s_speed_change_reads_as_a_ladder_action():
+    from cgrl_sumo.learn.train import ladder_action
+    from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE
+
+    assert [ladder_action(9.0, 9.0), ladder_action(9.0, 6.4), ladder_action(4.5, 6.0), ladder_action(5.0, 5.4)] == [
+        CONSTANT, DECELERATE, ACCELERATE, CONSTANT]
+
+
+def test_sumo_s_driver_demonstrates_at_training_only(tmp_path, cli):
+    """learner.demo_policy=sumo: SUMO's own driver plays the demonstration episodes (the
+    ego's speed is SUMO's), each stored with the ladder action its speed change reads as; the
+    agent then drives its own episodes. On the highway backend it is one line."""
+    from cgrl_sumo.learn.runs import make_train_config
+    from cgrl_sumo.learn.train import Trainer, ladder_action
+    from cgrl_sumo.mdp.env import make_env
+    from cgrl_sumo.mdp.policies import make_policy
+    from cgrl_sumo.mdp.rollout import demo_episode_seed, episode_steps
+
+    config = make_train_config("gcn-dqn", {"scenario": "left", "episodes": 2, "out": str(tmp_path)},
+                               {"learner.demo_episodes": 3, "learner.demo_policy": "sumo", "learner.demo_pretrain": 2,
+                                "learner.learning_starts": 0, "learner.batch_size": 4})
+    trainer = Trainer.create(config, progress=False)
+    run_dir = trainer.run()
+    record = json.loads((run_dir / "demonstrations.json").read_text())
+    assert record["policy"] == "sumo" and record["episodes"] == 3
+    stored = trainer.learner.buffer.actions[: record["transitions"]].tolist()
+    env = make_env(backend="sumo", scenario=trainer.scenario, ego_driver="sumo")  # the same three episodes, replayed
+    labels = []
+    for k in range(3):
+        seed = demo_episode_seed(0, k)
+        steps = episode_steps(env, make_policy("constant"), seed, np.random.default_rng(seed))
+        labels += [ladder_action(step.obs_info["speed"], step.info["speed"]) for step in steps]
+    env.close()
+    assert stored == labels and len(set(labels)) > 1  # SUMO's driver brakes and speeds up, the labels say so
+    rows = list(csv.DictReader(open(run_dir / "episodes.csv")))
+    assert len(rows) == 2
+    bad = cli("train", "--backend", "highway", "--episodes", "1", "--out", str(tmp_path / "hw"), "--no-progress",
+              "--set", "learner.demo_episodes=2", "--set", "learner.demo_policy=sumo")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "sumo backend only" in bad.stderr

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from cgrl_sumo.config import PRIVILEGED_MASKS, TrainConfig, override
+from cgrl_sumo.config import DEMO_SPEED_BAND, PRIVILEGED_MASKS, TrainConfig, override
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import replace_with
 from cgrl_sumo.learn.learner import DQNLearner
@@ -46,6 +46,7 @@ from cgrl_sumo.learn.tensorboard import EventWriter
 from cgrl_sumo.mdp.env import make_env
 from cgrl_sumo.mdp.rollout import LoopTimer, demo_episode_seed, episode_steps, frozen_setup, train_episode_seed
 from cgrl_sumo.sim.backends import check_backend
+from cgrl_sumo.sim.control import ACCELERATE, CONSTANT, DECELERATE
 from cgrl_sumo.version import __version__
 
 DEMONSTRATIONS = "demonstrations.json"  # a run's demonstration episodes (learner.demo_episodes), in its folder
@@ -60,6 +61,8 @@ class Trainer:
         self.config, self.run_dir, self.progress = config, Path(run_dir), progress
         self.scenario_overrides = scenario_overrides or {}
         check_backend(config.run.backend)
+        if config.learner.demo_episodes and config.learner.demo_policy == "sumo" and config.run.backend != "sumo":
+            raise InputError(f"learner.demo_policy=sumo: SUMO's driver demonstrates on the sumo backend only, not on {config.run.backend}")
         if config.model.causal and config.causal.mask in PRIVILEGED_MASKS and config.run.backend != "sumo":
             raise InputError(f"causal.mask={config.causal.mask}: reads SUMO's relevance labels, which the {config.run.backend} "
                              "backend does not have; use --backend sumo")
@@ -234,16 +237,24 @@ class Trainer:
         from cgrl_sumo.mdp.policies import GapAcceptance
 
         c = self.config.learner
-        policy = GapAcceptance(self.scenario, horizon=c.guide_horizon, safe_distance=c.guide_distance)
+        teacher = c.demo_policy == "sumo"  # SUMO's driver: the ladder action read off its speed
+        policy = (lambda obs, rng: CONSTANT) if teacher else GapAcceptance(self.scenario, horizon=c.guide_horizon,
+                                                                            safe_distance=c.guide_distance)
         crashes, transitions, start = 0, 0, time.perf_counter()
-        for k in range(c.demo_episodes):
-            seed = demo_episode_seed(self.config.run.seed, k)
-            for step in episode_steps(env, policy, seed, np.random.default_rng(seed)):
-                crashed = bool(step.info["crashed"])
-                self.learner.observe_demo(step.obs, step.action, step.reward, step.next_obs, step.terminated, step.truncated,
-                                          crashed)
-                transitions += 1
-                crashes += crashed
+        if teacher:
+            env.unwrapped.backend.set_ego_driver("sumo")
+        try:
+            for k in range(c.demo_episodes):
+                seed = demo_episode_seed(self.config.run.seed, k)
+                for step in episode_steps(env, policy, seed, np.random.default_rng(seed)):
+                    crashed = bool(step.info["crashed"])
+                    action = ladder_action(step.obs_info["speed"], step.info["speed"]) if teacher else step.action
+                    self.learner.observe_demo(step.obs, action, step.reward, step.next_obs, step.terminated, step.truncated, crashed)
+                    transitions += 1
+                    crashes += crashed
+        finally:
+            if teacher:
+                env.unwrapped.backend.set_ego_driver("agent")
         self.learner.pretrain_on_demos()
         record = {"policy": c.demo_policy, "episodes": c.demo_episodes, "transitions": transitions,
                   "collision_pct": 100.0 * crashes / c.demo_episodes, "pretrain_updates": c.demo_pretrain,
@@ -290,6 +301,16 @@ class Trainer:
         if learner.constrained:  # the multiplier after this episode's dual step
             row["multiplier"] = round(learner.multiplier, 6)
         return row
+
+
+def ladder_action(before: float, after: float) -> int:
+    """The ladder action a speed change over one decision reads as (SUMO's driver as a
+    demonstrator): accelerate or decelerate beyond DEMO_SPEED_BAND, else keep the speed."""
+    if after > before + DEMO_SPEED_BAND:
+        return ACCELERATE
+    if after < before - DEMO_SPEED_BAND:
+        return DECELERATE
+    return CONSTANT
 
 
 def _board_scalars(row: dict, crashes: deque, arrivals: deque, updates_per_s: float) -> dict[str, float | None]:

@@ -133,10 +133,8 @@ class SumoBackend:
 
     def __init__(self, scenario: Scenario, gui: bool = False, traci: bool = False, ego_driver: str = "agent"):
         global _active_libsumo
-        if ego_driver not in EGO_DRIVERS:
-            raise InputError(f"ego_driver: unknown driver {ego_driver!r} (known: {', '.join(EGO_DRIVERS)})")
         self.scenario = scenario
-        self.ego_driver = ego_driver
+        self.set_ego_driver(ego_driver)
         self.gui = gui
         if not (gui or traci) and _active_libsumo is not None and not _active_libsumo.closed:
             # libsumo runs one simulation per process: a second env (an evaluation env beside the
@@ -193,6 +191,13 @@ class SumoBackend:
         # (a reset restores time 0, so the times hold for a replay after the same reset)
         self.arrival_log: list[list[tuple[float, str, str]]] | None = None  # (time, route, departure position)
         self._episode_log: list[tuple[float, str, str]] | None = None
+
+    def set_ego_driver(self, driver: str) -> None:
+        """Who drives the ego from the next reset on: the agent's actions or SUMO's own driver
+        (the ``sumo`` reference; a demonstrator, learner.demo_policy=sumo)."""
+        if driver not in EGO_DRIVERS:
+            raise InputError(f"ego_driver: unknown driver {driver!r} (known: {', '.join(EGO_DRIVERS)})")
+        self.ego_driver = driver
 
     # ------------------------------------------------------------------ set-up
 
