@@ -119,7 +119,7 @@ def write_config(run_dir: Path, config: TrainConfig, scenario: Scenario, scenari
         "scenario_path": str(scenario.path),
         "scenario_overrides": scenario_overrides,
         "scenario": {k: asdict(getattr(scenario, k)) for k in SCENARIO_SECTIONS}
-        | {"task": scenario.task, "net_file": str(scenario.net_file), "junction": scenario.junction},
+        | {"task": scenario.task, "net_file": str(scenario.net_file), "junction": scenario.junction, "arm_length": scenario.arm_length},
         "versions": {"cgrl_sumo": __version__, "torch": torch.__version__, "python": platform.python_version()},
         "compute": kernel_record(),  # fused or pure, the kernel, the CPU, torch's MKL and vector ISA
     }

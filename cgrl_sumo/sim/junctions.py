@@ -5,8 +5,11 @@ An arm is a road meeting the junction: its incoming edge (where HVs and the ego 
 and the outgoing edge back along it, when the road is two-way, each with the chain of edges
 that continues it up to ``arm_length`` from the junction (:func:`~cgrl_sumo.sim.network.arm_chain`). Only lanes that allow
 passenger cars count (:func:`~cgrl_sumo.sim.network.drives_on`). The minor arms are those
-whose incoming edge has less than the highest priority; at a junction of equal arms
-(``right_before_left``, ``allway_stop``, equal priorities) every arm is minor. From each minor
+SUMO's right of way makes yield: their straight movement's link state is not ``M`` (major),
+or, on an arm with no straight movement, none of its movements' is (at a priority junction
+of equal edge priorities netconvert picks the main road by its geometry, which edge
+priorities do not show; at ``right_before_left`` and ``allway_stop`` junctions every arm is
+minor). From each minor
 arm, the left, straight and right movements that exist are named by their exit edge (SUMO's
 connection directions ``l``/``L``, ``s``, ``r``/``R``).
 """
@@ -35,6 +38,7 @@ class Arm:
     length: float  # [m] the entry's chain's length: the arm's, up to arm_length
     exit_length: float | None  # [m] the exit's chain's
     movements: dict[str, str] = field(default_factory=dict)  # left/straight/right -> exit edge, from this arm
+    yields: tuple[str, ...] = ()  # the movements on which it yields (link state not "M"): the ones that can be tasks
     chain: tuple[str, ...] = ()  # the entry's chain, in driving order (ending at the entry)
     exit_chain: tuple[str, ...] = ()  # the exit's chain, in driving order (starting at the exit)
 
@@ -87,7 +91,7 @@ def describe(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> J
     arms = []
     for edge in incoming:
         back = next((o for o in outgoing if o.getToNode() is edge.getFromNode()), None)
-        movements = {}
+        movements, yields = {}, []
         for out in sorted(edge.getOutgoing(), key=lambda e: e.getID()):
             if out not in outgoing or out is back:
                 continue
@@ -95,6 +99,8 @@ def describe(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> J
                 movement = MOVEMENTS.get(connection.getDirection())
                 if movement is not None and movement not in movements:
                     movements[movement] = out.getID()
+                    if connection.getState() != "M":  # SUMO's right of way: it yields there
+                        yields.append(movement)
         lanes = car_lanes(edge)
         chain = arm_chain(net, edge, True, arm_length)
         exit_chain = arm_chain(net, back, False, arm_length) if back is not None else ()
@@ -103,10 +109,12 @@ def describe(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> J
                         bearing=_bearing(net, node, chain), priority=edge.getPriority(), lanes=len(lanes),
                         speed=round(lanes[0].getSpeed(), 2), length=chain_length(chain),
                         exit_length=chain_length(exit_chain) if back is not None else None, movements=movements,
-                        chain=chain, exit_chain=exit_chain))
-    top = max((a.priority for a in arms), default=0)
-    equal = node.getType() in ("right_before_left", "allway_stop") or all(a.priority == top for a in arms)
-    minor = tuple(a.entry for a in arms if equal or a.priority < top)
+                        yields=tuple(m for m in ("left", "straight", "right") if m in yields), chain=chain, exit_chain=exit_chain))
+    # SUMO's right of way: an arm is major where its straight movement never yields (link state
+    # M), or, with no straight movement, where one of its movements never does
+    major = {a.entry for a in arms if ("straight" in a.movements and "straight" not in a.yields)
+             or ("straight" not in a.movements and len(a.yields) < len(a.movements))}
+    minor = tuple(a.entry for a in arms if a.entry not in major)
     return JunctionInfo(id=junction, type=node.getType(), arms=tuple(arms), minor=minor)
 
 

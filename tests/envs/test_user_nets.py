@@ -161,7 +161,9 @@ def test_junctions_lists_the_task_junctions_with_their_arms_and_movements(tmp_pa
     assert abs(arms["e_in"].bearing - 90) < 5 and abs(arms["s_in"].bearing - 180) < 5  # compass: east 90, south 180
     assert bundled.tasks() == {"left": ["n_in", "s_in"], "straight": ["n_in", "s_in"], "right": ["n_in", "s_in"]}
 
-    t_tasks = {"left": ["e_in"], "straight": ["e_in", "w_in"], "right": ["w_in"]}  # the stem s is the main road here
+    # the stem s has the higher priority, and netconvert's main road runs from it round into w
+    # (s->w and w->s hold link state M): e and w yield on their straight movements
+    t_tasks = {"left": ["e_in"], "straight": ["e_in", "w_in"], "right": ["w_in"]}
     for case, kwargs, tasks in (("t", {"arms": ("s", "e", "w")}, t_tasks),
                                 ("rbl", {"junction_type": "right_before_left"}, None),
                                 ("walks", {"pedestrians": True, "lanes": 2}, None)):
@@ -169,7 +171,7 @@ def test_junctions_lists_the_task_junctions_with_their_arms_and_movements(tmp_pa
         folder.mkdir()
         (junction,) = task_junctions(build_user_net(folder, **kwargs))
         assert all(not a.entry.startswith(":") for a in junction.arms) and len(junction.arms) == len(kwargs.get("arms", ARMS))
-        if tasks is not None:  # from the T's minor cross road: no left from the west, no right from the east
+        if tasks is not None:  # from the T's minor arm
             assert junction.tasks() == tasks
         if case == "rbl":  # equal arms: every one is minor
             assert junction.type == "right_before_left" and set(junction.minor) == {f"{a}_in" for a in ARMS}
