@@ -198,6 +198,8 @@ def test_junctions_of_an_osm_city_net():
     assert junction.tasks()["left"] == ["-38159999#5", "38159999#4"]  # the two minor arms, priority 4 against 5
     assert dict(junction.arms[[a.entry for a in junction.arms].index("38159999#4")].movements)["left"] == "142575704#12"
     assert all(j.type in ("priority", "priority_stop", "right_before_left", "allway_stop") for j in found.values())
+    # three arms of equal edge priority 5: netconvert's main road is the straight pair, the stem yields
+    assert found["cluster_1311767417_1560223614"].minor == ("38507369#3",)
 
 
 def test_scenario_writes_each_task_of_a_junction_and_refuses_what_cannot_be_one(tmp_path, cli):
@@ -267,6 +269,18 @@ def test_roads_cut_into_chains_of_short_edges_are_arms_of_several_edges(tmp_path
     env.close()  # libsumo runs one simulation per process
     sumo_driver = make(scenario=scenario, ego_driver="sumo")  # SUMO's own driver on the same routes
     assert all(r.length >= 1 for r in run_episodes(sumo_driver, make_policy("constant", scenario), [0, 1, 2]))
+    sumo_driver.close()
+    options = {"graph__rule": "conflict", "graph__intentions": True, "graph__approach": True, "graph__approach_prediction": "route"}
+    observed = make(scenario=scenario.with_overrides(**options))  # the conflict rule and route predictions on the chains
+    obs, _ = observed.reset(seed=3)
+    linked = 0
+    for _ in range(6):
+        obs, _, terminated, truncated, _ = observed.step(0)
+        linked += int(obs["adjacency"][0].sum() > 0)
+        assert np.all(np.isfinite(obs["features"]))
+        if terminated or truncated:
+            break
+    assert linked > 0  # the ego is linked to the foes on its conflict lanes
 
 
 def test_arm_length_ends_the_arms_inside_their_far_edges(tmp_path, make):
