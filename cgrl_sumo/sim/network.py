@@ -59,6 +59,7 @@ class NetInfo:
     # edge -> (start, end) [m] of the part of it inside its arm, for a chain's far edge that
     # reaches beyond arm_length (HVs enter at an entry's start and leave at an exit's end)
     spans: dict[str, tuple[float, float]] | None = None
+    arm_index: dict[str, str] | None = None  # edge -> the junction edge of its arm (the chains, inverted)
 
     def exits_of(self, entry: str) -> tuple[str, ...]:
         return tuple(exit for start, exit in self.routes if start == entry)
@@ -73,15 +74,7 @@ class NetInfo:
 
     def arm_of(self, edge: str) -> str:
         """The junction edge (entry or exit) of the arm an edge belongs to."""
-        return self._arm_of.get(edge, edge)
-
-    @property
-    def _arm_of(self) -> dict[str, str]:
-        found = self.__dict__.get("_arm_index")
-        if found is None:
-            found = {edge: arm for arm, chain in (self.chains or {}).items() for edge in chain}
-            object.__setattr__(self, "_arm_index", found)
-        return found
+        return self.arm_index.get(edge, edge) if self.arm_index else edge
 
     def route(self, edge: str, exit: str) -> tuple[str, ...]:
         """The edges an HV drives from ``edge`` (on an entry's chain) through the junction to
@@ -180,6 +173,7 @@ def read_net(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> N
         centre=(float(x), float(y)),
         chains=chains,
         spans=spans,
+        arm_index={edge: arm for arm, chain in chains.items() for edge in chain},
     )
 
 
