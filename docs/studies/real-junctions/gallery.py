@@ -85,6 +85,8 @@ def main() -> None:
     args = parser.parse_args()
     if print_saved_rows(parser, args, table):
         return
+    if args.figures and not Path(args.figures).is_dir():  # before the hour of training, not after it
+        parser.error(f"--figures {args.figures}: no such folder")
     rows = run(Path(args.out).resolve(), args.workers, Path(args.figures) if args.figures else None)
     write_rows(args.csv, rows, COLUMNS)
     print(table(rows))
