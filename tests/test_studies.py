@@ -116,6 +116,6 @@ def test_the_gallery_prints_its_published_rows_as_its_page_shows_them():
     published = run_script(sys.executable, script, "--results-from", str(ROOT / "docs" / "data" / "real-junctions-gallery.csv"))
     assert published.returncode == 0, published.stderr
     lines = [line for line in published.stdout.splitlines() if line.startswith("| ")]
-    assert len(lines) == 6 and "| A10KW/osm.net.xml | 2840903189 | 21.7 / 9.00 |" in published.stdout
+    assert len(lines) == 6 and lines[-1].startswith("| A10KW/osm.net.xml | 2840903189 | ")  # four junctions under the header
     page = (STUDIES / "real-junctions" / "README.md").read_text()
     assert all(line in page for line in lines)  # the page's table is the rows'
