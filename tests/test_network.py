@@ -2,6 +2,7 @@
 
 import math
 
+import pytest
 import sumolib
 
 from cgrl_sumo.sim.network import build_net
@@ -64,3 +65,13 @@ def test_build_net_regenerates_the_same_geometry(tmp_path):
         other = theirs.getEdge(edge.getID())
         assert other.getShape() == edge.getShape()
         assert other.getLength() == edge.getLength()
+
+
+@pytest.mark.unit
+def test_the_bundled_arms_are_one_edge_each_inside_the_arm_length():
+    from cgrl_sumo.sim.network import NETWORK_DIR, read_net
+
+    info = read_net(NETWORK_DIR / "intersection.net.xml", "C")
+    assert info.chains == {edge: (edge,) for edge in info.edge_lengths} and info.spans == {}
+    assert info.route("s_in", "w_out") == ("s_in", "w_out") and info.rest("w_out") == ("w_out",)
+    assert all(info.span(edge) == (0.0, length) for edge, length in info.edge_lengths.items())
