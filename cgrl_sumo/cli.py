@@ -336,8 +336,11 @@ def cmd_budget(args) -> int:
 
     from cgrl_sumo.experiments.budget import budget
 
+    if not args.runs and not args.results_from:
+        raise InputError("budget: give run or sweep folders, or --results-from CSV")
     figure = budget(args.runs, Path(args.out), args.episodes, args.workers, progress=not args.no_progress,
-                    tasks=args.tasks, models=args.models)
+                    tasks=args.tasks, models=args.models, csv_out=Path(args.csv) if args.csv else None,
+                    results_from=Path(args.results_from) if args.results_from else None)
     print(f"wrote {figure} and {figure.with_suffix('.md')}")
     return 0
 
@@ -646,8 +649,10 @@ def _add_frontier(sub) -> None:
 def _add_budget(sub) -> None:
     p = sub.add_parser("budget", help="held-out C.R. and A.V. against training episodes, from the snapshots runs kept "
                        "(train/sweep --set run.snapshots=\"250 500\"); PNG and a table beside it")
-    p.add_argument("runs", nargs="+", help="run folders or sweep folders")
+    p.add_argument("runs", nargs="*", help="run folders or sweep folders")
     p.add_argument("--episodes", type=int, default=2000, help="held-out episodes per point (cached in each run's evaluation/)")
+    p.add_argument("--csv", default=None, help="also write the points here, one row per run and budget")
+    p.add_argument("--results-from", default=None, metavar="CSV", help="draw the points of a --csv written before; run nothing")
     p.add_argument("--workers", type=int, default=1, help="processes per evaluation, one SUMO each")
     p.add_argument("--out", default="budget.png", help="PNG path; the table is written beside it as .md")
     p.add_argument("--tasks", nargs="+", help="only the runs of these tasks (the scenario's task name; default: all)")

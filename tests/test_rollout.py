@@ -150,7 +150,12 @@ def test_budget_curves_keep_a_learner_with_demonstrations_apart_from_the_plain_o
     runs = [Trainer.create(make_train_config("gcn-dqn", {"scenario": "right", "episodes": 2, "out": str(tmp_path / name)},
                                              small | extra), progress=False).run()
             for name, extra in (("plain", {}), ("demos", {"learner.demo_episodes": 2, "learner.demo_pretrain": 2}))]
-    done = cli("budget", *map(str, runs), "--episodes", "2", "--out", str(tmp_path / "b.png"))
+    done = cli("budget", *map(str, runs), "--episodes", "2", "--out", str(tmp_path / "b.png"), "--csv", str(tmp_path / "b.csv"))
     assert done.returncode == 0, done.stderr
     labels = [line.split(" | ")[0] for line in (tmp_path / "b.md").read_text().splitlines() if line.startswith("| gcn")]
     assert sorted(labels) == ["| gcn-dqn", "| gcn-dqn + 2 demonstrations"]
+    again = cli("budget", "--results-from", str(tmp_path / "b.csv"), "--out", str(tmp_path / "again.png"))  # no run read
+    assert again.returncode == 0 and (tmp_path / "again.md").read_text() == (tmp_path / "b.md").read_text()
+    (tmp_path / "bad.csv").write_text("run,model\nx,y\n")
+    bad = cli("budget", "--results-from", str(tmp_path / "bad.csv"), "--out", str(tmp_path / "bad.png"))
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "bad.csv" in bad.stderr and not (tmp_path / "bad.png").exists()

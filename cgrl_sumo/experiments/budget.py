@@ -4,7 +4,8 @@ checkpoint. Each point is an ordinary ``evaluate`` of one snapshot (saved in the
 ``evaluation/`` folder as ``<backend>__seed0__n<E>__ep<K>.json``, so a rerun reuses it).
 
 ``cgrl-sumo budget SWEEP_OR_RUN ... --episodes 2000 --out docs/figures/budget-left.png``
-writes the figure and a markdown table beside it: per model and task, the mean over its
+writes the figure and a markdown table beside it (``--csv`` the points too, which
+``--results-from`` draws again without the runs): per model and task, the mean over its
 runs (seeds) at each budget, the band their min-max. ``--tasks`` / ``--models`` keep the runs
 of those tasks / models only (one figure per task from a sweep of several).
 """
@@ -144,13 +145,63 @@ def plot_budget(rows: list[dict], out: Path) -> Path:
     return save_figure(fig, out, dpi=110)
 
 
+POINT_COLUMNS = ("run", "model", "task", "seed", "label", "demo_episodes", "trained_episodes", "collision_pct", "arrival_pct",
+                 "avg_speed", "avg_reward", "eval_episodes")
+NUMERIC = {"seed": int, "demo_episodes": int, "trained_episodes": int, "eval_episodes": int, "collision_pct": float,
+           "arrival_pct": float, "avg_speed": float, "avg_reward": float}
+
+
+def write_points(rows: list[dict], path: Path) -> None:
+    """The budget points, one row per (run, budget), as ``--results-from`` reads them back."""
+    import csv
+    import io
+
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=POINT_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows({k: r[k] for k in POINT_COLUMNS} for r in rows)
+    write_text(Path(path), text.getvalue())
+
+
+def read_points(path: Path, tasks: list[str] | None = None, models: list[str] | None = None) -> list[dict]:
+    """Rows written by :func:`write_points` (those of ``tasks`` / ``models`` only when given);
+    one line naming the file and what is wrong with it otherwise."""
+    import csv
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: --results-from: no such file")
+    with open(path, newline="") as handle:
+        reader = csv.DictReader(handle)
+        missing = [c for c in POINT_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise InputError(f"{path}: --results-from: no column {missing[0]!r} (budget --csv writes them)")
+        rows = []
+        for k, row in enumerate(reader, start=2):
+            try:
+                rows.append({c: NUMERIC[c](row[c]) if c in NUMERIC else row[c] for c in POINT_COLUMNS})
+            except ValueError:
+                raise InputError(f"{path}: line {k}: not a budget point ({row})") from None
+    rows = [r for r in rows if (not tasks or r["task"] in tasks) and (not models or r["model"] in models)]
+    if not rows:
+        raise InputError(f"{path}: --results-from: no budget point of these tasks and models")
+    return rows
+
+
 def budget(paths: list[str], out: Path, episodes: int = 2000, workers: int = 1, progress: bool = True,
-           tasks: list[str] | None = None, models: list[str] | None = None) -> Path:
+           tasks: list[str] | None = None, models: list[str] | None = None, csv_out: Path | None = None,
+           results_from: Path | None = None) -> Path:
     """Evaluates every snapshot of the runs (or sweeps; those of ``tasks`` / ``models`` only
-    when given) and writes the figure and its table."""
+    when given) and writes the figure and its table; ``csv_out``: the points too (one row per
+    run and budget). ``results_from``: draw from such a CSV instead, evaluating nothing."""
     if workers < 1 or episodes < 1:
         raise InputError("--workers/--episodes: must be >= 1")
-    rows = budget_points(select_runs(run_folders(paths), tasks, models), episodes, workers, progress)
+    if results_from is not None:
+        rows = read_points(results_from, tasks, models)
+    else:
+        rows = budget_points(select_runs(run_folders(paths), tasks, models), episodes, workers, progress)
+    if csv_out is not None:
+        write_points(rows, csv_out)
     out = Path(out)
     figure = plot_budget(rows, out)
     write_text(out.with_suffix(".md"), budget_table(rows))
