@@ -161,6 +161,8 @@ MIN_ORIGIN = 10.0  # [m] the shortest origin edge a written task starts on (the 
 def check_task_junction(net_file: Path, info: JunctionInfo) -> None:
     """One InputError naming the junction and why it cannot be a task."""
     where = f"{net_file}: junction {info.id}"
+    if not info.arms:
+        raise InputError(f"{where}: no lane that allows passenger cars meets it (a task needs 3 car arms or more)")
     if info.type not in TASK_TYPES:
         kind = "signalized" if "traffic_light" in info.type else "not regulated" if info.type == "unregulated" else "not a crossing"
         raise InputError(f"{where}: type {info.type} is {kind}; a task's junction is one of {', '.join(TASK_TYPES)}")

@@ -217,11 +217,21 @@ def test_scenario_writes_each_task_of_a_junction_and_refuses_what_cannot_be_one(
 
     signals = tmp_path / "tls"
     signals.mkdir()
+    walkers = tmp_path / "walkers"  # a junction of footpaths only
+    walkers.mkdir()
+    (walkers / "w.nod.xml").write_text('<nodes><node id="C" x="0" y="0" type="priority"/><node id="N" x="0" y="50"/>'
+                                       '<node id="S" x="0" y="-50"/><node id="E" x="50" y="0"/></nodes>')
+    (walkers / "w.edg.xml").write_text("<edges>" + "".join(f'<edge id="{a}{d}" from="{x}" to="{y}" allow="pedestrian"/>'
+                                                           for a in "NSE" for d, x, y in (("_in", a, "C"), ("_out", "C", a)))
+                                       + "</edges>")
+    subprocess.run([netconvert_binary(), "-n", "w.nod.xml", "-e", "w.edg.xml", "-o", "w.net.xml"], cwd=walkers, check=True,
+                   capture_output=True)
     city = wheel_city_net("DRT/osm.net.xml")
     for args, words in (
         ([str(NETWORK_DIR / "intersection.net.xml"), "--junction", "nowhere"], ["no junction 'nowhere'"]),
         ([str(build_user_net(signals, junction_type="traffic_light")), "--junction", "C"], ["traffic_light", "signalized"]),
         ([str(city), "--junction", "1560223254", "--task", "straight"], ["no straight movement", "left, right"]),
+        ([str(walkers / "w.net.xml"), "--junction", "C"], ["junction C", "no lane that allows passenger cars"]),
     ):
         bad = cli("scenario", *args, "--out", str(tmp_path / "bad"))
         assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and all(w in bad.stderr for w in words), bad.stderr
