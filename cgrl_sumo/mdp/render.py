@@ -41,7 +41,7 @@ class FrameRenderer:
         net = sumolib_net(scenario.net_file)
         cx, cy = scenario.net.centre
         arms = scenario.net  # the longest arm (its chain, inside arm_length), and a margin
-        reach = max(sum(arms.span(e)[1] - arms.span(e)[0] for e in arms.chain(arm)) for arm in (arms.chains or arms.edge_lengths))
+        reach = max(sum(arms.span(e)[1] - arms.span(e)[0] for e in arms.chain(arm)) for arm in arms.chains)
         self.extent = extent or min(100.0, reach + 15.0)
         self.scale = size / (2 * self.extent)  # [px/m]
         self.centre = (cx, cy)

@@ -11,8 +11,8 @@ import importlib.util
 import math
 import shutil
 import subprocess
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import NamedTuple
 
@@ -55,26 +55,30 @@ class NetInfo:
     main_entries: tuple[str, ...] = ()  # entries of the priority (main) road: the highest edge priority
     junction: str = ""  # id of the junction node the ego crosses
     centre: tuple[float, float] = (0.0, 0.0)  # [m] its position in net coordinates: the common frame's origin
-    chains: dict[str, tuple[str, ...]] | None = None  # arm edge -> its chain in driving order (an entry's ends at it, an exit's starts at it)
+    # arm edge -> its chain in driving order (an entry's ends at it, an exit's starts at it)
+    chains: dict[str, tuple[str, ...]] = field(default_factory=dict)
     # edge -> (start, end) [m] of the part of it inside its arm, for a chain's far edge that
     # reaches beyond arm_length (HVs enter at an entry's start and leave at an exit's end)
-    spans: dict[str, tuple[float, float]] | None = None
-    arm_index: dict[str, str] | None = None  # edge -> the junction edge of its arm (the chains, inverted)
+    spans: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def exits_of(self, entry: str) -> tuple[str, ...]:
         return tuple(exit for start, exit in self.routes if start == entry)
 
     def chain(self, arm: str) -> tuple[str, ...]:
         """The edges of the arm whose junction edge is ``arm``, in driving order."""
-        return self.chains[arm] if self.chains else (arm,)
+        return self.chains.get(arm, (arm,))
 
     def span(self, edge: str) -> tuple[float, float]:
         """[m] the part of an arm's edge inside the arm: (0, its length) but at a chain's far end."""
-        return self.spans[edge] if self.spans and edge in self.spans else (0.0, self.edge_lengths[edge])
+        return self.spans.get(edge, (0.0, self.edge_lengths[edge]))
 
     def arm_of(self, edge: str) -> str:
         """The junction edge (entry or exit) of the arm an edge belongs to."""
-        return self.arm_index.get(edge, edge) if self.arm_index else edge
+        return self._arm_index.get(edge, edge)
+
+    @cached_property
+    def _arm_index(self) -> dict[str, str]:  # the chains, inverted
+        return {edge: arm for arm, chain in self.chains.items() for edge in chain}
 
     def route(self, edge: str, exit: str) -> tuple[str, ...]:
         """The edges an HV drives from ``edge`` (on an entry's chain) through the junction to
@@ -173,32 +177,28 @@ def read_net(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> N
         centre=(float(x), float(y)),
         chains=chains,
         spans=spans,
-        arm_index={edge: arm for arm, chain in chains.items() for edge in chain},
     )
 
 
 def _road_continues(node, edge, incoming: bool):
     """The one car edge that continues ``edge``'s road through ``node`` (a node where the road
     only changes shape, lanes or type: one car edge in and one out, besides the road's other
-    direction), or None where anything else meets there (a junction, a dead end, a signal)."""
+    direction), or None where anything else meets there (a junction, a dead end, a signal).
+    ``incoming``: walking an entry's road upstream (``edge`` leaves ``node``), else an exit's
+    downstream (``edge`` enters it)."""
     if node.getType() in ("traffic_light", "traffic_light_right_on_red", "traffic_light_unregulated", "rail_signal"):
         return None
-    far = edge.getToNode() if incoming else edge.getFromNode()  # the end of the road behind ``edge``
-    if incoming:  # ``edge`` leaves ``node``: what enters it, not coming back along the road
-        before = [e for e in node.getIncoming() if drives_on(e) and e.getFromNode() is not far]
-        if len(before) != 1:
-            return None
-        (other,) = before
-        after = [e for e in node.getOutgoing() if drives_on(e) and e.getToNode() is not other.getFromNode()]
-        ok = after == [edge] and bool(_car_connections(other, edge))
-    else:  # ``edge`` enters ``node``: what leaves it
-        after = [e for e in node.getOutgoing() if drives_on(e) and e.getToNode() is not far]
-        if len(after) != 1:
-            return None
-        (other,) = after
-        before = [e for e in node.getIncoming() if drives_on(e) and e.getFromNode() is not other.getToNode()]
-        ok = before == [edge] and bool(_car_connections(edge, other))
-    return other if ok else None
+    # near/far: an edge's end towards / away from the junction; onward: the node's edges away from it
+    near, far = (lambda e: e.getToNode(), lambda e: e.getFromNode()) if incoming else (lambda e: e.getFromNode(), lambda e: e.getToNode())
+    onward, back = (node.getIncoming(), node.getOutgoing()) if incoming else (node.getOutgoing(), node.getIncoming())
+    candidates = [e for e in onward if drives_on(e) and far(e) is not near(edge)]  # not the road's other direction
+    if len(candidates) != 1:
+        return None
+    (other,) = candidates
+    if [e for e in back if drives_on(e) and near(e) is not far(other)] != [edge]:
+        return None
+    upstream, downstream = (other, edge) if incoming else (edge, other)
+    return other if _car_connections(upstream, downstream) else None
 
 
 def arm_chain(net, edge, incoming: bool, arm_length: float, claimed: set[str] = frozenset()) -> tuple[str, ...]:
@@ -252,6 +252,11 @@ def _via_chain(net, connection) -> list[str]:
     return lanes
 
 
+def _as_route(edges: str | tuple[str, ...]) -> tuple[str, ...]:
+    """One edge, or a route of edges, as a route."""
+    return (edges,) if isinstance(edges, str) else tuple(edges)
+
+
 def _route_lanes(net, edges: tuple[str, ...]) -> set[str]:
     """The car lanes of a route's edges and the internal lanes between them."""
     lanes = {lane.getID() for e in edges for lane in car_lanes(net.getEdge(e))}
@@ -269,8 +274,7 @@ def conflict_lanes(net_file: Path, junction: str, origin: str | tuple[str, ...],
     connections. ``origin`` and ``destination``: the ego's edges (a route each, or one edge)."""
     net = sumolib_net(net_file)
     node = net.getNode(junction)
-    before = (origin,) if isinstance(origin, str) else tuple(origin)
-    after = (destination,) if isinstance(destination, str) else tuple(destination)
+    before, after = _as_route(origin), _as_route(destination)
     origin, destination = before[-1], after[0]
     lanes = car_lanes(net.getEdge(origin))
     lane = next((c for c in lanes if any(x.getTo().getID() == destination for x in c.getOutgoing())), lanes[0])
@@ -298,10 +302,10 @@ def conflict_lanes(net_file: Path, junction: str, origin: str | tuple[str, ...],
                     foes.add(candidate.getID())
                     foes.update(chain)
     exits = _route_lanes(net, after)
-    own = {lane.getID(), *_via_chain(net, mine[0])} | exits
-    if len(before) > 1:  # further out on its arm: those edges' lanes and the internal ones onto the entry's
-        entry_lanes = {x.getID() for x in car_lanes(net.getEdge(origin))}
-        own |= _route_lanes(net, before[:-1]) | (_route_lanes(net, before[-2:]) - entry_lanes)
+    # its approach lane and its internal lanes, its destination's lanes, and further out on its
+    # arm those edges' lanes and the internal ones between them (not the entry's other lanes)
+    entry_lanes = {x.getID() for x in car_lanes(net.getEdge(origin))}
+    own = {lane.getID(), *_via_chain(net, mine[0])} | exits | (_route_lanes(net, before) - entry_lanes)
     return ConflictLanes(frozenset(foes), frozenset(own), frozenset(exits), via)
 
 
@@ -324,16 +328,16 @@ def ego_path(net_file: Path, origin: str | tuple[str, ...], destination: str | t
     On a multi-lane edge, the lane it arrived on if that one leads on, else the first (from the
     right) that does; internal lanes are followed where junctions chain them."""
     net = sumolib_net(net_file)
-    edges = [net.getEdge(e) for e in ((origin,) if isinstance(origin, str) else origin)]
+    edges = [net.getEdge(e) for e in _as_route(origin)]
     entry_index = len(edges) - 1
-    edges += [net.getEdge(e) for e in ((destination,) if isinstance(destination, str) else destination)]
+    edges += [net.getEdge(e) for e in _as_route(destination)]
     points: list = []
     stop_line = 0.0
     lane = _lane_towards(edges[0], edges[1])
     for k, edge in enumerate(edges):
         shape = list(lane.getShape())
         if k == entry_index:  # the arc length where its shape starts, plus the edge's length
-            stop_line = _arc(points) + edge.getLength() if points else edge.getLength()
+            stop_line = _arc(points) + edge.getLength()
         points += shape if not points else shape[1:]
         if k + 1 == len(edges):
             break

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,7 +43,7 @@ from cgrl_sumo.sim.network import (  # noqa: F401  (NETWORK_DIR, NetInfo re-expo
     NETWORK_DIR,
     NetInfo,
     _car_connections,
-    _road_continues,
+    arm_chain,
     bundled_dir,
     read_net,
     sumolib_net,
@@ -211,15 +212,9 @@ def _junction_of(net_file: Path, junction: str | None, ego: EgoConfig, where: st
         return junction
     if not net.hasEdge(ego.entry):
         raise InputError(f"{where}: <ego> origin: edge {ego.entry!r} is not in {net_file.name}")
-    edge = net.getEdge(ego.entry)
-    node, seen = edge.getToNode(), set()
-    while node.getID() not in seen:  # along the road to where it meets others (an OSM road's edges end at shape nodes)
-        seen.add(node.getID())
-        onward = _road_continues(node, edge, False)
-        if onward is None:
-            break
-        edge, node = onward, onward.getToNode()
-    return node.getID()
+    # along the road to where it meets others (an OSM road's edges end at shape nodes)
+    road = arm_chain(net, net.getEdge(ego.entry), False, math.inf)
+    return net.getEdge(road[-1]).getToNode().getID()
 
 
 def _check_against_net(scenario: Scenario, where: str) -> None:
