@@ -68,10 +68,13 @@ def _warn_once(message: str) -> None:
         logging.getLogger("cgrl_sumo").warning("cgrl-sumo: %s", message)
 
 
-def _position(metres: float, zero: str | None = None) -> str:
-    """A departure or arrival position for SUMO, in the text the placements use; ``zero``
-    stands for 0 m (``"base"``: SUMO's default departure, a vehicle's rear at the edge start)."""
-    return zero if zero is not None and metres == 0.0 else f"{metres:.2f}"
+def hv_routes(net) -> dict[str, tuple[str, ...]]:
+    """Every route an HV drives, by id: ``r_<edge>_<exit>`` from any edge of an entry's arm
+    through the junction to the end of the exit's arm; ``x_<edge>`` from an edge of an exit's
+    arm to its end (an HV placed there at the start just leaves)."""
+    routes = {f"r_{edge}_{exit}": net.route(edge, exit) for entry, exit in net.routes for edge in net.chain(entry)}
+    routes.update({f"x_{edge}": net.rest(edge) for edge in net.edge_lengths if net.arm_of(edge) not in net.entries})
+    return routes
 
 
 def _ego_speed_factor(seed: int, least: float = 0.0) -> float:
@@ -151,6 +154,7 @@ class SumoBackend:
         # removed by close(), and also when a backend nobody closed is collected or the process exits
         self._remove_dir = weakref.finalize(self, shutil.rmtree, self._dir, ignore_errors=True)
         self._routes_file = self._dir / "traffic.rou.xml"
+        self._routes = hv_routes(scenario.net)
         self._write_routes()
         self._state_file = self._dir / "start.xml"  # the simulation at time 0, empty
         self.fast_reset = scenario.traffic.speed_dev == 0  # see the class docstring
@@ -159,20 +163,15 @@ class SumoBackend:
         if not self.traci:
             _active_libsumo = self
         self.demand = Demand(scenario.traffic, scenario.net)
-        # (entry, exit) -> (the route an arriving HV drives, where it departs): the far end of the entry's arm
+        # (entry, exit) -> (the route an arriving HV drives, where it departs): the far end of the
+        # entry's arm, inside its far edge where that reaches past the arm
         net = scenario.net
-        self._arrival_routes = {(entry, exit): (f"r_{net.chain(entry)[0]}_{exit}", _position(net.span(net.chain(entry)[0])[0], "base"))
+        starts = {entry: net.span(net.chain(entry)[0])[0] for entry in net.entries}
+        self._arrival_routes = {(entry, exit): (f"r_{net.chain(entry)[0]}_{exit}", f"{starts[entry]:.2f}" if starts[entry] else "base")
                                 for entry, exit in net.routes}
-        # route id -> where on its last edge an HV leaves, where its arm ends before the edge does
-        self._route_ends = {}
-        for entry, exit in net.routes:
-            last = net.chain(exit)[-1]
-            if net.span(last)[1] < net.edge_lengths[last]:
-                self._route_ends.update({f"r_{edge}_{exit}": _position(net.span(last)[1]) for edge in net.chain(entry)})
-        for edge in net.edge_lengths:
-            last = net.rest(edge)[-1]
-            if net.arm_of(edge) not in net.entries and net.span(last)[1] < net.edge_lengths[last]:
-                self._route_ends[f"x_{edge}"] = _position(net.span(last)[1])
+        # route id -> where on its last edge an HV leaves, where its exit's arm ends before that edge does
+        self._route_ends = {route: f"{net.span(edges[-1])[1]:.2f}" for route, edges in self._routes.items()
+                            if net.span(edges[-1])[1] < net.edge_lengths[edges[-1]]}
         # the ego's destination edges (it has crossed once on one) and the one it arrives on
         self._destination = frozenset(scenario.ego.destination_route)
         self._arrival_edge = scenario.ego.destination_route[-1]
@@ -228,16 +227,8 @@ class SumoBackend:
 
     def _write_routes(self) -> None:
         traffic, ego = self.scenario.traffic, self.scenario.ego
-        net = self.scenario.net
         sumo_driver = " ".join(f'{k}="{v}"' for k, v in SUMO_DRIVER.items())
-        # r_<edge>_<exit>: from any edge of an entry's arm through the junction to the end of the
-        # exit's arm; x_<edge>: from an edge of an exit's arm to its end
-        routes = "\n".join(
-            [f'    <route id="r_{edge}_{exit}" edges="{" ".join(net.route(edge, exit))}"/>'
-             for entry, exit in net.routes for edge in net.chain(entry)]
-            + [f'    <route id="x_{edge}" edges="{" ".join(net.rest(edge))}"/>'
-               for edge in net.edge_lengths if net.arm_of(edge) not in net.entries]
-        )
+        routes = "\n".join(f'    <route id="{route}" edges="{" ".join(edges)}"/>' for route, edges in self._routes.items())
         self._routes_file.write_text(
             f"""<routes>
     <vType id="hv" vClass="passenger" carFollowModel="IDM" accel="{traffic.accel}" decel="{traffic.decel}"
@@ -374,12 +365,9 @@ class SumoBackend:
     def _add_hv(self, route: str, position: str = "base", depart: str = "now") -> None:
         vid = f"hv{self._hv_serial}"
         self._hv_serial += 1
-        end = self._route_ends.get(route)
-        if end is None:
-            self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart)
-        else:  # its exit's arm ends before the route's last edge does: it leaves there
-            self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart,
-                                  arrivalPos=end)
+        end = self._route_ends.get(route)  # its exit's arm ends before the route's last edge does: it leaves there
+        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart,
+                              **({"arrivalPos": end} if end else {}))
         if self._episode_log is not None:
             self._episode_log.append((self.sumo.simulation.getTime(), route, position))
 
