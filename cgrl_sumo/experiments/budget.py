@@ -96,7 +96,7 @@ def _groups(rows: list[dict]) -> dict[tuple[str, str], dict[int, list[dict]]]:
     demonstration episodes a run learned from beside its own (learner.demo_episodes)."""
     groups: dict[tuple[str, str], dict[int, list[dict]]] = {}
     for r in rows:
-        groups.setdefault((r.get("label", r["model"]), r["task"]), {}).setdefault(r["trained_episodes"], []).append(r)
+        groups.setdefault((r["label"], r["task"]), {}).setdefault(r["trained_episodes"], []).append(r)
     return groups
 
 

@@ -234,12 +234,13 @@ class Trainer:
         seeds, with the training reward, into the replay buffer; then the pretraining updates.
         Their record is the run folder's demonstrations.json (the budget beside the agent's)."""
         from cgrl_sumo.files import write_json
-        from cgrl_sumo.mdp.policies import GapAcceptance
+        from cgrl_sumo.mdp.policies import GapAcceptance, make_policy
 
         c = self.config.learner
         teacher = c.demo_policy == "sumo"  # SUMO's driver: the ladder action read off its speed
-        policy = (lambda obs, rng: CONSTANT) if teacher else GapAcceptance(self.scenario, horizon=c.guide_horizon,
-                                                                            safe_distance=c.guide_distance)
+        # SUMO's driver ignores the actions it is handed
+        policy = make_policy("constant") if teacher else GapAcceptance(self.scenario, horizon=c.guide_horizon,
+                                                                        safe_distance=c.guide_distance)
         crashes, transitions, start = 0, 0, time.perf_counter()
         if teacher:
             env.unwrapped.backend.set_ego_driver("sumo")
