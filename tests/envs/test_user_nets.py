@@ -305,16 +305,26 @@ def test_arm_length_ends_the_arms_inside_their_far_edges(tmp_path, make):
     scenario = load_scenario(path)
     assert scenario.net.spans == info.spans
     env = make(scenario=scenario)
-    sumo = env.unwrapped.backend.sumo
+    backend = env.unwrapped.backend
+    sumo, seen = backend.sumo, set()
+
+    def check() -> None:
+        for v in sumo.vehicle.getIDList():
+            road, position = sumo.vehicle.getRoadID(v), sumo.vehicle.getLanePosition(v)
+            if road in info.spans:  # HVs enter 40 m before the junction and leave 40 m after it
+                start, end = info.spans[road]
+                assert start - 0.01 <= position <= end + 1.5, (road, position)
+                seen.add("entry" if start > 0 else "exit")
+
     for seed in range(3):
         env.reset(seed=seed)
         for _ in range(10):
             env.step(1)
-            for v in sumo.vehicle.getIDList():
-                road, position = sumo.vehicle.getRoadID(v), sumo.vehicle.getLanePosition(v)
-                if road in info.spans:  # HVs enter 40 m before the junction and leave 40 m after it
-                    start, end = info.spans[road]
-                    assert start - 0.01 <= position <= end + 1.5, (road, position)
+            check()
+        for _ in range(200):  # 20 s more of the simulation alone: the HVs drive on to their exits' ends
+            backend.simulate_raw(1)
+            check()
+    assert seen == {"entry", "exit"}  # HVs stood on both kinds of cut edge
 
 
 def test_an_origin_or_destination_off_the_junction_names_the_route_to_give(tmp_path, cli):
