@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from cgrl_sumo.mdp.graph import Road, build_graph, feature_names, needs_road
+from cgrl_sumo.mdp.graph import Road, feature_names, graph_builder, needs_road
 from cgrl_sumo.mdp.render import RENDER_FPS, RENDER_MODES
 from cgrl_sumo.mdp.reward import reward_terms, total_reward
 from cgrl_sumo.sim.backends import BACKENDS, make_backend  # noqa: F401  (BACKENDS re-exported)
@@ -76,6 +76,7 @@ class IntersectionEnv(gym.Env):
         )
         self.action_space = spaces.Discrete(3)
         self._road = Road.of(scenario) if needs_road(scenario.graph) else None  # map knowledge, read once from the net
+        self._build_graph = graph_builder(scenario.graph, scenario.env, self._road)
         self._initial_seed = seed
         self.backend_seed: int | None = None
         self._ladder = SpeedLadder(scenario.ego)
@@ -141,7 +142,7 @@ class IntersectionEnv(gym.Env):
         return obs, reward, terminated, truncated, info
 
     def _observe(self, vehicles) -> dict[str, np.ndarray]:
-        graph = build_graph(vehicles, self.scenario.graph, self.scenario.env, self._road)
+        graph = self._build_graph(vehicles)
         if self.relevance:  # the vehicle behind each present row, for info["relevant"] only
             self._row_ids = [vehicles.ids[i] for i in graph.rows]
         if self.render_mode is not None:

@@ -13,6 +13,7 @@ in unnormalised metres (``GraphConfig.rule="paper"``), or their distance is belo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -306,6 +307,59 @@ def build_graph(vehicles: Vehicles, graph: GraphConfig, env: EnvConfig, road: Ro
     adjacency = np.zeros((N, N), dtype=np.float32)
     adjacency[:n, :n] = _edges(vehicles, rows, x, y, graph, road, ego_arc)
     return Graph(features, adjacency, rows)
+
+
+try:  # built at install from _graph.c; where it is missing, build_graph serves every config
+    from cgrl_sumo.mdp import _graph
+except ImportError:  # pragma: no cover - an install whose compiler failed
+    _graph = None
+
+
+class CompiledGraph:
+    """:func:`build_graph` for one scenario's graph config and road in one compiled call
+    (``_graph.c``: the same arithmetic in the same order, so the same bits; tests hold the two
+    to each other), with what every call shares packed once. It covers the paper's columns in
+    either frame, ``map_features``, ``accelerations`` and the paper and radius rules
+    (:meth:`covers`); :func:`graph_builder` leaves the other options to build_graph."""
+
+    def __init__(self, graph: GraphConfig, env: EnvConfig, road: Road | None = None):
+        if not self.covers(graph):
+            raise ValueError("CompiledGraph covers rule paper or radius without intentions or approach")
+        _check_road(graph, road)
+        self.graph, self._columns, self._accel = graph, len(feature_names(graph)), graph.accelerations
+        path = road.path if graph.map_features else None
+        self._path = np.zeros(1) if path is None else np.concatenate([path.start.ravel(), path.segments.ravel(), path.lengths, path.arc])
+        self._params = np.array([graph.rows, self._columns, graph.frame == "ego", graph.rule == "radius", graph.dx, graph.dy, graph.radius,
+                                 *env.x_range, *env.y_range, *env.v_range, graph.map_features, graph.conflict_scale,
+                                 0.0 if path is None else path.stop_line, graph.accelerations, graph.accel_scale], dtype=np.float64)
+        self._no_accel = np.zeros(0)
+
+    @staticmethod
+    def covers(graph: GraphConfig) -> bool:
+        return graph.rule in ("paper", "radius") and not graph.intentions and not graph.approach
+
+    def __call__(self, vehicles: Vehicles) -> Graph:
+        N = self.graph.rows
+        features = np.zeros((N, self._columns), dtype=np.float32)
+        adjacency = np.zeros((N, N), dtype=np.float32)
+        rows = np.empty(N, dtype=np.int64)
+        accel = self._no_accel
+        if self._accel:
+            if vehicles.accel is None:
+                raise ValueError("graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)")
+            accel = vehicles.accel
+        n = _graph.build(vehicles.x, vehicles.y, vehicles.vx, vehicles.vy, vehicles.heading, accel, self._path, self._params,
+                         features, adjacency, rows)
+        return Graph(features, adjacency, rows[:n])
+
+
+def graph_builder(graph: GraphConfig, env: EnvConfig, road: Road | None = None) -> Callable[[Vehicles], Graph]:
+    """The observation of one scenario, as a function of the vehicles: :class:`CompiledGraph`
+    where it covers the config, else :func:`build_graph` (the same values either way)."""
+    if _graph is not None and CompiledGraph.covers(graph):
+        return CompiledGraph(graph, env, road)
+    _check_road(graph, road)
+    return lambda vehicles: build_graph(vehicles, graph, env, road)
 
 
 def _check_road(graph: GraphConfig, road: Road | None) -> None:

@@ -330,3 +330,29 @@ def test_sumo_s_driver_departs_on_a_street_slower_than_half_its_departure_speed(
     forever; in reach of the distribution, a draw at or above what departing needs."""
     assert _ego_speed_factor(3, least=9.0 / 4.17) == pytest.approx(9.0 / 4.17)
     assert all(0.9 <= _ego_speed_factor(seed, least=0.9) <= 2.0 for seed in range(50))
+
+
+@pytest.mark.parametrize("demand", ["flow", "keep"])
+def test_the_observation_is_build_graphs_to_the_bit(make, demand):
+    """The env builds its graph with the compiled builder where that covers the scenario's
+    options (the bundled ones: ego frame, map features, accelerations); on real episodes it
+    gives the numpy builder's bits."""
+    from cgrl_sumo.mdp.graph import CompiledGraph, Road, build_graph
+
+    env = make(traffic__demand=demand)
+    road, policy, rng = Road.of(env.scenario), make_policy("random"), np.random.default_rng(0)
+    assert isinstance(env._build_graph, CompiledGraph)
+    present = 0
+    for episode in range(12):
+        obs, _ = env.reset(seed=episode)
+        done = False
+        while True:
+            graph = build_graph(env.backend.vehicles(), env.scenario.graph, env.scenario.env, road)
+            assert np.array_equal(obs["features"].view(np.uint32), graph.features.view(np.uint32))
+            assert np.array_equal(obs["adjacency"], graph.adjacency)
+            present += int(graph.rows.size)
+            if done:
+                break
+            obs, _, terminated, truncated, _ = env.step(policy(obs, rng))
+            done = terminated or truncated
+    assert present > 100
