@@ -41,8 +41,10 @@ def test_the_cap_drops_arrivals():
 
 
 def test_arrivals_draw_what_the_array_form_draws():
-    """arrivals() runs every simulation step on plain floats; it must take the same draws and
-    give the same HVs as the one-line numpy form it replaced (the episodes depend on it)."""
+    """arrivals() draws the trials of the next steps in blocks; it must take the same draws and
+    give the same HVs as one numpy draw per step (the episodes depend on it), and after sync()
+    leave the generator where that would: here with the cap binding (no draw), several HVs in
+    one step (the cap's pick) and another draw from the generator between the steps."""
     demand = Demand(TrafficConfig(hv_count=3, main_rate=2.0, minor_rate=0.5), NET)
     mine, theirs = np.random.default_rng(5), np.random.default_rng(5)
     total = 0
@@ -57,7 +59,24 @@ def test_arrivals_draw_what_the_array_form_draws():
             expected = [(demand.entries[i], demand.random_exit(demand.entries[i], theirs)) for i in hits]
         assert got == expected
         total += len(got)
-    assert total > 1_000 and mine.random() == theirs.random()
+        if step % 97 == 0:  # something else draws from the same generator
+            demand.sync(mine)
+            assert mine.integers(10) == theirs.integers(10)
+    assert total > 1_000
+    demand.sync(mine)
+    assert mine.bit_generator.state == theirs.bit_generator.state
+
+
+def test_sync_puts_the_generator_where_per_step_draws_leave_it():
+    demand = Demand(TrafficConfig(main_rate=0.01, minor_rate=0.01), NET)  # a quiet hour: no arrival in these steps
+    mine, theirs = np.random.default_rng(9), np.random.default_rng(9)
+    mine.integers(3), theirs.integers(3)  # half a word kept in the generator
+    for _ in range(7):
+        assert demand.arrivals(mine, DT, in_scene=0) == []
+        theirs.random(len(demand.entries))
+    assert mine.bit_generator.state != theirs.bit_generator.state  # drawn ahead ...
+    demand.sync(mine)  # ... and given back
+    assert mine.bit_generator.state == theirs.bit_generator.state
 
 
 def test_initial_placement_is_the_free_flow_steady_state():

@@ -23,11 +23,14 @@ class SpeedLadder:
 
     def __init__(self, config: EgoConfig):
         self.speeds = np.asarray(config.target_speeds, dtype=np.float64)
+        self._rungs = self.speeds.tolist()  # plain floats: every decision reads them
         self.index = self.nearest(config.depart_speed)
 
     def nearest(self, speed: float) -> int:
-        """highway-env's ``speed_to_index``: the rung nearest ``speed`` (linear ladder)."""
-        return int(np.argmin(np.abs(self.speeds - speed)))
+        """highway-env's ``speed_to_index``: the rung nearest ``speed`` (linear ladder), the
+        first of two equally near (np.argmin's)."""
+        gaps = [abs(rung - speed) for rung in self._rungs]
+        return gaps.index(min(gaps))
 
     def apply(self, action: int, speed: float) -> float:
         """Moves the target for ``action`` given the current speed; returns the target speed."""
@@ -37,11 +40,11 @@ class SpeedLadder:
             self.index = max(self.nearest(speed) - 1, 0)
         elif action != CONSTANT:
             raise ValueError(f"action must be 0, 1 or 2, got {action!r}")
-        return float(self.speeds[self.index])
+        return self._rungs[self.index]
 
     @property
     def target(self) -> float:
-        return float(self.speeds[self.index])
+        return self._rungs[self.index]
 
 
 def next_speed(speed: float, target: float, dt: float, config: EgoConfig) -> float:

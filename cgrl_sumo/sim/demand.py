@@ -56,6 +56,33 @@ def edge_slots(edge_length: float, length: float, min_gap: float, jitter: float)
     return [length + k * slot + jitter * spare for k in range(count)]
 
 
+class _Trials:
+    """The Bernoulli trials of every arm for the next ``steps`` simulation steps, drawn from
+    ``rng`` as one block: numpy's per-call cost, not the draws, is most of a step's Python on
+    four values. Step k takes row k, the same uniforms one ``rng.random(E)`` per step would
+    have drawn. Before anything else draws from ``rng`` (an HV's exit), :meth:`sync` puts it
+    where those per-step draws would have left it, so the stream and every episode stay the
+    same. ``next_hit``: the first row with an arrival (``steps`` when none)."""
+
+    def __init__(self, rng: np.random.Generator, chances: np.ndarray, steps: int = 32):
+        self.rng, self.start = rng, rng.bit_generator.state
+        self.uniforms = rng.random((steps, chances.size))  # (steps, E)
+        hits = self.uniforms < chances  # (steps, E)
+        first = int(hits.argmax())  # the first arrival, in row-major order (0 when there is none)
+        self.hits, self.steps, self.row = hits, steps, 0
+        self.next_hit = first // chances.size if hits.flat[first] else steps
+
+    def sync(self) -> None:
+        """``rng`` where one draw of E per row taken so far leaves it (the rest of the block given
+        back); advance() drops the generator's spare 32 bits, so they are put back too."""
+        bit_generator = self.rng.bit_generator
+        bit_generator.state = self.start
+        bit_generator.advance(self.row * self.uniforms.shape[1])
+        state = bit_generator.state
+        state["has_uint32"], state["uinteger"] = self.start["has_uint32"], self.start["uinteger"]
+        bit_generator.state = state
+
+
 class Demand:
     """The arrivals and the initial HVs of one scenario's traffic on one net."""
 
@@ -64,7 +91,8 @@ class Demand:
         self.entries = net.entries
         self.rates = np.array([entry_rate(net, e, traffic) for e in net.entries])  # (E,) [veh/s]
         self.exits = {e: net.exits_of(e) for e in net.entries}
-        self._chances: tuple[float, list[float]] = (np.nan, [])  # (dt, rate * dt per entry), for arrivals()
+        self._trials: _Trials | None = None  # the block the arrivals of the next steps come from
+        self._chances: tuple[float, np.ndarray] = (np.nan, self.rates)  # (dt, rate * dt per entry)
 
     def exit_inflow(self, exit: str) -> float:
         """[veh/s] into an exit edge: each entry's rate split evenly over its exits."""
@@ -74,32 +102,46 @@ class Demand:
         exits = self.exits[entry]
         return exits[int(rng.integers(len(exits)))]
 
+    def sync(self, rng: np.random.Generator) -> None:
+        """Puts ``rng`` where one draw per step would have left it (:class:`_Trials`): call it
+        before drawing from ``rng`` anything but :meth:`arrivals` (``initial`` does)."""
+        if self._trials is not None and self._trials.rng is rng:
+            self._trials.sync()
+        self._trials = None
+
     def arrivals(self, rng: np.random.Generator, dt: float, in_scene: int) -> list[tuple[str, str]]:
         """(entry, exit) of the HVs that enter during one step of ``dt`` seconds.
 
-        ``in_scene`` counts the HVs already in the scene or waiting to enter.
+        ``in_scene`` counts the HVs already in the scene or waiting to enter. The trials are
+        drawn ahead in blocks (:class:`_Trials`); :meth:`sync` before other draws from ``rng``.
         """
         room = self.traffic.hv_count - in_scene
         if room <= 0:
             return []
-        if self.traffic.demand == "keep":
-            picks = rng.integers(len(self.entries), size=room)
-            return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in picks]
-        # One trial per arm, every simulation step: plain floats, as numpy's per-call cost
-        # on 4 values is most of a step's Python (the draws are the same either way).
-        if self._chances[0] != dt:
-            self._chances = (dt, (self.rates * dt).tolist())
-        chances = self._chances[1]
-        draws = rng.random(len(chances)).tolist()
-        hits = [i for i, u in enumerate(draws) if u < chances[i]]
-        if not hits:
+        trials = self._trials
+        if trials is None or trials.row == trials.steps or trials.rng is not rng or self._chances[0] != dt:
+            if self.traffic.demand == "keep":
+                picks = rng.integers(len(self.entries), size=room)
+                return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in picks]
+            if trials is not None and trials.rng is rng:
+                trials.sync()
+            if self._chances[0] != dt:
+                self._chances = (dt, self.rates * dt)
+            trials = self._trials = _Trials(rng, self._chances[1])
+        row = trials.row
+        trials.row += 1
+        if row < trials.next_hit:
             return []
-        if len(hits) > room:
-            hits = rng.permutation(np.array(hits))[:room].tolist()
-        return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in hits]
+        # this step has arrivals: the exits (and the cap's pick) draw from rng after its trials
+        hits = np.flatnonzero(trials.hits[row])
+        self.sync(rng)
+        if hits.size > room:
+            hits = rng.permutation(hits)[:room]
+        return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in hits.tolist()]
 
     def initial(self, rng: np.random.Generator) -> list[Placement]:
         """Where the HVs stand before the warm-up (at most ``hv_count``)."""
+        self.sync(rng)
         traffic, net = self.traffic, self.net
         slot = traffic.length + traffic.min_gap
         placements: list[Placement] = []

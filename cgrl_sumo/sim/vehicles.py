@@ -6,6 +6,7 @@ the angle of travel counter-clockwise from +x; positions are vehicle centres.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -59,6 +60,10 @@ class StepFlags(NamedTuple):
     crossing_time: float  # [s] since the ego entered when it reached its destination edge; nan before
 
 
+RADIANS_PER_DEGREE = math.pi / 180.0
+
+
 def sumo_angle_to_heading(angle_deg: np.ndarray | float) -> np.ndarray | float:
-    """SUMO's angle (degrees, clockwise from north) to heading (radians, ccw from +x)."""
-    return np.radians(90.0 - np.asarray(angle_deg))
+    """SUMO's angle (degrees, clockwise from north) to heading (radians, ccw from +x): of an
+    array or a plain float (np.radians' product, without its cost on one number)."""
+    return (90.0 - angle_deg) * RADIANS_PER_DEGREE

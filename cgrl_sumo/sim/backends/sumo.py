@@ -25,7 +25,9 @@ import shutil
 import sys
 import tempfile
 import weakref
+from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -103,6 +105,33 @@ def close_libsumo() -> None:
 def _close_quietly(connection) -> None:
     with contextlib.suppress(Exception):  # closed already, or its sumo gone
         connection.close()
+
+
+class _StepCalls(NamedTuple):
+    """The calls each simulation step makes, bound once: on libsumo its functions themselves,
+    without the Python wrappers around them (a frame or two a call, ten calls a step); on
+    TraCI the connection's methods."""
+
+    step: Callable  # (time) runs one simulation step
+    departed: Callable  # () ids that entered in it
+    arrived: Callable  # () ids that left
+    expected: Callable  # () vehicles in the net plus those waiting to enter
+    results: Callable  # (vehicle id) its subscribed variables
+    colliding: Callable  # () ids in a collision
+    set_speed: Callable  # (vehicle id, speed)
+
+    @classmethod
+    def of(cls, sumo, traci: bool) -> _StepCalls:
+        if traci:
+            simulation, vehicle = sumo.simulation, sumo.vehicle
+            return cls(sumo.simulationStep, simulation.getDepartedIDList, simulation.getArrivedIDList,
+                       simulation.getMinExpectedNumber, vehicle.getSubscriptionResults,
+                       simulation.getCollidingVehiclesIDList, vehicle.setSpeed)
+        from libsumo import _libsumo as raw  # the compiled module libsumo's classes wrap
+
+        return cls(raw.simulation_step, raw.simulation_getDepartedIDList, raw.simulation_getArrivedIDList,
+                   raw.simulation_getMinExpectedNumber, raw.vehicle_getSubscriptionResults,
+                   raw.simulation_getCollidingVehiclesIDList, raw.vehicle_setSpeed)
 
 
 def _sumo_module(traci: bool):
@@ -289,6 +318,7 @@ class SumoBackend:
             except Exception as error:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
+            self._calls = _StepCalls.of(self.sumo, self.traci)
             if self.fast_reset:
                 self.sumo.simulation.saveState(str(self._state_file))
         elif self.fast_reset:
@@ -372,36 +402,36 @@ class SumoBackend:
             self._episode_log.append((self.sumo.simulation.getTime(), route, position))
 
     def _sim_step(self, arrivals: bool = True) -> None:
-        s = self.sumo
-        s.simulationStep()
-        departed = s.simulation.getDepartedIDList()
+        calls = self._calls
+        calls.step(0.0)
+        departed = calls.departed()
         if departed:
             for vid in departed:
-                s.vehicle.subscribe(vid, self._ego_vars if vid == EGO else self._hv_vars)
+                self.sumo.vehicle.subscribe(vid, self._ego_vars if vid == EGO else self._hv_vars)
             self._ego_in = self._ego_in or EGO in departed
-        if self._ego_in and EGO in s.simulation.getArrivedIDList():
+        if self._ego_in and EGO in calls.arrived():
             self._ego_in = False
         if arrivals:
             # New HVs wait at their arm entry until it has room (SUMO's insertion queue);
             # queued ones count towards the cap.
-            in_scene = s.simulation.getMinExpectedNumber() - self._ego_in
+            in_scene = calls.expected() - self._ego_in
             for pair in self.demand.arrivals(self._rng, self._dt, in_scene):
                 self._add_hv(*self._arrival_routes[pair])
         # Asking for the results of a vehicle not yet in the net would add an empty entry.
-        self._ego_state = s.vehicle.getSubscriptionResults(EGO) if self._ego_in else {}
+        self._ego_state = calls.results(EGO) if self._ego_in else {}
 
     def advance(self, target_speed: float) -> StepFlags:
         """Runs one decision interval with the ego tracking ``target_speed``."""
-        s, ego, dt = self.sumo, self.scenario.ego, self._dt
+        ego, dt, calls = self.scenario.ego, self._dt, self._calls
         speed_of, road_of, position_of = self.tc.VAR_SPEED, self.tc.VAR_ROAD_ID, self.tc.VAR_LANEPOSITION
-        set_speed, colliding = s.vehicle.setSpeed, s.simulation.getCollidingVehiclesIDList
+        set_speed, colliding, sim_step = calls.set_speed, calls.colliding, self._sim_step
         agent = self.ego_driver == "agent"
-        destination, arrival_edge = self._destination, self._arrival_edge
+        destination, arrival_edge, arrival_pos = self._destination, self._arrival_edge, ego.arrival_pos
         crashed = arrived = False
         for _ in range(self._substeps):
             if agent:
                 set_speed(EGO, next_speed(self._ego_state[speed_of], target_speed, dt, ego))
-            self._sim_step()
+            sim_step()
             self._time += dt
             state = self._ego_state
             if not state:  # SUMO removed it at the route's end
@@ -413,7 +443,7 @@ class SumoBackend:
             if EGO in colliding():
                 crashed = True
                 break
-            if road == arrival_edge and state[position_of] >= ego.arrival_pos:
+            if road == arrival_edge and state[position_of] >= arrival_pos:
                 arrived = True
                 break
         state = self._ego_state  # {} once SUMO removed the ego
@@ -424,20 +454,20 @@ class SumoBackend:
         """Every vehicle in the scene, ego first, centres in the common frame (origin at the
         junction's node, x east, y north)."""
         tc = self.tc
+        position, angle, speed = tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED
         results = self.sumo.vehicle.getAllSubscriptionResults()
-        ids, rows = [], []
         ego_values = results.get(EGO) or self._last_ego
         ordered = [(EGO, ego_values)] + [(vid, v) for vid, v in results.items() if vid != EGO]
         half_ego, half_hv = self.scenario.ego.length / 2, self.scenario.traffic.length / 2
         cx, cy = self._centre  # the common frame is centred on the junction
+        cos, sin = math.cos, math.sin
+        rows = []
         for vid, values in ordered:
-            x, y = values[tc.VAR_POSITION]
-            x, y = x - cx, y - cy
-            heading = sumo_angle_to_heading(values[tc.VAR_ANGLE])
+            x, y = values[position]
+            heading = sumo_angle_to_heading(values[angle])
             half = half_ego if vid == EGO else half_hv
             # SUMO's position is the front bumper; the common frame uses centres.
-            rows.append((x - half * math.cos(heading), y - half * math.sin(heading), values[tc.VAR_SPEED], heading))
-            ids.append(vid)
+            rows.append((x - cx - half * cos(heading), y - cy - half * sin(heading), values[speed], heading))
         if results.get(EGO):
             self._last_ego = results[EGO]
         turns = None
@@ -445,7 +475,7 @@ class SumoBackend:
             turns = [self._turns.get(values.get(tc.VAR_ROUTE_ID, ""), -1) for _, values in ordered]
         lanes = [values.get(tc.VAR_LANE_ID, "") for _, values in ordered] if self._lanes else None
         accel = [values.get(tc.VAR_ACCELERATION, 0.0) for _, values in ordered] if self._accel else None
-        return Vehicles.from_rows(ids, rows, turns, lanes, accel)
+        return Vehicles.from_rows([vid for vid, _ in ordered], rows, turns, lanes, accel)
 
     def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
         """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of
@@ -471,8 +501,9 @@ class SumoBackend:
         Python between its steps."""
         for time, route, position in arrivals:
             self._add_hv(route, position, depart=f"{time:.3f}")
+        step = self._calls.step
         for _ in range(steps):
-            self.sumo.simulationStep()
+            step(0.0)
 
     def close(self) -> None:
         if self.closed:
