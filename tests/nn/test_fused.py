@@ -176,6 +176,16 @@ def test_cpu_lacks_reads_the_cpu_flags(tmp_path):
     assert fused.cpu_lacks(str(info)) == "the CPU has no AVX2"
 
 
+def test_the_cpu_is_named_with_its_family_and_model(tmp_path):
+    """A cloud machine's model name is often its vendor's line alone; the family and model
+    numbers tell its generations apart (Zen 3 is family 25 model 1, Zen 4 family 25 model 17)."""
+    info = tmp_path / "cpuinfo"
+    info.write_text("processor\t: 0\ncpu family\t: 25\nmodel\t\t: 17\nmodel name\t: AMD EPYC\nflags\t\t: avx2 fma\n")
+    assert fused.cpu_model(str(info)) == "AMD EPYC (family 25, model 17)"
+    info.write_text("model name\t: Some CPU\n")
+    assert fused.cpu_model(str(info)) == "Some CPU"
+
+
 def test_a_failed_build_is_named_by_the_compilers_error():
     message = ("Error building extension 'cgrl_sumo_gatv2_x': [1/2] c++ -MMD -MF fused.o.d -O3 ...\nFAILED: fused.o\n"
                "fused.cpp:12:3: error: 'foo' was not declared in this scope\nninja: build stopped")

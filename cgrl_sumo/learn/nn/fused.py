@@ -82,11 +82,17 @@ def _cpuinfo(key: str, path: str = "/proc/cpuinfo") -> str | None:
         return None
 
 
-def cpu_model() -> str:
-    """The CPU's model name (/proc/cpuinfo), else the platform's processor string."""
+def cpu_model(cpuinfo: str = "/proc/cpuinfo") -> str:
+    """The CPU's model name and, where /proc/cpuinfo gives them, its family and model numbers
+    (a cloud machine's name is often its vendor's line alone: "AMD EPYC" is Zen 1 to Zen 5),
+    else the platform's processor string."""
     import platform
 
-    return _cpuinfo("model name") or platform.processor() or platform.machine()
+    name = _cpuinfo("model name", cpuinfo)
+    if name is None:
+        return platform.processor() or platform.machine()
+    family, model = _cpuinfo("cpu family", cpuinfo), _cpuinfo("model\t", cpuinfo)
+    return f"{name} (family {family}, model {model})" if family and model else name
 
 
 def mkl_version() -> str | None:
