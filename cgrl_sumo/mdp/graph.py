@@ -313,6 +313,7 @@ try:  # built at install from _graph.c; where it is missing, build_graph serves 
     from cgrl_sumo.mdp import _graph
 except ImportError:  # pragma: no cover - an install whose compiler failed
     _graph = None
+_said = {"numpy": False}
 
 
 class CompiledGraph:
@@ -358,6 +359,12 @@ def graph_builder(graph: GraphConfig, env: EnvConfig, road: Road | None = None) 
     where it covers the config, else :func:`build_graph` (the same values either way)."""
     if _graph is not None and CompiledGraph.covers(graph):
         return CompiledGraph(graph, env, road)
+    if _graph is None and not _said["numpy"]:  # once a process, as a log line (not a warning a checker would fail on)
+        _said["numpy"] = True
+        import logging
+
+        logging.getLogger("cgrl_sumo").warning("cgrl-sumo: the observation's compiled builder is not installed (no C compiler "
+                                               "when cgrl-sumo was installed): the numpy builder runs, the same values, slower")
     _check_road(graph, road)
     return lambda vehicles: build_graph(vehicles, graph, env, road)
 

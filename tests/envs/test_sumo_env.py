@@ -356,3 +356,42 @@ def test_the_observation_is_build_graphs_to_the_bit(make, demand):
             obs, _, terminated, truncated, _ = env.step(policy(obs, rng))
             done = terminated or truncated
     assert present > 100
+
+
+def test_without_the_compiled_builder_the_numpy_one_runs_and_says_so_once():
+    """An install that found no C compiler has no _graph module: the env builds the same
+    observation with numpy, after one log line that says so."""
+    import subprocess
+    import sys
+
+    code = textwrap.dedent("""
+        import sys
+        sys.modules["cgrl_sumo.mdp._graph"] = None  # as if the install had not built it
+        import hashlib
+        import cgrl_sumo
+        from cgrl_sumo.mdp import graph
+        assert graph._graph is None
+        digest = hashlib.sha256()
+        for _ in range(2):
+            env = cgrl_sumo.make_env(seed=3)
+            obs, _ = env.reset()
+            for action in (1, 1, 0, 2, 1):
+                obs, *_ = env.step(action)
+                digest.update(obs["features"].tobytes() + obs["adjacency"].tobytes())
+            env.close()
+        print(digest.hexdigest())
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count("the observation's compiled builder is not installed") == 1
+    import hashlib
+
+    digest = hashlib.sha256()
+    for _ in range(2):
+        env = cgrl_sumo.make_env(seed=3)
+        obs, _ = env.reset()
+        for action in (1, 1, 0, 2, 1):
+            obs, *_ = env.step(action)
+            digest.update(obs["features"].tobytes() + obs["adjacency"].tobytes())
+        env.close()
+    assert done.stdout.strip() == digest.hexdigest()  # the compiled builder's observations, here
