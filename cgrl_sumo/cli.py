@@ -120,7 +120,12 @@ def cmd_compare(args) -> int:
 def cmd_bench(args) -> int:
     from cgrl_sumo.experiments import bench
 
-    if args.what == "env":
+    if args.what == "env" and args.split:
+        if args.backend != "sumo":
+            raise InputError("bench env --split: the split times the SUMO backend's parts (--backend sumo)")
+        results = [bench.env_split(scenario=args.scenario, steps=args.steps, seed=args.seed, overrides=_overrides(args))]
+        text = [bench.format_env_split(results[0])]
+    elif args.what == "env":
         results = [bench.bench_env(backend=args.backend, scenario=args.scenario, steps=args.steps, seed=args.seed,
                                    overrides=_overrides(args))]
         text = [bench.format_env(results[0])]
@@ -478,6 +483,8 @@ def _add_bench(sub) -> None:
                         "the task's own transitions")
     p.add_argument("--threads", type=int, default=None, help="learner: torch threads (default: the trainer's, 1)")
     p.add_argument("--resets", type=int, default=10_000, help="soak: resets of one env (default 10000)")
+    p.add_argument("--split", action="store_true", help="env: where a decision's time goes (SUMO's steps, the start state, "
+                                                        "the rest of the steps' loop, the observation, the rest)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -47,3 +47,16 @@ def test_soak_counts_resets_memory_and_files():
     assert [k for k, _ in result["rss_mb"]] == [0, 3, 6]
     assert result["temp_folder_removed"] and result["open_files_after"] == result["open_files_before"]
     assert "6 resets" in format_soak(result)
+
+
+def test_bench_env_splits_a_decisions_time():
+    from cgrl_sumo.experiments.bench import ENV_PARTS, env_split, format_env_split
+
+    result = env_split(scenario="left", steps=60)
+    parts = result["parts_us"]
+    assert tuple(parts) == ENV_PARTS and result["decisions"] >= 60 and result["episodes"] >= 1
+    # the parts are the timed calls and the wall time's rest: a part charged twice would make the rest negative
+    assert all(value > 0 for value in parts.values()), parts
+    assert result["us_per_decision"] == pytest.approx(sum(parts.values()))
+    assert 0 < result["graph_us"] < parts["observation"]
+    assert f"the graph {result['graph_us']:.1f}" in format_env_split(result)

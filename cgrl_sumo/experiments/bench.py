@@ -74,6 +74,67 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
     }
 
 
+ENV_PARTS = ("sumo_steps", "restore", "around_steps", "observation", "rest")  # env_split's parts, in its order
+
+
+def env_split(scenario: str = "left", steps: int = 2000, seed: int = 0, overrides: dict | None = None) -> dict:
+    """Where a SUMO env's decision goes, timed from inside random-policy episodes (resets
+    included): SUMO's own steps (the warm-up's and the decisions'), restoring the saved start
+    state, the rest of the steps' loop (the ego's controller, the demand and the HVs it adds,
+    the queries, the warm-up's loop), the observation (the vehicles' states and the graph), and the rest (the
+    MDP's reward and info, gymnasium's reset, the policy, the loop). Each timed call costs the
+    timer about a microsecond, so the parts add up to a little more than ``bench env``'s rate."""
+    env = make_env(backend="sumo", scenario=scenario, **(overrides or {}))
+    backend = env.backend
+    env.reset(seed=seed)  # starts SUMO: its step calls exist from here on
+    compiled = type(env._build_graph).__name__ == "CompiledGraph"
+    seconds: dict[str, float] = dict.fromkeys(("sumo", "restore", "advance", "reset", "vehicles", "graph"), 0.0)
+
+    def timed(key: str, function):
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                seconds[key] += time.perf_counter() - start
+        return call
+
+    backend._calls = backend._calls._replace(step=timed("sumo", backend._calls.step))
+    simulation = backend.sumo.simulation
+    load_state = simulation.loadState
+    for key, owner, name in (("advance", backend, "advance"), ("reset", backend, "reset"), ("vehicles", backend, "vehicles"),
+                             ("graph", env, "_build_graph"), ("restore", simulation, "loadState")):
+        setattr(owner, name, timed(key, getattr(owner, name)))
+    policy, rng = make_policy("random"), np.random.default_rng(seed)
+    decisions = episodes = 0
+    start = time.perf_counter()
+    try:
+        while decisions < steps:
+            decisions += sum(1 for _ in episode_steps(env, policy, train_episode_seed(seed, episodes), rng))
+            episodes += 1
+    finally:
+        total = time.perf_counter() - start
+        simulation.loadState = load_state  # the module's own, for any later env of the process
+        env.close()
+    parts = {"sumo_steps": seconds["sumo"], "restore": seconds["restore"],
+             "around_steps": seconds["advance"] + seconds["reset"] - seconds["sumo"] - seconds["restore"],
+             "observation": seconds["vehicles"] + seconds["graph"]}
+    parts["rest"] = total - sum(parts.values())
+    return {"scenario": scenario, "decisions": decisions, "episodes": episodes, "us_per_decision": total / decisions * 1e6,
+            "parts_us": {key: parts[key] / decisions * 1e6 for key in ENV_PARTS},
+            "graph_us": seconds["graph"] / decisions * 1e6, "compiled_graph": compiled}
+
+
+def format_env_split(result: dict) -> str:
+    parts, names = result["parts_us"], {"sumo_steps": "SUMO's steps", "restore": "restoring the start state",
+                                        "around_steps": "the rest of the steps' loop", "observation": "the observation", "rest": "the rest"}
+    graph = "compiled" if result["compiled_graph"] else "numpy"
+    return (f"env on {result['scenario']}: {result['us_per_decision']:.0f} us a decision ({result['decisions']} decisions, "
+            f"{result['episodes']} episodes, resets included): "
+            + ", ".join(f"{names[key]} {parts[key]:.0f}" for key in ENV_PARTS)
+            + f" (the graph {result['graph_us']:.1f}, {graph})")
+
+
 def _saturated_transitions(learner, count: int, rows: int, n_features: int, seed: int = 0) -> None:
     """Fills the replay buffer with graphs shaped like a saturated intersection's (15 HVs
     kept in the scene: 8-15 present vehicles, about 30 directed edges each)."""
