@@ -116,22 +116,24 @@ class _StepCalls(NamedTuple):
     departed: Callable  # () ids that entered in it
     arrived: Callable  # () ids that left
     expected: Callable  # () vehicles in the net plus those waiting to enter
-    results: Callable  # (vehicle id) its subscribed variables
     colliding: Callable  # () ids in a collision
     set_speed: Callable  # (vehicle id, speed)
+    speed: Callable  # (vehicle id) its speed [m/s]
+    road: Callable  # (vehicle id) the edge it is on
+    lane_position: Callable  # (vehicle id) how far along its lane [m]
 
     @classmethod
     def of(cls, sumo, traci: bool) -> _StepCalls:
         if traci:
             simulation, vehicle = sumo.simulation, sumo.vehicle
             return cls(sumo.simulationStep, simulation.getDepartedIDList, simulation.getArrivedIDList,
-                       simulation.getMinExpectedNumber, vehicle.getSubscriptionResults,
-                       simulation.getCollidingVehiclesIDList, vehicle.setSpeed)
+                       simulation.getMinExpectedNumber, simulation.getCollidingVehiclesIDList, vehicle.setSpeed,
+                       vehicle.getSpeed, vehicle.getRoadID, vehicle.getLanePosition)
         from libsumo import _libsumo as raw  # the compiled module libsumo's classes wrap
 
         return cls(raw.simulation_step, raw.simulation_getDepartedIDList, raw.simulation_getArrivedIDList,
-                   raw.simulation_getMinExpectedNumber, raw.vehicle_getSubscriptionResults,
-                   raw.simulation_getCollidingVehiclesIDList, raw.vehicle_setSpeed)
+                   raw.simulation_getMinExpectedNumber, raw.simulation_getCollidingVehiclesIDList, raw.vehicle_setSpeed,
+                   raw.vehicle_getSpeed, raw.vehicle_getRoadID, raw.vehicle_getLanePosition)
 
 
 def _sumo_module(traci: bool):
@@ -211,8 +213,7 @@ class SumoBackend:
         self._hv_serial = 0
         self._time = 0.0
         self._crossing_time = math.nan
-        self._ego_state: dict = {}
-        self._ego_in = False
+        self._ego_in = False  # the ego is in the net (entered, not yet removed at its route's end)
         self._last_ego: dict = {}
         # bench env's record of the HVs each episode adds after its reset, to replay in the raw
         # pass: None (nothing recorded), or a list that gets one [(SUMO's time, route)] per episode
@@ -230,12 +231,12 @@ class SumoBackend:
     # ------------------------------------------------------------------ set-up
 
     def _subscribe_to(self, scenario: Scenario) -> None:
-        """The variables each step reads of the ego and of every HV: position, angle and
-        speed, then what the observation asks for (routes for intentions, lanes for the
-        conflict graph, accelerations)."""
+        """The variables the observation reads of every vehicle, the ego's included, subscribed
+        to at its departure: position, angle and speed, then what the observation asks for
+        (routes for intentions, lanes for the conflict graph, accelerations). A step's own
+        checks on the ego ask for its speed, edge and lane position directly (_StepCalls)."""
         tc = self.tc
-        self._ego_vars = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED, tc.VAR_ROAD_ID, tc.VAR_LANEPOSITION)
-        self._hv_vars = (tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED)
+        variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED]
         self._turns: dict[str, int] | None = None  # route id -> turn code, when the observation shows intentions
         if scenario.graph.intentions:
             from cgrl_sumo.sim.network import route_turns
@@ -243,16 +244,14 @@ class SumoBackend:
             codes, net = route_turns(scenario.net_file, scenario.junction), scenario.net
             self._turns = {f"r_{edge}_{exit}": code for (entry, exit), code in codes.items() for edge in net.chain(entry)}
             self._turns["ego_route"] = codes.get((scenario.ego.entry, scenario.ego.exit), -1)
-            self._ego_vars += (tc.VAR_ROUTE_ID,)
-            self._hv_vars += (tc.VAR_ROUTE_ID,)
+            variables.append(tc.VAR_ROUTE_ID)
         self._lanes = scenario.graph.rule == "conflict"  # the conflict graph reads each vehicle's lane
         if self._lanes:
-            self._ego_vars += (tc.VAR_LANE_ID,)
-            self._hv_vars += (tc.VAR_LANE_ID,)
+            variables.append(tc.VAR_LANE_ID)
         self._accel = scenario.graph.accelerations
         if self._accel:
-            self._ego_vars += (tc.VAR_ACCELERATION,)
-            self._hv_vars += (tc.VAR_ACCELERATION,)
+            variables.append(tc.VAR_ACCELERATION)
+        self._variables = tuple(variables)
 
     def _write_routes(self) -> None:
         traffic, ego = self.scenario.traffic, self.scenario.ego
@@ -371,7 +370,7 @@ class SumoBackend:
         s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)
         s.vehicle.setLaneChangeMode(EGO, 0)
         self._sim_step(arrivals=False)  # no replacement may take the ego's place
-        if not self._ego_state:
+        if not self._ego_in:
             raise InputError(
                 f"{scenario.path}: <ego> depart_speed: SUMO refused to insert the ego at {ego.origin} "
                 f"{ego.depart_pos} m with {ego.depart_speed} m/s (too close to the junction to stop?)"
@@ -407,7 +406,7 @@ class SumoBackend:
         departed = calls.departed()
         if departed:
             for vid in departed:
-                self.sumo.vehicle.subscribe(vid, self._ego_vars if vid == EGO else self._hv_vars)
+                self.sumo.vehicle.subscribe(vid, self._variables)
             self._ego_in = self._ego_in or EGO in departed
         if self._ego_in and EGO in calls.arrived():
             self._ego_in = False
@@ -417,38 +416,34 @@ class SumoBackend:
             in_scene = calls.expected() - self._ego_in
             for pair in self.demand.arrivals(self._rng, self._dt, in_scene):
                 self._add_hv(*self._arrival_routes[pair])
-        # Asking for the results of a vehicle not yet in the net would add an empty entry.
-        self._ego_state = calls.results(EGO) if self._ego_in else {}
 
     def advance(self, target_speed: float) -> StepFlags:
         """Runs one decision interval with the ego tracking ``target_speed``."""
         ego, dt, calls = self.scenario.ego, self._dt, self._calls
-        speed_of, road_of, position_of = self.tc.VAR_SPEED, self.tc.VAR_ROAD_ID, self.tc.VAR_LANEPOSITION
-        set_speed, colliding, sim_step = calls.set_speed, calls.colliding, self._sim_step
+        set_speed, colliding, speed_of, road_of, sim_step = calls.set_speed, calls.colliding, calls.speed, calls.road, self._sim_step
         agent = self.ego_driver == "agent"
         destination, arrival_edge, arrival_pos = self._destination, self._arrival_edge, ego.arrival_pos
         crashed = arrived = False
+        road = ""
         for _ in range(self._substeps):
             if agent:
-                set_speed(EGO, next_speed(self._ego_state[speed_of], target_speed, dt, ego))
+                set_speed(EGO, next_speed(speed_of(EGO), target_speed, dt, ego))
             sim_step()
             self._time += dt
-            state = self._ego_state
-            if not state:  # SUMO removed it at the route's end
-                arrived = True
+            if not self._ego_in:  # SUMO removed it at the route's end
+                arrived, road = True, ""
                 break
-            road = state[road_of]
+            road = road_of(EGO)
             if road in destination and math.isnan(self._crossing_time):
                 self._crossing_time = self._time
             if EGO in colliding():
                 crashed = True
                 break
-            if road == arrival_edge and state[position_of] >= arrival_pos:
+            if road == arrival_edge and calls.lane_position(EGO) >= arrival_pos:
                 arrived = True
                 break
-        state = self._ego_state  # {} once SUMO removed the ego
-        return StepFlags(crashed, arrived, arrived or bool(state.get(road_of, "")), float(state.get(speed_of, 0.0)),
-                         self._crossing_time)
+        speed = speed_of(EGO) if self._ego_in else 0.0
+        return StepFlags(crashed, arrived, arrived or bool(road), float(speed), self._crossing_time)
 
     def vehicles(self) -> Vehicles:
         """Every vehicle in the scene, ego first, centres in the common frame (origin at the
@@ -482,7 +477,7 @@ class SumoBackend:
         the observation): its leader on its lane and route (``getLeader``) and the foes on
         links that conflict with its upcoming junction links (``getJunctionFoes``), both
         within ``distance`` metres."""
-        if not self._ego_in or not self._ego_state:
+        if not self._ego_in:
             return set()
         v = self.sumo.vehicle
         relevant = set()
