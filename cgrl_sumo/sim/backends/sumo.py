@@ -455,22 +455,24 @@ class SumoBackend:
         ordered = [(EGO, ego_values)] + [(vid, v) for vid, v in results.items() if vid != EGO]
         half_ego, half_hv = self.scenario.ego.length / 2, self.scenario.traffic.length / 2
         cx, cy = self._centre  # the common frame is centred on the junction
-        cos, sin = math.cos, math.sin
+        cos, sin = math.cos, math.sin  # the C library's, which numpy's float64 cos and sin call too
+        accel_of = tc.VAR_ACCELERATION if self._accel else None
         rows = []
         for vid, values in ordered:
             x, y = values[position]
             heading = sumo_angle_to_heading(values[angle])
+            c, s, v = cos(heading), sin(heading), values[speed]
             half = half_ego if vid == EGO else half_hv
             # SUMO's position is the front bumper; the common frame uses centres.
-            rows.append((x - cx - half * cos(heading), y - cy - half * sin(heading), values[speed], heading))
+            rows.append((x - cx - half * c, y - cy - half * s, v * c, v * s, heading, values.get(accel_of, 0.0)))
         if results.get(EGO):
             self._last_ego = results[EGO]
         turns = None
         if self._turns is not None:  # an HV placed on its exit drives route x_<edge>: no turn left
-            turns = [self._turns.get(values.get(tc.VAR_ROUTE_ID, ""), -1) for _, values in ordered]
-        lanes = [values.get(tc.VAR_LANE_ID, "") for _, values in ordered] if self._lanes else None
-        accel = [values.get(tc.VAR_ACCELERATION, 0.0) for _, values in ordered] if self._accel else None
-        return Vehicles.from_rows([vid for vid, _ in ordered], rows, turns, lanes, accel)
+            turns = np.array([self._turns.get(values.get(tc.VAR_ROUTE_ID, ""), -1) for _, values in ordered], dtype=np.int8)
+        lanes = tuple(values.get(tc.VAR_LANE_ID, "") for _, values in ordered) if self._lanes else None
+        x, y, vx, vy, heading, accel = np.array(rows).T  # (V,) each, one array's rows
+        return Vehicles(tuple(vid for vid, _ in ordered), x, y, vx, vy, heading, turns, lanes, accel if self._accel else None)
 
     def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
         """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of
