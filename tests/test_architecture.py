@@ -1,6 +1,6 @@
 """The package's layers, read from its own imports (ast, every import, lazy ones too):
 
-    foundation (errors, config, stats, files, version)  <  sim  <  mdp  <  learn  <  experiments  <  cli
+    foundation (errors, config, stats, files, version, log)  <  sim  <  mdp  <  learn  <  experiments  <  cli
 
 A module imports only its own layer or those below it, modules import each other in no
 cycle, and within ``learn`` the dense layers (``learn.nn``) import nothing of the package
@@ -17,7 +17,7 @@ pytestmark = pytest.mark.unit
 
 PACKAGE = Path(cgrl_sumo.__file__).parent
 LAYERS = {"foundation": 0, "sim": 1, "mdp": 2, "learn": 3, "experiments": 4, "top": 5}
-FOUNDATION = {"errors", "config", "stats", "files", "version"}
+FOUNDATION = {"errors", "config", "stats", "files", "version", "log"}
 
 
 def module_name(path: Path) -> str:

@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from cgrl_sumo.config import EgoConfig, EnvConfig, GraphConfig
+from cgrl_sumo.log import log_once
 from cgrl_sumo.sim.control import ACCELERATE, DECELERATE, next_speed
 from cgrl_sumo.sim.vehicles import Vehicles
 
@@ -27,6 +28,7 @@ MAP_FEATURES = ("crosses", "to_conflict", "ego_to_conflict")  # GraphConfig.map_
 INTENTION_FEATURES = ("turn_left", "turn_straight", "turn_right")  # GraphConfig.intentions
 ACCEL_FEATURES = ("accel",)  # GraphConfig.accelerations
 APPROACH_FEATURES = ("approach", "approach_time")  # GraphConfig.approach
+NO_ACCELERATIONS = "graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)"
 PLAN_DT = 0.1  # [s] the time step of the predicted motion (ego_plan, graph.approach)
 
 
@@ -313,7 +315,6 @@ try:  # built at install from _graph.c; where it is missing, build_graph serves 
     from cgrl_sumo.mdp import _graph
 except ImportError:  # pragma: no cover - an install whose compiler failed
     _graph = None
-_said = {"numpy": False}
 
 
 class CompiledGraph:
@@ -347,7 +348,7 @@ class CompiledGraph:
         accel = self._no_accel
         if self._accel:
             if vehicles.accel is None:
-                raise ValueError("graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)")
+                raise ValueError(NO_ACCELERATIONS)
             accel = vehicles.accel
         n = _graph.build(vehicles.x, vehicles.y, vehicles.vx, vehicles.vy, vehicles.heading, accel, self._path, self._params,
                          features, adjacency, rows)
@@ -359,12 +360,9 @@ def graph_builder(graph: GraphConfig, env: EnvConfig, road: Road | None = None) 
     where it covers the config, else :func:`build_graph` (the same values either way)."""
     if _graph is not None and CompiledGraph.covers(graph):
         return CompiledGraph(graph, env, road)
-    if _graph is None and not _said["numpy"]:  # once a process, as a log line (not a warning a checker would fail on)
-        _said["numpy"] = True
-        import logging
-
-        logging.getLogger("cgrl_sumo").warning("cgrl-sumo: the observation's compiled builder is not installed (no C compiler "
-                                               "when cgrl-sumo was installed): the numpy builder runs, the same values, slower")
+    if _graph is None:
+        log_once("the observation's compiled builder is not installed (no C compiler when cgrl-sumo was installed): "
+                 "the numpy builder runs, the same values, slower")
     _check_road(graph, road)
     return lambda vehicles: build_graph(vehicles, graph, env, road)
 
@@ -418,7 +416,7 @@ def _optional_columns(features: np.ndarray, kinematics: tuple, vehicles: Vehicle
         column += 3
     if graph.accelerations:
         if vehicles.accel is None:
-            raise ValueError("graph.accelerations needs the vehicles' accelerations (the backend reports them when the scenario asks)")
+            raise ValueError(NO_ACCELERATIONS)
         features[:, column] = _clip(vehicles.accel[rows] / graph.accel_scale)
         column += 1
     if graph.approach:

@@ -32,6 +32,7 @@ from typing import NamedTuple
 import numpy as np
 
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.log import log_once
 from cgrl_sumo.sim.control import next_speed
 from cgrl_sumo.sim.demand import Demand
 from cgrl_sumo.sim.scenario import Scenario
@@ -55,19 +56,6 @@ EGO_SPEED_FACTOR = (1.0, 0.1, 0.2, 2.0)
 EGO_DRIVERS = ("agent", "sumo")
 RELEVANCE_DISTANCE = 40.0  # [m] look-ahead of the ground truth "which HVs constrain the ego"
 _active_libsumo: SumoBackend | None = None
-
-
-_warned: set[str] = set()
-
-
-def _warn_once(message: str) -> None:
-    """A logged warning, once per process: not a Python warning, which gymnasium's checker and
-    test runs with warnings as errors would turn into a failure of a working env."""
-    if message not in _warned:
-        _warned.add(message)
-        import logging
-
-        logging.getLogger("cgrl_sumo").warning("cgrl-sumo: %s", message)
 
 
 def hv_routes(net) -> dict[str, tuple[str, ...]]:
@@ -174,7 +162,7 @@ class SumoBackend:
             # libsumo runs one simulation per process: a second env (an evaluation env beside the
             # training env, gymnasium's checker) runs on TraCI, a sumo process of its own, with
             # the same episodes (tests/envs/test_sumo_env.py)
-            _warn_once("libsumo runs one simulation per process: this env and any further one run SUMO through TraCI "
+            log_once("libsumo runs one simulation per process: this env and any further one run SUMO through TraCI "
                        "(a sumo subprocess each; the same episodes, slower steps)")
             traci = True
         self.traci = gui or traci  # TraCI over a socket (sumo-gui, or headless sumo with traci=True)
