@@ -11,8 +11,6 @@ move the ego identically.
 
 from __future__ import annotations
 
-import numpy as np
-
 from cgrl_sumo.config import EgoConfig
 
 CONSTANT, ACCELERATE, DECELERATE = 0, 1, 2  # paper order (eq. 3)
@@ -22,14 +20,13 @@ class SpeedLadder:
     """Target-speed index of the ego, moved by the agent's actions."""
 
     def __init__(self, config: EgoConfig):
-        self.speeds = np.asarray(config.target_speeds, dtype=np.float64)
-        self._rungs = self.speeds.tolist()  # plain floats: every decision reads them
+        self.speeds = tuple(float(speed) for speed in config.target_speeds)  # plain floats: every decision reads them
         self.index = self.nearest(config.depart_speed)
 
     def nearest(self, speed: float) -> int:
         """highway-env's ``speed_to_index``: the rung nearest ``speed`` (linear ladder), the
         first of two equally near (np.argmin's)."""
-        gaps = [abs(rung - speed) for rung in self._rungs]
+        gaps = [abs(rung - speed) for rung in self.speeds]
         return gaps.index(min(gaps))
 
     def apply(self, action: int, speed: float) -> float:
@@ -40,11 +37,11 @@ class SpeedLadder:
             self.index = max(self.nearest(speed) - 1, 0)
         elif action != CONSTANT:
             raise ValueError(f"action must be 0, 1 or 2, got {action!r}")
-        return self._rungs[self.index]
+        return self.speeds[self.index]
 
     @property
     def target(self) -> float:
-        return self._rungs[self.index]
+        return self.speeds[self.index]
 
 
 def next_speed(speed: float, target: float, dt: float, config: EgoConfig) -> float:
