@@ -65,19 +65,18 @@ class _Trials:
     same. ``next_hit``: the first row with an arrival (``steps`` when none)."""
 
     def __init__(self, rng: np.random.Generator, chances: np.ndarray, steps: int = 32):
-        self.rng, self.start = rng, rng.bit_generator.state
-        self.uniforms = rng.random((steps, chances.size))  # (steps, E)
-        hits = self.uniforms < chances  # (steps, E)
-        first = int(hits.argmax())  # the first arrival, in row-major order (0 when there is none)
-        self.hits, self.steps, self.row = hits, steps, 0
-        self.next_hit = first // chances.size if hits.flat[first] else steps
+        self.rng, self.start, self.width = rng, rng.bit_generator.state, chances.size
+        self.hits = rng.random((steps, chances.size)) < chances  # (steps, E)
+        first = int(self.hits.argmax())  # the first arrival, in row-major order (0 when there is none)
+        self.steps, self.row = steps, 0
+        self.next_hit = first // self.width if self.hits.flat[first] else steps
 
     def sync(self) -> None:
         """``rng`` where one draw of E per row taken so far leaves it (the rest of the block given
         back); advance() drops the generator's spare 32 bits, so they are put back too."""
         bit_generator = self.rng.bit_generator
         bit_generator.state = self.start
-        bit_generator.advance(self.row * self.uniforms.shape[1])
+        bit_generator.advance(self.row * self.width)
         state = bit_generator.state
         state["has_uint32"], state["uinteger"] = self.start["has_uint32"], self.start["uinteger"]
         bit_generator.state = state
@@ -118,13 +117,12 @@ class Demand:
         room = self.traffic.hv_count - in_scene
         if room <= 0:
             return []
+        if self.traffic.demand == "keep":
+            picks = rng.integers(len(self.entries), size=room)
+            return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in picks]
         trials = self._trials
         if trials is None or trials.row == trials.steps or trials.rng is not rng or self._chances[0] != dt:
-            if self.traffic.demand == "keep":
-                picks = rng.integers(len(self.entries), size=room)
-                return [(self.entries[i], self.random_exit(self.entries[i], rng)) for i in picks]
-            if trials is not None and trials.rng is rng:
-                trials.sync()
+            self.sync(rng)
             if self._chances[0] != dt:
                 self._chances = (dt, self.rates * dt)
             trials = self._trials = _Trials(rng, self._chances[1])
