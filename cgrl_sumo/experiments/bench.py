@@ -5,6 +5,7 @@ Speed is measured here, never asserted in tests.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from pathlib import Path
@@ -12,8 +13,9 @@ from pathlib import Path
 import numpy as np
 
 from cgrl_sumo.mdp.env import make_env
+from cgrl_sumo.mdp.graph import CompiledGraph
 from cgrl_sumo.mdp.policies import make_policy
-from cgrl_sumo.mdp.rollout import episode_steps, train_episode_seed
+from cgrl_sumo.mdp.rollout import LoopTimer, episode_steps, train_episode_seed
 
 
 def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, seed: int = 0,
@@ -81,30 +83,22 @@ def env_split(scenario: str = "left", steps: int = 2000, seed: int = 0, override
     """Where a SUMO env's decision goes, timed from inside random-policy episodes (resets
     included): SUMO's own steps (the warm-up's and the decisions'), restoring the saved start
     state, the rest of the steps' loop (the ego's controller, the demand and the HVs it adds,
-    the queries, the warm-up's loop), the observation (the vehicles' states and the graph), and the rest (the
-    MDP's reward and info, gymnasium's reset, the policy, the loop). Each timed call costs the
-    timer about a microsecond, so the parts add up to a little more than ``bench env``'s rate."""
+    the queries, the warm-up's loop), the observation (the vehicles' states and the graph), and
+    the rest (the MDP's reward and info, gymnasium's reset, the policy, the loop), through the
+    loops' own :class:`LoopTimer`. Each timed call costs it about a microsecond, so the parts
+    add up to a little more than ``bench env``'s rate."""
     env = make_env(backend="sumo", scenario=scenario, **(overrides or {}))
     backend = env.backend
     env.reset(seed=seed)  # starts SUMO: its step calls exist from here on
-    compiled = type(env._build_graph).__name__ == "CompiledGraph"
-    seconds: dict[str, float] = dict.fromkeys(("sumo", "restore", "advance", "reset", "vehicles", "graph"), 0.0)
-
-    def timed(key: str, function):
-        def call(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                seconds[key] += time.perf_counter() - start
-        return call
-
-    backend._calls = backend._calls._replace(step=timed("sumo", backend._calls.step))
+    compiled = isinstance(env._build_graph, CompiledGraph)
+    timer = LoopTimer()
+    seconds = timer.seconds
+    backend._calls = backend._calls._replace(step=functools.partial(timer.call, "sumo", backend._calls.step))
     simulation = backend.sumo.simulation
     load_state = simulation.loadState
     for key, owner, name in (("advance", backend, "advance"), ("reset", backend, "reset"), ("vehicles", backend, "vehicles"),
                              ("graph", env, "_build_graph"), ("restore", simulation, "loadState")):
-        setattr(owner, name, timed(key, getattr(owner, name)))
+        setattr(owner, name, functools.partial(timer.call, key, getattr(owner, name)))
     policy, rng = make_policy("random"), np.random.default_rng(seed)
     decisions = episodes = 0
     start = time.perf_counter()
