@@ -248,9 +248,9 @@ def test_a_second_env_in_one_process_runs_on_traci_with_the_same_episodes(make, 
     TraCI (said once, in the log), and every one plays the same episodes."""
     import logging
 
-    from cgrl_sumo.sim.backends import sumo
+    from cgrl_sumo import log
 
-    sumo._warned.clear()
+    log.said.clear()
     first = make(scenario="left")
     with caplog.at_level(logging.WARNING, logger="cgrl_sumo"):
         second, third = make(scenario="left"), make(scenario="left")
@@ -360,17 +360,18 @@ def test_the_observation_is_build_graphs_to_the_bit(make, demand):
 
 def test_without_the_compiled_builder_the_numpy_one_runs_and_says_so_once():
     """An install that found no C compiler has no _graph module: the env builds the same
-    observation with numpy, after one log line that says so."""
+    observation with numpy, after one log line that says so. Two fresh processes, one of them
+    as if the install had not built the module, play the same two episodes."""
     import subprocess
     import sys
 
     code = textwrap.dedent("""
-        import sys
-        sys.modules["cgrl_sumo.mdp._graph"] = None  # as if the install had not built it
-        import hashlib
+        import hashlib, sys
+        if sys.argv[1] == "missing":
+            sys.modules["cgrl_sumo.mdp._graph"] = None  # as if the install had not built it
         import cgrl_sumo
         from cgrl_sumo.mdp import graph
-        assert graph._graph is None
+        assert (graph._graph is None) == (sys.argv[1] == "missing")
         digest = hashlib.sha256()
         for _ in range(2):
             env = cgrl_sumo.make_env(seed=3)
@@ -381,17 +382,9 @@ def test_without_the_compiled_builder_the_numpy_one_runs_and_says_so_once():
             env.close()
         print(digest.hexdigest())
     """)
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    assert done.stderr.count("the observation's compiled builder is not installed") == 1
-    import hashlib
-
-    digest = hashlib.sha256()
-    for _ in range(2):
-        env = cgrl_sumo.make_env(seed=3)
-        obs, _ = env.reset()
-        for action in (1, 1, 0, 2, 1):
-            obs, *_ = env.step(action)
-            digest.update(obs["features"].tobytes() + obs["adjacency"].tobytes())
-        env.close()
-    assert done.stdout.strip() == digest.hexdigest()  # the compiled builder's observations, here
+    runs = {how: subprocess.run([sys.executable, "-c", code, how], capture_output=True, text=True, timeout=300)
+            for how in ("missing", "built")}
+    assert all(done.returncode == 0 for done in runs.values()), {how: done.stderr for how, done in runs.items()}
+    assert runs["missing"].stderr.count("the observation's compiled builder is not installed") == 1
+    assert "compiled builder" not in runs["built"].stderr
+    assert runs["missing"].stdout.strip() == runs["built"].stdout.strip()  # the compiled builder's observations
