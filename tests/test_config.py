@@ -2,7 +2,8 @@
 
 import pytest
 
-from cgrl_sumo.config import ConfigError, EnvConfig, LearnerConfig, ModelConfig, TrafficConfig, TrainConfig, build, override, to_dict
+from cgrl_sumo.config import EnvConfig, LearnerConfig, ModelConfig, TrafficConfig, TrainConfig, build, override, to_dict
+from cgrl_sumo.errors import ConfigError
 from cgrl_sumo.learn.runs import make_train_config, model_name, run_name
 from cgrl_sumo.sim.scenario import load_scenario
 
@@ -48,9 +49,12 @@ def test_nested_partial_overrides_keep_every_other_default():
     ({"learner.gradient_steps": 0}, r"learner\.gradient_steps: must be >= 1"),
     ({"learner.collision_penalty": 5}, r"learner\.collision_penalty: must be <= 0"),
     ({"model.readout": "max"}, r"model\.readout: must be one of"),
-    ({"learner.guide": 1.5}, r"learner\.guide: must be in \[0, 1\]"),
-    ({"learner.guide_horizon": 0}, r"learner\.guide_horizon: must be > 0"),
-    ({"learner.reset_every": -1}, r"learner\.reset_every: must be >= 0"),
+    ({"learner.demo_gap_horizon": 0}, r"learner\.demo_gap_horizon: must be > 0"),
+    ({"learner.lagrange_episodes": "some"}, r"learner\.lagrange_episodes: must be greedy or all"),
+    # a renamed field names its new name, a retired one the commit that still has it
+    ({"learner.guide_horizon": 4}, r"^learner\.guide_horizon: renamed to demo_gap_horizon$"),
+    ({"learner.reset_every": 3000}, r"^learner\.reset_every: retired from the learner .*commit fc11c2c has it\)$"),
+    ({"learner.prioritized": False}, r"^learner\.prioritized: retired"),  # even at its old default
 ])
 def test_learner_options_name_the_field(setting, message):
     with pytest.raises(ConfigError, match=message):
@@ -89,15 +93,16 @@ def test_an_experiment_file_names_the_line_and_field_of_a_bad_value(tmp_path):
 
     classes = {"run": RunConfig, "learner": LearnerConfig}
     good = tmp_path / "good.toml"
-    good.write_text('[run]\nmodel = "gcn-dqn"\nsnapshots = [250, 500]\n\n[learner]\nlr = 0.001\nprioritized = true\n')
+    good.write_text('[run]\nmodel = "gcn-dqn"\nsnapshots = [250, 500]\n\n[learner]\nlr = 0.001\ndouble = false\n')
     data = read_experiment(good, classes)
-    assert experiment_pairs(data) == ["run.model=gcn-dqn", "run.snapshots=250 500", "learner.lr=0.001", "learner.prioritized=true"]
+    assert experiment_pairs(data) == ["run.model=gcn-dqn", "run.snapshots=250 500", "learner.lr=0.001", "learner.double=false"]
     cases = {
         '[run]\nseed = 1\n\n[learner]\nlr = "fast"\n': "line 5: learner.lr: cannot read 'fast' as float",
         '[run]\nseed = 1\n[lerner]\nlr = 1.0\n': "line 3: [lerner]: unknown section (known: run, learner)",
         '[learner]\n# a comment\ngamma = 0.9\nlrr = 1.0\n': "line 4: learner.lrr: unknown field",
         '[learner\nlr = 1\n': "--config: not valid TOML",
         '# no table\nlr = 0.1\n[learner]\n': "line 2: [lr]: unknown section",
+        '[learner]\nlr = 0.1\nguide_distance = 3.0\n': "line 3: learner.guide_distance: renamed to demo_gap_distance",
     }
     for k, (text, message) in enumerate(cases.items()):
         bad = tmp_path / f"bad{k}.toml"
@@ -110,7 +115,29 @@ def test_an_experiment_file_names_the_line_and_field_of_a_bad_value(tmp_path):
 def test_an_experiment_text_reads_back_to_its_values(tmp_path):
     from cgrl_sumo.config import experiment_text, read_experiment
 
-    sections = {"learner": {"lr": 0.000123456789, "double": False, "per_beta_steps": 7000}, "traffic": {"arm_rates": ["s_in=0"]}}
+    sections = {"learner": {"lr": 0.000123456789, "double": False, "demo_pretrain": 7000}, "traffic": {"arm_rates": ["s_in=0"]}}
     path = tmp_path / "x.toml"
     path.write_text(experiment_text(sections, header="a header\nof two lines"))
     assert read_experiment(path, {"learner": LearnerConfig, "traffic": TrafficConfig}) == sections
+
+
+def test_a_saved_run_reads_its_renamed_and_retired_learner_fields(tmp_path):
+    """A config.json written before the learner's fields moved: a renamed field loads under its
+    new name, a retired one at its value of no effect is dropped, and a run trained with a
+    retired option is one line naming the field and the commit that has it."""
+    import json
+
+    from cgrl_sumo.errors import InputError
+    from cgrl_sumo.learn.runs import read_run_config
+
+    saved = {"train": to_dict(TrainConfig())}
+    learner = saved["train"]["learner"]
+    learner.pop("demo_gap_distance")
+    learner |= {"guide_distance": 4.5, "guide": 0.0, "prioritized": False, "per_alpha": 0.3, "target_average": 1}
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    config, _ = read_run_config(tmp_path)
+    assert config.learner.demo_gap_distance == 4.5 and config.learner == LearnerConfig(demo_gap_distance=4.5)
+    learner["reset_every"] = 3000
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    with pytest.raises(InputError, match=r"config.json: learner\.reset_every: retired .*fc11c2c.*; this run was trained with it$"):
+        read_run_config(tmp_path)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from cgrl_sumo.config import CausalConfig, ConfigError, LearnerConfig, ModelConfig
+from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
+from cgrl_sumo.errors import ConfigError
 from cgrl_sumo.learn.learner import DQNLearner
 
 N = 15
@@ -62,8 +63,8 @@ def test_a_batch_s_reward_is_the_stored_one_minus_the_multiplier_of_now_times_it
     learner = _learner(n_step=1, batch_size=4)
     for k in range(6):
         learner.observe(_obs(rng), 0, 0.5, _obs(rng), k % 2 == 1, False, crashed=k % 2 == 1)
-    learner.multiplier = 7.0
-    batch = learner._sample()
+    learner.constraint.multiplier = 7.0
+    batch = learner.constraint.weigh(learner._sample())  # what the update trains on
     stored = torch.tensor([0.5 - 7.0 * c for c in batch.cost.tolist()])
     assert torch.allclose(batch.rewards, stored) and bool((batch.cost > 0).any())
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from cgrl_sumo.config import CausalConfig, ConfigError, LearnerConfig, ModelConfig
+from cgrl_sumo.config import CausalConfig, LearnerConfig, ModelConfig
+from cgrl_sumo.errors import ConfigError
 from cgrl_sumo.learn.learner import DQNLearner
 from cgrl_sumo.learn.replay import ReplayBuffer
 
@@ -82,7 +83,7 @@ def test_the_large_margin_loss_is_dqfd_s_on_the_demonstration_rows():
 @pytest.mark.unit
 @pytest.mark.parametrize("fields,word", [({"demo_policy": "teacher"}, "unknown demonstrator"),
                                          ({"demo_ratio": 1.0}, "demo_ratio"),
-                                         ({"demo_episodes": 5, "prioritized": True}, "prioritized"),
+                                         ({"demo_gap_distance": 0.0}, "demo_gap_distance"),
                                          ({"demo_episodes": -1}, "demo_episodes")])
 def test_bad_demonstration_settings_are_named(fields, word):
     with pytest.raises(ConfigError, match=word):

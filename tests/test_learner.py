@@ -1,6 +1,5 @@
 """The DQN learner: targets, dueling head, target sync, checkpoints, and that it can fit."""
 
-import copy
 
 import numpy as np
 import pytest
@@ -43,6 +42,15 @@ class FixedQ(torch.nn.Module):
         q = self.table[features[:, 0, 1].long()] + self.dummy
         return QOutputs(q, None)
 
+    def training_forward(self, features, adjacency, rows=None, relevant=None):
+        return self.forward_with_causal(features, adjacency).q, None, {}
+
+
+def fixed_tables(*tables):
+    """A learner's ``network``: FixedQ of each table in turn (the online network's, then the target's)."""
+    tables = iter(tables)
+    return lambda: FixedQ(next(tables))
+
 
 def test_double_vs_plain_dqn_target():
     # next state 0: online prefers action 2, target values [1, 5, 3]
@@ -52,9 +60,9 @@ def test_double_vs_plain_dqn_target():
     batch = ReplayBatch(features, torch.zeros(1, N, N), torch.tensor([0]), torch.tensor([1.0]), features,
                         torch.zeros(1, N, N), torch.tensor([0.0]), torch.tensor([0.95]))
     for double, expected in [(True, 1 + 0.95 * 3), (False, 1 + 0.95 * 5)]:
-        learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(double=double), CausalConfig(), N)
-        learner.q_online, learner.q_target = FixedQ(online), FixedQ(target)
-        learner.optimizer = torch.optim.SGD(learner.q_online.parameters(), lr=0.0)
+        # lr 1e-12: the tables' dummy parameter stays at 0 to far below the tolerance
+        learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(double=double, lr=1e-12), CausalConfig(), N,
+                             network=fixed_tables(online, target))
         stats = learner.update(batch)
         assert stats.td_loss == pytest.approx((expected - 0.0) ** 2)
     # terminated transitions do not bootstrap (truncation: tests/test_train.py::test_truncation_is_not_stored_as_termination)
@@ -118,59 +126,6 @@ def test_target_sync_schedule():
     assert history == [False, False, True, False, False, True, False]
 
 
-def test_averaged_dqn_target_is_the_mean_over_the_last_targets():
-    """learner.target_average K: the TD target bootstraps from the mean of K target tables
-    (max over it for DQN; at the online network's action for Double DQN)."""
-    online = torch.tensor([[0.0, 1.0, 9.0]])  # Double DQN takes action 2
-    # the mean table [2, 4, 1]; the current target's alone, [1, 5, 3], would give 3 and 5
-    tables = [torch.tensor([[1.0, 5.0, 3.0]]), torch.tensor([[4.0, 2.0, 0.0]]), torch.tensor([[1.0, 5.0, 0.0]])]
-    features = torch.zeros(1, N, 7)
-    batch = ReplayBatch(features, torch.zeros(1, N, N), torch.tensor([0]), torch.tensor([1.0]), features,
-                        torch.zeros(1, N, N), torch.tensor([0.0]), torch.tensor([0.5]))
-    for double, expected in [(True, 1 + 0.5 * 1.0), (False, 1 + 0.5 * 4.0)]:
-        learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(double=double, target_average=3), CausalConfig(), N)
-        assert len(learner.q_history) == 2
-        learner.q_online, learner.q_target = FixedQ(online), FixedQ(tables[0])
-        learner.q_history = [FixedQ(t) for t in tables[1:]]
-        learner.optimizer = torch.optim.SGD(learner.q_online.parameters(), lr=0.0)
-        assert learner.update(batch).td_loss == pytest.approx(expected**2)
-
-
-def test_averaged_dqn_keeps_the_targets_of_the_last_syncs_and_checkpoints_them():
-    config = LearnerConfig(target_update=2, lr=1e-2, target_average=3)
-    learner = DQNLearner(ModelConfig(encoder="gcn-gat"), config, CausalConfig(), N)
-    rng = np.random.default_rng(0)
-    for _ in range(80):
-        learner.buffer.add(graph(4, rng), 1, 1.0, graph(4, rng), False, 0.95)
-    weights = lambda net: torch.cat([p.detach().reshape(-1) for p in net.parameters()]).clone()
-    targets = [weights(learner.q_target)]  # the target after each sync, the initial one first
-    for i in range(1, 8):
-        learner.update(learner.buffer.sample(16, rng))
-        if i % 2 == 0:
-            targets.append(weights(learner.q_target))
-            assert torch.equal(targets[-1], weights(learner.q_online))
-    assert len(targets) == 4
-    assert torch.equal(weights(learner.q_history[0]), targets[-2])
-    assert torch.equal(weights(learner.q_history[1]), targets[-3])
-    # a checkpoint carries the history, and the run continues from it to the same bits
-    state = learner.state_dict()
-    resumed = DQNLearner(ModelConfig(encoder="gcn-gat"), config, CausalConfig(), N)
-    resumed.load_state_dict(state)
-    draw = np.random.default_rng(1)
-    batches = [learner.buffer.sample(16, draw) for _ in range(5)]
-    for b in batches:
-        learner.update(b)
-        resumed.update(b)
-    for net, other in zip([learner.q_online, *learner.q_history], [resumed.q_online, *resumed.q_history]):
-        assert torch.equal(weights(net), weights(other))
-    # a checkpoint of another K is refused by name
-    single = DQNLearner(ModelConfig(encoder="gcn-gat"), LearnerConfig(target_update=2, lr=1e-2), CausalConfig(), N)
-    with pytest.raises(KeyError, match="q_history"):
-        single.load_state_dict(state)
-    with pytest.raises(KeyError, match="q_history"):
-        resumed.load_state_dict(single.state_dict())
-
-
 def test_soft_target_sync():
     """tau < 1: each sync moves every target parameter tau of the way to the online one, in
     place, and the target's (fused) forward is that of a network holding those weights."""
@@ -195,82 +150,6 @@ def test_soft_target_sync():
                                    fresh(batch.features, batch.adjacency, sample=False))
 
 
-@pytest.mark.parametrize("model", ["gcn-gat-d3qn", "cgrl"])
-def test_periodic_reset_restarts_the_online_network_and_adam_and_keeps_the_rest(model):
-    """learner.reset_every: at each multiple of it (env steps) the online network holds a
-    fresh initialisation (the next draw of torch's generator, as a new network's), Adam's
-    moments restart, the target and the buffer are kept; the fused forward then computes the
-    fresh network's Q; a checkpoint taken between resets resumes to the same bits."""
-    preset = make_train_config(model, {}).model
-    config = LearnerConfig(learning_starts=4, batch_size=4, target_update=1000, reset_every=6, lr=1e-2, n_step=1)
-    learner = DQNLearner(preset, config, CausalConfig(), N)
-    rng = np.random.default_rng(0)
-    weights = lambda net: torch.cat([p.detach().reshape(-1) for p in net.parameters()]).clone()
-    steps = [(graph(4, rng), int(rng.integers(3)), float(rng.normal()), graph(4, rng)) for _ in range(14)]
-    for obs, action, reward, next_obs in steps[:5]:
-        learner.observe(obs, action, reward, next_obs, False, False)
-    trained, target, adam = weights(learner.q_online), weights(learner.q_target), learner.optimizer.state_dict()
-    assert adam["state"] and not torch.equal(trained, target)  # updates ran before the reset
-    generator = torch.get_rng_state()
-    learner.observe(*steps[5], False, False)  # env step 6: the reset, then the update due at that step
-    torch.set_rng_state(generator)
-    fresh = QNetwork(preset, CausalConfig())  # the draw the reset made
-    assert torch.equal(weights(learner.q_target), target)
-    assert learner.buffer.size == 6
-    assert float(learner.optimizer.state_dict()["state"][0]["step"]) == 1.0  # Adam restarted: one step since
-    # the step after the reset moved the fresh weights by one Adam step of lr, not the old ones
-    moved = weights(learner.q_online) - weights(fresh)
-    assert float(moved.abs().max()) <= 1.0001e-2 and not torch.equal(weights(learner.q_online), trained)
-    unfused = QNetwork(preset, CausalConfig())
-    unfused.load_state_dict(learner.q_online.state_dict())
-    batch = learner.buffer.sample(4, np.random.default_rng(3))
-    with torch.no_grad():  # the fused cache follows the in-place reset
-        torch.testing.assert_close(learner.q_online(batch.features, batch.adjacency, sample=False),
-                                   unfused(batch.features, batch.adjacency, sample=False))
-    state = copy.deepcopy(learner.state_dict())  # a checkpoint, with torch's generator: the one the next reset draws from
-    through = [learner.observe(*step, False, False) for step in steps[6:]]  # through the next reset, at env step 12
-    resumed = DQNLearner(preset, config, CausalConfig(), N)
-    resumed.load_state_dict(state)
-    assert [resumed.observe(*step, False, False) for step in steps[6:]] == through
-    assert torch.equal(weights(learner.q_online), weights(resumed.q_online))
-
-
-@pytest.mark.parametrize("model", ["gcn-gat-d3qn", "cgrl"])
-def test_aux_collision_loss(model):
-    """learner.aux_collision: the episode's outcome labels its transitions when it ends
-    (-1 before), the loss is the TD loss (and CGRL's objective) plus the weight times the BCE
-    of the auxiliary head on the labelled transitions, and that head and the encoder train."""
-    weight = 3.0
-    config = make_train_config(model, {}, {"learner.aux_collision": weight, "learner.lr": 1e-2})
-    learner = DQNLearner(config.model, config.learner, config.causal, N)
-    rng = np.random.default_rng(0)
-    states = [graph(4, rng) for _ in range(13)]
-    outcome = lambda: list(learner.buffer.outcome[: learner.buffer.size])
-    for t in range(5):  # an episode that collides at its fifth decision
-        assert outcome() == [-1.0] * learner.buffer.size
-        learner.observe(states[t], 1, 1.0, states[t + 1], t == 4, False, crashed=t == 4)
-    assert outcome() == [1.0] * 5
-    for t in range(5, 12):  # one that is truncated after four decisions, then one still running
-        learner.observe(states[t], 0, 0.5, states[t + 1], False, t == 8, crashed=False)
-    assert outcome() == [1.0] * 5 + [0.0] * 4 + [-1.0] * (learner.buffer.size - 9) and learner.buffer.size == 10
-    batch = learner.buffer.batch(np.arange(learner.buffer.size))
-    if not config.model.causal:  # the BCE by hand, on the labelled nine
-        with torch.no_grad():
-            _, embedding = learner.q_online.forward_with_embedding(batch.features, batch.adjacency, sample=False)
-            logits = learner.aux_head(embedding).squeeze(1)[:9]
-            expected = torch.nn.functional.binary_cross_entropy_with_logits(logits, batch.outcome[:9]).item()
-    head_before = learner.aux_head.weight.clone()
-    encoder_before = [p.clone() for p in learner.q_online.encoder.parameters()]
-    stats = learner.update(batch)
-    if not config.model.causal:
-        assert stats.causal["aux"] == pytest.approx(expected, rel=1e-5)
-        assert stats.loss == pytest.approx(stats.td_loss + weight * expected, rel=1e-5)
-    assert 0.0 < stats.causal["aux"] < 5.0
-    assert not torch.equal(learner.aux_head.weight, head_before)
-    assert any(not torch.equal(p, q) for p, q in zip(learner.q_online.encoder.parameters(), encoder_before))
-    assert not any(name.startswith("aux") for name in learner.q_online.state_dict())  # the policy's network is unchanged
-
-
 @pytest.mark.parametrize("terminated", [True, False])
 def test_n_step_transitions(terminated):
     """n = 3: each stored transition sums the next three rewards (fewer at the episode's end),
@@ -284,7 +163,7 @@ def test_n_step_transitions(terminated):
         end = t == 4
         learner.observe(states[t], t % 3, float(t + 1), states[t + 1], end and terminated, end and not terminated)
     buffer = learner.buffer
-    assert buffer.size == 5 and not learner.pending
+    assert buffer.size == 5 and not learner.returns.pending
     expected = [1 + 2 * gamma + 3 * gamma**2, 2 + 3 * gamma + 4 * gamma**2, 3 + 4 * gamma + 5 * gamma**2, 4 + 5 * gamma, 5.0]
     np.testing.assert_allclose(buffer.rewards[:5], expected, rtol=1e-6)
     np.testing.assert_allclose(buffer.discount[:5], [gamma**3] * 3 + [gamma**2, gamma], rtol=1e-6)
@@ -319,27 +198,6 @@ def test_epsilon_schedule():
     assert DQNLearner(ModelConfig(encoder="gcn"), table2, CausalConfig(), N).epsilon() == 0.1  # Table II: constant
 
 
-def test_learning_rate_decay_sets_the_rate_each_update_steps_with():
-    """learner.lr_decay_steps: the rate falls linearly from lr to lr_final over that many env
-    steps and the update steps with it (no step at all at rate 0); 0 keeps lr."""
-    config = LearnerConfig(lr=1e-2, lr_final=0.0, lr_decay_steps=40, learning_starts=0, batch_size=8)
-    learner = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
-    rng = np.random.default_rng(0)
-    rates = []
-    for _ in range(45):
-        learner.observe(graph(4, rng), 1, 1.0, graph(4, rng), False, False)
-        rates.append(learner.optimizer.param_groups[0]["lr"])
-    assert rates[9] == pytest.approx(1e-2 * (1 - 10 / 40))  # set at the 10th env step, before its update
-    assert rates[39:] == [0.0] * 6
-    before = [p.detach().clone() for p in learner.q_online.parameters()]
-    learner.observe(graph(4, rng), 1, 1.0, graph(4, rng), False, False)  # Adam at lr 0 leaves the weights
-    assert all(torch.equal(a, b) for a, b in zip(before, learner.q_online.parameters()))
-    constant = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(lr=1e-2, learning_starts=0, batch_size=8), CausalConfig(), N)
-    for _ in range(20):
-        constant.observe(graph(4, rng), 1, 1.0, graph(4, rng), False, False)
-    assert constant.optimizer.param_groups[0]["lr"] == 1e-2
-
-
 def test_presets_are_independent_flags():
     assert {n: (p["model"]["encoder"], p["model"]["dueling"], p["learner"]["double"]) for n, p in MODEL_PRESETS.items()} == {
         "gcn-dqn": ("gcn", False, False), "gcn-double-dqn": ("gcn", False, True),
@@ -356,62 +214,6 @@ def test_presets_are_independent_flags():
     assert (defaults.gamma, defaults.buffer_size, defaults.batch_size, defaults.lr, defaults.target_update) == (
         0.95, 100_000, 64, 5e-4, 500)
     assert (defaults.epsilon_start, defaults.epsilon, defaults.epsilon_decay_steps) == (1.0, 0.05, 3000)
-
-
-def test_prioritized_sampling_is_proportional_with_normalised_weights():
-    from cgrl_sumo.learn.replay import ReplayBuffer
-
-    buffer = ReplayBuffer(10, N)
-    rng = np.random.default_rng(0)
-    for _ in range(4):
-        buffer.add(graph(3, rng), 0, 0.0, graph(3, rng), False, 0.95)
-    buffer.priority[:4] = [1.0, 3.0, 0.0, 4.0]  # alpha 1: drawn 1/8, 3/8, never, 4/8
-    batch = buffer.sample_prioritized(40_000, rng, alpha=1.0, beta=1.0)
-    share = np.bincount(batch.index, minlength=4) / 40_000
-    assert share == pytest.approx([1 / 8, 3 / 8, 0, 4 / 8], abs=0.01)
-    # weights (size P)^-beta / max: the rarest drawn slot (index 0) has weight 1
-    by_slot = {int(i): float(w) for i, w in zip(batch.index, batch.weights)}
-    assert by_slot[0] == pytest.approx(1.0) and by_slot[3] == pytest.approx(1 / 4) and by_slot[1] == pytest.approx(1 / 3)
-    flat = buffer.sample_prioritized(1000, rng, alpha=0.0, beta=0.4)  # alpha 0: uniform over the filled part
-    assert set(np.unique(flat.index)) == {0, 1, 2, 3} and torch.allclose(flat.weights, torch.ones(1000))
-
-
-def test_prioritized_learner_sets_priorities_from_td_errors_and_checkpoints_them():
-    config = LearnerConfig(prioritized=True, n_step=1, learning_starts=0, batch_size=8)
-    learner = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
-    rng = np.random.default_rng(1)
-    for k in range(12):
-        learner.observe(graph(4, rng), k % 3, float(rng.normal()), graph(4, rng), False, False)
-    filled = learner.buffer.priority[: learner.buffer.size]
-    assert (filled > 0).all() and len(set(np.round(filled, 6))) > 2  # updated from TD errors, not all at the max
-    batch = learner._sample()
-    learner.buffer.priority[batch.index] = 123.0  # a sentinel: the update must replace each drawn slot's priority
-    stats = learner.update(batch)
-    assert np.isfinite(stats.td_loss) and (learner.buffer.priority[batch.index] != 123.0).all()
-    state = learner.state_dict()
-    fresh = DQNLearner(ModelConfig(encoder="gcn"), config, CausalConfig(), N)
-    fresh.load_state_dict(state)
-    assert np.array_equal(fresh.buffer.priority[:12], learner.buffer.priority[:12])
-    assert fresh.buffer.max_priority == learner.buffer.max_priority
-    old = {k: v for k, v in state["buffer"].items() if k not in ("priority", "max_priority")}  # saved before PER existed
-    fresh.buffer.load_state_dict(old, 0.95)
-    assert (fresh.buffer.priority[:12] == 1.0).all() and fresh.buffer.max_priority == 1.0
-
-
-def test_beta_anneals_to_one():
-    learner = DQNLearner(ModelConfig(encoder="gcn"), LearnerConfig(prioritized=True, per_beta=0.4, per_beta_steps=100, batch_size=4),
-                         CausalConfig(), N)
-    rng = np.random.default_rng(2)
-    for _ in range(4):
-        learner.buffer.add(graph(3, rng), 0, 0.0, graph(3, rng), False, 0.95)
-    priority = np.array([1.0, 2.0, 4.0, 8.0])
-    learner.buffer.priority[:4] = priority
-    for steps, beta in ((0, 0.4), (50, 0.7), (100, 1.0), (500, 1.0)):  # linear from per_beta to 1 over per_beta_steps
-        learner.env_steps = steps
-        batch = learner._sample()
-        p = priority[batch.index] ** 0.6  # per_alpha 0.6
-        expected = (p / p.min()) ** -beta  # (size P(i))^-beta over its maximum in the batch
-        assert batch.weights.numpy() == pytest.approx(expected, rel=1e-5), steps
 
 
 @pytest.mark.parametrize("name", ["gcn-dqn", "gat-d3qn", "gcn-gat-d3qn", "cgrl"])
@@ -591,36 +393,31 @@ def test_flat_adam_clips_as_clip_grad_norm():
             torch.testing.assert_close(p.grad, q.grad)
 
 
-@pytest.mark.parametrize("prioritized,average", [(False, 1), (True, 1), (False, 3)])
 @pytest.mark.parametrize("encoder,dueling,causal", [("gcn-gat", True, None), ("gcn", False, None), ("gcn-gat", True, "gate"),
                                                     ("gcn-gat", True, "supervised")])
-def test_an_update_without_autograd_is_the_autograd_update(prioritized, average, encoder, dueling, causal):
+def test_an_update_without_autograd_is_the_autograd_update(encoder, dueling, causal):
     """On the fused kernels the update is one kernel call that writes dL/dQ out and runs no
     autograd (CGRL: A_c's gradient and beta into the VGAE's backward, the supervised mask's BCE
-    to the stored labels with it; Averaged-DQN: the mean over the targets, synced every second
-    update); its losses, logged terms, parameters, Adam moments and priorities after several
-    updates are bitwise those of the Python TD target and loss.backward() through the fused ops
-    (batch 64: every scale a power of two)."""
+    to the stored labels with it); its losses, logged terms, parameters, target and Adam
+    moments after several updates (a sync among them) are bitwise those of the Python TD
+    target and loss.backward() through the fused ops (batch 64: every scale a power of two)."""
     from cgrl_sumo.learn.nn.fused import fused_kernel
 
     if fused_kernel() is None:
         pytest.skip("the fused kernel could not be built here")
-    config = LearnerConfig(prioritized=prioritized, n_step=1, learning_starts=0, batch_size=64, max_grad_norm=10.0,
-                           target_average=average, target_update=2 if average > 1 else LearnerConfig.target_update)
+    config = LearnerConfig(n_step=1, learning_starts=0, batch_size=64, max_grad_norm=10.0, target_update=4)
     learners = []
     for by_hand in (True, False):
         torch.manual_seed(3)
         learner = DQNLearner(ModelConfig(encoder=encoder, dueling=dueling, causal=causal is not None), config,
-                             CausalConfig(beta=0.3, mask=causal or "gate"), N)
+                             CausalConfig(beta=0.3, mask=causal or "gate"), N, fused_update=by_hand)
         rng = np.random.default_rng(4)
         for k in range(200):
             learner.buffer.add(graph(int(rng.integers(1, 7)), rng), k % 3, float(rng.normal()), graph(int(rng.integers(1, 7)), rng),
                                bool(k % 9 == 0), 0.95, rng.integers(0, 2, N).astype(np.uint8))
-        if not by_hand:
-            learner._by_hand = lambda batch: False
         learners.append(learner)
     mine, autograd = learners
-    assert mine._by_hand(mine._sample()) and not autograd._by_hand(autograd._sample())
+    assert mine.kernel_step(mine._sample()) and not autograd.kernel_step(autograd._sample())
     for learner in learners:
         learner.rng = np.random.default_rng(5)
     for _ in range(6):
@@ -631,9 +428,7 @@ def test_an_update_without_autograd_is_the_autograd_update(prioritized, average,
         assert ours.td_loss == theirs.td_loss and ours.loss == theirs.loss and ours.causal == theirs.causal
     for a, b in zip(mine.q_online.parameters(), autograd.q_online.parameters()):
         assert torch.equal(a, b)
-    assert len(mine.q_history) == average - 1
-    for net_a, net_b in zip([mine.q_target, *mine.q_history], [autograd.q_target, *autograd.q_history]):
-        assert all(torch.equal(a, b) for a, b in zip(net_a.parameters(), net_b.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(mine.q_target.parameters(), autograd.q_target.parameters()))
     state_a, state_b = mine.optimizer.state_dict()["state"][0], autograd.optimizer.state_dict()["state"][0]
     assert torch.equal(state_a["exp_avg"], state_b["exp_avg"]) and torch.equal(state_a["exp_avg_sq"], state_b["exp_avg_sq"])
-    assert np.array_equal(mine.buffer.priority[:200], autograd.buffer.priority[:200])
+

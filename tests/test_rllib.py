@@ -139,7 +139,7 @@ def test_rllib_ppo_trains_the_graph_network_and_its_greedy_policy_is_a_q_network
 def test_what_rllib_cannot_run_is_one_error_naming_it():
     from cgrl_sumo.learn.rllib import check_config
 
-    for settings, field in (({"learner.guide": 0.5}, "learner.guide"), ({"learner.prioritized": True}, "learner.prioritized"),
+    for settings, field in (({"learner.demo_episodes": 5}, "learner.demo_episodes"), ({"learner.target_collision_pct": 5.0}, "learner.target_collision_pct"),
                             ({"causal.mask": "supervised"}, "causal.mask=supervised")):
         with pytest.raises(InputError, match=field):
             check_config("dqn", make_train_config("cgrl", {}, settings))
@@ -167,8 +167,8 @@ def test_cgrl_sumo_rllib_writes_a_run_folder_that_evaluate_reads_and_resumes_it(
     assert report["trained_episodes"] == resumed["episodes"]
     other = cli(*args, "--episodes", "25", "--set", "learner.lr=0.001")  # the same folder, another configuration
     assert other.returncode == 2 and "holds another configuration's run" in other.stderr and "Traceback" not in other.stderr
-    bad = cli("rllib", "--out", str(out), "--set", "learner.guide=0.5")
-    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "learner.guide" in bad.stderr
+    bad = cli("rllib", "--out", str(out), "--set", "learner.demo_episodes=5")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "learner.demo_episodes" in bad.stderr
 
 
 def test_a_bad_address_is_one_line(cli, tmp_path):

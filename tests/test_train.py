@@ -4,7 +4,6 @@ import csv
 import gc
 import json
 
-import numpy as np
 import pytest
 import torch
 
@@ -375,82 +374,6 @@ def test_a_run_keeps_its_observation_when_the_bundled_scenario_changes(tmp_path,
     assert done.returncode == 0, done.stderr
     done = cli("train", "--resume", str(trainer.run_dir), "--episodes", "3", "--no-progress")
     assert done.returncode == 0, done.stderr
-
-
-def test_aux_collision_labels_resume_and_evaluate(tmp_path, cli):
-    """learner.aux_collision on real SUMO episodes: each episode's buffer rows carry its logged
-    outcome, the aux column is logged, a resumed run equals an uninterrupted one (the head and
-    its optimiser are in the checkpoint), and the run evaluates (the head is not the policy's)."""
-    settings = {"learner.aux_collision": 1.0, "learner.learning_starts": 8, "learner.batch_size": 8}
-    make_aux = lambda path, episodes: make_train_config(
-        "gcn-d3qn", {"episodes": episodes, "out": str(path), "scenario": "left", "checkpoint_every": 2}, settings)
-    scene = {"traffic__demand": "keep"}  # saturated: collisions are common
-    straight = Trainer.create(make_aux(tmp_path / "a", 8), scene, progress=False)
-    straight.run()
-    rows, buffer, start = list(csv.DictReader(open(straight.run_dir / "episodes.csv"))), straight.learner.buffer, 0
-    for row in rows:
-        end = start + int(row["length"])
-        assert list(buffer.outcome[start:end]) == [float(row["crashed"])] * (end - start)
-        start = end
-    assert start == buffer.size and {row["crashed"] for row in rows} == {"0", "1"}
-    assert any(row["aux"] != "" for row in rows)
-    first = Trainer.create(make_aux(tmp_path / "b", 4), scene, progress=False)
-    first.run()
-    resumed = Trainer.resume(first.run_dir, episodes=8, progress=False)
-    resumed.run()
-    a, b = straight.learner, resumed.learner
-    assert torch.allclose(a.aux_head.weight, b.aux_head.weight, atol=1e-6)
-    for p, q in zip(a.q_online.parameters(), b.q_online.parameters()):
-        assert torch.allclose(p, q, atol=1e-6)
-    done = cli("evaluate", str(straight.run_dir), "--episodes", "2", "--json")
-    assert done.returncode == 0, done.stderr
-
-
-def test_guided_exploration_takes_the_gap_rules_actions_and_resumes(tmp_path):
-    """learner.guide on real SUMO episodes: with every action exploratory and guide 1, each
-    stored action is the gap rule's on its stored observation (at the guide's distance and
-    horizon); with guide 0.5 some are not, and a resumed run equals an uninterrupted one."""
-    from cgrl_sumo.mdp.policies import GapAcceptance
-
-    always = {"learner.epsilon_start": 1.0, "learner.epsilon": 1.0, "learner.n_step": 1, "learner.learning_starts": 10**6,
-              "learner.guide_distance": 4.5, "learner.guide_horizon": 3.0}
-    config = make_train_config("gcn-d3qn", {"episodes": 4, "out": str(tmp_path / "all"), "scenario": "left"},
-                               always | {"learner.guide": 1.0})
-    trainer = Trainer.create(config, progress=False)
-    trainer.run()
-    buffer = trainer.learner.buffer
-    rule = GapAcceptance(trainer.scenario, horizon=3.0, safe_distance=4.5)
-    rng = np.random.default_rng(0)  # the rule draws nothing
-    stored = [rule({"features": buffer.features[i]}, rng) for i in range(buffer.size)]
-    assert stored == list(buffer.actions[: buffer.size]) and len(set(stored)) > 1  # the rule both went and waited
-
-    half = always | {"learner.guide": 0.5}
-    mixed = Trainer.create(make_train_config("gcn-d3qn", {"episodes": 4, "out": str(tmp_path / "half"), "scenario": "left"},
-                                             half), progress=False)
-    mixed.run()
-    b = mixed.learner.buffer
-    assert any(rule({"features": b.features[i]}, rng) != b.actions[i] for i in range(b.size))
-    draws, expected = np.random.default_rng(mixed.config.run.seed), []  # the learner's own draws, replayed
-    assert mixed.learner.epsilon() == 1.0  # every action exploratory: each step's first draw is the epsilon test
-    for i in range(b.size):
-        draws.random()  # the epsilon test's draw (always below epsilon 1)
-        expected.append(rule({"features": b.features[i]}, rng) if draws.random() < 0.5 else int(draws.integers(3)))
-    assert expected == list(b.actions[: b.size])  # each action the guide's exactly when its draw says so
-
-    guided = {"learner.guide": 0.5, "learner.learning_starts": 8, "learner.batch_size": 8}
-    make_run = lambda path, episodes: make_train_config("gcn-d3qn", {"episodes": episodes, "out": str(path), "scenario": "left",
-                                                                     "checkpoint_every": 2}, guided)
-    straight = Trainer.create(make_run(tmp_path / "a", 4), progress=False)
-    straight.run()
-    first = Trainer.create(make_run(tmp_path / "b", 2), progress=False)
-    first.run()
-    resumed = Trainer.resume(first.run_dir, episodes=4, progress=False)
-    assert resumed.learner.guide is not None
-    resumed.run()
-    a, r = straight.learner, resumed.learner
-    assert list(a.buffer.actions[: a.buffer.size]) == list(r.buffer.actions[: r.buffer.size])
-    for p, q in zip(a.q_online.parameters(), r.q_online.parameters()):
-        assert torch.allclose(p, q, atol=1e-6)
 
 
 def test_a_learner_does_not_import_torch_dynamo():

@@ -31,14 +31,12 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
     (``--set``).
     """
     env = make_env(backend=backend, scenario=scenario, **(overrides or {}))
-    replay = hasattr(env.backend, "arrival_log")
     substeps, backend_sim = env.scenario.env.substeps, env.backend
     env_times, raw_times, reset_times = [], [], []
     count = None  # the episodes of the first round: every later round plays the same ones
     for _ in range(max(1, rounds)):
         policy, rng = make_policy("random"), np.random.default_rng(seed)
-        if replay:
-            backend_sim.arrival_log = []
+        backend_sim.record_arrivals()
         episodes: list[tuple[int, int]] = []  # (backend seed, decisions)
         done_steps = 0
         start = time.perf_counter()
@@ -48,9 +46,7 @@ def bench_env(backend: str = "sumo", scenario: str = "left", steps: int = 2000, 
             done_steps += length
         env_times.append(time.perf_counter() - start)
         count = len(episodes)
-        arrivals = backend_sim.arrival_log if replay else [()] * len(episodes)
-        if replay:
-            backend_sim.arrival_log = None
+        arrivals = backend_sim.recorded_arrivals()
         start, reset_time = time.perf_counter(), 0.0
         for (backend_seed, length), added in zip(episodes, arrivals):
             before = time.perf_counter()
@@ -85,20 +81,15 @@ def env_split(scenario: str = "left", steps: int = 2000, seed: int = 0, override
     state, the rest of the steps' loop (the ego's controller, the demand and the HVs it adds,
     the queries, the warm-up's loop), the observation (the vehicles' states and the graph), and
     the rest (the MDP's reward and info, gymnasium's reset, the policy, the loop), through the
-    loops' own :class:`LoopTimer`. Each timed call costs it about a microsecond, so the parts
-    add up to a little more than ``bench env``'s rate."""
-    env = make_env(backend="sumo", scenario=scenario, **(overrides or {}))
-    backend = env.backend
-    env.reset(seed=seed)  # starts SUMO: its step calls exist from here on
-    compiled = isinstance(env._build_graph, CompiledGraph)
+    loops' own :class:`LoopTimer`, which the env and its backend charge their calls to (their
+    ``timer``). Each timed call costs it about a microsecond, so the parts add up to a little
+    more than ``bench env``'s rate."""
     timer = LoopTimer()
     seconds = timer.seconds
-    backend._calls = backend._calls._replace(step=functools.partial(timer.call, "sumo", backend._calls.step))
-    simulation = backend.sumo.simulation
-    load_state = simulation.loadState
-    for key, owner, name in (("advance", backend, "advance"), ("reset", backend, "reset"), ("vehicles", backend, "vehicles"),
-                             ("graph", env, "_build_graph"), ("restore", simulation, "loadState")):
-        setattr(owner, name, functools.partial(timer.call, key, getattr(owner, name)))
+    env = make_env(backend="sumo", scenario=scenario, timer=timer, **(overrides or {}))
+    compiled = isinstance(env.graph_builder, CompiledGraph)
+    env.reset(seed=seed)  # starts SUMO: the first load is not a restore, and not part of the figures
+    timer.seconds.clear()
     policy, rng = make_policy("random"), np.random.default_rng(seed)
     decisions = episodes = 0
     start = time.perf_counter()
@@ -108,7 +99,6 @@ def env_split(scenario: str = "left", steps: int = 2000, seed: int = 0, override
             episodes += 1
     finally:
         total = time.perf_counter() - start
-        simulation.loadState = load_state  # the module's own, for any later env of the process
         env.close()
     parts = {"sumo_steps": seconds["sumo"], "restore": seconds["restore"],
              "around_steps": seconds["advance"] + seconds["reset"] - seconds["sumo"] - seconds["restore"],
@@ -170,20 +160,6 @@ def _time_updates(learner, batch_size: int, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats * 1e3
 
 
-def _time_pyg_updates(learner, config, n_features: int, batch_size: int, repeats: int) -> float:
-    """:func:`_time_updates` with the learner's networks swapped for the same architecture on
-    PyTorch Geometric's sparse layers (and torch's fused Adam over them), the same buffer."""
-    import torch
-
-    from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
-
-    learner.q_online = PyGQNetwork(config.model, in_features=n_features)
-    learner.q_target = PyGQNetwork(config.model, in_features=n_features)
-    learner.q_target.load_state_dict(learner.q_online.state_dict())
-    learner.optimizer = torch.optim.Adam(learner.q_online.parameters(), lr=config.learner.lr, fused=True)
-    return _time_updates(learner, batch_size, repeats)
-
-
 def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats: int = 50, pyg: bool = True, threads: int | None = None,
                   backend: str = "sumo", scenario: str = "left", saturated: bool = False, overrides: dict | None = None) -> dict:
     """ms per learner update for each model, on the trainer's thread count, beside the
@@ -211,17 +187,25 @@ def bench_learner(models: list[str] | None = None, batch_size: int = 64, repeats
     transitions = [] if saturated else record_transitions(backend, scenario, 1000, overrides=overrides)
     rows, n_features = (15, 7) if saturated else transitions[0][0]["features"].shape
     update_ms, pyg_update_ms = {}, {}
-    for name in models:
-        config = make_train_config(name, {}, {"learner.batch_size": batch_size})
-        learner = DQNLearner(config.model, config.learner, config.causal, rows=rows, seed=0, n_features=n_features)
+    def filled(config, network=None) -> DQNLearner:
+        """A learner whose replay holds the benchmark's graphs (``network``: its Q-networks' builder)."""
+        learner = DQNLearner(config.model, config.learner, config.causal, rows=rows, seed=0, n_features=n_features, network=network)
         if saturated:
             _saturated_transitions(learner, 1000, rows, n_features)
         for obs, action, reward, next_obs, terminated in transitions:
             learner.buffer.add(obs, action, reward, next_obs, terminated, learner.config.gamma)
+        return learner
+
+    for name in models:
+        config = make_train_config(name, {}, {"learner.batch_size": batch_size})
+        learner = filled(config)
         present = learner.buffer.features[: learner.buffer.size, :, 0].sum(1)  # (size,) present rows per graph
         update_ms[name] = _time_updates(learner, batch_size, repeats)
-        if pyg and not config.model.causal:
-            pyg_update_ms[name] = _time_pyg_updates(learner, config, n_features, batch_size, max(10, repeats // 3))
+        if pyg and not config.model.causal:  # the same architecture on PyTorch Geometric's sparse layers, the same optimiser
+            from cgrl_sumo.experiments.pyg_baseline import PyGQNetwork
+
+            pyg_learner = filled(config, network=functools.partial(PyGQNetwork, config.model, in_features=n_features))
+            pyg_update_ms[name] = _time_updates(pyg_learner, batch_size, max(10, repeats // 3))
     return {
         "batch_size": batch_size,
         "torch_threads": threads,
@@ -342,7 +326,7 @@ def soak(backend: str = "sumo", scenario: str = "left", resets: int = 10_000, ev
             memory.append((k, _rss_mb()))
     wall = time.perf_counter() - start
     files_after = _open_files()
-    folder = getattr(env.backend, "_dir", None)
+    folder = env.backend.work_dir
     env.close()
     return {"backend": backend, "scenario": scenario, "resets": resets, "resets_per_s": resets / wall,
             "rss_mb": memory, "rss_growth_mb": memory[-1][1] - memory[0][1], "open_files_before": files_before,

@@ -64,3 +64,8 @@ class PyGQNetwork(nn.Module):
             counts = (features[..., 0] > 0.5).sum(1)
             embedding = torch.cat([x[counts.cumsum(0) - counts], embedding], dim=1)  # (B, 2H)
         return QOutputs(self.head(embedding), None)
+
+    def training_forward(self, features: Tensor, adjacency: Tensor, rows: int | None = None,
+                         relevant: Tensor | None = None) -> tuple[Tensor, None, dict]:
+        """The learner's forward on s (:meth:`QNetwork.training_forward`): Q, no causal objective."""
+        return self.forward_with_causal(features, adjacency).q, None, {}

@@ -87,7 +87,7 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
     q = loaded.q
     gat_layers = [layer for name in ("gat_a", "gat_b") if (layer := getattr(q.encoder, name, None)) is not None]
     for layer in gat_layers:
-        layer.keep_attention = True
+        layer.record_attention(True)
     env = make_env(backend="sumo", scenario=run_scenario(loaded.saved), **(privileged_env(loaded.config, training=False) | {"relevance": True}))
     rows, policy, rng = _Rows(), greedy_policy(q), np.random.default_rng(seed)
     oracle = privileged_env(loaded.config, training=False)["oracle_edges"]
@@ -116,7 +116,7 @@ def _collect_rows(loaded, episodes: int, seed: int) -> _Rows:
     finally:
         env.close()
         for layer in gat_layers:
-            layer.keep_attention, layer.last_attention = False, None
+            layer.record_attention(False)
     return rows
 
 

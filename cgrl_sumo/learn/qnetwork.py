@@ -12,6 +12,7 @@ import torch
 from torch import Tensor, nn
 
 from cgrl_sumo.config import CausalConfig, ModelConfig
+from cgrl_sumo.learn.causal.objective import causal_objective
 from cgrl_sumo.learn.causal.vgae import CausalOutputs, CausalVGAE
 from cgrl_sumo.learn.nn.fused import FusedCausalVGAE, fused_causal_adjacency, fused_kernel, fused_q, fused_usable
 from cgrl_sumo.learn.nn.layers import (
@@ -199,17 +200,17 @@ class QNetwork(nn.Module):
     Shapes: features (B, N, 7), adjacency (B, N, N) -> (B, n_actions)
     """
 
-    def __init__(self, config: ModelConfig, causal: CausalConfig | None = None, in_features: int = 7, n_actions: int | None = 3):
+    def __init__(self, config: ModelConfig, causal: CausalConfig | None = None, in_features: int = 7, n_actions: int | None = 3,
+                 fused: bool = True):
         super().__init__()
         self.config = config
+        self.fused = fused  # run the encoder and head as one C++ op when the kernel is built and x is float32 (fused.py)
         self.vgae = None
         if config.causal and (causal or CausalConfig()).mask != "oracle":  # the oracle's A_c is the observation's (privileged) A
             self.vgae = CausalVGAE(in_features, causal or CausalConfig())
         self.encoder = GraphEncoder(config, in_features)
         self.head = QHead(config, n_actions)
         self._fused_cache: FusedInputs | None = None
-
-    fused = True  # run the encoder and head as one C++ op when the kernel is built and x is float32 (fused.py)
 
     def fused_config(self) -> list[float]:
         """The scalars of ``fused.cpp``'s ``qnet_forward`` (its ``cfg``)."""
@@ -281,11 +282,10 @@ class QNetwork(nn.Module):
 
     def fused_update(self, targets: list[QNetwork], batch, double: bool, beta: float) -> FusedUpdate:
         """One learner update up to the optimiser, as one kernel call outside autograd
-        (``fused.cpp``'s ``dqn_update``): the TD target from ``targets`` (their mean: the
-        current target first, then learner.target_average's history), the Double DQN pick on
-        s' by this network when ``double``, the training forward on s (CGRL: the same draws as
-        :meth:`forward_with_objective`), dL/dQ of the TD loss (importance-weighted when the
-        batch has weights) and its backward, written into the parameters' ``.grad`` (which
+        (``fused.cpp``'s ``dqn_update``): the TD target from ``targets`` (one network, or the
+        mean of several), the Double DQN pick on s' by this network when ``double``, the
+        training forward on s (CGRL: the same draws as :meth:`forward_with_objective`), dL/dQ
+        of the TD loss and its backward, written into the parameters' ``.grad`` (which
         must exist, as FlatAdam's views do; overwritten, not accumulated); CGRL's objective
         enters at weight ``beta``. Call it where :meth:`fused_step_usable` holds for this
         network and every target. ``batch``: a cropped :class:`~cgrl_sumo.learn.replay.ReplayBatch`."""
@@ -297,7 +297,7 @@ class QNetwork(nn.Module):
             labels = _labels(self.vgae.config, batch.relevant)
             vgae_config, vgae_parameters = inputs.vgae_config, inputs.vgae_parameters
             target_vgaes = [target.fused_inputs().vgae_parameters for target in targets]
-        weights = _EMPTY if batch.weights is None else batch.weights
+        weights = _EMPTY  # the kernel's importance weights: none, every row weighs 1 / B
         td_loss, loss, errors, logged = fused_kernel().dqn_update(
             inputs.config, vgae_config, features, batch.adjacency.to(features.dtype), batch.next_features,
             batch.next_adjacency.to(features.dtype), batch.actions, batch.rewards, batch.discount, batch.terminated, weights,
@@ -353,13 +353,24 @@ class QNetwork(nn.Module):
         embedding = self._embedding(features, adjacency, causal)
         return QOutputs(self.head(embedding), causal)  # (B, A)
 
-    def forward_with_embedding(self, features: Tensor, adjacency: Tensor, sample: bool | int | None = None,
-                               rows: int | None = None) -> tuple[QOutputs, Tensor]:
-        """:meth:`forward_with_causal` on the module path, with the graph embedding the head
-        reads, (B, hidden) or (B, 2 hidden) (the learner's auxiliary loss trains on it)."""
-        causal, adjacency = self._causal(features, adjacency, sample, rows)
-        embedding = self._embedding(features, adjacency, causal)
-        return QOutputs(self.head(embedding), causal), embedding
+    def training_forward(self, features: Tensor, adjacency: Tensor, rows: int | None = None,
+                         relevant: Tensor | None = None) -> tuple[Tensor, Tensor | None, dict[str, float]]:
+        """The learner's forward on s: Q with CGRL's training samples drawn for every graph,
+        CGRL's objective (paper eq. 29, A* the greedy action of this Q) and its logged terms;
+        one fused op where the kernels cover it (:meth:`forward_with_objective`), else the
+        module path and :func:`~cgrl_sumo.learn.causal.objective.causal_objective`.
+        ``rows``: as :meth:`forward_with_causal`'s; ``relevant``: the supervised mask's labels.
+
+        Shapes: features (B, N, F), adjacency (B, N, N) -> (Q (B, A), objective () or None for
+        the baselines, terms)"""
+        fused = self.forward_with_objective(features, adjacency, rows=rows, relevant=relevant)
+        if fused is not None:
+            return fused
+        q, causal = self.forward_with_causal(features, adjacency, sample=True, rows=rows)  # (B, A), CGRL's outputs or None
+        if causal is None:
+            return q, None, {}
+        objective, terms = causal_objective(causal, q.detach().argmax(1), self.vgae.config, relevant)
+        return q, objective, terms
 
     def _causal(self, features: Tensor, adjacency: Tensor, sample: bool | int | None, rows: int | None):
         """CGRL's VGAE outputs and the adjacency the encoder runs on (A_c); (None, A) for the baselines."""

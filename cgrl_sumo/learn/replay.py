@@ -26,11 +26,8 @@ class ReplayBatch(NamedTuple):
     next_adjacency: Tensor  # (B, N, N)
     terminated: Tensor  # (B,) 1.0 on collision/arrival; truncation is not termination
     discount: Tensor  # (B,) gamma^k, k the number of rewards summed in ``rewards`` (n-step)
-    weights: Tensor | None = None  # (B,) importance-sampling weights (prioritized replay), else None
-    index: np.ndarray | None = None  # (B,) buffer slots drawn (to update their priorities)
     relevant: Tensor | None = None  # (B, N) SUMO's relevance labels of ``features``' rows (causal.mask=supervised)
     rows: int | None = None  # the graphs' row count before a crop (:meth:`cropped`); None: not cropped
-    outcome: Tensor | None = None  # (B,) 1.0 if the transition's episode ended in a collision, 0.0 if not, -1.0 not yet known
     demo: Tensor | None = None  # (B,) bool: the rows drawn from the demonstrations (learner.demo_episodes), else None
     cost: Tensor | None = None  # (B,) the discounted collisions summed in ``rewards``' steps (learner.target_collision_pct)
 
@@ -75,8 +72,7 @@ class ReplayBuffer:
     transitions circle through the rest.
     """
 
-    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, outcomes: bool = False,
-                 costs: bool = False):
+    def __init__(self, capacity: int, rows: int, n_features: int = 7, labels: bool = False, costs: bool = False):
         self.capacity, self.size, self.position = capacity, 0, 0
         N, F_ = rows, n_features
         self.features = np.zeros((capacity, N, F_), dtype=np.float32)
@@ -87,14 +83,11 @@ class ReplayBuffer:
         self.next_adjacency = np.zeros((capacity, N, N), dtype=np.uint8)
         self.terminated = np.zeros(capacity, dtype=np.float32)
         self.discount = np.zeros(capacity, dtype=np.float32)
-        self.priority = np.zeros(capacity, dtype=np.float64)  # prioritized replay's p_i (unused otherwise)
         # privileged labels of obs' rows, kept only when the learner trains on them (supervised mask)
         self.relevant = np.zeros((capacity, N), dtype=np.uint8) if labels else None
-        self.outcome = np.zeros(capacity, dtype=np.float32) if outcomes else None  # learner.aux_collision's labels
         self.cost = np.zeros(capacity, dtype=np.float32) if costs else None  # learner.target_collision_pct's collisions
         self.rows = np.zeros(capacity, dtype=np.uint8)  # rows_used of features, next_features (derived; not saved)
         self.next_rows = np.zeros(capacity, dtype=np.uint8)
-        self.max_priority = 1.0
         self.reserved = 0  # slots [0, reserved) hold demonstrations, never overwritten
 
     def reserve(self) -> None:
@@ -113,14 +106,11 @@ class ReplayBuffer:
             self.cost[i] = cost
         if self.relevant is not None:
             self.relevant[i] = 0 if relevant is None else relevant
-        if self.outcome is not None:
-            self.outcome[i] = -1.0  # known when the episode ends (:meth:`DQNLearner.observe`)
         self.features[i], self.adjacency[i] = obs["features"], obs["adjacency"]
         self.actions[i], self.rewards[i], self.terminated[i] = action, reward, float(terminated)
         self.discount[i] = discount
         self.next_features[i], self.next_adjacency[i] = next_obs["features"], next_obs["adjacency"]
         self.rows[i], self.next_rows[i] = rows_used(self.features[i : i + 1])[0], rows_used(self.next_features[i : i + 1])[0]
-        self.priority[i] = self.max_priority  # a new transition is drawn at least once soon
         self.position = i + 1 if i + 1 < self.capacity else self.reserved
         self.size = min(self.size + 1, self.capacity)
 
@@ -136,21 +126,6 @@ class ReplayBuffer:
         if demos < batch_size:
             index = np.concatenate([index, rng.integers(self.reserved, self.size, batch_size - demos)])
         return self.batch(index)._replace(demo=torch.from_numpy(index < self.reserved))
-
-    def sample_prioritized(self, batch_size: int, rng: np.random.Generator, alpha: float, beta: float) -> ReplayBatch:
-        """Proportional prioritized sampling with importance weights normalised by their
-        maximum (an O(size) cumulative sum: the buffer of a 1000-episode run holds ~7000)."""
-        p = self.priority[: self.size] ** alpha
-        cumulative = np.cumsum(p)
-        index = np.minimum(np.searchsorted(cumulative, rng.random(batch_size) * cumulative[-1], side="right"), self.size - 1)
-        probability = p[index] / cumulative[-1]
-        weights = (self.size * probability) ** -beta
-        return self.batch(index)._replace(weights=torch.from_numpy((weights / weights.max()).astype(np.float32)), index=index)
-
-    def update_priorities(self, index: np.ndarray, td_errors: np.ndarray) -> None:
-        priority = np.abs(td_errors) + 1e-3
-        self.priority[index] = priority
-        self.max_priority = max(self.max_priority, float(priority.max()))
 
     def batch(self, index: np.ndarray) -> ReplayBatch:
         """The transitions at ``index``, cropped (:meth:`ReplayBatch.cropped`) as they are
@@ -169,26 +144,23 @@ class ReplayBuffer:
             discount=t(self.discount[index]),
             relevant=None if self.relevant is None else t(self.relevant[index, :n]),
             rows=self.features.shape[1],
-            outcome=None if self.outcome is None else t(self.outcome[index]),
             cost=None if self.cost is None else t(self.cost[index]),
         )
 
-    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount", "priority",
-              "relevant", "outcome", "cost")
+    ARRAYS = ("features", "adjacency", "actions", "rewards", "next_features", "next_adjacency", "terminated", "discount",
+              "relevant", "cost")
 
     def state_dict(self) -> dict:
         """The filled part only, so a checkpoint is as small as the data."""
-        return ({"size": self.size, "position": self.position, "max_priority": self.max_priority, "reserved": self.reserved}
+        return ({"size": self.size, "position": self.position, "reserved": self.reserved}
                 | {k: getattr(self, k)[: self.size].copy() for k in self.ARRAYS if getattr(self, k) is not None})
 
     def load_state_dict(self, state: dict, gamma: float) -> None:
         """``gamma`` fills the discounts of a buffer saved before they were stored (1-step);
-        priorities saved before prioritized replay existed are all 1."""
+        arrays a checkpoint holds beyond these (the retired options' priorities) are not read."""
         self.size, self.position = int(state["size"]), int(state["position"])
-        self.max_priority = float(state.get("max_priority", 1.0))
         self.reserved = int(state.get("reserved", 0))
         for k in self.ARRAYS:
             if getattr(self, k) is not None:
-                getattr(self, k)[: self.size] = state[k] if k in state else {"priority": 1.0, "relevant": 0, "outcome": -1.0,
-                                                                             "cost": 0.0}.get(k, gamma)
+                getattr(self, k)[: self.size] = state[k] if k in state else {"relevant": 0, "cost": 0.0}.get(k, gamma)
         self.rows[: self.size], self.next_rows[: self.size] = rows_used(self.features[: self.size]), rows_used(self.next_features[: self.size])

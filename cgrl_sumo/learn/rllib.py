@@ -113,8 +113,8 @@ class GraphTrunk(nn.Module):
 
     def __init__(self, model: ModelConfig, causal: CausalConfig, in_features: int):
         super().__init__()
-        self.net = QNetwork(model, causal, in_features, n_actions=None)
-        self.net.fused = False  # the fused kernels end in the project's own head; here RLlib's heads follow
+        # fused=False: the fused kernels end in the project's own head; here RLlib's heads follow
+        self.net = QNetwork(model, causal, in_features, n_actions=None, fused=False)
 
     def forward(self, batch: dict) -> dict:
         obs = batch[Columns.OBS]

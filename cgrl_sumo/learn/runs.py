@@ -24,7 +24,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from cgrl_sumo.config import PRIVILEGED_MASKS, SCENARIO_SECTIONS, GraphConfig, TrainConfig, build, json_ready, override, to_dict
+from cgrl_sumo.config import PRIVILEGED_MASKS, SCENARIO_SECTIONS, GraphConfig, LearnerConfig, TrainConfig, build, json_ready, override, to_dict
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.files import replace_with, write_text
 from cgrl_sumo.learn.presets import MODEL_PRESETS, learner_preset, preset
@@ -164,6 +164,12 @@ def read_run_config(run_dir: Path) -> tuple[TrainConfig, dict]:
         for section, fields in LEGACY_FIELDS.items():
             if isinstance(train.get(section), dict):
                 train[section] = fields | train[section]
+        if isinstance(train.get("learner"), dict):  # renamed fields under their names, retired ones at no effect dropped
+            try:
+                train["learner"] = LearnerConfig.from_saved(train["learner"])
+            except KeyError as error:
+                name = error.args[0]
+                raise InputError(f"learner.{name}: {LearnerConfig.moved(name)}; this run was trained with it") from None
         config = build(TrainConfig, train)
     except (json.JSONDecodeError, KeyError, TypeError) as error:
         raise InputError(f"{path}: config: cannot be read ({error})") from None
@@ -235,10 +241,9 @@ def load_checkpoint(path: Path) -> dict:
 
 def columns_of(config: TrainConfig) -> tuple[str, ...]:
     """episodes.csv's columns: CGRL adds its causal terms, the supervised mask its BCE,
-    learner.aux_collision its auxiliary BCE ("aux"), demonstrations their margin loss ("demo"),
-    the collision-rate constraint its multiplier ("multiplier")."""
-    aux = ("aux",) if config.learner.aux_collision > 0 else ()
-    aux += ("demo",) if config.learner.demo_episodes > 0 else ()
+    demonstrations their margin loss ("demo"), the collision-rate constraint its multiplier
+    ("multiplier")."""
+    aux = ("demo",) if config.learner.demo_episodes > 0 else ()
     aux += ("multiplier",) if config.learner.target_collision_pct > 0 else ()
     if not config.model.causal:
         return EPISODE_COLUMNS + aux

@@ -70,13 +70,8 @@ class Trainer:
         torch.set_num_threads(config.run.torch_threads)
         from cgrl_sumo.mdp.graph import feature_names
 
-        guide = None
-        if config.learner.guide > 0:  # guided exploration: the gap rule on the run's own observation and map
-            from cgrl_sumo.mdp.policies import GapAcceptance
-
-            guide = GapAcceptance(self.scenario, horizon=config.learner.guide_horizon, safe_distance=config.learner.guide_distance)
         self.learner = DQNLearner(config.model, config.learner, config.causal, self.scenario.graph.rows, seed=config.run.seed,
-                                  n_features=len(feature_names(self.scenario.graph)), guide=guide)
+                                  n_features=len(feature_names(self.scenario.graph)))
         self.episode = 0  # completed episodes
         self.wall_time = 0.0  # [s] training time over every attempt (kept in the checkpoint)
         self.lock: FolderLock | None = None  # held from create/resume to the end of run()
@@ -239,8 +234,8 @@ class Trainer:
         c = self.config.learner
         teacher = c.demo_policy == "sumo"  # SUMO's driver: the ladder action read off its speed
         # SUMO's driver ignores the actions it is handed
-        policy = make_policy("constant") if teacher else GapAcceptance(self.scenario, horizon=c.guide_horizon,
-                                                                        safe_distance=c.guide_distance)
+        policy = make_policy("constant") if teacher else GapAcceptance(self.scenario, horizon=c.demo_gap_horizon,
+                                                                        safe_distance=c.demo_gap_distance)
         crashes, transitions, start = 0, 0, time.perf_counter()
         if teacher:
             env.unwrapped.backend.set_ego_driver("sumo")
@@ -299,7 +294,7 @@ class Trainer:
         }
         for k, values in causal_sums.items():
             row[k] = round(float(np.mean(values)), 6) if values else ""
-        if learner.constrained:  # the multiplier after this episode's dual step
+        if learner.constraint is not None:  # the multiplier after this episode's dual step
             row["multiplier"] = round(learner.multiplier, 6)
         return row
 

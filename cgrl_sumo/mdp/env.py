@@ -8,6 +8,7 @@ returns the gymnasium 5-tuple.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -18,7 +19,7 @@ from gymnasium import spaces
 from cgrl_sumo.mdp.graph import Road, feature_names, graph_builder, needs_road
 from cgrl_sumo.mdp.render import RENDER_FPS, RENDER_MODES
 from cgrl_sumo.mdp.reward import reward_terms, total_reward
-from cgrl_sumo.sim.backends import BACKENDS, make_backend  # noqa: F401  (BACKENDS re-exported)
+from cgrl_sumo.sim.backends import BACKENDS, Timer, make_backend  # noqa: F401  (BACKENDS re-exported)
 from cgrl_sumo.sim.control import SpeedLadder
 from cgrl_sumo.sim.scenario import Scenario, load_scenario
 
@@ -50,15 +51,19 @@ class IntersectionEnv(gym.Env):
 
     def __init__(self, scenario: Scenario, backend="sumo", gui: bool = False, seed: int | None = None,
                  ego_driver: str = "agent", relevance: bool = False, render_mode: str | None = None,
-                 oracle_edges: bool = False):
+                 oracle_edges: bool = False, timer: Timer | None = None):
         """``backend`` is a name (``sumo``, ``highway``) or a backend object built on ``scenario``.
         ``oracle_edges`` (``causal.mask=oracle``, privileged): the adjacency's ego row and
-        column are SUMO's relevant HVs instead of the graph rule's (relevance on)."""
+        column are SUMO's relevant HVs instead of the graph rule's (relevance on).
+        ``timer``: the backend's reset, advance and vehicles and the graph's build are charged
+        to it ("reset", "advance", "vehicles", "graph"; a backend built here also charges
+        SUMO's steps and restores: ``bench env --split``); None times nothing."""
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode: {render_mode!r} is not supported (allowed: None, {', '.join(map(repr, RENDER_MODES))})")
         self.render_mode = render_mode
         self.scenario = scenario
-        self.backend = make_backend(backend, scenario, gui=gui, ego_driver=ego_driver) if isinstance(backend, str) else backend
+        self.backend = (make_backend(backend, scenario, gui=gui, ego_driver=ego_driver, timer=timer) if isinstance(backend, str)
+                        else backend)
         self.backend_name = self.backend.name
         self.relevance = relevance or oracle_edges
         self.oracle_edges = oracle_edges
@@ -76,7 +81,11 @@ class IntersectionEnv(gym.Env):
         )
         self.action_space = spaces.Discrete(3)
         self._road = Road.of(scenario) if needs_road(scenario.graph) else None  # map knowledge, read once from the net
-        self._build_graph = graph_builder(scenario.graph, scenario.env, self._road)
+        self.graph_builder = graph_builder(scenario.graph, scenario.env, self._road)  # the compiled one or numpy's
+        # the calls of every step, bound once (through the timer when there is one)
+        timed = (lambda key, call: call) if timer is None else (lambda key, call: functools.partial(timer.call, key, call))
+        self._reset_backend, self._advance = timed("reset", self.backend.reset), timed("advance", self.backend.advance)
+        self._vehicles, self._build_graph = timed("vehicles", self.backend.vehicles), timed("graph", self.graph_builder)
         self._initial_seed = seed
         self.backend_seed: int | None = None
         self._ladder = SpeedLadder(scenario.ego)
@@ -95,10 +104,10 @@ class IntersectionEnv(gym.Env):
         self._initial_seed = None
         super().reset(seed=seed)
         self.backend_seed = int(self.np_random.integers(2**31 - 1))  # SUMO's --seed
-        self.backend.reset(self.backend_seed)
+        self._reset_backend(self.backend_seed)
         self._ladder = SpeedLadder(self.scenario.ego)
         self._decisions = 0
-        vehicles = self.backend.vehicles()
+        vehicles = self._vehicles()
         self._speed = float(vehicles.speed[0])
         obs = self._observe(vehicles)
         info = {"speed": self._speed, "time": 0.0}
@@ -111,7 +120,7 @@ class IntersectionEnv(gym.Env):
 
     def step(self, action):
         target = self._ladder.apply(int(action), self._speed)
-        flags = self.backend.advance(target)
+        flags = self._advance(target)
         self._decisions += 1
         self._speed = flags.speed
         terms = reward_terms(flags.speed, flags.crashed, flags.arrived, flags.on_road, self.scenario.reward)
@@ -129,7 +138,7 @@ class IntersectionEnv(gym.Env):
             "crossing_time": None if math.isnan(flags.crossing_time) else flags.crossing_time,
             "target_speed": target,
         }
-        obs = self._observe(self.backend.vehicles())
+        obs = self._observe(self._vehicles())
         if self.render_mode is not None:
             names = ("constant", "accelerate", "decelerate")
             self._last["caption"] = (f"t {info['time']:.1f} s   action {names[int(action)]}   speed {flags.speed:.1f} m/s   "
@@ -218,6 +227,7 @@ def make_env(
     relevance: bool = False,
     render_mode: str | None = None,
     oracle_edges: bool = False,
+    timer: Timer | None = None,
     **overrides: Any,
 ) -> IntersectionEnv:
     """The intersection env on a backend and scenario (bundled task name or XML path).
@@ -226,11 +236,12 @@ def make_env(
     ``section__field`` (``traffic__hv_count=0``); ``seed`` seeds the first reset;
     ``ego_driver="sumo"`` lets SUMO's own driver move the ego (the ``sumo`` reference);
     ``relevance=True`` adds ``info["relevant"]`` on the SUMO backend; ``render_mode`` is
-    gymnasium's (``"rgb_array"``, ``"human"`` or None).
+    gymnasium's (``"rgb_array"``, ``"human"`` or None); ``timer`` times the env's parts
+    (:class:`IntersectionEnv`).
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     if overrides:
         scenario = scenario.with_overrides(**overrides)
     return IntersectionEnv(scenario, backend=backend, gui=gui, seed=seed, ego_driver=ego_driver, relevance=relevance,
-                           render_mode=render_mode, oracle_edges=oracle_edges)
+                           render_mode=render_mode, oracle_edges=oracle_edges, timer=timer)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from cgrl_sumo.config import CausalConfig, ConfigError, ModelConfig
+from cgrl_sumo.config import CausalConfig, ModelConfig
+from cgrl_sumo.errors import ConfigError
 from cgrl_sumo.learn.causal.objective import causal_objective
 from cgrl_sumo.learn.causal.probe import star_task
 from cgrl_sumo.learn.causal.vgae import CausalVGAE, bernoulli_kl

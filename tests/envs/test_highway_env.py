@@ -125,22 +125,20 @@ def test_train_on_highway_every_model_and_cross_evaluate(tmp_path, cli):
     assert report["backend"] == "sumo" and report["trained_on"] == "highway"
 
 
-def test_unhonoured_fields_warn_once(tmp_path):
+def test_unhonoured_fields_are_said_once(tmp_path, caplog):
     import shutil
-    import warnings
 
-    from cgrl_sumo.sim.backends import highway
+    from cgrl_sumo import log
     from cgrl_sumo.sim.scenario import NETWORK_DIR, SCENARIO_DIR
 
     shutil.copy(NETWORK_DIR / "intersection.net.xml", tmp_path / "copy.net.xml")
     text = (SCENARIO_DIR / "right.xml").read_text().replace("../networks/intersection.net.xml", "copy.net.xml")
     (tmp_path / "mine.xml").write_text(text.replace('speed_dev="0.0"', 'speed_dev="0.2"'))
-    highway._warned.clear()
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    log.said.difference_update({m for m in log.said if m.startswith("highway backend:")})
+    with caplog.at_level("WARNING", logger="cgrl_sumo"):
         for _ in range(2):
             cgrl_sumo.make_env(backend="highway", scenario=str(tmp_path / "mine.xml")).close()
-    messages = [str(w.message) for w in caught]
+    messages = [record.getMessage() for record in caplog.records]
     assert sum("copy.net.xml is not read" in m for m in messages) == 1
     assert sum("speed_dev is ignored" in m for m in messages) == 1
 
@@ -173,17 +171,17 @@ def test_the_fast_closest_lane_is_highway_envs_own(make, monkeypatch):
     env = make(backend="highway", scenario="left")
     fast = _episodes(env)
     network = env.backend.env.road.network
-    assert isinstance(network.get_closest_lane_index, highway.ClosestLane)
+    assert isinstance(network, highway.ClosestLaneNetwork)
+    closest = highway.ClosestLane(network)
     lanes = [lane for targets in network.graph.values() for parallel in targets.values() for lane in parallel]
     rng = np.random.default_rng(1)
     for _ in range(3000):
         point, heading = rng.uniform(-45.0, 45.0, 2), float(rng.uniform(-7.0, 7.0))
-        np.testing.assert_array_equal(network.get_closest_lane_index.distances(point, heading),
+        np.testing.assert_array_equal(closest.distances(point, heading),
                                       [lane.distance_with_heading(point, heading) for lane in lanes])
-        np.testing.assert_array_equal(network.get_closest_lane_index.distances(point),
-                                      [lane.distance(point) for lane in lanes])
+        np.testing.assert_array_equal(closest.distances(point), [lane.distance(point) for lane in lanes])
         assert network.get_closest_lane_index(point, heading) == RoadNetwork.get_closest_lane_index(network, point, heading)
-    monkeypatch.setattr(highway, "ClosestLane", lambda net: RoadNetwork.get_closest_lane_index.__get__(net))
+    monkeypatch.setattr(highway.ClosestLaneNetwork, "index_lanes", lambda net: None)  # highway-env's own search answers
     slow = _episodes(make(backend="highway", scenario="left"))
     assert len(fast) > 30 and fast == slow
 

@@ -310,14 +310,14 @@ def test_an_env_nobody_closed_leaves_no_temporary_folder(tmp_path):
     import subprocess
     import sys
 
-    code = "import cgrl_sumo\nenv = cgrl_sumo.make_env(scenario='right')\nenv.reset(seed=1)\nprint(env.backend._dir)\n"
+    code = "import cgrl_sumo\nenv = cgrl_sumo.make_env(scenario='right')\nenv.reset(seed=1)\nprint(env.backend.work_dir)\n"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
     folder = Path(done.stdout.strip().splitlines()[-1])
     assert folder.name.startswith("cgrl_sumo_") and not folder.exists()
     env = cgrl_sumo.make_env(scenario="right")
     try:
-        folder = env.backend._dir
+        folder = env.backend.work_dir
         assert (folder / "traffic.rou.xml").is_file()
     finally:
         env.close()
@@ -341,7 +341,7 @@ def test_the_observation_is_build_graphs_to_the_bit(make, demand):
 
     env = make(traffic__demand=demand)
     road, policy, rng = Road.of(env.scenario), make_policy("random"), np.random.default_rng(0)
-    assert isinstance(env._build_graph, CompiledGraph)
+    assert isinstance(env.graph_builder, CompiledGraph)
     present = 0
     for episode in range(12):
         obs, _ = env.reset(seed=episode)

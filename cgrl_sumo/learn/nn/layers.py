@@ -226,13 +226,15 @@ class DenseGATv2Conv(nn.Module):
         out_channels: width per head C.
         heads: number of heads M; the output is M * C wide.
         negative_slope: LeakyReLU slope (0.2 as PyG).
+        fused: use the fused C++ kernel when it is built and x is float32 (fused.py); False:
+            pure PyTorch always.
 
     Shapes:
         x (B, N, F), adjacency (B, N, N) without self-loops, mask (B, N) or None -> (B, N, M*C);
         ``pairs`` from :func:`attention_pairs` (computed from adjacency when not given)
     """
 
-    def __init__(self, in_channels: int, out_channels: int, heads: int = 1, negative_slope: float = 0.2):
+    def __init__(self, in_channels: int, out_channels: int, heads: int = 1, negative_slope: float = 0.2, fused: bool = True):
         super().__init__()
         self.in_channels, self.out_channels, self.heads = in_channels, out_channels, heads
         self.negative_slope = negative_slope
@@ -240,10 +242,15 @@ class DenseGATv2Conv(nn.Module):
         self.lin_r = nn.Linear(in_channels, heads * out_channels)
         self.att = nn.Parameter(torch.empty(heads, out_channels))
         self.bias = nn.Parameter(torch.empty(heads * out_channels))
-        self.keep_attention = False  # set True to keep the last forward's attention (B, H, N, N) (pure path)
-        self.fused = True  # use the fused C++ kernel when it is built and x is float32 (fused.py); False: pure PyTorch
+        self.keep_attention = False  # keep the last forward's attention (B, H, N, N) (pure path): record_attention
+        self.fused = fused
         self.last_attention: Tensor | None = None
         self.reset_parameters()
+
+    def record_attention(self, on: bool) -> None:
+        """Keep each forward's attention in ``last_attention`` (on the pure path, which
+        computes it), or stop keeping it and drop the last one."""
+        self.keep_attention, self.last_attention = on, None
 
     def reset_parameters(self) -> None:
         for lin in (self.lin_l, self.lin_r):

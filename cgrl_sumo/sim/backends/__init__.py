@@ -7,35 +7,13 @@ outside ``backends/highway.py`` imports highway-env.
 
 from __future__ import annotations
 
-from typing import Protocol
-
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.sim.backends.protocol import Backend, Timer
 from cgrl_sumo.sim.scenario import Scenario
-from cgrl_sumo.sim.vehicles import StepFlags, Vehicles
+
+__all__ = ["BACKENDS", "Backend", "Timer", "check_backend", "make_backend"]
 
 BACKENDS = ("sumo", "highway")
-
-
-class Backend(Protocol):
-    """What the MDP needs of a simulator."""
-
-    name: str
-    scenario: Scenario
-
-    def reset(self, seed: int) -> None:
-        """A new episode from ``seed``: traffic placed, warm-up run, the ego inserted."""
-
-    def advance(self, target_speed: float) -> StepFlags:
-        """One decision interval with the ego tracking ``target_speed`` [m/s]."""
-
-    def vehicles(self) -> Vehicles:
-        """Every vehicle in the scene, ego first, in the common frame."""
-
-    def relevant_ids(self) -> set[str] | None:
-        """Ids of the HVs that constrain the ego now (its leader, its junction foes), or None
-        where the simulator has no such ground truth (highway-env)."""
-
-    def close(self) -> None: ...
 
 
 def check_backend(name: str, field: str = "backend") -> str:
@@ -45,13 +23,14 @@ def check_backend(name: str, field: str = "backend") -> str:
     return name
 
 
-def make_backend(name: str, scenario: Scenario, gui: bool = False, ego_driver: str = "agent") -> Backend:
-    """A backend by name; ``ego_driver="sumo"`` lets SUMO's own driver move the ego."""
+def make_backend(name: str, scenario: Scenario, gui: bool = False, ego_driver: str = "agent", timer: Timer | None = None) -> Backend:
+    """A backend by name; ``ego_driver="sumo"`` lets SUMO's own driver move the ego;
+    ``timer``: SUMO's own steps and state restores charged to it (the SUMO backend's parts)."""
     check_backend(name)
     if name == "sumo":
         from cgrl_sumo.sim.backends.sumo import SumoBackend
 
-        return SumoBackend(scenario, gui=gui, ego_driver=ego_driver)
+        return SumoBackend(scenario, gui=gui, ego_driver=ego_driver, timer=timer)
     from cgrl_sumo.sim.backends.highway import HighwayBackend
 
     if ego_driver != "agent":

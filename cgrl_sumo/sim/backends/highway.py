@@ -28,7 +28,7 @@ its arm length and lane width are), and ``speed_dev`` is ignored.
 from __future__ import annotations
 
 import math
-import warnings
+from pathlib import Path
 
 import numpy as np
 from gymnasium import spaces
@@ -40,7 +40,9 @@ from highway_env.road.road import RoadNetwork
 from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 
+from cgrl_sumo.config import EgoConfig, TrafficConfig
 from cgrl_sumo.errors import InputError
+from cgrl_sumo.log import log_once
 from cgrl_sumo.sim.control import next_speed
 from cgrl_sumo.sim.demand import Demand
 from cgrl_sumo.sim.scenario import NETWORK_DIR, Scenario
@@ -49,13 +51,6 @@ from cgrl_sumo.sim.vehicles import StepFlags, Vehicles
 # The bundled net's arms by highway-env corner: 0 south, 1 west, 2 north, 3 east.
 CORNERS = {"s": 0, "w": 1, "n": 2, "e": 3}
 ARMS = {str(c): arm for arm, c in CORNERS.items()}  # highway-env's corner digit -> the bundled net's arm
-_warned: set[str] = set()
-
-
-def warn_once(message: str) -> None:
-    if message not in _warned:
-        _warned.add(message)
-        warnings.warn(f"highway backend: {message}", stacklevel=3)
 
 
 def _lane_of_edge(edge: str, where: str) -> tuple[str, str, int]:
@@ -128,6 +123,24 @@ class ClosestLane:
         return self.indexes[int(np.argmin(self.distances(position, heading)))]
 
 
+class ClosestLaneNetwork(RoadNetwork):
+    """highway-env's road network whose ``get_closest_lane_index`` asks :class:`ClosestLane`:
+    every vehicle asks it every frame, the same answer, about 3x faster. :meth:`index_lanes`
+    once its lanes are all added; until then highway-env's own search answers."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._closest: ClosestLane | None = None
+
+    def index_lanes(self) -> None:
+        self._closest = ClosestLane(self)
+
+    def get_closest_lane_index(self, position: np.ndarray, heading: float | None = None) -> tuple[str, str, int]:
+        if self._closest is None:
+            return super().get_closest_lane_index(position, heading)
+        return self._closest(position, heading)
+
+
 class _NoObservation(ObservationType):
     """highway-env's own observation, which nothing reads: the MDP builds its graph from
     :meth:`HighwayBackend.vehicles`. Empty, so a reset skips the Kinematics table highway-env
@@ -149,10 +162,12 @@ class _PredictOnce:
     prediction times (on a fixed road), which key the kept one. Bitwise the same predictions,
     so the same episodes (``tests/envs/test_highway_env.py``)."""
 
+    _predicted: tuple | None = None  # (key, the prediction) of the last state asked
+
     def predict_trajectory_constant_speed(self, times: np.ndarray):
         key = (float(self.position[0]), float(self.position[1]), float(self.speed), self.lane_index,
                tuple(self.route or ()), times.tobytes())
-        kept = getattr(self, "_predicted", None)
+        kept = self._predicted
         if kept is not None and kept[0] == key:
             return kept[1]
         predicted = super().predict_trajectory_constant_speed(times)
@@ -179,7 +194,7 @@ class _ScenarioIntersection:
         right_radius = 1.5 * width  # boundary = right_radius + width / 2 = 2 widths
         left_radius = right_radius + width
         outer = right_radius + width / 2
-        net = RoadNetwork()
+        net = ClosestLaneNetwork()
         n, c, s = LineType.NONE, LineType.CONTINUOUS, LineType.STRIPED
         for corner in range(4):
             angle = np.radians(90 * corner)
@@ -201,7 +216,7 @@ class _ScenarioIntersection:
             net.add_lane(f"il{(corner - 1) % 4}", f"o{(corner - 1) % 4}", StraightLane(
                 rotation @ np.array([outer, width / 2]), rotation @ np.array([length + outer, width / 2]),
                 line_types=[n, c], priority=priority, speed_limit=10.0))
-        net.get_closest_lane_index = ClosestLane(net)  # every vehicle asks it every frame: the same answer, about 3x faster
+        net.index_lanes()
         self.road = RegulatedRoad(
             network=net, np_random=self.np_random, record_history=False,
             neighbour_vehicles_connected_lanes=self.config["neighbour_vehicles_connected_lanes"],
@@ -214,8 +229,35 @@ class _ScenarioIntersection:
         raise RuntimeError("cgrl_sumo drives this env through HighwayBackend.advance")
 
 
-class _V2(_ScenarioIntersection, ConnectedLaneIntersectionEnv):
-    """intersection-v2: HVs see leaders across connected lanes (highway-env 1.12)."""
+class ScenarioIntersectionEnv(_ScenarioIntersection, ConnectedLaneIntersectionEnv):
+    """intersection-v2 (HVs see leaders across connected lanes, highway-env 1.12) on the
+    backend's scenario. highway-env resets inside ``__init__``, so the backend comes first."""
+
+    def __init__(self, backend: HighwayBackend, config: dict):
+        self.backend = backend
+        super().__init__(config=config)
+
+
+class ScenarioHV(_PredictOnce, IDMVehicle):
+    """An HV of the scenario: IDM of paper Table I on highway-env's IDMVehicle (its gap is
+    centre to centre, so the jam distance is s0 + length), the scenario's size, and its turn
+    at the junction. The parameters are set before highway-env's constructor, which reads
+    the size (its ``diagonal``)."""
+
+    def __init__(self, road, position: np.ndarray, heading: float, speed: float, traffic: TrafficConfig, turn: int = -1):
+        self.COMFORT_ACC_MAX, self.COMFORT_ACC_MIN = traffic.accel, -traffic.decel
+        self.TIME_WANTED, self.DISTANCE_WANTED, self.DELTA = traffic.tau, traffic.min_gap + traffic.length, traffic.delta
+        self.LENGTH, self.WIDTH = traffic.length, traffic.width
+        self.turn = turn  # its turn code at the junction (vehicles.TURNS), -1 if none is left
+        super().__init__(road, position, heading, speed)
+
+
+class ScenarioEgo(_PredictOnce, ControlledVehicle):
+    """The ego, of the scenario's size, steered by highway-env's controller along its route."""
+
+    def __init__(self, road, position: np.ndarray, heading: float, speed: float, ego: EgoConfig):
+        self.LENGTH, self.WIDTH = ego.length, ego.width
+        super().__init__(road, position, heading, speed)
 
 
 class HighwayBackend:
@@ -234,11 +276,11 @@ class HighwayBackend:
         self.arm_length = scenario.net.edge_lengths[ego.origin]
         self.lane_width = scenario.net.lane_width
         if scenario.net_file.parent != NETWORK_DIR:
-            warn_once(f"{scenario.net_file.name} is not read; highway-env builds its own junction with {self.arm_length:.0f} m arms")
+            log_once(f"highway backend: {scenario.net_file.name} is not read; highway-env builds its own junction with "
+                     f"{self.arm_length:.0f} m arms")
         if traffic.speed_dev:
-            warn_once("traffic speed_dev is ignored; every HV drives the desired speed")
+            log_once("highway backend: traffic speed_dev is ignored; every HV drives the desired speed")
 
-        self.hv_class, self.ego_class = self._vehicle_classes()
         from cgrl_sumo.sim.network import route_turns
 
         self._turn_codes = route_turns(scenario.net_file, scenario.junction)  # the bundled net's, as highway-env's road mirrors it
@@ -251,10 +293,9 @@ class HighwayBackend:
         self.demand = Demand(traffic, scenario.net)
         self._pending: list[tuple[str, str]] = []
         self._rng = np.random.default_rng(0)
-        # highway-env resets inside __init__, so the env class must know its backend first.
-        cls = type("ScenarioIntersectionEnv", (_V2,), {"backend": self})
-        self.env = cls(
-            config={
+        self._episodes_recorded: int | None = None  # resets since record_arrivals, while recording
+        self.env = ScenarioIntersectionEnv(
+            self, config={
                 "simulation_frequency": int(round(1.0 / env_cfg.step_length)),
                 "policy_frequency": 1.0 / env_cfg.decision_interval,
                 "duration": env_cfg.duration,
@@ -270,38 +311,20 @@ class HighwayBackend:
         self._crossing_time = math.nan
         self.closed = False
 
-    def _vehicle_classes(self) -> tuple[type, type]:
-        """The HV class (IDM of paper Table I on highway-env's IDMVehicle: its gap is centre
-        to centre, so the jam distance is s0 + length) and the ego's, sized by the scenario."""
-        traffic, ego = self.scenario.traffic, self.scenario.ego
-        hv_class = type(
-            "ScenarioIDMVehicle",
-            (_PredictOnce, IDMVehicle),
-            {
-                "COMFORT_ACC_MAX": traffic.accel,
-                "COMFORT_ACC_MIN": -traffic.decel,
-                "TIME_WANTED": traffic.tau,
-                "DISTANCE_WANTED": traffic.min_gap + traffic.length,
-                "DELTA": traffic.delta,
-                "LENGTH": traffic.length,
-                "WIDTH": traffic.width,
-            },
-        )
-        return hv_class, type("ScenarioEgo", (_PredictOnce, ControlledVehicle), {"LENGTH": ego.length, "WIDTH": ego.width})
-
     # ------------------------------------------------------------------ traffic
 
     def _add_hv(self, env, lane_index, longitudinal: float, destination: str | None, turn: int = -1) -> bool:
         """An HV at a lane position unless that is within one slot of another vehicle;
         ``turn`` is its turn code at the junction (``vehicles.TURNS``), -1 if none is left."""
         traffic = self.scenario.traffic
-        vehicle = self.hv_class.make_on_lane(env.road, lane_index, longitudinal=longitudinal, speed=traffic.desired_speed)
+        lane = env.road.network.get_lane(lane_index)  # as highway-env's make_on_lane
+        vehicle = ScenarioHV(env.road, lane.position(longitudinal, 0), lane.heading_at(longitudinal), traffic.desired_speed,
+                             traffic, turn)
         slot = traffic.length + traffic.min_gap
         if any(np.linalg.norm(v.position - vehicle.position) < slot for v in env.road.vehicles):
             return False
         vehicle.target_speed = traffic.desired_speed
         vehicle.plan_route_to(destination or lane_index[1])
-        vehicle.cgrl_turn = turn
         env.road.vehicles.append(vehicle)
         return True
 
@@ -348,7 +371,7 @@ class HighwayBackend:
 
         lane = env.road.network.get_lane(self.origin_lane)
         position = lane.position(ego_cfg.depart_pos - ego_cfg.length / 2, 0.0)  # depart_pos is the front, as SUMO
-        ego = self.ego_class(env.road, position, heading=lane.heading_at(ego_cfg.depart_pos), speed=ego_cfg.depart_speed)
+        ego = ScenarioEgo(env.road, position, lane.heading_at(ego_cfg.depart_pos), ego_cfg.depart_speed, ego_cfg)
         ego.plan_route_to(self.destination_lane[1])
         ego.target_speed = ego_cfg.depart_speed
         env.road.vehicles = [ego] + [
@@ -360,6 +383,8 @@ class HighwayBackend:
     # ------------------------------------------------------------------ episode
 
     def reset(self, seed: int) -> None:
+        if self._episodes_recorded is not None:
+            self._episodes_recorded += 1
         self._speed_before = {}  # accelerations read 0 at the reset
         self._rng = np.random.default_rng(seed)
         self._time = 0.0
@@ -398,7 +423,7 @@ class HighwayBackend:
         turns = None
         if self.scenario.graph.intentions:
             ego = self._turn_codes.get((self.scenario.ego.origin, self.scenario.ego.destination), -1)
-            turns = [ego] + [getattr(v, "cgrl_turn", -1) for v in others]
+            turns = [ego] + [v.turn for v in others]
         lanes = [self._sumo_lane(v.lane_index) for v in ordered] if self.scenario.graph.rule == "conflict" else None
         accel = None
         if self._accel:  # over the last simulation step, as SUMO's; 0 for a vehicle that just appeared
@@ -423,6 +448,23 @@ class HighwayBackend:
     def relevant_ids(self) -> None:
         """highway-env has no ground truth of who constrains the ego."""
         return None
+
+    def set_ego_driver(self, driver: str) -> None:
+        """The agent drives the ego; highway-env has no driver of SUMO's kind."""
+        if driver != "agent":
+            raise InputError(f"ego_driver {driver!r}: SUMO's own driver runs on the sumo backend only, not on highway")
+
+    def record_arrivals(self) -> None:
+        self._episodes_recorded = 0
+
+    def recorded_arrivals(self) -> list[tuple]:
+        """No HV enters in the raw pass (:meth:`simulate_raw`): an empty record per episode."""
+        count, self._episodes_recorded = self._episodes_recorded or 0, None
+        return [()] * count
+
+    @property
+    def work_dir(self) -> Path | None:
+        return None  # highway-env writes no files
 
     def simulate_raw(self, steps: int, arrivals: tuple = ()) -> None:
         """Steps the road with nothing around it (the baseline of ``bench env``; no HV

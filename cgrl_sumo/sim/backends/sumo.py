@@ -20,6 +20,7 @@ same episode in sumo-gui through TraCI.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import shutil
 import sys
@@ -33,6 +34,7 @@ import numpy as np
 
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.log import log_once
+from cgrl_sumo.sim.backends.protocol import Timer
 from cgrl_sumo.sim.control import next_speed
 from cgrl_sumo.sim.demand import Demand
 from cgrl_sumo.sim.scenario import Scenario
@@ -153,9 +155,13 @@ class SumoBackend:
 
     name = "sumo"
 
-    def __init__(self, scenario: Scenario, gui: bool = False, traci: bool = False, ego_driver: str = "agent"):
+    def __init__(self, scenario: Scenario, gui: bool = False, traci: bool = False, ego_driver: str = "agent",
+                 timer: Timer | None = None):
+        """``timer``: SUMO's steps ("sumo") and the start state's restores ("restore") are
+        charged to it (``bench env --split``); None times nothing."""
         global _active_libsumo
         self.scenario = scenario
+        self._timer = timer
         self.set_ego_driver(ego_driver)
         self.gui = gui
         if not (gui or traci) and _active_libsumo is not None and not _active_libsumo.closed:
@@ -206,7 +212,7 @@ class SumoBackend:
         # bench env's record of the HVs each episode adds after its reset, to replay in the raw
         # pass: None (nothing recorded), or a list that gets one [(SUMO's time, route)] per episode
         # (a reset restores time 0, so the times hold for a replay after the same reset)
-        self.arrival_log: list[list[tuple[float, str, str]]] | None = None  # (time, route, departure position)
+        self._arrival_log: list[list[tuple[float, str, str]]] | None = None  # (time, route, departure position)
         self._episode_log: list[tuple[float, str, str]] | None = None
 
     def set_ego_driver(self, driver: str) -> None:
@@ -306,10 +312,15 @@ class SumoBackend:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
             self._calls = _StepCalls.of(self.sumo, self.traci)
+            if self._timer is not None:
+                self._calls = self._calls._replace(step=functools.partial(self._timer.call, "sumo", self._calls.step))
             if self.fast_reset:
                 self.sumo.simulation.saveState(str(self._state_file))
         elif self.fast_reset:
-            self.sumo.simulation.loadState(str(self._state_file))
+            if self._timer is None:
+                self.sumo.simulation.loadState(str(self._state_file))
+            else:
+                self._timer.call("restore", self.sumo.simulation.loadState, str(self._state_file))
         else:
             self.sumo.load(self._options(seed))
 
@@ -364,9 +375,9 @@ class SumoBackend:
                 f"{ego.depart_pos} m with {ego.depart_speed} m/s (too close to the junction to stop?)"
             )
         self._time = 0.0
-        if self.arrival_log is not None:
+        if self._arrival_log is not None:
             self._episode_log = []
-            self.arrival_log.append(self._episode_log)
+            self._arrival_log.append(self._episode_log)
 
     def _ego_entry_point(self) -> tuple[float, float]:
         ego = self.scenario.ego
@@ -479,9 +490,20 @@ class SumoBackend:
         relevant.discard(EGO)
         return relevant
 
+    def record_arrivals(self) -> None:
+        self._arrival_log = []
+
+    def recorded_arrivals(self) -> list[list[tuple[float, str, str]]]:
+        log, self._arrival_log, self._episode_log = self._arrival_log or [], None, None
+        return log
+
+    @property
+    def work_dir(self) -> Path:
+        return self._dir
+
     def simulate_raw(self, steps: int, arrivals: list[tuple[float, str, str]] = ()) -> None:
         """Steps the simulation with nothing around it (the baseline of ``bench env``).
-        ``arrivals`` (an episode of :attr:`arrival_log`): the same HVs enter at the same times,
+        ``arrivals`` (an episode of :meth:`recorded_arrivals`): the same HVs enter at the same times,
         handed to SUMO before the first step, so SUMO simulates the env's traffic with no
         Python between its steps."""
         for time, route, position in arrivals:

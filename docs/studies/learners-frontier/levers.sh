@@ -6,7 +6,9 @@
 #
 #     docs/studies/learners-frontier/levers.sh [SWEEPS_DIR]    # default sweeps; 4 cells a lever a seed, 1-3 min each
 #
-# EPISODES, EVAL_EPISODES and SEEDS (default 0 1 2) shorten or widen it.
+# EPISODES, EVAL_EPISODES and SEEDS (default 0 1 2) shorten or widen it. The levers avg5,
+# lrdecay, guide and the resets use options retired from the learner: run this script at
+# commit fc11c2c, which has them (the other levers run at any commit).
 set -euo pipefail
 CGRL_SUMO=${CGRL_SUMO:-cgrl-sumo}
 OUT=${1:-sweeps}
