@@ -62,7 +62,17 @@ GRAPH = {module_name(p): imports_of(p) - {module_name(p)} for p in FILES}
 def test_the_layers_exist_and_the_top_is_small():
     top = [p for p in PACKAGE.glob("*.py")]
     assert len(top) <= 10, sorted(p.name for p in top)
-    assert {p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").is_file()} >= {"sim", "mdp", "learn", "experiments"}
+    assert {p.name for p in PACKAGE.iterdir() if p.is_dir() and (p / "__init__.py").is_file()} >= {"sim", "mdp", "learn", "experiments",
+                                                                                                   "config", "cli"}
+
+
+def test_no_module_is_over_500_lines_or_sets_attributes_by_name():
+    """One concern a module; nothing patches another object at run time (setattr)."""
+    long = [str(p.relative_to(PACKAGE)) for p in FILES if len(p.read_text().splitlines()) > 500]
+    assert not long, long
+    patched = [f"{module_name(p)}:{node.lineno}" for p in FILES for node in ast.walk(ast.parse(p.read_text()))
+               if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "setattr"]
+    assert not patched, patched
 
 
 def test_every_import_runs_downward():

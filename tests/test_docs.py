@@ -16,7 +16,8 @@ from cgrl_sumo.cli import build_parser
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md"] + sorted((ROOT / "docs").rglob("*.md"))
 # Cheap enough to run on every test run, and writing nothing into the repository.
-CHEAP = re.compile(r"^cgrl-sumo (table docs/|(simulate|compare) .*--episodes (\d|1\d)\b|[a-z-]+ --help$)")
+# cheap: a table of committed rows (not --rank's bootstrap, a minute), a short simulation, a --help
+CHEAP = re.compile(r"^cgrl-sumo (table docs/(?!.*--rank)|(simulate|compare) .*--episodes (\d|1\d)\b|[a-z-]+ --help$)")
 
 
 def commands(page: Path) -> list[str]:
@@ -97,3 +98,41 @@ def test_the_python_api_example_runs():
     assert blocks, "the README shows the Python API"
     done = subprocess.run([sys.executable, "-c", blocks[0]], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
+
+
+PUBLISHED = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+@pytest.mark.parametrize("page", PUBLISHED, ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_published_table_is_what_its_command_prints_today(page, monkeypatch):
+    """A table between <!-- table: COMMAND --> and <!-- end table --> equals what COMMAND
+    prints from the committed CSVs now (``cgrl-sumo table --docs PAGE`` reprints it)."""
+    from cgrl_sumo.cli.sweep import doc_table_output
+    from cgrl_sumo.experiments.tables import doc_tables
+
+    monkeypatch.chdir(ROOT)
+    for command, published in doc_tables(page.read_text()):
+        assert published == doc_table_output(command), f"{page.name}: {command}: reprint with cgrl-sumo table --docs {page.name}"
+
+
+@pytest.mark.parametrize("page", [ROOT / "README.md", ROOT / "docs" / "results.md"], ids=lambda p: p.name)
+def test_the_results_pages_copy_no_table_by_hand(page):
+    """Every table row of the README and the results page lies inside a marked block."""
+    from cgrl_sumo.experiments.tables import doc_tables
+
+    text = page.read_text()
+    marked = "".join(block for _, block in doc_tables(text))
+    rows = [line for line in text.splitlines() if line.startswith("| ")]
+    assert rows and doc_tables(text)
+    assert all(row in marked for row in rows), [row for row in rows if row not in marked][:3]
+
+
+def test_a_changed_table_is_caught_and_reprinted(tmp_path):
+    from cgrl_sumo.cli import main
+
+    page = tmp_path / "page.md"
+    command = f"cgrl-sumo table --table3 --brief {ROOT / 'docs/data/table3-sumo.csv'}"
+    page.write_text(f"intro\n\n<!-- table: {command} -->\n| model | stale |\n<!-- end table -->\n\nafter\n")
+    assert main(["table", "--docs", str(page)]) == 0
+    text = page.read_text()
+    assert "| stale |" not in text and "| cgrl | " in text and text.endswith("<!-- end table -->\n\nafter\n")

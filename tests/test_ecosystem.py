@@ -191,6 +191,7 @@ def test_two_trains_started_together_one_runs(tmp_path):
     assert episodes == list(range(40))  # every episode once
 
 
+@pytest.mark.slow
 def test_resume_while_training_and_after_kill_9(tmp_path, cli):
     training = subprocess.Popen(_train_command(tmp_path, episodes=400), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120

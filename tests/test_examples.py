@@ -30,6 +30,7 @@ def test_the_sb3_example_trains_evaluates_on_a_second_env_and_records_a_video(tm
     assert (tmp_path / "sb3" / "dqn.zip").is_file() and list((tmp_path / "sb3" / "video").glob("*.mp4"))
 
 
+@pytest.mark.slow
 def test_the_rllib_example_trains_the_graph_network_and_evaluates_its_greedy_policy(tmp_path):
     pytest.importorskip("ray.rllib")
     out = run_example("rllib_dqn.py", "--episodes", "15", "--eval-episodes", "3", "--learning-starts", "16", cwd=tmp_path)

@@ -40,6 +40,7 @@ def test_a_published_table_gives_back_its_rule_points_and_front(tmp_path):
     assert front_at(rule_front(read), 7.5) == pytest.approx(front_at(rule_front(rules), 7.5), abs=0.02)
 
 
+@pytest.mark.slow
 def test_frontier_command_runs_the_grid_once_and_places_the_sweep(tmp_path, cli):
     sweep = tmp_path / "sweep"
     sweep.mkdir()

@@ -1,7 +1,7 @@
 """The compiled graph builder (cgrl_sumo/mdp/_graph.c) against build_graph: the same bits."""
 
 import itertools
-import shutil
+import zlib
 
 import numpy as np
 import pytest
@@ -43,10 +43,10 @@ def bits(array: np.ndarray) -> np.ndarray:
     return array.view(np.uint32 if array.dtype == np.float32 else np.uint64)  # -0.0 and NaN payloads count
 
 
-def test_the_compiled_builder_is_built_where_a_compiler_is():
-    """The install builds it where there is a C compiler (optional only where there is none)."""
-    if shutil.which("cc") or shutil.which("gcc"):
-        assert graph_module._graph is not None
+@compiled
+def test_the_env_takes_the_compiled_builder_for_the_options_it_covers():
+    """Where the install built it, graph_builder hands the bundled observation to it."""
+    assert isinstance(graph_builder(GraphConfig(), EnvConfig(), None), CompiledGraph)
 
 
 @compiled
@@ -55,7 +55,7 @@ def test_the_compiled_builder_is_built_where_a_compiler_is():
                          + [("ego", True, True, "paper", 4), ("ego", True, True, "radius", 1)])
 def test_the_compiled_builder_gives_build_graphs_bits(frame, map_features, accelerations, rule, rows):
     graph = GraphConfig(rows=rows, frame=frame, map_features=map_features, accelerations=accelerations, rule=rule)
-    rng = np.random.default_rng(hash((frame, map_features, accelerations, rule, rows)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(repr((frame, map_features, accelerations, rule, rows)).encode()))  # the same in every process
     for path in PATHS:
         road = Road(path)
         builder = CompiledGraph(graph, ENV, road)

@@ -97,6 +97,7 @@ def test_rllib_dqn_trains_the_graph_network_and_its_q_values_are_the_project_net
         algo.stop()
 
 
+@pytest.mark.slow
 def test_rllib_dqn_trains_cgrl_with_its_causal_objective(ray_local):
     algo, config, scenario = build("dqn", "cgrl")
     try:
@@ -139,7 +140,8 @@ def test_rllib_ppo_trains_the_graph_network_and_its_greedy_policy_is_a_q_network
 def test_what_rllib_cannot_run_is_one_error_naming_it():
     from cgrl_sumo.learn.rllib import check_config
 
-    for settings, field in (({"learner.demo_episodes": 5}, "learner.demo_episodes"), ({"learner.target_collision_pct": 5.0}, "learner.target_collision_pct"),
+    for settings, field in (({"learner.demo_episodes": 5}, "learner.demo_episodes"),
+                            ({"learner.target_collision_pct": 5.0}, "learner.target_collision_pct"),
                             ({"causal.mask": "supervised"}, "causal.mask=supervised")):
         with pytest.raises(InputError, match=field):
             check_config("dqn", make_train_config("cgrl", {}, settings))
@@ -150,6 +152,7 @@ def test_what_rllib_cannot_run_is_one_error_naming_it():
     check_config("ppo", make_train_config("gcn-dqn", {}))  # a model preset's double flag is moot for PPO, not refused
 
 
+@pytest.mark.slow
 def test_cgrl_sumo_rllib_writes_a_run_folder_that_evaluate_reads_and_resumes_it(cli, tmp_path):
     out = tmp_path / "runs"
     args = ["rllib", "--model", "gcn-d3qn", "--seed", "1", "--out", str(out), "--no-progress",

@@ -97,6 +97,7 @@ def test_evaluate_on_other_traffic_records_it_and_refuses_a_misfit(tmp_path, cli
     assert sorted((run_dir / "evaluation").iterdir()) == before
 
 
+@pytest.mark.slow
 def test_snapshots_feed_budget_curves(tmp_path, cli):
     """run.snapshots keeps the online weights after those episodes; evaluate(snapshot=K) acts
     with them (not the final ones); `cgrl-sumo budget` evaluates each once and reuses it."""

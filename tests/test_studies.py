@@ -87,6 +87,7 @@ def test_the_speed_study_runs_on_a_run(tmp_path, cli):
     assert run.name in done.stdout
 
 
+@pytest.mark.slow
 def test_the_rllib_study_runs_both_learners_and_reads_its_committed_rows(tmp_path):
     pytest.importorskip("ray.rllib")
     script = str(STUDIES / "rllib" / "compare.py")

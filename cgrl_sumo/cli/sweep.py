@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.learn.presets import LEARNER_PRESETS
 
@@ -76,6 +78,10 @@ def add_table(sub) -> None:
                    help="a sweep folder or results CSV, optionally labelled and cut to one model; a label given twice is one group")
     p.add_argument("--paired", default=None, metavar="LABEL", help="also each group's C.R. and A.V. minus this label's, by seed")
     p.add_argument("--table3", action="store_true", help="the paper's Table III layout of one sweep's results CSV (as table3.md)")
+    p.add_argument("--brief", action="store_true", help="with --table3: C.R. with its CI and A.V. alone (the README's table)")
+    p.add_argument("--docs", action="store_true",
+                   help="the sources are markdown files: rewrite each table marked <!-- table: COMMAND --> ... <!-- end table --> "
+                        "with what COMMAND prints today (tests/test_docs.py checks that none differs)")
     p.add_argument("--rank", action="store_true",
                    help="rliable's statistics instead: IQM of C.R. and A.V. over seeds and tasks with stratified-bootstrap "
                         "intervals, and the probability that --of improves on each other model")
@@ -92,10 +98,23 @@ def cmd_table(args) -> int:
     from cgrl_sumo.experiments.tables import paired_table, parse_source, summary_table, table3_from_csv
     from cgrl_sumo.files import write_text
 
+    if args.docs:
+        from cgrl_sumo.experiments.tables import refresh_doc_tables
+
+        for source in args.sources:
+            path = Path(source)
+            if not path.is_file():
+                raise InputError(f"{path}: --docs: not found")
+            old = path.read_text()
+            new = refresh_doc_tables(old, doc_table_output)
+            if new != old:
+                write_text(path, new)
+            print(f"{path}: {'rewritten' if new != old else 'unchanged'}")
+        return 0
     if args.table3:
         if len(args.sources) != 1 or args.paired or args.rank:
             raise InputError("--table3: takes one results CSV and no --paired or --rank (its table holds the ranking)")
-        text = table3_from_csv(Path(args.sources[0]))
+        text = table3_from_csv(Path(args.sources[0]), brief=args.brief)
     elif args.rank or args.profile:
         from cgrl_sumo.experiments.ranking import profile_figure, ranking_markdown
         from cgrl_sumo.experiments.tables import labelled_rows
@@ -112,3 +131,21 @@ def cmd_table(args) -> int:
         write_text(Path(args.out), text)
     print(text, end="")
     return 0
+
+
+def doc_table_output(command: str) -> str:
+    """What ``command`` (a ``cgrl-sumo table ...`` line of a docs marker, run from the
+    repository's root) prints."""
+    import contextlib
+    import io
+    import shlex
+
+    parser = argparse.ArgumentParser(prog="cgrl-sumo")
+    add_table(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(shlex.split(command)[1:])
+    if args.docs or args.out:
+        raise InputError(f"{command}: a docs table's command prints its table (no --docs, no --out)")
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        cmd_table(args)
+    return printed.getvalue()

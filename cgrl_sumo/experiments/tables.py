@@ -9,7 +9,9 @@ it. Every mean +- CI here is :func:`cgrl_sumo.stats.format_mean_ci` over seeds (
 from __future__ import annotations
 
 import csv
+import re
 import statistics
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -150,11 +152,11 @@ def compare_table(a: Path, b: Path, names: tuple[str, str] = ("A", "B")) -> str:
     return "\n".join(summary) + "\n\n" + "\n".join(lines) + "\n"
 
 
-def table3_from_csv(path: Path) -> str:
+def table3_from_csv(path: Path, brief: bool = False) -> str:
     """The paper's Table III layout (``table3.md``'s) from a sweep's results CSV: the grid is
     the CSV's own (its models, bundled tasks, seeds, backend and episode counts), every row
-    checked as ``sweep --results-from`` checks it."""
-    from cgrl_sumo.experiments.sweep import SweepSpec, cells_of, table3_markdown
+    checked as ``sweep --results-from`` checks it. ``brief``: C.R. and A.V. alone (the README's)."""
+    from cgrl_sumo.experiments.sweep import SweepSpec, cells_of, table3_brief, table3_markdown
     from cgrl_sumo.experiments.sweep.results import read_results_csv
     from cgrl_sumo.learn.presets import MODELS
     from cgrl_sumo.sim.scenario import TASKS
@@ -168,4 +170,18 @@ def table3_from_csv(path: Path) -> str:
                      seeds=tuple(sorted({int(r["seed"]) for r in learners})), backend=learners[0]["backend"],
                      episodes=int(learners[0]["train_episodes"]), eval_episodes=int(learners[0]["eval_episodes"]))
     found = read_results_csv(Path(path), spec, cells_of(spec))
-    return table3_markdown(list(found.values()), spec)
+    return (table3_brief if brief else table3_markdown)(list(found.values()), spec)
+
+
+DOC_TABLE = re.compile(r"^<!-- table: (cgrl-sumo table [^\n]*?) -->\n(.*?)^<!-- end table -->$", re.M | re.S)
+
+
+def doc_tables(text: str) -> list[tuple[str, str]]:
+    """The published tables of a markdown text: each ``<!-- table: COMMAND -->`` marker's
+    command and the text up to its ``<!-- end table -->``, which is what COMMAND prints."""
+    return [(m.group(1), m.group(2)) for m in DOC_TABLE.finditer(text)]
+
+
+def refresh_doc_tables(text: str, run: Callable[[str], str]) -> str:
+    """``text`` with each marked table replaced by what ``run(COMMAND)`` prints today."""
+    return DOC_TABLE.sub(lambda m: f"<!-- table: {m.group(1)} -->\n{run(m.group(1))}<!-- end table -->", text)

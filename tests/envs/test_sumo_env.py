@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 import cgrl_sumo
 from cgrl_sumo.mdp.policies import make_policy
 from cgrl_sumo.mdp.rollout import run_episodes, summarize
-from cgrl_sumo.sim.backends.sumo import _ego_speed_factor
+from cgrl_sumo.sim.backends.sumo_setup import ego_speed_factor
 from cgrl_sumo.sim.network import build_net
 
 
@@ -116,7 +116,7 @@ def test_sumo_s_own_driver_restores_with_the_episodes_of_a_reload(make):
     for seed in seeds:
         a, b = restored[seed], reloaded[seed]
         assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b)), seed
-    factors = {_ego_speed_factor(seed) for seed in seeds}
+    factors = {ego_speed_factor(seed) for seed in seeds}
     assert len(factors) == len(seeds) and all(0.5 < f < 1.5 for f in factors)
 
 
@@ -328,8 +328,8 @@ def test_sumo_s_driver_departs_on_a_street_slower_than_half_its_departure_speed(
     """A factor above the distribution's bound is the one that lets the ego depart (a
     departure speed of 9 m/s on a 15 km/h street needs 2.16): drawn at once, not looked for
     forever; in reach of the distribution, a draw at or above what departing needs."""
-    assert _ego_speed_factor(3, least=9.0 / 4.17) == pytest.approx(9.0 / 4.17)
-    assert all(0.9 <= _ego_speed_factor(seed, least=0.9) <= 2.0 for seed in range(50))
+    assert ego_speed_factor(3, least=9.0 / 4.17) == pytest.approx(9.0 / 4.17)
+    assert all(0.9 <= ego_speed_factor(seed, least=0.9) <= 2.0 for seed in range(50))
 
 
 @pytest.mark.parametrize("demand", ["flow", "keep"])
@@ -341,7 +341,9 @@ def test_the_observation_is_build_graphs_to_the_bit(make, demand):
 
     env = make(traffic__demand=demand)
     road, policy, rng = Road.of(env.scenario), make_policy("random"), np.random.default_rng(0)
-    assert isinstance(env.graph_builder, CompiledGraph)
+    from cgrl_sumo.mdp import graph as graph_module
+
+    assert isinstance(env.graph_builder, CompiledGraph) == (graph_module._graph is not None)  # numpy's where the install has none
     present = 0
     for episode in range(12):
         obs, _ = env.reset(seed=episode)

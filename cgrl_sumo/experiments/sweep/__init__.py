@@ -29,7 +29,7 @@ cell's work, run inside its Ray task: training, evaluation, its result row), :mo
 """
 
 from cgrl_sumo.experiments.sweep.driver import run_sweep
-from cgrl_sumo.experiments.sweep.results import ResultRow, collect, table3_markdown, write_results
+from cgrl_sumo.experiments.sweep.results import ResultRow, collect, table3_brief, table3_markdown, write_results
 from cgrl_sumo.experiments.sweep.spec import Cell, SweepSpec, cells_of
 
-__all__ = ["Cell", "ResultRow", "SweepSpec", "cells_of", "collect", "run_sweep", "table3_markdown", "write_results"]
+__all__ = ["Cell", "ResultRow", "SweepSpec", "cells_of", "collect", "run_sweep", "table3_brief", "table3_markdown", "write_results"]

@@ -9,6 +9,8 @@ from dataclasses import asdict, dataclass, fields
 from functools import partial
 from pathlib import Path
 
+import numpy as np
+
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.experiments.sweep.spec import REFERENCES, Cell, SweepSpec
 from cgrl_sumo.files import write_json, write_text
@@ -298,3 +300,31 @@ def _paper_lines() -> list[str]:
     for model, groups in PAPER_TABLE3.items():
         lines.append(f"| {model} | " + " | ".join(f"{v:.2f}" for group in groups for v in group) + " |")
     return lines
+
+
+def table3_brief(rows: list[ResultRow], spec: SweepSpec) -> str:
+    """Table III in brief (the README's): per task the C.R. with its 95 % CI over seeds and the
+    mean A.V.; the reference drivers below, SUMO's marked privileged."""
+    tasks = [t for t in TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(TASKS))
+    learners = [r for r in rows if r.kind == "model"]
+    models = [m for m in spec.models if any(r.model == m for r in learners)]
+    lines = ["| model | " + " | ".join(f"{t} C.R. % | {t} A.V." for t in tasks) + " |", "| --- |" + " --- |" * (2 * len(tasks))]
+    for model in models:
+        cells = []
+        for task in tasks:
+            mine = [r for r in learners if r.model == model and r.task == task]
+            if not mine:
+                cells += ["-", "-"]
+                continue
+            mean, ci = mean_ci([float(r.collision_pct) for r in mine])
+            cells += [f"{mean:.1f}" + (f" +- {ci:.1f}" if len(mine) > 1 else ""), f"{np.mean([float(r.avg_speed) for r in mine]):.2f}"]
+        lines.append(f"| {model} | " + " | ".join(cells) + " |")
+    references = [r for r in rows if r.kind == "reference"]
+    for policy in sorted({r.policy for r in references}, key=lambda p: REFERENCES.index(p) if p in REFERENCES else 99):
+        cells = []
+        for task in tasks:
+            mine = [r for r in references if r.policy == policy and r.task == task]
+            cells += [f"{float(mine[0].collision_pct):.1f}", f"{float(mine[0].avg_speed):.2f}"] if mine else ["-", "-"]
+        label = f"*{policy}*" + (" (privileged)" if policy == "sumo" else "")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

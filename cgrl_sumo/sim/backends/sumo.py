@@ -35,6 +35,7 @@ import numpy as np
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.log import log_once
 from cgrl_sumo.sim.backends.protocol import Timer
+from cgrl_sumo.sim.backends.sumo_setup import SUMO_DRIVER, ego_speed_factor, hv_routes
 from cgrl_sumo.sim.control import next_speed
 from cgrl_sumo.sim.demand import Demand
 from cgrl_sumo.sim.scenario import Scenario
@@ -47,42 +48,9 @@ EGO = "ego"
 EGO_SPEED_MODE = 32
 # SUMO's own driver for the ego (ego_driver="sumo"): every check on (bits 0-4).
 SUMO_DRIVER_SPEED_MODE = 31
-# The junction model of the reference driver (SUMO's defaults made explicit, impatience
-# off so it never forces its way): jmTimegapMinor is the gap [s] it needs before a foe on
-# a prioritised link reaches the conflict point; jmIgnoreFoeProb 0 never ignores a foe.
-SUMO_DRIVER = {"carFollowModel": "Krauss", "sigma": "0", "impatience": "0", "jmTimegapMinor": "1",
-               "jmIgnoreFoeProb": "0", "jmCrossingGap": "10", "jmDriveAfterYellowTime": "0"}
-# SUMO's default speed factor of a passenger car, normc(mean, deviation, min, max): the
-# distribution SUMO's own driver for the ego draws its factor from (``_ego_speed_factor``).
-EGO_SPEED_FACTOR = (1.0, 0.1, 0.2, 2.0)
 EGO_DRIVERS = ("agent", "sumo")
 RELEVANCE_DISTANCE = 40.0  # [m] look-ahead of the ground truth "which HVs constrain the ego"
 _active_libsumo: SumoBackend | None = None
-
-
-def hv_routes(net) -> dict[str, tuple[str, ...]]:
-    """Every route an HV drives, by id: ``r_<edge>_<exit>`` from any edge of an entry's arm
-    through the junction to the end of the exit's arm; ``x_<edge>`` from an edge of an exit's
-    arm to its end (an HV placed there at the start just leaves)."""
-    routes = {f"r_{edge}_{exit}": net.route(edge, exit) for entry, exit in net.routes for edge in net.chain(entry)}
-    routes.update({f"x_{edge}": net.rest(edge) for edge in net.edge_lengths if net.arm_of(edge) not in net.entries})
-    return routes
-
-
-def _ego_speed_factor(seed: int, least: float = 0.0) -> float:
-    """The speed factor of SUMO's own driver for the ego in an episode: ``EGO_SPEED_FACTOR``'s
-    normal distribution, redrawn outside its bounds (as SUMO's ``normc``) and below ``least``
-    (as SUMO redraws a factor too low for a given departure speed on its lane), from a stream
-    of the episode's seed apart from the demand's. Where 100 draws find none (a departure
-    speed above twice a slow street's limit), ``least`` itself."""
-    mean, deviation, low, high = EGO_SPEED_FACTOR
-    rng = np.random.default_rng([seed, 1])
-    low = max(low, least)
-    for _ in range(100):
-        factor = float(rng.normal(mean, deviation))
-        if low <= factor <= high:
-            return factor
-    return low
 
 
 def close_libsumo() -> None:
@@ -365,7 +333,7 @@ class SumoBackend:
         if sumo_drives:
             start = ego.origin_route[0]
             limit = max(s.lane.getMaxSpeed(f"{start}_{k}") for k in range(s.edge.getLaneNumber(start)))
-            s.vehicle.setSpeedFactor(EGO, _ego_speed_factor(seed, ego.depart_speed / limit))
+            s.vehicle.setSpeedFactor(EGO, ego_speed_factor(seed, ego.depart_speed / limit))
         s.vehicle.setSpeedMode(EGO, SUMO_DRIVER_SPEED_MODE if sumo_drives else EGO_SPEED_MODE)
         s.vehicle.setLaneChangeMode(EGO, 0)
         self._sim_step(arrivals=False)  # no replacement may take the ego's place
