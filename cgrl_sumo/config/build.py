@@ -1,7 +1,7 @@
 """Building config dataclasses from plain values (XML attributes, JSON, ``--set`` text),
 field by field and recursively, never by a shallow merge: a partial override keeps every
-default it does not name (highway-env issue #723 lost nested defaults through a shallow
-dict merge)."""
+default it does not name (highway-env lost nested defaults through a shallow dict merge:
+github.com/Farama-Foundation/HighwayEnv/issues/723)."""
 
 from __future__ import annotations
 
