@@ -151,12 +151,14 @@ def test_resume_of_a_log_with_fewer_or_other_columns(tmp_path, cli):
     trainer.run()
     log = trainer.run_dir / "episodes.csv"
     rows = list(csv.reader(open(log)))
-    with open(log, "w", newline="") as f:  # the log of a version before the "spread" column
-        csv.writer(f).writerows([row[:-1] for row in rows])
+    assert rows[0][-2:] == ["spread", "collided_with"]
+    with open(log, "w", newline="") as f:  # the log of a version before the "spread" and "collided_with" columns
+        csv.writer(f).writerows([row[:-2] for row in rows])
     resumed = Trainer.resume(trainer.run_dir, episodes=3, progress=False)
     resumed.run()
     again = list(csv.DictReader(open(log)))
     assert [r["episode"] for r in again] == ["0", "1", "2"] and again[0]["spread"] == "" and again[2]["spread"] != ""
+    assert again[0]["collided_with"] == "" and again[2]["collided_with"] in ("", "car")
     foreign = [["episode", "score"]] + [[r["episode"], "1"] for r in again]
     with open(log, "w", newline="") as f:
         csv.writer(f).writerows(foreign)

@@ -16,13 +16,14 @@ def print_json(obj) -> None:
 
 
 def scenario_args(parser: argparse.ArgumentParser, backend: bool = True) -> None:
-    parser.add_argument("--scenario", default="left", help="bundled task (left, straight, right) or a scenario XML path (default: left)")
+    parser.add_argument("--scenario", default="left",
+                        help="bundled task (left, straight, right, or their -mixed versions) or a scenario XML path (default: left)")
     if backend:
         parser.add_argument("--backend", default="sumo", help="simulator: sumo (default) or highway")
     parser.add_argument("--hv-count", type=int, default=None, help="override the scenario's HV count (same as --set traffic.hv_count=N)")
     parser.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE",
-                        help="any config field: scenario sections (env, ego, traffic, reward, graph), e.g. traffic.main_rate=0.2, "
-                             "and for train also run, model, learner, causal (repeatable)")
+                        help="any config field: scenario sections (env, ego, traffic, reward, graph, pedestrians, cyclists), "
+                             "e.g. traffic.main_rate=0.2, and for train also run, model, learner, causal (repeatable)")
 
 
 def settings_of(args, train: bool = False) -> tuple[dict, dict]:

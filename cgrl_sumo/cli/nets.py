@@ -10,7 +10,9 @@ from cgrl_sumo.sim.scenario import TASKS
 def add_build_net(sub) -> None:
     p = sub.add_parser("build-net", help="rebuild the bundled net (or yours) from plain-XML sources with netconvert")
     p.add_argument("--prefix", default=None, help="sources PREFIX.nod.xml, PREFIX.edg.xml[, PREFIX.typ.xml] (default: networks/intersection)")
-    p.add_argument("--output", default=None, help="output .net.xml (default: PREFIX.net.xml)")
+    p.add_argument("--output", default=None, help="output .net.xml (default: PREFIX.net.xml, with --mixed PREFIX-mixed.net.xml)")
+    p.add_argument("--mixed", action="store_true", help="the mixed tasks' net: sidewalks on every arm and the crossings of "
+                                                        "PREFIX.crossings.xml")
     p.set_defaults(func=cmd_build_net)
 
 
@@ -23,8 +25,8 @@ def cmd_build_net(args) -> int:
     output = args.output
     installed = any(part.endswith("-packages") for part in NETWORK_DIR.parts)
     if output is None and args.prefix is None and installed:
-        output = Path.cwd() / "intersection.net.xml"  # an installed wheel: never write into site-packages
-    output = build_net(args.prefix, output) if args.prefix else build_net(output=output)
+        output = Path.cwd() / f"intersection{'-mixed' if args.mixed else ''}.net.xml"  # an installed wheel: never write into site-packages
+    output = build_net(args.prefix, output, args.mixed) if args.prefix else build_net(output=output, mixed=args.mixed)
     print(f"wrote {output}")
     return 0
 
@@ -63,6 +65,8 @@ def add_scenario(sub) -> None:
     p.add_argument("--radius", type=float, default=None,
                    help="[m] also cut the junction's arms up to this far out into a net of their own, beside the scenarios, "
                         "which then use it (its right of way checked against the city's, link by link)")
+    p.add_argument("--cars-only", action="store_true", help="the car tasks' traffic: no pedestrians, cyclists or vehicle mix, "
+                                                            "the bundled speeds (default: the road users and speeds of the net)")
     p.set_defaults(func=cmd_scenario)
 
 
@@ -75,7 +79,10 @@ def cmd_scenario(args) -> int:
     if not net.is_file():
         raise InputError(f"{net}: net: not found")
     tasks, skipped = (TASKS, []) if args.task == "all" else ((args.task,), None)
-    written = write_scenarios(net, args.junction, Path(args.out), tasks, skipped, radius=args.radius)
+    from cgrl_sumo.mdp.simulate import try_episodes
+
+    written = write_scenarios(net, args.junction, Path(args.out), tasks, skipped, radius=args.radius, cars_only=args.cars_only,
+                              check=try_episodes)
     for task, reason in skipped or []:
         print(f"skipped {task}: {reason}")
     if args.radius is not None:
@@ -84,4 +91,9 @@ def cmd_scenario(args) -> int:
         print(f"wrote {path}")
         print(f"  cgrl-sumo simulate --scenario {path} --policy gap --episodes 20")
         print(f"  cgrl-sumo train --scenario {path}")
+    from cgrl_sumo.sim.scenario import load_scenario
+
+    if args.radius is None and any(load_scenario(path).pedestrians.enabled for path in written):
+        print("note: with pedestrians every reset reloads the net; on a city net, --radius 100 (its arms cut into a net of "
+              "their own) makes an episode many times faster")
     return 0

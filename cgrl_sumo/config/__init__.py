@@ -4,6 +4,7 @@ Every field carries its unit and one-line meaning. Values are validated at const
 a bad value raises :class:`~cgrl_sumo.errors.ConfigError` naming the field at once.
 
 - :mod:`~cgrl_sumo.config.scenario`: what a scenario XML holds (env, ego, traffic, reward, graph).
+- :mod:`~cgrl_sumo.config.road_users`: its pedestrians, cyclists and the HVs' vehicle mix.
 - :mod:`~cgrl_sumo.config.model`: the Q-network and CGRL's causal module.
 - :mod:`~cgrl_sumo.config.learner`: the learner and the parts it composes.
 - :mod:`~cgrl_sumo.config.run`: a training run, and the nesting saved as its config.json.
@@ -16,6 +17,7 @@ from cgrl_sumo.config.build import build, json_ready, override, to_dict
 from cgrl_sumo.config.experiment import experiment_pairs, experiment_text, read_experiment
 from cgrl_sumo.config.learner import DEMO_SPEED_BAND, DEMONSTRATORS, LearnerConfig
 from cgrl_sumo.config.model import ENCODERS, MASKS, PRIVILEGED_MASKS, READOUTS, CausalConfig, ModelConfig
+from cgrl_sumo.config.road_users import KINDS, MIX_TYPES, CyclistConfig, PedestrianConfig
 from cgrl_sumo.config.run import SCENARIO_SECTIONS, TRAIN_SECTIONS, RunConfig, TrainConfig
 from cgrl_sumo.config.scenario import (
     APPROACH_PREDICTIONS,
@@ -31,8 +33,8 @@ from cgrl_sumo.config.scenario import (
 from cgrl_sumo.config.settings import split_settings
 
 __all__ = [
-    "APPROACH_PREDICTIONS", "DEMANDS", "DEMONSTRATORS", "DEMO_SPEED_BAND", "ENCODERS", "FRAMES", "GRAPH_RULES", "MASKS",
-    "PRIVILEGED_MASKS", "READOUTS", "SCENARIO_SECTIONS", "TRAIN_SECTIONS", "CausalConfig", "EgoConfig", "EnvConfig",
-    "GraphConfig", "LearnerConfig", "ModelConfig", "RewardConfig", "RunConfig", "TrafficConfig", "TrainConfig", "build",
+    "APPROACH_PREDICTIONS", "DEMANDS", "DEMONSTRATORS", "DEMO_SPEED_BAND", "ENCODERS", "FRAMES", "GRAPH_RULES", "KINDS", "MASKS", "MIX_TYPES",
+    "PRIVILEGED_MASKS", "READOUTS", "SCENARIO_SECTIONS", "TRAIN_SECTIONS", "CausalConfig", "CyclistConfig", "EgoConfig", "EnvConfig",
+    "GraphConfig", "LearnerConfig", "ModelConfig", "PedestrianConfig", "RewardConfig", "RunConfig", "TrafficConfig", "TrainConfig", "build",
     "experiment_pairs", "experiment_text", "json_ready", "override", "read_experiment", "split_settings", "to_dict",
 ]

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from cgrl_sumo.config.checks import require
 from cgrl_sumo.config.learner import LearnerConfig
 from cgrl_sumo.config.model import CausalConfig, ModelConfig
+from cgrl_sumo.config.road_users import CyclistConfig, PedestrianConfig
 from cgrl_sumo.config.scenario import EgoConfig, EnvConfig, GraphConfig, RewardConfig, TrafficConfig
 
 
@@ -51,5 +52,6 @@ class TrainConfig:
 # Sections by name: the scenario XML's elements, and what ``train --set`` adds to them.
 SCENARIO_SECTIONS: dict[str, type] = {
     "env": EnvConfig, "ego": EgoConfig, "traffic": TrafficConfig, "reward": RewardConfig, "graph": GraphConfig,
+    "pedestrians": PedestrianConfig, "cyclists": CyclistConfig,
 }
 TRAIN_SECTIONS = tuple(f.name for f in dataclasses.fields(TrainConfig))  # run, model, learner, causal

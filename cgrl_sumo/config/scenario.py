@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from cgrl_sumo.config.checks import non_negative, positive, require
-from cgrl_sumo.errors import ConfigError
+from cgrl_sumo.config.checks import arm_rate_pairs, non_negative, positive, require
+from cgrl_sumo.config.road_users import parse_mix
 
 
 @dataclass(frozen=True)
@@ -138,26 +138,34 @@ class TrafficConfig:
     # that entered against its right of way; highway-env's IDM HVs only follow their lane
     # and yield by priority. False (jmIgnoreJunctionFoeProb=1) is highway-env's behaviour.
     brake_in_junction: bool = False  # HVs brake for vehicles already inside the junction (SUMO backend)
+    # The HVs' vehicle mix: "type=share" pairs over config.road_users.MIX_TYPES summing to 1,
+    # drawn per HV (SUMO's defaults for each type's vehicle class; "passenger" is the car above).
+    # Empty: every HV the car above (the bundled car tasks). With a mix, each HV's desired
+    # speed is desired_speed times a factor drawn per HV (spread speed_dev).
+    mix: tuple[str, ...] = ()
+    # True: each HV's desired speed is its lane's speed limit times a factor drawn per HV,
+    # N(1, speed_dev) cut to [0.2, 2] (SUMO's model of a real road; desired_speed then only
+    # sets the initial HVs' spacing); what `cgrl-sumo scenario` writes for a real junction
+    road_speeds: bool = False
+
+    @property
+    def mix_shares(self) -> dict[str, float]:
+        """``mix`` as {type: share}; empty without a mix."""
+        return parse_mix(self.mix)
 
     @property
     def rate_overrides(self) -> dict[str, float]:
         """``arm_rates`` as {entry edge: veh/s}."""
-        return {edge: float(rate) for edge, _, rate in (pair.partition("=") for pair in self.arm_rates)}
+        return arm_rate_pairs(self.arm_rates)
 
     def __post_init__(self) -> None:
         require(self.hv_count >= 0, "hv_count", f"must be >= 0, got {self.hv_count}")
         require(self.demand in DEMANDS, "demand", f"must be one of {DEMANDS}, got {self.demand!r}")
         non_negative(self, "main_rate", "minor_rate")
-        for pair in self.arm_rates:
-            edge, sep, rate = pair.partition("=")
-            require(bool(sep and edge), "arm_rates", f"needs edge=rate pairs, got {pair!r}")
-            try:
-                value = float(rate)
-            except ValueError:
-                raise ConfigError("arm_rates", f"rate of {edge!r} is not a number: {rate!r}") from None
-            require(math.isfinite(value) and value >= 0, "arm_rates", f"rate of {edge!r} must be >= 0, got {rate}")
+        arm_rate_pairs(self.arm_rates)
         positive(self, "accel", "decel", "tau", "delta", "desired_speed", "length", "width")
         non_negative(self, "min_gap", "speed_dev")
+        parse_mix(self.mix)
 
 
 @dataclass(frozen=True)
@@ -235,6 +243,11 @@ class GraphConfig:
     # junction whose lane it is on (the net's geometry; mdp.graph.LanePaths), the closest of
     # them taken while its turn is unknown (with intentions, its turn's only).
     approach_prediction: str = "velocity"  # one of APPROACH_PREDICTIONS
+    # + [type_car, type_heavy, type_two_wheeler, type_pedestrian, length, width] per row: each
+    # road user's kind (config.road_users.KINDS, one-hot) and its size, lengths and widths
+    # mapped from [0, size_scale] to [-1, 1]: what a camera tells apart. The mixed tasks set it.
+    road_users: bool = False
+    size_scale: float = 15.0  # [m] lengths and widths of road_users mapped to [-1, 1] by this
 
     def __post_init__(self) -> None:
         require(self.rows >= 1, "rows", f"must be >= 1, got {self.rows}")
@@ -243,4 +256,4 @@ class GraphConfig:
         require(self.approach_prediction in APPROACH_PREDICTIONS, "approach_prediction",
                  f"must be one of {APPROACH_PREDICTIONS}, got {self.approach_prediction!r}")
         positive(self, "dx", "dy", "radius", "conflict_scale", "conflict_radius", "accel_scale", "approach_horizon",
-                  "approach_scale")
+                  "approach_scale", "size_scale")

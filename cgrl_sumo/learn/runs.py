@@ -132,10 +132,10 @@ def experiment_of(config: TrainConfig, scenario: Scenario, scenario_overrides: d
     (its run fields, every model, learner and causal field resolved, and the scenario fields it
     overrode)."""
     from cgrl_sumo.config import experiment_text
-    from cgrl_sumo.sim.scenario import TASKS
+    from cgrl_sumo.sim.scenario import BUNDLED_TASKS
 
     sections = {name: json_ready(asdict(getattr(config, name))) for name in ("run", "model", "learner", "causal")}
-    if config.run.scenario not in TASKS:  # a file: where it is, wherever the experiment file is read from
+    if config.run.scenario not in BUNDLED_TASKS:  # a file: where it is, wherever the experiment file is read from
         sections["run"]["scenario"] = str(scenario.path)
     for key in scenario_overrides:  # the value the scenario resolved it to, typed
         section, _, field = key.partition("__")
@@ -242,12 +242,13 @@ def load_checkpoint(path: Path) -> dict:
 def columns_of(config: TrainConfig) -> tuple[str, ...]:
     """episodes.csv's columns: CGRL adds its causal terms, the supervised mask its BCE,
     demonstrations their margin loss ("demo"), the collision-rate constraint its multiplier
-    ("multiplier")."""
+    ("multiplier"); the last column is the kind of road user hit ("collided_with", config.road_users.KINDS,
+    empty without a collision), after every other so that a log of a version without it resumes."""
     aux = ("demo",) if config.learner.demo_episodes > 0 else ()
     aux += ("multiplier",) if config.learner.target_collision_pct > 0 else ()
     if not config.model.causal:
-        return EPISODE_COLUMNS + aux
-    return EPISODE_COLUMNS + CAUSAL_COLUMNS + (("supervised",) if config.causal.mask == "supervised" else ()) + aux
+        return EPISODE_COLUMNS + aux + ("collided_with",)
+    return EPISODE_COLUMNS + CAUSAL_COLUMNS + (("supervised",) if config.causal.mask == "supervised" else ()) + aux + ("collided_with",)
 
 
 def start_log(run_dir: Path, columns: tuple[str, ...]) -> None:

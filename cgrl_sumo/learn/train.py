@@ -177,7 +177,7 @@ class Trainer:
         fused_kernel()  # a first run builds it: said before the progress bar starts, not in its middle
         env = make_env(backend=config.run.backend, scenario=self.scenario, **privileged_env(config))
         bar = _progress_bar(config.run.episodes, self.episode, self.progress, self.run_dir.name)
-        recent_crashes: deque[bool] = deque(maxlen=100)
+        recent_crashes: deque[str] = deque(maxlen=100)  # the kind hit, "" without a collision
         recent_arrivals: deque[bool] = deque(maxlen=100)
         log = open(self.run_dir / LOG, "a", newline="")
         writer = csv.writer(log)
@@ -196,7 +196,7 @@ class Trainer:
                     row["wall_time"] = round(self.wall_time, 3)
                     writer.writerow([row[c] for c in self.columns])
                     log.flush()
-                    recent_crashes.append(bool(row["crashed"]))
+                    recent_crashes.append((row["collided_with"] or "unknown") if row["crashed"] else "")
                     recent_arrivals.append(bool(row["arrived"]))
                     board.add_scalars(self.episode, _board_scalars(row, recent_crashes, recent_arrivals,
                                                                    (learner.updates - updates_before) / elapsed))
@@ -204,7 +204,7 @@ class Trainer:
                     if bar is not None:
                         bar.update(1)
                         bar.set_postfix(
-                            ret=f"{row['return']:.2f}", cr=f"{100 * np.mean(recent_crashes):.0f}%",
+                            ret=f"{row['return']:.2f}", cr=f"{100 * np.mean([bool(kind) for kind in recent_crashes]):.0f}%",
                             eps=f"{row['epsilon']:.2f}", upd_s=f"{(learner.updates - updates_before) / elapsed:.0f}",
                         )
                     if self.episode in config.run.snapshots:
@@ -265,7 +265,7 @@ class Trainer:
     def _run_episode(self, env) -> dict[str, Any]:
         learner = self.learner
         total, speeds, losses, td_losses = 0.0, [], [], []
-        causal_sums: dict[str, list[float]] = {k: [] for k in self.columns[len(EPISODE_COLUMNS):]}
+        causal_sums: dict[str, list[float]] = {k: [] for k in self.columns[len(EPISODE_COLUMNS):] if k != "collided_with"}
         epsilon, info = learner.epsilon(), {}
         seed = train_episode_seed(self.config.run.seed, self.episode)
         labels = self.config.model.causal and self.config.causal.mask == "supervised"  # stored with each transition
@@ -286,7 +286,7 @@ class Trainer:
             info = step.info
         row = {
             "episode": self.episode, "return": round(total, 4), "length": len(speeds),
-            "crashed": int(info["crashed"]), "arrived": int(info["arrived"]),
+            "crashed": int(info["crashed"]), "collided_with": info.get("collided_with") or "", "arrived": int(info["arrived"]),
             "mean_speed": round(float(np.mean(speeds)), 4),
             "mean_loss": round(float(np.mean(losses)), 6) if losses else "",
             "mean_td_loss": round(float(np.mean(td_losses)), 6) if td_losses else "",
@@ -314,7 +314,7 @@ def _board_scalars(row: dict, crashes: deque, arrivals: deque, updates_per_s: fl
     number = lambda value: None if value == "" else float(value)
     scalars = {
         "train/return": float(row["return"]),
-        "train/collision_pct_last100": 100 * float(np.mean(crashes)),
+        "train/collision_pct_last100": 100 * float(np.mean([bool(kind) for kind in crashes])),
         "train/arrival_pct_last100": 100 * float(np.mean(arrivals)),
         "train/td_loss": number(row["mean_td_loss"]),
         "train/loss": number(row["mean_loss"]),
@@ -322,6 +322,11 @@ def _board_scalars(row: dict, crashes: deque, arrivals: deque, updates_per_s: fl
         "train/updates_per_s": updates_per_s,
         "train/mean_speed": float(row["mean_speed"]),
     }
+    kinds = {kind for kind in crashes if kind}
+    if kinds - {"car"}:  # road users besides cars: the C.R. by the kind hit
+        from cgrl_sumo.config import KINDS
+
+        scalars |= {f"train/collision_pct_last100/{kind}": 100 * sum(k == kind for k in crashes) / len(crashes) for kind in KINDS}
     if "multiplier" in row:  # learner.target_collision_pct's Lagrange multiplier
         scalars["train/collision_multiplier"] = float(row["multiplier"])
     if "sparsity" in row:  # CGRL: ||A_c|| / ||A|| (the mean gate) and the spread of p_ij

@@ -33,7 +33,8 @@ class IntersectionEnv(gym.Env):
     default (``graph.feature_names`` lists the columns the scenario's graph options add).
     Actions: ``Discrete(3)``: 0 constant, 1 accelerate, 2 decelerate (paper eq. 3).
     ``info``: ``reward_terms`` (collision, high_speed, on_road, task), ``speed``,
-    ``crashed``, ``arrived``, ``on_road``, ``time``, ``crossing_time``; with
+    ``crashed``, ``collided_with`` (the kind of road user hit: car, heavy, two_wheeler or
+    pedestrian; None without a collision), ``arrived``, ``on_road``, ``time``, ``crossing_time``; with
     ``relevance=True`` on the SUMO backend also ``relevant`` (N,) bool: which observation
     rows are HVs that SUMO says constrain the ego (its leader, its junction foes).
     ``relevant`` is privileged ground truth for analysis (``inspect --relevance``), never part
@@ -131,6 +132,8 @@ class IntersectionEnv(gym.Env):
             "reward_terms": terms,
             "speed": flags.speed,
             "crashed": flags.crashed,
+            # the kind of road user it collided with (config.road_users.KINDS), None without a collision
+            "collided_with": flags.collided_with or None,
             "arrived": flags.arrived,
             "on_road": flags.on_road,
             "time": self._decisions * self.scenario.env.decision_interval,

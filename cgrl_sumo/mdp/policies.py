@@ -70,15 +70,23 @@ class GapAcceptance:
     :class:`~cgrl_sumo.mdp.graph.LanePaths`, map knowledge; with ``graph.intentions`` in the
     observation, its turn's route only), and the closest of its routes counts.
 
+    Where the observation shows road-user types (``graph.road_users``), pedestrians and
+    two-wheelers conflict within ``vulnerable_distance`` (they are narrow, and a person on the
+    sidewalk beside the ego's lane is no conflict), a long vehicle within ``safe_distance``
+    plus half its length beyond a car's; and past the stop line the ego still waits for a
+    pedestrian or cyclist on its path (at the exit's crossing), as a driver must.
+
     Args:
         scenario: gives the map (the ego's path), the ladder and the normalisation ranges.
         horizon: [s] prediction horizon.
         safe_distance: [m] centre-to-centre distance that counts as a conflict.
         prediction: "velocity" (the default) or "route".
+        vulnerable_distance: [m] the centre distance that counts as a conflict with a
+            pedestrian or two-wheeler (with ``graph.road_users``).
     """
 
     def __init__(self, scenario: Scenario, horizon: float = 6.0, safe_distance: float = 6.0, dt: float = 0.1,
-                 prediction: str = "velocity"):
+                 prediction: str = "velocity", vulnerable_distance: float = 3.0):
         if prediction not in APPROACH_PREDICTIONS:
             raise InputError(f"gap rule prediction: unknown {prediction!r} (known: {', '.join(APPROACH_PREDICTIONS)})")
         self.scenario, self.horizon, self.safe_distance, self.dt = scenario, horizon, safe_distance, dt
@@ -88,18 +96,33 @@ class GapAcceptance:
         self.lanes = LanePaths.of(scenario) if prediction == "route" else None
         names = feature_names(scenario.graph)
         self._turns = names.index("turn_left") if scenario.graph.intentions else None  # the observation's turn columns
+        self._types = names.index("type_car") if scenario.graph.road_users else None  # its road-user columns
+        self.vulnerable_distance = vulnerable_distance
 
     def _ego_plan(self, arc0: float, speed: float, actions: tuple[int, ...]) -> np.ndarray:
         """(T,) arc length of the ego's centre under one action per decision (the last repeats)."""
         return ego_plan(arc0, speed, actions, self.scenario.ego, self.scenario.env.decision_interval, self.times, self.dt)
 
-    def _safe(self, ego_arc: np.ndarray, hv: tuple[np.ndarray, ...], follower: np.ndarray) -> bool:
-        """``hv``: the vehicles' (x, y, vx, vy), or their route prediction (:meth:`LanePaths.predict`)."""
+    def _safe(self, ego_arc: np.ndarray, hv: tuple[np.ndarray, ...], follower: np.ndarray, safe: np.ndarray | float) -> bool:
+        """``hv``: the vehicles' (x, y, vx, vy), or their route prediction (:meth:`LanePaths.predict`);
+        ``safe``: the conflict distance of each (:meth:`_distances`)."""
         if self.lanes is None:
             gap = self.ego_path.distances(ego_arc, self.times, *hv).min(axis=1)  # (H,)
         else:
             gap = LanePaths.closest(hv, *self.ego_path.at(ego_arc), follower.size)[0]
-        return not ((gap < self.safe_distance) & ~follower).any()
+        return not ((gap < safe) & ~follower).any()
+
+    def _distances(self, features: np.ndarray, n: int) -> tuple[np.ndarray | float, np.ndarray | None]:
+        """The conflict distance of each present row but the ego's [m], and which rows are
+        pedestrians or two-wheelers (None without road-user columns)."""
+        if self._types is None:
+            return self.safe_distance, None
+        columns = features[1:n, self._types : self._types + 4]
+        kinds = np.argmax(columns, axis=1)
+        vulnerable = kinds >= 2  # two_wheeler, pedestrian (config.road_users.KINDS)
+        length = (features[1:n, self._types + 4] + 1.0) / 2.0 * self.scenario.graph.size_scale
+        long = self.safe_distance + np.maximum(length - self.scenario.traffic.length, 0.0) / 2.0
+        return np.where(vulnerable, self.vulnerable_distance, long), vulnerable
 
     def _route_prediction(self, features: np.ndarray, x: np.ndarray, y: np.ndarray, vx: np.ndarray, vy: np.ndarray):
         n = x.size
@@ -113,10 +136,19 @@ class GapAcceptance:
     def __call__(self, obs: dict, rng: np.random.Generator) -> int:
         x, y, vx, vy = kinematics(obs["features"], self.scenario.graph, self.scenario.env).T  # (n,) each
         arc0, segment = self.ego_path.project(x[0], y[0])
-        if arc0 + self.scenario.ego.length / 2 > self.stop_line:  # committed: clear the junction
-            return ACCELERATE
         if x.size == 1:
             return ACCELERATE
+        safe, vulnerable = self._distances(obs["features"], x.size)
+        speed = float(np.hypot(vx[0], vy[0]))
+        if arc0 + self.scenario.ego.length / 2 > self.stop_line:  # committed: clear the junction
+            if vulnerable is None or not vulnerable.any():
+                return ACCELERATE
+            # ... but not through a pedestrian or cyclist (the crossing at its exit)
+            index = np.flatnonzero(vulnerable)
+            walkers = (x[1:][index], y[1:][index], vx[1:][index], vy[1:][index])
+            go = self._safe(self._ego_plan(arc0, speed, (ACCELERATE,)), walkers, np.zeros(index.size, dtype=bool),
+                            self.vulnerable_distance)
+            return ACCELERATE if go else DECELERATE
 
         heading = segment / np.linalg.norm(segment)
         rel = np.stack([x[1:] - x[0], y[1:] - y[0]], axis=1)  # (H, 2)
@@ -125,13 +157,12 @@ class GapAcceptance:
         aligned = (np.stack([vx[1:], vy[1:]], axis=1) @ heading) >= 0
         follower = behind & same_lane & aligned  # left to brake for the ego
         hv = (x[1:], y[1:], vx[1:], vy[1:]) if self.lanes is None else self._route_prediction(obs["features"], x, y, vx, vy)
-        speed = float(np.hypot(vx[0], vy[0]))
         # Go if the ego can cross now; else keep going one more decision if it can still
         # stop before the stop line after it (brake late, not at the first sign of traffic).
-        if self._safe(self._ego_plan(arc0, speed, (ACCELERATE,)), hv, follower):
+        if self._safe(self._ego_plan(arc0, speed, (ACCELERATE,)), hv, follower, safe):
             return ACCELERATE
         hold_then_stop = self._ego_plan(arc0, speed, (CONSTANT, DECELERATE))
         front = hold_then_stop.max() + self.scenario.ego.length / 2
-        if front < self.stop_line - 0.5 and self._safe(hold_then_stop, hv, follower):
+        if front < self.stop_line - 0.5 and self._safe(hold_then_stop, hv, follower, safe):
             return CONSTANT
         return DECELERATE

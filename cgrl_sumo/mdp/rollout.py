@@ -68,6 +68,7 @@ class EpisodeResult:
     mean_speed: float  # [m/s] mean of the ego's speed over the episode's decisions
     crossing_time: float  # [s] ego entry to its destination edge; nan if it never got there
     wall_time: float  # [s]
+    collided_with: str = ""  # the kind of road user the ego collided with (config.road_users.KINDS); "" without
 
 
 class Step(NamedTuple):
@@ -139,6 +140,7 @@ def run_episode(env, policy: Policy, seed: int, rng: np.random.Generator, timer:
         mean_speed=float(np.mean(speeds)),
         crossing_time=math.nan if info["crossing_time"] is None else float(info["crossing_time"]),
         wall_time=time.perf_counter() - start,
+        collided_with=info.get("collided_with") or "",
     )
 
 
@@ -160,12 +162,22 @@ def _ci95(values: np.ndarray) -> float:
 
 METRIC_KEYS = (
     "collision_pct", "collision_pct_ci95", "arrival_pct", "arrival_pct_ci95", "avg_reward", "avg_reward_ci95",
-    "avg_speed", "avg_speed_ci95", "avg_length", "crossing_time", "steps_per_s",
+    "avg_speed", "avg_speed_ci95", "avg_length", "crossing_time", "steps_per_s", "collision_pct_by_type",
 )
 
 
+def collision_pct_by_type(results: list[EpisodeResult]) -> dict[str, float]:
+    """{kind: % of the episodes whose collision was with a road user of that kind}, every
+    kind of config.road_users.KINDS (their sum is the C.R.)."""
+    from cgrl_sumo.config import KINDS
+
+    n = max(len(results), 1)
+    return {kind: 100 * sum(r.crashed and r.collided_with == kind for r in results) / n for kind in KINDS}
+
+
 def summarize(results: list[EpisodeResult]) -> dict[str, float]:
-    """The metrics of every table: rates in % (``*_pct``), with 95% CI half-widths."""
+    """The metrics of every table: rates in % (``*_pct``), with 95% CI half-widths, and the
+    C.R. by the kind of road user hit (``collision_pct_by_type``)."""
     crashed = np.array([r.crashed for r in results], dtype=float)
     arrived = np.array([r.arrived for r in results], dtype=float)
     returns = np.array([r.episode_return for r in results])
@@ -187,4 +199,5 @@ def summarize(results: list[EpisodeResult]) -> dict[str, float]:
         "avg_length": float(np.mean([r.length for r in results])),
         "crossing_time": float(crossed.mean()) if crossed.size else float("nan"),
         "steps_per_s": steps / wall if wall > 0 else float("nan"),
+        "collision_pct_by_type": collision_pct_by_type(results),
     }

@@ -35,6 +35,13 @@ def simulate_policy(scenario: str | Scenario, policy: str, episodes: int, seed: 
     return summarize(results)
 
 
+def try_episodes(scenario: str | Scenario, episodes: int = 1) -> None:
+    """An episode of each reference driver on a scenario: InputError where one cannot run
+    (SUMO refuses to insert the ego, say): ``cgrl-sumo scenario``'s check of what it writes."""
+    for policy in ("constant", "gap", "sumo"):
+        simulate_policy(scenario, policy, episodes)
+
+
 def format_summary(summary: dict) -> str:
     """A :func:`simulate_policy` summary as aligned lines: rates with their 95 % CIs."""
     rows = [
@@ -45,6 +52,7 @@ def format_summary(summary: dict) -> str:
         ("mean ego speed", f"{summary['avg_speed']:.2f} m/s"),
         ("mean length", f"{summary['avg_length']:.2f} decisions"),
         ("crossing time", f"{summary['crossing_time']:.2f} s"),
+        ("C.R. by type", "  ".join(f"{kind} {pct:.1f} %" for kind, pct in summary["collision_pct_by_type"].items())),
         ("env steps/s", f"{summary['steps_per_s']:.0f}"),
     ]
     return "\n".join(f"{name:>16}  {value}" for name, value in rows)

@@ -41,6 +41,8 @@ class Arm:
     yields: tuple[str, ...] = ()  # the movements on which it yields (link state not "M"): the ones that can be tasks
     chain: tuple[str, ...] = ()  # the entry's chain, in driving order (ending at the entry)
     exit_chain: tuple[str, ...] = ()  # the exit's chain, in driving order (starting at the exit)
+    crossing: bool = False  # a pedestrian crossing over this arm at the junction
+    bikes: str = "-"  # where cyclists ride the entry: "lane" (a bike lane), "shared" (a car lane allows bicycles), "-"
 
 
 @dataclass(frozen=True)
@@ -86,8 +88,12 @@ def describe(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> J
     if not net.hasNode(junction):
         raise InputError(f"{net_file}: net: no junction {junction!r}")
     node = net.getNode(junction)
+    from cgrl_sumo.sim.road_users import junction_crossings
+
+    crossed = {edge for edges in junction_crossings(net_file, junction).values() for edge in edges}
     incoming = sorted((e for e in node.getIncoming() if drives_on(e)), key=lambda e: e.getID())
     outgoing = [e for e in node.getOutgoing() if drives_on(e)]
+    links = [c for edge in incoming for out in outgoing for c in _car_connections(edge, out)]  # every car link through it
     arms = []
     for edge in incoming:
         back = next((o for o in outgoing if o.getToNode() is edge.getFromNode()), None)
@@ -99,7 +105,7 @@ def describe(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> J
                 movement = MOVEMENTS.get(connection.getDirection())
                 if movement is not None and movement not in movements:
                     movements[movement] = out.getID()
-                    if connection.getState() != "M":  # SUMO's right of way: it yields there
+                    if _yields(node, connection, links):  # SUMO's right of way: it yields there
                         yields.append(movement)
         lanes = car_lanes(edge)
         chain = arm_chain(net, edge, True, arm_length)
@@ -109,7 +115,8 @@ def describe(net_file: Path, junction: str, arm_length: float = ARM_LENGTH) -> J
                         bearing=_bearing(net, node, chain), priority=edge.getPriority(), lanes=len(lanes),
                         speed=round(lanes[0].getSpeed(), 2), length=chain_length(chain),
                         exit_length=chain_length(exit_chain) if back is not None else None, movements=movements,
-                        yields=tuple(m for m in ("left", "straight", "right") if m in yields), chain=chain, exit_chain=exit_chain))
+                        yields=tuple(m for m in ("left", "straight", "right") if m in yields), chain=chain, exit_chain=exit_chain,
+                        crossing=edge.getID() in crossed, bikes=_bikes(edge)))
     # SUMO's right of way: an arm is major where its straight movement never yields (link state
     # M), or, with no straight movement, where one of its movements never does
     major = {a.entry for a in arms if ("straight" in a.movements and "straight" not in a.yields)
@@ -134,6 +141,23 @@ def task_junctions(net_file: Path) -> list[JunctionInfo]:
     return found
 
 
+def _yields(node, connection, links: list) -> bool:
+    """Whether a car link yields at the junction: its link state is not ``M`` (major), and a
+    minor ``m`` link yields to another car link (one that yields to pedestrians only, on a
+    zebra crossing, is still the main road's)."""
+    state = connection.getState()
+    if state != "m":
+        return state != "M"
+    return any(node.forbids(other, connection) for other in links if other is not connection)
+
+
+def _bikes(edge) -> str:
+    lanes = [lane for lane in edge.getLanes() if lane.allows("bicycle")]
+    if any(not lane.allows("passenger") for lane in lanes):
+        return "lane"
+    return "shared" if lanes else "-"
+
+
 def format_junctions(net_file: Path, junctions: list[JunctionInfo]) -> str:
     """One block per junction: its type and tasks, then a line per arm."""
     if not junctions:
@@ -142,14 +166,14 @@ def format_junctions(net_file: Path, junctions: list[JunctionInfo]) -> str:
     for j in junctions:
         tasks = ", ".join(f"{m} from {' '.join(entries)}" for m, entries in j.tasks().items())
         lines += ["", f"{j.id} ({j.type}, {len(j.arms)} arms): {tasks}",
-                  "  entry | bearing deg | priority | lanes | speed m/s | length m | exit (length m) | movements"]
+                  "  entry | bearing deg | priority | lanes | speed m/s | length m | exit (length m) | movements | crossing | bikes"]
         for a in j.arms:
             exit_edges = f", {len(a.exit_chain)} edges" if len(a.exit_chain) > 1 else ""
             exit_text = f"{a.exit} ({a.exit_length:g}{exit_edges})" if a.exit is not None else "- (one-way)"
             moves = " ".join(f"{m}:{edge}" for m, edge in a.movements.items()) or "-"
             edges = f" ({len(a.chain)} edges)" if len(a.chain) > 1 else ""
             lines.append(f"  {a.entry}{' (minor)' if a.entry in j.minor else ''} | {a.bearing:g} | {a.priority} | {a.lanes} | "
-                         f"{a.speed:g} | {a.length:g}{edges} | {exit_text} | {moves}")
+                         f"{a.speed:g} | {a.length:g}{edges} | {exit_text} | {moves} | {'yes' if a.crossing else '-'} | {a.bikes}")
     return "\n".join(lines) + "\n"
 
 
@@ -235,8 +259,9 @@ def _plan(net_file: Path, junction: str, task: str, available: dict, arms: dict,
     # speed it can stop from over the room it has, at half the ego's 9 m/s^2, to the half m/s
     room = max(ahead - depart - 1.0, 0.0)
     speed_cap = max(1.0, math.floor(2 * math.sqrt(2 * 4.5 * room)) / 2)
+    limits = [lane.getSpeed() for edge in origin_route + destination_route for lane in car_lanes(net.getEdge(edge))]
     return {"task": task, "entry": origin, "origin": " ".join(origin_route), "destination": " ".join(destination_route),
-            "depart_pos": depart, "arrival_pos": arrival_pos, "speed_cap": speed_cap}
+            "depart_pos": depart, "arrival_pos": arrival_pos, "speed_cap": speed_cap, "speed_limit": round(min(limits), 2)}
 
 
 def _stem(junction: str) -> str:
@@ -248,13 +273,56 @@ def cut_name(junction: str) -> str:
     return f"{_stem(junction)}.net.xml"
 
 
+LADDER_SHARE = 0.9  # the ego's top target speed over its route's lowest limit (the bundled 9 m/s on 10 m/s roads)
+
+
+def _road_speeds(root, plan: dict) -> None:
+    """A written task's speeds from its roads: each HV at its lane's limit times a speed
+    factor of SUMO's default spread (0.1), HVs that brake for what is in the junction (SUMO's
+    junction model as it is), and the ego's ladder and rewarded speeds scaled so that its top
+    speed is LADDER_SHARE of the lowest limit on its route."""
+    root.find("traffic").attrib.update({"road_speeds": "true", "brake_in_junction": "true", "speed_dev": "0.1"})
+    ego, reward = root.find("ego"), root.find("reward")
+    top = round(LADDER_SHARE * plan["speed_limit"], 2)
+    low, high = map(float, reward.attrib["speed_range"].split())
+    ego.attrib["target_speeds"] = f"0 {round(top / 2, 2):g} {top:g}"
+    ego.attrib["depart_speed"] = f"{min(top, plan['speed_cap']):g}"
+    reward.attrib["speed_range"] = f"{round(low * top / high, 2):g} {top:g}"
+
+
+def _road_users(root, net_file: Path, junction: str, plan: dict, info: JunctionInfo, where: str) -> None:
+    """A written task's road users from the net: pedestrians on the junction's crossings that
+    join two sidewalks, cyclists on the arms that allow bicycles (none on the ego's own); the
+    bundled mixed task's vehicle mix stays."""
+    from cgrl_sumo.config import PedestrianConfig
+    from cgrl_sumo.sim.road_users import crossing_walks
+
+    element = root.find("pedestrians")
+    try:
+        crossing_walks(net_file, junction, PedestrianConfig(rate=float(element.attrib["rate"])), ("", ""), where)
+    except InputError:  # no crossing that joins two sidewalks: no pedestrians
+        root.remove(element)
+    element = root.find("cyclists")
+    riders = [a.entry for a in info.arms if a.bikes != "-" and a.entry != plan["entry"]]
+    if riders:
+        element.attrib["arm_rates"] = " ".join(f"{a.entry}=0" for a in info.arms if a.entry not in riders)
+    else:
+        root.remove(element)
+
+
 def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, ...],
-                    skipped: list[tuple[str, str]] | None = None, radius: float | None = None) -> list[Path]:
+                    skipped: list[tuple[str, str]] | None = None, radius: float | None = None,
+                    cars_only: bool = False, check=None) -> list[Path]:
     """One scenario XML per task on the junction as it is in its net (``<net junction=...>``), in
-    the bundled task's schema and values: the ego on a minor arm, no HV demand ahead of it on its
-    own arm, the bundled demand rates by the arms' priorities. Each file is loaded back before it
-    is kept; an existing file is not overwritten. Returns the paths written. ``skipped``: as
-    :func:`plan_tasks`'s ``skip`` (the tasks that cannot be, left out with their reasons).
+    the bundled mixed task's schema and values (:func:`_road_users`: pedestrians and cyclists
+    where the net has room for them, the vehicle mix, the roads' speeds), or with
+    ``cars_only`` the car task's: the ego on a minor arm, no demand ahead of it on its own
+    arm, the bundled demand rates by the arms' priorities; speeds from the roads either way
+    (:func:`_road_speeds`). Each file is loaded back and passed to ``check`` (the command
+    runs an episode of each reference driver: ``mdp.simulate.try_episodes``) before it is
+    kept; an existing file is not overwritten. Returns the paths written. ``skipped``: as
+    :func:`plan_tasks`'s ``skip`` (the tasks that cannot be, left out with their reasons; a
+    task ``check`` refuses too).
 
     With ``radius`` [m], the junction's arms up to that far out are cut into a net of their own
     (:func:`~cgrl_sumo.sim.cut.cut_net`, beside the scenarios), which the scenarios use with
@@ -290,9 +358,11 @@ def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, 
                 raise InputError(f"{where}: the cut's arms differ from the city's (nothing was written)")
             cut_text = staged.read_text(encoding="utf-8")
     texts = []
+    info = describe(net_file, junction, radius or ARM_LENGTH)
     for plan in plans:
-        tree = ET.parse(SCENARIO_DIR / f"{plan['task']}.xml")
+        tree = ET.parse(SCENARIO_DIR / f"{plan['task']}{'' if cars_only else '-mixed'}.xml")
         root = tree.getroot()
+        root.attrib["task"] = plan["task"]
         root.find("net").attrib.clear()
         if radius is None:
             root.find("net").attrib.update({"file": str(Path(net_file).resolve()), "junction": junction})
@@ -303,10 +373,15 @@ def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, 
                            "arrival_pos": f"{plan['arrival_pos']:g}",
                            "depart_speed": f"{min(float(ego.attrib['depart_speed']), plan['speed_cap']):g}"})
         root.find("traffic").attrib["arm_rates"] = f"{plan['entry']}=0"
+        _road_speeds(root, plan)
+        if not cars_only:
+            _road_users(root, net_file, junction, plan, info, where)
         body = ET.tostring(root, encoding="unicode")
         cut_words = f" (cut to its arms up to {radius:g} m: {cut.name})" if radius is not None else ""
+        template = f"{plan['task']}{'' if cars_only else '-mixed'}.xml"
         comment = (f"<!-- The {plan['task']} task at junction {junction} of {Path(net_file).name}{cut_words}, written by cgrl-sumo "
-                   f"scenario from the bundled {plan['task']}.xml: the ego from {plan['origin']} to {plan['destination']}. Edit freely. -->")
+                   f"scenario from the bundled {template}: the ego from {plan['origin']} to {plan['destination']}, its speeds "
+                   "from the roads. Edit freely. -->")
         texts.append(f'<?xml version="1.0" encoding="UTF-8"?>\n{comment}\n{body}\n')
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -314,10 +389,21 @@ def write_scenarios(net_file: Path, junction: str, out: Path, tasks: tuple[str, 
         if cut_text is not None:
             write_text(cut, cut_text)
             written.append(cut)
-        for path, text in zip(paths, texts):
+        for path, text, plan in zip(paths, texts, plans):
             write_text(path, text)
             written.append(path)
             load_scenario(path)  # the schema's own checks, on the file as written
+            try:
+                if check is not None:
+                    check(path)
+            except InputError as error:
+                if skipped is None:
+                    raise
+                path.unlink()
+                written.remove(path)
+                skipped.append((plan["task"], f"{where}: its {plan['task']} task cannot run an episode ({error})"))
+        if not [p for p in written if p != cut]:
+            raise InputError(skipped[-1][1] if skipped else f"{where}: no task")
     except InputError:
         for path in written:
             path.unlink(missing_ok=True)

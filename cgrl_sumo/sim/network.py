@@ -385,18 +385,22 @@ def netconvert_binary() -> str:
     return sumo_binary("netconvert")
 
 
-def build_net(prefix: Path = NETWORK_DIR / "intersection", output: Path | None = None) -> Path:
-    """Runs netconvert on ``<prefix>.nod.xml``, ``.edg.xml`` and ``.typ.xml`` (if present)."""
+def build_net(prefix: Path = NETWORK_DIR / "intersection", output: Path | None = None, mixed: bool = False) -> Path:
+    """Runs netconvert on ``<prefix>.nod.xml``, ``.edg.xml`` and ``.typ.xml`` (if present);
+    ``mixed``: with sidewalks guessed on every edge and the crossings of ``<prefix>.crossings.xml``
+    (the mixed tasks' net, ``<prefix>-mixed.net.xml`` by default)."""
     prefix = Path(prefix)
-    nodes, edges, types = (prefix.with_name(prefix.name + ext) for ext in (".nod.xml", ".edg.xml", ".typ.xml"))
-    for source in (nodes, edges):
+    nodes, edges, types, crossings = (prefix.with_name(prefix.name + ext) for ext in (".nod.xml", ".edg.xml", ".typ.xml", ".crossings.xml"))
+    for source in (nodes, edges) + ((crossings,) if mixed else ()):
         if not source.is_file():
             raise InputError(f"{source}: net source: not found")
-    output = Path(output) if output else prefix.with_name(prefix.name + ".net.xml")
+    output = Path(output) if output else prefix.with_name(prefix.name + ("-mixed" if mixed else "") + ".net.xml")
     # Run beside the sources with relative names, so the net records no machine's paths.
     command = [netconvert_binary(), "--node-files", nodes.name, "--edge-files", edges.name]
     if types.is_file():
         command += ["--type-files", types.name]
+    if mixed:
+        command += ["--connection-files", crossings.name, "--sidewalks.guess", "true", "--sidewalks.guess.min-speed", "0"]
     command += [*NETCONVERT_OPTIONS, "--output-file", str(output.resolve())]
     done = subprocess.run(command, capture_output=True, text=True, cwd=prefix.parent)
     if done.returncode != 0:

@@ -28,14 +28,17 @@ from typing import Any
 
 from cgrl_sumo.config import (
     SCENARIO_SECTIONS,
+    CyclistConfig,
     EgoConfig,
     EnvConfig,
     GraphConfig,
+    PedestrianConfig,
     RewardConfig,
     TrafficConfig,
     build,
     override,
 )
+from cgrl_sumo.config.checks import arm_rate_pairs
 from cgrl_sumo.errors import ConfigError, InputError
 from cgrl_sumo.sim.demand import edge_slots
 from cgrl_sumo.sim.network import (  # noqa: F401  (NETWORK_DIR, NetInfo re-exported)
@@ -49,7 +52,11 @@ from cgrl_sumo.sim.network import (  # noqa: F401  (NETWORK_DIR, NetInfo re-expo
     sumolib_net,
 )
 
-TASKS = ("left", "straight", "right")
+TASKS = ("left", "straight", "right")  # the car tasks (Table III's)
+# the same tasks on the junction with sidewalks and zebra crossings, among pedestrians, cyclists
+# and a vehicle mix (docs/studies/mixed.md)
+MIXED_TASKS = ("left-mixed", "straight-mixed", "right-mixed")
+BUNDLED_TASKS = TASKS + MIXED_TASKS
 
 
 SCENARIO_DIR = bundled_dir("scenarios", "left.xml")
@@ -71,6 +78,18 @@ class Scenario:
     reward: RewardConfig
     graph: GraphConfig
     arm_length: float = ARM_LENGTH  # [m] how far the arms reach from the junction (<net arm_length=...>)
+    pedestrians: PedestrianConfig = PedestrianConfig()
+    cyclists: CyclistConfig = CyclistConfig()
+
+    @property
+    def mixed(self) -> bool:
+        """Road users besides cars: pedestrians, cyclists or a vehicle mix."""
+        return self.pedestrians.enabled or self.cyclists.enabled or bool(self.traffic.mix)
+
+    @property
+    def draws_road_users(self) -> bool:
+        """The project draws each HV's type or speed factor (a mix, road speeds) or adds other road users."""
+        return self.mixed or self.traffic.road_speeds
 
     @property
     def net(self) -> NetInfo:
@@ -103,17 +122,17 @@ def task_name(name_or_path: str) -> str:
     """The name a task's runs, rows and figures go by: a bundled task's own, else the
     scenario's ``<scenario task=...>`` (its file name if none). Raises InputError as
     :func:`load_scenario`."""
-    return name_or_path if name_or_path in TASKS else load_scenario(name_or_path).task
+    return name_or_path if name_or_path in BUNDLED_TASKS else load_scenario(name_or_path).task
 
 
 def resolve_path(name_or_path: str | Path) -> Path:
     """A bundled task name (``left``) or a path to the user's own scenario XML."""
     text = str(name_or_path)
-    if text in TASKS:
+    if text in BUNDLED_TASKS:
         return SCENARIO_DIR / f"{text}.xml"
     path = Path(text).expanduser()
     if not path.is_file():
-        raise InputError(f"{text}: scenario: no such file and not a bundled task ({', '.join(TASKS)})")
+        raise InputError(f"{text}: scenario: no such file and not a bundled task ({', '.join(BUNDLED_TASKS)})")
     return path.resolve()
 
 
@@ -180,6 +199,8 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         reward=sections.get("reward", RewardConfig()),
         graph=sections.get("graph", GraphConfig()),
         arm_length=arm_length,
+        pedestrians=sections.get("pedestrians", PedestrianConfig()),
+        cyclists=sections.get("cyclists", CyclistConfig()),
     )
     _check_against_net(scenario, where)
     return scenario
@@ -257,6 +278,15 @@ def _check_against_net(scenario: Scenario, where: str) -> None:
                 f"{where}: <traffic> arm_rates: {edge!r} is not an arm entry of {scenario.net_file.name} "
                 f"(entries: {', '.join(net.entries)})"
             )
+
+    for edge in arm_rate_pairs(scenario.cyclists.arm_rates):
+        if edge not in net.entries:
+            raise InputError(f"{where}: <cyclists> arm_rates: {edge!r} is not an arm entry of {scenario.net_file.name} "
+                             f"(entries: {', '.join(net.entries)})")
+    if scenario.pedestrians.enabled:  # the crossings exist and can be walked (InputError naming what the net lacks)
+        from cgrl_sumo.sim.road_users import crossing_walks
+
+        crossing_walks(scenario.net_file, scenario.junction, scenario.pedestrians, (ego.entry, ego.exit), where)
 
     slot = traffic.length + traffic.min_gap
     capacity = sum(len(edge_slots(end - start, traffic.length, traffic.min_gap, 0.0)) for start, end in map(net.span, net.edge_lengths))

@@ -30,6 +30,11 @@ class Vehicles(NamedTuple):
     # (V,) [m/s^2] each vehicle's longitudinal acceleration over the last simulation step; None
     # when not asked for (graph.accelerations asks)
     accel: np.ndarray | None = None
+    # (V,) int8 each road user's kind (config.road_users.KINDS' index), and (V,) its length and
+    # width [m]; None where the backend reports vehicles of the scenario's one car type only
+    kinds: np.ndarray | None = None
+    length: np.ndarray | None = None
+    width: np.ndarray | None = None
 
     @classmethod
     def from_rows(cls, ids: list[str], rows: list[tuple[float, float, float, float]], turns: list[int] | None = None,
@@ -58,6 +63,7 @@ class StepFlags(NamedTuple):
     on_road: bool  # the ego is on a drivable lane
     speed: float  # [m/s] the ego's speed at the end of the interval
     crossing_time: float  # [s] since the ego entered when it reached its destination edge; nan before
+    collided_with: str = ""  # the kind (config.road_users.KINDS) of what the ego collided with; "" without a collision
 
 
 RADIANS_PER_DEGREE = math.pi / 180.0

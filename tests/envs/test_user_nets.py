@@ -206,13 +206,19 @@ def test_scenario_writes_each_task_of_a_junction_and_refuses_what_cannot_be_one(
     from cgrl_sumo.sim.network import NETWORK_DIR
 
     out = tmp_path / "mine"
-    done = cli("scenario", str(NETWORK_DIR / "intersection.net.xml"), "--junction", "C", "--out", str(out), check=True)
+    import dataclasses
+
+    done = cli("scenario", str(NETWORK_DIR / "intersection.net.xml"), "--junction", "C", "--out", str(out), "--cars-only",
+               check=True)
     assert done.stdout.count("wrote ") == 3 and "cgrl-sumo train --scenario" in done.stdout
-    for task in ("left", "straight", "right"):  # on the bundled net, the bundled tasks' own values
+    for task in ("left", "straight", "right"):  # on the bundled net, the bundled tasks' own values with the roads' speeds
         mine, bundled = load_scenario(out / f"C-{task}.xml"), load_scenario(task)
+        roads = dataclasses.replace(bundled.traffic, road_speeds=True, brake_in_junction=True, speed_dev=0.1)
         assert (mine.task, mine.junction, mine.ego, mine.traffic, mine.reward, mine.graph, mine.env) == (
-            bundled.task, bundled.junction, bundled.ego, bundled.traffic, bundled.reward, bundled.graph, bundled.env)
-    again = cli("scenario", str(NETWORK_DIR / "intersection.net.xml"), "--junction", "C", "--out", str(out), "--task", "left")
+            bundled.task, bundled.junction, bundled.ego, roads, bundled.reward, bundled.graph, bundled.env)
+        assert not mine.mixed
+    again = cli("scenario", str(NETWORK_DIR / "intersection.net.xml"), "--junction", "C", "--out", str(out), "--task", "left",
+                "--cars-only")
     assert again.returncode == 2 and "exists already" in again.stderr and again.stderr.count("\n") == 1
 
     signals = tmp_path / "tls"

@@ -101,7 +101,8 @@ def _evaluation_workers() -> int:
 
 def _metrics(summary: dict) -> dict:
     keys = ("collision_pct", "arrival_pct", "avg_reward", "avg_speed", "crossing_time")
-    return {k: None if summary[k] != summary[k] else summary[k] for k in keys}  # NaN crossing time: None
+    by_type = {f"collision_pct_{kind}": pct for kind, pct in summary.get("collision_pct_by_type", {}).items()}
+    return {k: None if summary[k] != summary[k] else summary[k] for k in keys} | by_type  # NaN crossing time: None
 
 
 def _run_reference(cell: Cell, spec: SweepSpec, out_dir: Path) -> ResultRow:

@@ -27,6 +27,8 @@ COMPUTE_COLUMNS = ("kernel", "cpu")  # how a learner cell was computed (empty in
 # a learner's demonstration episodes (learner.demo_episodes), its budget beside train_episodes
 # (0 in rows written before it was kept)
 BUDGET_COLUMNS = ("demo_episodes",)
+# the C.R. by the kind of road user hit (config.road_users.KINDS; empty in rows written before it was kept)
+BY_TYPE_COLUMNS = ("collision_pct_car", "collision_pct_heavy", "collision_pct_two_wheeler", "collision_pct_pedestrian")
 # Table III of the paper (highway-env): C.R. %, A.R., A.V. m/s per task.
 PAPER_TABLE3 = {
     "gcn-dqn": ((27.40, 4.79, 7.71), (15.45, 5.48, 7.69), (12.40, 5.86, 8.60)),
@@ -63,6 +65,11 @@ class ResultRow:
     kernel: str = ""  # the fused kernel's name, "pure" for the pure PyTorch path, "" for a reference
     cpu: str = ""  # the CPU's model name
     demo_episodes: int = 0  # the demonstrator's episodes a learner trained on beside its own train_episodes
+    # the C.R. by the kind of road user hit [%] (their sum is collision_pct); None where not recorded
+    collision_pct_car: float | None = None
+    collision_pct_heavy: float | None = None
+    collision_pct_two_wheeler: float | None = None
+    collision_pct_pedestrian: float | None = None
 
     @property
     def label(self) -> str:
@@ -136,7 +143,8 @@ def read_results_csv(path: Path, spec: SweepSpec, cells: list[Cell]) -> dict[Cel
         row = {"kind": data["kind"], "task": data["task"], "backend": data["backend"], "seed": seed,
                "train_episodes": number("train_episodes", int), "eval_episodes": number("eval_episodes", int),
                "demo_episodes": number("demo_episodes", int) if data.get("demo_episodes") else 0,
-               **{k: number(k) for k in _NUMBERS}}
+               **{k: number(k) for k in _NUMBERS},
+               **{k: number(k) for k in BY_TYPE_COLUMNS if data.get(k) not in (None, "")}}
         row["policy" if cell.policy else "model"] = data["model"]
         found[cell] = ResultRow.from_json(row)
     if raw and not found:  # most likely the wrong file, or another grid's tasks
@@ -169,7 +177,7 @@ def write_imported(out: Path, rows: dict[Cell, ResultRow]) -> None:
 def write_results(out: Path, spec: SweepSpec) -> None:
     rows = collect(out)
     text = io.StringIO()
-    writer = csv.DictWriter(text, fieldnames=RESULT_COLUMNS + COMPUTE_COLUMNS + BUDGET_COLUMNS, extrasaction="ignore",
+    writer = csv.DictWriter(text, fieldnames=RESULT_COLUMNS + COMPUTE_COLUMNS + BUDGET_COLUMNS + BY_TYPE_COLUMNS, extrasaction="ignore",
                             lineterminator="\n")
     writer.writeheader()
     for row in sorted(rows, key=lambda r: (r.kind, r.label, r.task, str(r.seed))):
@@ -199,6 +207,7 @@ def table3_markdown(rows: list[ResultRow], spec: SweepSpec, imported: int = 0) -
     lines += _learner_lines(learners, models, tasks)
     lines += _reference_lines([r for r in rows if r.kind == "reference"], references, tasks)
     lines += _arrival_lines(rows, models + references, tasks)
+    lines += _by_type_lines(rows, models + references, tasks)
     lines += _ranking_lines(learners)
     lines += _paper_lines()
     return "\n".join(lines) + "\n"
@@ -289,6 +298,24 @@ def _arrival_lines(rows: list[ResultRow], labels: list[str], tasks: list[str]) -
         for task in tasks:
             mine = [float(r.arrival_pct) for r in rows if r.label == label and r.task == task]
             cells.append(f"{sum(mine) / len(mine):.1f}" if mine else "-")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _by_type_lines(rows: list[ResultRow], labels: list[str], tasks: list[str]) -> list[str]:
+    """The C.R. by the kind of road user hit (mean over seeds), on the tasks where anything but
+    a car was hit; nothing on car-only tasks."""
+    mixed = [t for t in tasks if any(r.task == t and (r.collision_pct_two_wheeler or r.collision_pct_pedestrian or 0) > 0
+                                     for r in rows)]
+    if not mixed:
+        return []
+    lines = ["", "C.R. % by the road user hit, car / heavy / two-wheeler / pedestrian (mean over seeds):", "",
+             "| model | " + " | ".join(mixed) + " |", "| --- |" + " --- |" * len(mixed)]
+    for label in labels:
+        cells = []
+        for task in mixed:
+            mine = [r for r in rows if r.label == label and r.task == task and r.collision_pct_car is not None]
+            cells.append(" / ".join(f"{np.mean([getattr(r, k) for r in mine]):.1f}" for k in BY_TYPE_COLUMNS) if mine else "-")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return lines
 

@@ -45,6 +45,7 @@ from cgrl_sumo.errors import InputError
 from cgrl_sumo.log import log_once
 from cgrl_sumo.sim.control import next_speed
 from cgrl_sumo.sim.demand import Demand
+from cgrl_sumo.sim.road_users import VEHICLE_TYPES, RoadUserDemand, type_kind
 from cgrl_sumo.sim.scenario import NETWORK_DIR, Scenario
 from cgrl_sumo.sim.vehicles import StepFlags, Vehicles
 
@@ -244,10 +245,12 @@ class ScenarioHV(_PredictOnce, IDMVehicle):
     at the junction. The parameters are set before highway-env's constructor, which reads
     the size (its ``diagonal``)."""
 
-    def __init__(self, road, position: np.ndarray, heading: float, speed: float, traffic: TrafficConfig, turn: int = -1):
+    def __init__(self, road, position: np.ndarray, heading: float, speed: float, traffic: TrafficConfig, turn: int = -1,
+                 size: tuple[int, float, float] = (0, 0.0, 0.0)):
+        self.kind, length, width = size  # kind code and size of the mix's type; 0 sizes: the scenario's car
+        self.LENGTH, self.WIDTH = (length, width) if length else (traffic.length, traffic.width)
         self.COMFORT_ACC_MAX, self.COMFORT_ACC_MIN = traffic.accel, -traffic.decel
-        self.TIME_WANTED, self.DISTANCE_WANTED, self.DELTA = traffic.tau, traffic.min_gap + traffic.length, traffic.delta
-        self.LENGTH, self.WIDTH = traffic.length, traffic.width
+        self.TIME_WANTED, self.DISTANCE_WANTED, self.DELTA = traffic.tau, traffic.min_gap + self.LENGTH, traffic.delta
         self.turn = turn  # its turn code at the junction (vehicles.TURNS), -1 if none is left
         super().__init__(road, position, heading, speed)
 
@@ -278,8 +281,14 @@ class HighwayBackend:
         if scenario.net_file.parent != NETWORK_DIR:
             log_once(f"highway backend: {scenario.net_file.name} is not read; highway-env builds its own junction with "
                      f"{self.arm_length:.0f} m arms")
-        if traffic.speed_dev:
+        if scenario.pedestrians.enabled or scenario.cyclists.enabled:
+            section = "pedestrians" if scenario.pedestrians.enabled else "cyclists"
+            raise InputError(f"{where}: <{section}> rate: the highway backend has no pedestrians or cyclists "
+                             "(highway-env models vehicles only); use --backend sumo")
+        if traffic.speed_dev and not traffic.mix:
             log_once("highway backend: traffic speed_dev is ignored; every HV drives the desired speed")
+        # the mix's types (their lengths and widths; IDM as the scenario's cars) and desired speeds
+        self._mix = RoadUserDemand(traffic, scenario.pedestrians, scenario.cyclists, (), {}, []) if traffic.mix else None
 
         from cgrl_sumo.sim.network import route_turns
 
@@ -318,12 +327,15 @@ class HighwayBackend:
         ``turn`` is its turn code at the junction (``vehicles.TURNS``), -1 if none is left."""
         traffic = self.scenario.traffic
         lane = env.road.network.get_lane(lane_index)  # as highway-env's make_on_lane
-        vehicle = ScenarioHV(env.road, lane.position(longitudinal, 0), lane.heading_at(longitudinal), traffic.desired_speed,
-                             traffic, turn)
+        size, speed = (0, 0.0, 0.0), traffic.desired_speed
+        if self._mix is not None:
+            hv_type, speed = self._mix.hv()
+            size = (type_kind(hv_type), *((traffic.length, traffic.width) if hv_type == "passenger" else VEHICLE_TYPES[hv_type][1:3]))
+        vehicle = ScenarioHV(env.road, lane.position(longitudinal, 0), lane.heading_at(longitudinal), speed, traffic, turn, size)
         slot = traffic.length + traffic.min_gap
         if any(np.linalg.norm(v.position - vehicle.position) < slot for v in env.road.vehicles):
             return False
-        vehicle.target_speed = traffic.desired_speed
+        vehicle.target_speed = speed
         vehicle.plan_route_to(destination or lane_index[1])
         env.road.vehicles.append(vehicle)
         return True
@@ -387,6 +399,8 @@ class HighwayBackend:
             self._episodes_recorded += 1
         self._speed_before = {}  # accelerations read 0 at the reset
         self._rng = np.random.default_rng(seed)
+        if self._mix is not None:
+            self._mix.reset(seed)
         self._time = 0.0
         self._crossing_time = math.nan
         self.env.reset(seed=seed)
@@ -413,7 +427,8 @@ class HighwayBackend:
             if on_exit and front >= ego_cfg.arrival_pos:
                 arrived = True
                 break
-        return StepFlags(bool(ego.crashed), arrived, bool(ego.on_road), float(ego.speed), self._crossing_time)
+        return StepFlags(bool(ego.crashed), arrived, bool(ego.on_road), float(ego.speed), self._crossing_time,
+                         "car" if ego.crashed else "")
 
     def vehicles(self) -> Vehicles:
         """Ego first; highway-env's (x, y south, heading clockwise) mirrored to y north."""
@@ -430,7 +445,11 @@ class HighwayBackend:
             dt = self.scenario.env.step_length
             before = [self._speed_before.get(id(v), (None, 0.0)) for v in ordered]  # (the vehicle, its speed): ids get reused
             accel = [(v.speed - speed) / dt if seen is v else 0.0 for v, (seen, speed) in zip(ordered, before)]
-        return Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows, turns, lanes, accel)
+        vehicles = Vehicles.from_rows(["ego"] + [f"hv{id(v)}" for v in others], rows, turns, lanes, accel)
+        if self.scenario.graph.road_users:  # each one's kind and size (every HV a car without a mix)
+            vehicles = vehicles._replace(kinds=np.array([0] + [v.kind for v in others], dtype=np.int8),
+                                         length=np.array([v.LENGTH for v in ordered]), width=np.array([v.WIDTH for v in ordered]))
+        return vehicles
 
     def _sumo_lane(self, lane_index) -> str:
         """highway-env's lane index as the bundled SUMO net's lane id (approach, exit, or the

@@ -26,15 +26,15 @@ import shutil
 import sys
 import tempfile
 import weakref
-from collections.abc import Callable
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.log import log_once
 from cgrl_sumo.sim.backends.protocol import Timer
+from cgrl_sumo.sim.backends.sumo_calls import StepCalls, close_quietly, sumo_module
+from cgrl_sumo.sim.backends.sumo_road_users import MIXED_OPTIONS, ROAD_SPEED_CAP, SumoRoadUsers
 from cgrl_sumo.sim.backends.sumo_setup import SUMO_DRIVER, ego_speed_factor, hv_routes
 from cgrl_sumo.sim.control import next_speed
 from cgrl_sumo.sim.demand import Demand
@@ -60,50 +60,6 @@ def close_libsumo() -> None:
         _active_libsumo.close()
 
 
-def _close_quietly(connection) -> None:
-    with contextlib.suppress(Exception):  # closed already, or its sumo gone
-        connection.close()
-
-
-class _StepCalls(NamedTuple):
-    """The calls each simulation step makes, bound once: on libsumo its functions themselves,
-    without the Python wrappers around them (a frame or two a call, ten calls a step); on
-    TraCI the connection's methods."""
-
-    step: Callable  # (time) runs one simulation step
-    departed: Callable  # () ids that entered in it
-    arrived: Callable  # () ids that left
-    expected: Callable  # () vehicles in the net plus those waiting to enter
-    colliding: Callable  # () ids in a collision
-    set_speed: Callable  # (vehicle id, speed)
-    speed: Callable  # (vehicle id) its speed [m/s]
-    road: Callable  # (vehicle id) the edge it is on
-    lane_position: Callable  # (vehicle id) how far along its lane [m]
-
-    @classmethod
-    def of(cls, sumo, traci: bool) -> _StepCalls:
-        if traci:
-            simulation, vehicle = sumo.simulation, sumo.vehicle
-            return cls(sumo.simulationStep, simulation.getDepartedIDList, simulation.getArrivedIDList,
-                       simulation.getMinExpectedNumber, simulation.getCollidingVehiclesIDList, vehicle.setSpeed,
-                       vehicle.getSpeed, vehicle.getRoadID, vehicle.getLanePosition)
-        from libsumo import _libsumo as raw  # the compiled module libsumo's classes wrap
-
-        return cls(raw.simulation_step, raw.simulation_getDepartedIDList, raw.simulation_getArrivedIDList,
-                   raw.simulation_getMinExpectedNumber, raw.simulation_getCollidingVehiclesIDList, raw.vehicle_setSpeed,
-                   raw.vehicle_getSpeed, raw.vehicle_getRoadID, raw.vehicle_getLanePosition)
-
-
-def _sumo_module(traci: bool):
-    if traci:
-        import traci
-
-        return traci
-    import libsumo
-
-    return libsumo
-
-
 class SumoBackend:
     """One SUMO simulation of a scenario, restarted at every reset with the episode seed.
 
@@ -116,8 +72,10 @@ class SumoBackend:
     it.) One thing SUMO draws does matter, and only a load seeds it (``--seed``): the HVs'
     speed factors when ``traffic.speed_dev`` > 0, so those envs reload at every reset
     (``fast_reset`` says which; tests/envs/test_sumo_env.py checks the episodes equal
-    bitwise). SUMO's own driver for the ego (``ego_driver="sumo"``) has its speed factor drawn
-    here from the episode's seed, in SUMO's default distribution for cars
+    bitwise). With a vehicle mix the project draws the factors (sim.road_users), so those
+    restore. Persons do not: a restored simulation keeps a trace of the last episode's persons
+    that can freeze a vehicle on a crossing, so a scenario with pedestrians reloads too. SUMO's
+    own driver for the ego (``ego_driver="sumo"``) has its speed factor drawn here from the episode's seed, in SUMO's default distribution for cars
     (``EGO_SPEED_FACTOR``), instead of by SUMO at its insertion, so it restores too.
     """
 
@@ -140,7 +98,7 @@ class SumoBackend:
                        "(a sumo subprocess each; the same episodes, slower steps)")
             traci = True
         self.traci = gui or traci  # TraCI over a socket (sumo-gui, or headless sumo with traci=True)
-        self.sumo = _sumo_module(self.traci)
+        self.sumo = sumo_module(self.traci)
         self.tc = self.sumo.constants
         self._label = f"cgrl_sumo_{id(self)}"  # a TraCI connection of its own: several can be open in one process
         self._dir = Path(tempfile.mkdtemp(prefix="cgrl_sumo_"))
@@ -148,9 +106,13 @@ class SumoBackend:
         self._remove_dir = weakref.finalize(self, shutil.rmtree, self._dir, ignore_errors=True)
         self._routes_file = self._dir / "traffic.rou.xml"
         self._routes = hv_routes(scenario.net)
+        # pedestrians, cyclists and the vehicle mix (sim.backends.sumo_road_users); None in a car-only scene
+        self._users = SumoRoadUsers(self) if scenario.draws_road_users or scenario.graph.road_users else None
         self._write_routes()
         self._state_file = self._dir / "start.xml"  # the simulation at time 0, empty
-        self.fast_reset = scenario.traffic.speed_dev == 0  # see the class docstring
+        # see the class docstring: a mix draws its speed factors itself; persons need a reload
+        drawn = bool(scenario.traffic.mix) or scenario.traffic.road_speeds
+        self.fast_reset = (scenario.traffic.speed_dev == 0 or drawn) and not scenario.pedestrians.enabled
         self._started = False
         self.closed = False
         if not self.traci:
@@ -196,7 +158,7 @@ class SumoBackend:
         """The variables the observation reads of every vehicle, the ego's included, subscribed
         to at its departure: position, angle and speed, then what the observation asks for
         (routes for intentions, lanes for the conflict graph, accelerations). A step's own
-        checks on the ego ask for its speed, edge and lane position directly (_StepCalls)."""
+        checks on the ego ask for its speed, edge and lane position directly (StepCalls)."""
         tc = self.tc
         variables = [tc.VAR_POSITION, tc.VAR_ANGLE, tc.VAR_SPEED]
         self._turns: dict[str, int] | None = None  # route id -> turn code, when the observation shows intentions
@@ -218,12 +180,14 @@ class SumoBackend:
     def _write_routes(self) -> None:
         traffic, ego = self.scenario.traffic, self.scenario.ego
         sumo_driver = " ".join(f'{k}="{v}"' for k, v in SUMO_DRIVER.items())
+        drawn = bool(traffic.mix) or traffic.road_speeds  # the project draws each HV's speed (sumo_road_users)
+        top, dev = (ROAD_SPEED_CAP if traffic.road_speeds else traffic.desired_speed), (0 if drawn else traffic.speed_dev)
         routes = "\n".join(f'    <route id="{route}" edges="{" ".join(edges)}"/>' for route, edges in self._routes.items())
         self._routes_file.write_text(
             f"""<routes>
     <vType id="hv" vClass="passenger" carFollowModel="IDM" accel="{traffic.accel}" decel="{traffic.decel}"
            emergencyDecel="{max(9.0, traffic.decel)}" tau="{traffic.tau}" minGap="{traffic.min_gap}"
-           delta="{traffic.delta}" maxSpeed="{traffic.desired_speed}" speedFactor="1" speedDev="{traffic.speed_dev}"
+           delta="{traffic.delta}" maxSpeed="{top}" speedFactor="1" speedDev="{dev}"
            length="{traffic.length}" width="{traffic.width}" jmIgnoreJunctionFoeProb="{0 if traffic.brake_in_junction else 1}"/>
     <vType id="ego" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
            maxSpeed="{max(ego.target_speeds) + 1.0}" minGap="0" length="{ego.length}" width="{ego.width}"
@@ -231,7 +195,7 @@ class SumoBackend:
     <vType id="ego_sumo" vClass="passenger" accel="{ego.max_accel}" decel="{ego.max_decel}" emergencyDecel="{ego.max_decel}"
            maxSpeed="{max(ego.target_speeds)}" minGap="0" length="{ego.length}" width="{ego.width}"
            color="0,0,1" {sumo_driver}/>
-{routes}
+{self._users.vtypes() if self._users else ""}{routes}
     <route id="ego_route" edges="{" ".join(ego.origin_route + ego.destination_route)}"/>
 </routes>
 """
@@ -257,6 +221,8 @@ class SumoBackend:
             "--no-warnings", "true",
             "--duration-log.disable", "true",
         ]
+        if self.scenario.mixed:
+            options += MIXED_OPTIONS
         if self.gui:
             options += ["--start", "true", "--quit-on-end", "true", "--delay", "100"]
         return options
@@ -273,13 +239,13 @@ class SumoBackend:
                         self.sumo.start([binary] + self._options(seed), label=self._label)
                         self.sumo = self.sumo.getConnection(self._label)  # the same domains, on this env's socket
                         # an env nobody closed (SB3's evaluation env) still ends its sumo cleanly at exit
-                        weakref.finalize(self, _close_quietly, self.sumo)
+                        weakref.finalize(self, close_quietly, self.sumo)
                     else:
                         self.sumo.start([binary] + self._options(seed))
             except Exception as error:
                 raise InputError(f"{self.scenario.net_file}: net: SUMO could not load it ({error})") from None
             self._started = True
-            self._calls = _StepCalls.of(self.sumo, self.traci)
+            self._calls = StepCalls.of(self.sumo, self.traci)
             if self._timer is not None:
                 self._calls = self._calls._replace(step=functools.partial(self._timer.call, "sumo", self._calls.step))
             if self.fast_reset:
@@ -304,6 +270,8 @@ class SumoBackend:
         self._time = 0.0
         self._crossing_time = math.nan
         self._ego_in = False
+        if self._users is not None:
+            self._users.reset(seed)
         self._place_initial_traffic()
         warmup_steps = int(round(scenario.env.warmup / scenario.env.step_length))
         for k in range(warmup_steps):
@@ -319,8 +287,12 @@ class SumoBackend:
             if math.hypot(x - ego_x, y - ego_y) < scenario.ego.clearance:
                 s.vehicle.unsubscribe(vid)  # a removed vehicle left subscribed makes the next step raise
                 s.vehicle.remove(vid)
+                if self._users is not None:
+                    self._users.cyclists.discard(vid)
         for vid in s.simulation.getPendingVehicles():  # queued HVs could take its place
             s.vehicle.remove(vid)
+            if self._users is not None:
+                self._users.cyclists.discard(vid)
         ego = scenario.ego
         sumo_drives = self.ego_driver == "sumo"
         s.vehicle.add(
@@ -358,14 +330,18 @@ class SumoBackend:
             route = f"r_{placement.edge}_{placement.exit}" if placement.exit else f"x_{placement.edge}"
             self._add_hv(route, f"{placement.position:.2f}")
 
-    def _add_hv(self, route: str, position: str = "base", depart: str = "now") -> None:
+    def _add_hv(self, route: str, position: str = "base", depart: str = "now", typed: tuple = ()) -> None:
+        """``typed``: (type id, desired speed) of an HV replayed from a record (else drawn)."""
         vid = f"hv{self._hv_serial}"
         self._hv_serial += 1
         end = self._route_ends.get(route)  # its exit's arm ends before the route's last edge does: it leaves there
-        self.sumo.vehicle.add(vid, route, typeID="hv", departLane="best", departPos=position, departSpeed="max", depart=depart,
+        type_id, speed = typed or (("hv", None) if self._users is None else self._users.hv_type(vid))
+        self.sumo.vehicle.add(vid, route, typeID=type_id, departLane="best", departPos=position, departSpeed="max", depart=depart,
                               **({"arrivalPos": end} if end else {}))
+        if speed is not None:  # its desired speed, or with road speeds its factor on the lanes' limits
+            (self.sumo.vehicle.setSpeedFactor if self.scenario.traffic.road_speeds else self.sumo.vehicle.setMaxSpeed)(vid, speed)
         if self._episode_log is not None:
-            self._episode_log.append((self.sumo.simulation.getTime(), route, position))
+            self._episode_log.append((self.sumo.simulation.getTime(), route, position) + ((type_id, speed) if self._users else ()))
 
     def _sim_step(self, arrivals: bool = True) -> None:
         calls = self._calls
@@ -375,12 +351,20 @@ class SumoBackend:
             for vid in departed:
                 self.sumo.vehicle.subscribe(vid, self._variables)
             self._ego_in = self._ego_in or EGO in departed
-        if self._ego_in and EGO in calls.arrived():
-            self._ego_in = False
+        users = self._users
+        if users is None:
+            if self._ego_in and EGO in calls.arrived():
+                self._ego_in = False
+        else:
+            arrived = calls.arrived()
+            self._ego_in = self._ego_in and EGO not in arrived
+            simulation = self.sumo.simulation
+            users.step(simulation.getDepartedPersonIDList(), arrived, simulation.getArrivedPersonIDList(), self._arrival_routes,
+                       add=arrivals)
         if arrivals:
             # New HVs wait at their arm entry until it has room (SUMO's insertion queue);
-            # queued ones count towards the cap.
-            in_scene = calls.expected() - self._ego_in
+            # queued ones count towards the cap (cyclists and persons have caps of their own).
+            in_scene = calls.expected() - self._ego_in - (0 if users is None else users.others())
             for pair in self.demand.arrivals(self._rng, self._dt, in_scene):
                 self._add_hv(*self._arrival_routes[pair])
 
@@ -391,7 +375,7 @@ class SumoBackend:
         agent = self.ego_driver == "agent"
         destination, arrival_edge, arrival_pos = self._destination, self._arrival_edge, ego.arrival_pos
         crashed = arrived = False
-        road = ""
+        road = collided_with = ""
         for _ in range(self._substeps):
             if agent:
                 set_speed(EGO, next_speed(speed_of(EGO), target_speed, dt, ego))
@@ -405,12 +389,13 @@ class SumoBackend:
                 self._crossing_time = self._time
             if EGO in colliding():
                 crashed = True
+                collided_with = "car" if self._users is None else self._users.collided_with(self.sumo.simulation.getCollisions())
                 break
             if road == arrival_edge and calls.lane_position(EGO) >= arrival_pos:
                 arrived = True
                 break
         speed = speed_of(EGO) if self._ego_in else 0.0
-        return StepFlags(crashed, arrived, arrived or bool(road), float(speed), self._crossing_time)
+        return StepFlags(crashed, arrived, arrived or bool(road), float(speed), self._crossing_time, collided_with)
 
     def vehicles(self) -> Vehicles:
         """Every vehicle in the scene, ego first, centres in the common frame (origin at the
@@ -420,6 +405,7 @@ class SumoBackend:
         results = self.sumo.vehicle.getAllSubscriptionResults()
         ego_values = results.get(EGO) or self._last_ego
         ordered = [(EGO, ego_values)] + [(vid, v) for vid, v in results.items() if vid != EGO]
+        users = self._users
         half_ego, half_hv = self.scenario.ego.length / 2, self.scenario.traffic.length / 2
         cx, cy = self._centre  # the common frame is centred on the junction
         cos, sin = math.cos, math.sin  # the C library's, which numpy's float64 cos and sin call too
@@ -429,7 +415,7 @@ class SumoBackend:
             x, y = values[position]
             heading = sumo_angle_to_heading(values[angle])
             c, s, v = cos(heading), sin(heading), values[speed]
-            half = half_ego if vid == EGO else half_hv
+            half = (half_ego if vid == EGO else half_hv) if users is None else users.half_length(vid)
             # SUMO's position is the front bumper; the common frame uses centres.
             rows.append((x - cx - half * c, y - cy - half * s, v * c, v * s, heading, values.get(accel_of, 0.0)))
         if results.get(EGO):
@@ -438,8 +424,19 @@ class SumoBackend:
         if self._turns is not None:  # an HV placed on its exit drives route x_<edge>: no turn left
             turns = np.array([self._turns.get(values.get(tc.VAR_ROUTE_ID, ""), -1) for _, values in ordered], dtype=np.int8)
         lanes = tuple(values.get(tc.VAR_LANE_ID, "") for _, values in ordered) if self._lanes else None
+        ids = tuple(vid for vid, _ in ordered)
+        kinds = None
+        if users is not None:  # the persons after the vehicles, and everyone's kind and size
+            person_ids, person_rows = users.person_rows()
+            ids, rows = ids + tuple(person_ids), rows + person_rows
+            kinds = users.kinds(ids)
+            if turns is not None:
+                turns = np.concatenate([turns, np.full(len(person_ids), -1, dtype=np.int8)])
+            if lanes is not None:
+                lanes = lanes + ("",) * len(person_ids)
         x, y, vx, vy, heading, accel = np.array(rows).T  # (V,) each, one array's rows
-        return Vehicles(tuple(vid for vid, _ in ordered), x, y, vx, vy, heading, turns, lanes, accel if self._accel else None)
+        return Vehicles(ids, x, y, vx, vy, heading, turns, lanes, accel if self._accel else None,
+                        *(kinds if kinds is not None else (None, None, None)))
 
     def relevant_ids(self, distance: float = RELEVANCE_DISTANCE) -> set[str]:
         """The HVs that constrain the ego now, as SUMO knows them (privileged: never part of
@@ -455,6 +452,8 @@ class SumoBackend:
             relevant.add(leader[0])
         for foe in v.getJunctionFoes(EGO, distance):
             relevant.add(foe[0] if isinstance(foe, tuple) else foe.foeId)
+        if self._users is not None and self.scenario.pedestrians.enabled:
+            relevant |= self._users.relevant_persons(distance)
         relevant.discard(EGO)
         return relevant
 
@@ -474,8 +473,11 @@ class SumoBackend:
         ``arrivals`` (an episode of :meth:`recorded_arrivals`): the same HVs enter at the same times,
         handed to SUMO before the first step, so SUMO simulates the env's traffic with no
         Python between its steps."""
-        for time, route, position in arrivals:
-            self._add_hv(route, position, depart=f"{time:.3f}")
+        for time, route, position, *typed in arrivals:
+            if self._users is not None and route in self._users.RECORDED:  # a cyclist or a person of the mixed tasks
+                self._users.replay(time, route, position, *typed)
+            else:
+                self._add_hv(route, position, depart=f"{time:.3f}", typed=tuple(typed))
         step = self._calls.step
         for _ in range(steps):
             step(0.0)
