@@ -18,5 +18,5 @@
     <cyclists rate="0.03" arm_rates="s_in=0" speed="5.56" speed_dev="0.1" max_count="10"/>
     <reward collision_reward="-2.0" speed_range="7 9" speed_reward_range="0 1" arrived_reward="1.0"
             w_collision="1.0" w_high_speed="1.0" w_task="1.0" w_on_road="1.0"/>
-    <graph rows="24" dx="10.0" dy="30.0" frame="ego" map_features="true" accelerations="true" road_users="true"/>
+    <graph rows="16" dx="10.0" dy="30.0" frame="ego" map_features="true" accelerations="true" road_users="true"/>
 </scenario>
