@@ -154,19 +154,19 @@ def compare_table(a: Path, b: Path, names: tuple[str, str] = ("A", "B")) -> str:
 
 def table3_from_csv(path: Path, brief: bool = False) -> str:
     """The paper's Table III layout (``table3.md``'s) from a sweep's results CSV: the grid is
-    the CSV's own (its models, bundled tasks, seeds, backend and episode counts), every row
+    the CSV's own (its models, bundled tasks, car or mixed, seeds, backend and episode counts), every row
     checked as ``sweep --results-from`` checks it. ``brief``: C.R. and A.V. alone (the README's)."""
     from cgrl_sumo.experiments.sweep import SweepSpec, cells_of, table3_brief, table3_markdown
     from cgrl_sumo.experiments.sweep.results import read_results_csv
     from cgrl_sumo.learn.presets import MODELS
-    from cgrl_sumo.sim.scenario import TASKS
+    from cgrl_sumo.sim.scenario import BUNDLED_TASKS
 
     rows = read_rows(Path(path))
     learners = [r for r in rows if r["kind"] == "model"]
     if not learners:
         raise InputError(f"{path}: results CSV: no learner rows")
     spec = SweepSpec(models=tuple(m for m in MODELS if any(r["model"] == m for r in learners)),
-                     tasks=tuple(t for t in TASKS if any(r["task"] == t for r in rows)),
+                     tasks=tuple(t for t in BUNDLED_TASKS if any(r["task"] == t for r in rows)),
                      seeds=tuple(sorted({int(r["seed"]) for r in learners})), backend=learners[0]["backend"],
                      episodes=int(learners[0]["train_episodes"]), eval_episodes=int(learners[0]["eval_episodes"]))
     found = read_results_csv(Path(path), spec, cells_of(spec))

@@ -27,6 +27,9 @@ RENDER_FPS = 4  # frames per simulated second at one frame per decision (decisio
 
 GRASS, ASPHALT, JUNCTION, MARKING = (226, 232, 218), (96, 96, 102), (112, 112, 118), (245, 245, 245)
 EGO, HV, CRASHED, EDGE = (220, 40, 40), (40, 90, 200), (255, 200, 0), (255, 140, 0)
+SIDEWALK = (200, 200, 196)
+# each road user's colour by its kind (config.road_users.KINDS): car, heavy, two-wheeler, pedestrian
+KIND_COLOURS = (HV, (90, 40, 150), (30, 150, 70), (240, 130, 20))
 
 
 class FrameRenderer:
@@ -63,10 +66,18 @@ class FrameRenderer:
         if len(node.getShape()) >= 3:
             draw.polygon(self._net_points(node.getShape()), fill=JUNCTION)
         for edge in net.getEdges(withInternal=True):
+            function = edge.getFunction()
             for lane in edge.getLanes():
                 width = max(1, round(lane.getWidth() * self.scale))
-                draw.line(self._net_points(lane.getShape()), fill=ASPHALT if edge.getFunction() != "internal" else JUNCTION,
-                          width=width, joint="curve")
+                walking = function == "walkingarea" or (lane.allows("pedestrian") and not lane.allows("passenger"))
+                if function == "walkingarea" and len(lane.getShape()) >= 3:
+                    draw.polygon(self._net_points(lane.getShape()), fill=SIDEWALK)
+                    continue
+                if function == "crossing":  # zebra stripes across the road
+                    draw.line(self._net_points(lane.getShape()), fill=MARKING, width=width)
+                    continue
+                fill = SIDEWALK if walking else ASPHALT if function != "internal" else JUNCTION
+                draw.line(self._net_points(lane.getShape()), fill=fill, width=width, joint="curve")
         for edge in node.getIncoming():  # stop lines across the end of each incoming lane
             if edge.getFunction() == "internal":
                 continue
@@ -94,12 +105,20 @@ class FrameRenderer:
                 draw.line([(u[0], v[0]), (u[i], v[i])], fill=EDGE, width=max(1, round(1 + 3 * weight)))
         ego, traffic = self.scenario.ego, self.scenario.traffic
         for i in range(len(vehicles.ids) - 1, -1, -1):  # the ego last, on top
-            length, width = (ego.length, ego.width) if i == 0 else (traffic.length, traffic.width)
+            kind = 0 if vehicles.kinds is None else int(vehicles.kinds[i])
+            if vehicles.length is not None:
+                length, width = float(vehicles.length[i]), float(vehicles.width[i])
+            else:
+                length, width = (ego.length, ego.width) if i == 0 else (traffic.length, traffic.width)
+            fill = EGO if i == 0 else KIND_COLOURS[kind]
+            if i and kind == len(KIND_COLOURS) - 1:  # a person: a dot, big enough to see
+                radius = max(2.5, 0.5 * self.scale)
+                draw.ellipse([(u[i] - radius, v[i] - radius), (u[i] + radius, v[i] + radius)], fill=fill, outline=(0, 0, 0))
+                continue
             corners = _box(vehicles.x[i], vehicles.y[i], vehicles.heading[i], length, width)
             cu, cv = self.to_pixels(corners[:, 0], corners[:, 1])
             outline = CRASHED if (i == 0 and crashed) else (0, 0, 0)
-            draw.polygon(list(zip(cu.tolist(), cv.tolist())), fill=EGO if i == 0 else HV, outline=outline,
-                         width=3 if outline == CRASHED else 1)
+            draw.polygon(list(zip(cu.tolist(), cv.tolist())), fill=fill, outline=outline, width=3 if outline == CRASHED else 1)
         if caption:
             draw.rectangle([(0, 0), (self.size, 14 * (caption.count("\n") + 1) + 6)], fill=(255, 255, 255))
             draw.multiline_text((5, 3), caption, fill=(0, 0, 0))

@@ -215,3 +215,36 @@ def test_build_net_mixed_regenerates_the_bundled_mixed_net(walk_net):
     for edge in ours.getEdges(withInternal=True):
         other = theirs.getEdge(edge.getID())
         assert [lane.getShape() for lane in other.getLanes()] == [lane.getShape() for lane in edge.getLanes()]
+
+
+def test_frames_draw_each_road_user_by_its_kind(make):
+    from cgrl_sumo.mdp.render import KIND_COLOURS
+
+    env = make(scenario="left-mixed", render_mode="rgb_array")
+    drawn = set()
+    for seed in range(4):
+        env.reset(seed=seed)
+        env.step(0)
+        frame, kinds = env.render(), set(env.backend.vehicles().kinds[1:].tolist())
+        colours = {tuple(c) for c in frame.reshape(-1, 3)}
+        for kind in kinds:
+            assert KIND_COLOURS[kind] in colours, KINDS[kind]
+        drawn |= kinds
+    assert {0, 3} <= drawn  # cars and persons at least
+
+
+def test_experiment_files_and_set_name_the_road_user_sections(tmp_path):
+    from cgrl_sumo.config import SCENARIO_SECTIONS, experiment_pairs, read_experiment
+    from cgrl_sumo.config.settings import split_settings
+
+    path = tmp_path / "mixed.toml"
+    path.write_text('[pedestrians]\nrate = 0.1\ncrossings = ["ego"]\n[cyclists]\nrate = 0.02\n'
+                    '[traffic]\nmix = ["passenger=0.9", "truck=0.1"]\n')
+    pairs = experiment_pairs(read_experiment(path, SCENARIO_SECTIONS))
+    scenario_settings = split_settings(pairs)[1]
+    scenario = load_scenario("left-mixed").with_overrides(**scenario_settings)
+    assert scenario.pedestrians.rate == 0.1 and scenario.pedestrians.crossings == ("ego",)
+    assert scenario.cyclists.rate == 0.02 and scenario.traffic.mix_shares == {"passenger": 0.9, "truck": 0.1}
+    path.write_text("[pedestrians]\nspeeed = 1.0\n")
+    with pytest.raises(InputError, match="speeed"):
+        read_experiment(path, SCENARIO_SECTIONS)

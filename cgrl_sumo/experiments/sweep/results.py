@@ -14,7 +14,7 @@ import numpy as np
 from cgrl_sumo.errors import InputError
 from cgrl_sumo.experiments.sweep.spec import REFERENCES, Cell, SweepSpec
 from cgrl_sumo.files import write_json, write_text
-from cgrl_sumo.sim.scenario import TASKS
+from cgrl_sumo.sim.scenario import BUNDLED_TASKS, TASKS
 from cgrl_sumo.stats import mean_ci
 
 RESULT = "result.json"
@@ -198,7 +198,7 @@ def table3_markdown(rows: list[ResultRow], spec: SweepSpec, imported: int = 0) -
     """Rows the models (and references), column groups the tasks: C.R. % / A.R. / A.V.; then
     arrival rates and the paper's own Table III. ``imported``: how many of the learner rows
     came from a results.csv run elsewhere (said in the header)."""
-    tasks = [t for t in TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(TASKS))
+    tasks = [t for t in BUNDLED_TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(BUNDLED_TASKS))
     learners = [r for r in rows if r.kind == "model"]
     models = [m for m in spec.models if any(r.model == m for r in learners)]
     references = sorted({r.policy for r in rows if r.kind == "reference"},
@@ -332,7 +332,7 @@ def _paper_lines() -> list[str]:
 def table3_brief(rows: list[ResultRow], spec: SweepSpec) -> str:
     """Table III in brief (the README's): per task the C.R. with its 95 % CI over seeds and the
     mean A.V.; the reference drivers below, SUMO's marked privileged."""
-    tasks = [t for t in TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(TASKS))
+    tasks = [t for t in BUNDLED_TASKS if any(r.task == t for r in rows)] + sorted({r.task for r in rows} - set(BUNDLED_TASKS))
     learners = [r for r in rows if r.kind == "model"]
     models = [m for m in spec.models if any(r.model == m for r in learners)]
     lines = ["| model | " + " | ".join(f"{t} C.R. % | {t} A.V." for t in tasks) + " |", "| --- |" + " --- |" * (2 * len(tasks))]

@@ -36,7 +36,7 @@ def scenarios(out: Path) -> list[tuple[str, str, Path]]:
         folder = out / "scenarios" / f"{net.replace('/', '--')}--{junction}"
         written = sorted(folder.glob("*-left.xml"))
         if not written:
-            written = write_scenarios(game / net, junction, folder, ("left",))
+            written = write_scenarios(game / net, junction, folder, ("left",), cars_only=True)
             text = written[0].read_text()  # one grid of four left tasks: each its own task name
             written[0].write_text(text.replace('<scenario task="left">', f'<scenario task="{junction}-left">', 1))
         found.append((net, junction, written[0]))

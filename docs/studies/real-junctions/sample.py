@@ -1,6 +1,8 @@
 """Junctions drawn at random from the city nets SUMO's wheel ships (read where they are
-installed, never copied): for each, ``cgrl-sumo scenario`` writes its tasks, and the
-``constant``, ``gap`` and ``sumo`` drivers run the held-out episodes of every task.
+installed, never copied): for each, ``cgrl-sumo scenario`` writes its tasks (the junction's
+pedestrians and cyclists, the vehicle mix and the roads' speeds; its arms cut to ``--radius``
+metres), and the ``constant``, ``gap`` and ``sumo`` drivers run the held-out episodes of
+every task.
 
 A junction is a candidate when ``cgrl-sumo junctions`` lists it (unsignalized, regulated,
 three car arms or more, a movement from a minor arm). The draw is seeded (``--seed``, printed).
@@ -25,7 +27,8 @@ import numpy as np
 
 POLICIES = ("constant", "gap", "sumo")
 COLUMNS = ("net", "junction", "type", "arms", "task", "origin", "destination", "policy", "episodes", "collision_pct",
-           "arrival_pct", "avg_speed", "error")
+           "arrival_pct", "avg_speed", "error", "collision_pct_pedestrian", "collision_pct_two_wheeler", "pedestrians", "cyclists",
+           "speed_limit")
 
 
 def city_nets_dir() -> Path:
@@ -58,19 +61,20 @@ def candidates(nets: list[Path]) -> list[tuple[Path, str, str, int]]:
     return found
 
 
-def run_junction(net: str, junction: str, kind: str, arms: int, out: str, episodes: int) -> list[dict]:
+def run_junction(net: str, junction: str, kind: str, arms: int, out: str, episodes: int, radius: float | None = None) -> list[dict]:
     """Write the junction's tasks, run every driver on each; one row per (task, driver), or one
     row with the reason when no task could be written. Runs in its own process."""
     from cgrl_sumo.errors import InputError
-    from cgrl_sumo.mdp.simulate import simulate_policy
-    from cgrl_sumo.sim.junctions import write_scenarios
+    from cgrl_sumo.mdp.simulate import simulate_policy, try_episodes
+    from cgrl_sumo.sim.junctions import LADDER_SHARE, write_scenarios
     from cgrl_sumo.sim.scenario import TASKS, load_scenario
 
     folder = Path(out) / label(Path(net)).replace("/", "--") / junction.replace("/", "_")
     base = {"net": label(Path(net)), "junction": junction, "type": kind, "arms": arms}
     skipped: list[tuple[str, str]] = []
     try:
-        written = sorted(folder.glob("*.xml")) or write_scenarios(Path(net), junction, folder, TASKS, skipped)
+        written = sorted(p for p in folder.glob("*.xml") if not p.name.endswith(".net.xml")) or [
+            p for p in write_scenarios(Path(net), junction, folder, TASKS, skipped, radius=radius, check=try_episodes)]
     except InputError as error:
         return [base | {"task": "", "origin": "", "destination": "", "policy": "", "episodes": 0, "collision_pct": "",
                         "arrival_pct": "", "avg_speed": "", "error": str(error).split(": ", 2)[-1]}]
@@ -80,11 +84,14 @@ def run_junction(net: str, junction: str, kind: str, arms: int, out: str, episod
         scenario = load_scenario(path)
         for policy in POLICIES:
             row = base | {"task": scenario.task, "origin": scenario.ego.origin, "destination": scenario.ego.destination,
-                          "policy": policy, "episodes": episodes}
+                          "policy": policy, "episodes": episodes, "pedestrians": int(scenario.pedestrians.enabled),
+                          "cyclists": int(scenario.cyclists.enabled), "speed_limit": round(max(scenario.ego.target_speeds) / LADDER_SHARE, 2)}
             try:
                 s = simulate_policy(scenario, policy, episodes, heldout=True)
                 row |= {"collision_pct": round(s["collision_pct"], 2), "arrival_pct": round(s["arrival_pct"], 2),
-                        "avg_speed": round(s["avg_speed"], 3), "error": ""}
+                        "avg_speed": round(s["avg_speed"], 3), "error": "",
+                        "collision_pct_pedestrian": round(s["collision_pct_by_type"]["pedestrian"], 2),
+                        "collision_pct_two_wheeler": round(s["collision_pct_by_type"]["two_wheeler"], 2)}
             except Exception as error:  # noqa: BLE001  (the point: any exception is a row, not a crash)
                 first = str(error).strip().splitlines()[0] if str(error).strip() else ""
                 row |= {"collision_pct": "", "arrival_pct": "", "avg_speed": "", "error": f"{type(error).__name__}: {first}"}
@@ -93,24 +100,29 @@ def run_junction(net: str, junction: str, kind: str, arms: int, out: str, episod
 
 
 def table(rows: list[dict]) -> str:
-    """A line per junction and task: each driver's C.R. (A.V.), and whether SUMO's driver
-    collides no more than ``constant`` (within the two rates' 95 % intervals)."""
-    lines = ["| net | junction | type | arms | task | `constant` C.R. % | `gap` C.R. % | `sumo` C.R. % | sumo <= constant | note |",
-             "| --- | --- | --- | ---: | --- | ---: | ---: | ---: | --- | --- |"]
+    """A line per junction and task: its road users (P pedestrians, C cyclists) and speed
+    limit, each driver's C.R. (of it, on pedestrians), and whether SUMO's driver collides no
+    more than ``constant`` (within the two rates' 95 % intervals)."""
+    lines = ["| net | junction | type | arms | task | users | limit m/s | `constant` C.R. % (persons) | `gap` C.R. % (persons) "
+             "| `sumo` C.R. % (persons) | sumo <= constant | note |",
+             "| --- | --- | --- | ---: | --- | --- | ---: | ---: | ---: | ---: | --- | --- |"]
     keys = list(dict.fromkeys((r["net"], r["junction"], r["task"]) for r in rows))
     for net, junction, task in keys:
         mine = [r for r in rows if (r["net"], r["junction"], r["task"]) == (net, junction, task)]
         first = mine[0]
         by = {r["policy"]: r for r in mine if r["policy"]}
         notes = sorted({r["error"] for r in mine if r["error"]})
-        cells = [f"{float(by[p]['collision_pct']):.1f}" if p in by and by[p]["collision_pct"] != "" else "-" for p in POLICIES]
+        cells = [f"{float(by[p]['collision_pct']):.1f} ({float(by[p].get('collision_pct_pedestrian') or 0):.1f})"
+                 if p in by and by[p]["collision_pct"] != "" else "-" for p in POLICIES]
+        users = "".join(k for k, key in (("P", "pedestrians"), ("C", "cyclists")) if str(first.get(key, "")) == "1") or "-"
+        limit = f"{float(first['speed_limit']):g}" if first.get("speed_limit") not in (None, "") else "-"
         verdict = ""
         if all(p in by and by[p]["collision_pct"] != "" for p in ("constant", "sumo")):
             n = int(by["sumo"]["episodes"])
             sumo, constant = float(by["sumo"]["collision_pct"]) / 100, float(by["constant"]["collision_pct"]) / 100
             width = 1.96 * np.sqrt(sumo * (1 - sumo) / n + constant * (1 - constant) / n)
             verdict = "yes" if sumo <= constant + width else "**no**"
-        lines.append(f"| {net} | {junction} | {first['type']} | {first['arms']} | {task or '-'} | " + " | ".join(cells)
+        lines.append(f"| {net} | {junction} | {first['type']} | {first['arms']} | {task or '-'} | {users} | {limit} | " + " | ".join(cells)
                      + f" | {verdict} | {'; '.join(notes)} |")
     return "\n".join(lines)
 
@@ -149,6 +161,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200, help="held-out episodes per task and driver")
     parser.add_argument("--seed", type=int, default=0, help="the draw's seed")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--radius", type=float, default=100.0, help="[m] cut each junction's arms this far out (scenario --radius)")
     add_rows_arguments(parser)
     args = parser.parse_args()
     if print_saved_rows(parser, args, table):
@@ -168,7 +181,7 @@ def main() -> None:
             if done.is_file():
                 rows += json.loads(done.read_text())
                 continue
-            futures[pool.submit(run_junction, str(net), junction, kind, arms, str(out), args.episodes)] = done
+            futures[pool.submit(run_junction, str(net), junction, kind, arms, str(out), args.episodes, args.radius)] = done
         for future in as_completed(futures):
             found = future.result()
             futures[future].write_text(json.dumps(found))
