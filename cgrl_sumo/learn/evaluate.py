@@ -158,11 +158,16 @@ def _progress(episodes: int, label: str, enabled: bool):
 
 
 def format_report(report: dict) -> str:
-    """An :func:`evaluate` report as lines: C.R., arrival, A.R. and A.V. with their 95 % CIs."""
+    """An :func:`evaluate` report as lines: C.R. (by the kind hit, where anything but a car was),
+    arrival, A.R. and A.V. with their 95 % CIs."""
     changed = "".join(f", {k}={v}" for k, v in report["overrides"].items())
+    by_type = report.get("collision_pct_by_type", {})
+    if set(k for k, pct in by_type.items() if pct > 0) <= {"car"}:  # cars alone: the C.R. says it all
+        by_type = {}
     return "\n".join([
         f"{report['model']} on {report['scenario']}{changed} ({report['backend']}), {report['episodes']} episodes:",
-        f"  C.R. {report['collision_pct']:.2f} % +- {report['collision_pct_ci95']:.2f}",
+        f"  C.R. {report['collision_pct']:.2f} % +- {report['collision_pct_ci95']:.2f}"
+        + ("  (" + ", ".join(f"{kind} {pct:.2f} %" for kind, pct in by_type.items()) + ")" if by_type else ""),
         f"  arrival {report['arrival_pct']:.2f} % +- {report['arrival_pct_ci95']:.2f}",
         f"  A.R. {report['avg_reward']:.3f} +- {report['avg_reward_ci95']:.3f}",
         f"  A.V. {report['avg_speed']:.3f} +- {report['avg_speed_ci95']:.3f} m/s",

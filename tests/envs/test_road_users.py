@@ -248,3 +248,30 @@ def test_experiment_files_and_set_name_the_road_user_sections(tmp_path):
     path.write_text("[pedestrians]\nspeeed = 1.0\n")
     with pytest.raises(InputError, match="speeed"):
         read_experiment(path, SCENARIO_SECTIONS)
+
+
+def test_cyclists_ride_the_bike_lanes_where_the_net_has_them(tmp_path, make):
+    import subprocess
+
+    from cgrl_sumo.sim.network import netconvert_binary, sumolib_net
+
+    for ext in (".nod.xml", ".edg.xml", ".typ.xml", ".crossings.xml"):
+        shutil.copy(NETWORK_DIR / f"intersection{ext}", tmp_path / f"b{ext}")
+    subprocess.run([netconvert_binary(), "-n", "b.nod.xml", "-e", "b.edg.xml", "-t", "b.typ.xml", "-x", "b.crossings.xml",
+                    "--sidewalks.guess", "true", "--sidewalks.guess.min-speed", "0", "--bikelanes.guess", "true",
+                    "--bikelanes.guess.min-speed", "0", "--no-turnarounds", "true", "--offset.disable-normalization", "true",
+                    "-o", "b.net.xml"], cwd=tmp_path, check=True, capture_output=True)
+    net = sumolib_net(tmp_path / "b.net.xml")
+    bike_lanes = {lane.getID() for edge in net.getEdges() for lane in edge.getLanes()
+                  if lane.allows("bicycle") and not lane.allows("passenger")}
+    assert bike_lanes
+    scenario = _scenario(tmp_path, "b.net.xml", pedestrians='rate="0"', cyclists='rate="0.2" arm_rates="s_in=0"')
+    env = make(scenario=scenario)
+    sumo, seen = env.backend.sumo, set()
+    for seed in range(4):
+        env.reset(seed=seed)
+        for _ in range(6):
+            env.step(1)
+            seen |= {sumo.vehicle.getLaneID(v) for v in sumo.vehicle.getIDList() if v.startswith("bike")}
+    on_edges = {lane for lane in seen if not lane.startswith(":")}
+    assert on_edges and on_edges <= bike_lanes  # never on a car lane
