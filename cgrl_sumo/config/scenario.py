@@ -149,6 +149,11 @@ class TrafficConfig:
     road_speeds: bool = False
 
     @property
+    def draws_speeds(self) -> bool:
+        """The project draws each HV's desired speed (a mix, or road speeds), not SUMO's speedDev."""
+        return bool(self.mix) or self.road_speeds
+
+    @property
     def mix_shares(self) -> dict[str, float]:
         """``mix`` as {type: share}; empty without a mix."""
         return parse_mix(self.mix)

@@ -46,9 +46,10 @@ CAR, HEAVY, TWO_WHEELER, PEDESTRIAN = range(len(KINDS))
 SPEED_FACTOR_BOUNDS = (0.2, 2.0)  # SUMO's default speed-factor distribution is cut there too
 
 
-def type_kind(hv_type: str) -> int:
-    """The kind code of an HV type of the mix."""
-    return KIND_CODE[MIX_TYPES[hv_type]]
+def hv_size(hv_type: str, traffic: TrafficConfig) -> tuple[int, float, float]:
+    """(kind code, length, width) of an HV type of the mix: ``passenger`` is the scenario's car."""
+    length, width = (traffic.length, traffic.width) if hv_type == "passenger" else VEHICLE_TYPES[hv_type][1:3]
+    return KIND_CODE[MIX_TYPES[hv_type]], length, width
 
 
 class Walk(NamedTuple):

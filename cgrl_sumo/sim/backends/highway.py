@@ -45,7 +45,7 @@ from cgrl_sumo.errors import InputError
 from cgrl_sumo.log import log_once
 from cgrl_sumo.sim.control import next_speed
 from cgrl_sumo.sim.demand import Demand
-from cgrl_sumo.sim.road_users import VEHICLE_TYPES, RoadUserDemand, type_kind
+from cgrl_sumo.sim.road_users import RoadUserDemand, hv_size
 from cgrl_sumo.sim.scenario import NETWORK_DIR, Scenario
 from cgrl_sumo.sim.vehicles import StepFlags, Vehicles
 
@@ -330,7 +330,7 @@ class HighwayBackend:
         size, speed = (0, 0.0, 0.0), traffic.desired_speed
         if self._mix is not None:
             hv_type, speed = self._mix.hv()
-            size = (type_kind(hv_type), *((traffic.length, traffic.width) if hv_type == "passenger" else VEHICLE_TYPES[hv_type][1:3]))
+            size = hv_size(hv_type, traffic)
         vehicle = ScenarioHV(env.road, lane.position(longitudinal, 0), lane.heading_at(longitudinal), speed, traffic, turn, size)
         slot = traffic.length + traffic.min_gap
         if any(np.linalg.norm(v.position - vehicle.position) < slot for v in env.road.vehicles):

@@ -111,8 +111,7 @@ class SumoBackend:
         self._write_routes()
         self._state_file = self._dir / "start.xml"  # the simulation at time 0, empty
         # see the class docstring: a mix draws its speed factors itself; persons need a reload
-        drawn = bool(scenario.traffic.mix) or scenario.traffic.road_speeds
-        self.fast_reset = (scenario.traffic.speed_dev == 0 or drawn) and not scenario.pedestrians.enabled
+        self.fast_reset = (scenario.traffic.speed_dev == 0 or scenario.traffic.draws_speeds) and not scenario.pedestrians.enabled
         self._started = False
         self.closed = False
         if not self.traci:
@@ -180,8 +179,8 @@ class SumoBackend:
     def _write_routes(self) -> None:
         traffic, ego = self.scenario.traffic, self.scenario.ego
         sumo_driver = " ".join(f'{k}="{v}"' for k, v in SUMO_DRIVER.items())
-        drawn = bool(traffic.mix) or traffic.road_speeds  # the project draws each HV's speed (sumo_road_users)
-        top, dev = (ROAD_SPEED_CAP if traffic.road_speeds else traffic.desired_speed), (0 if drawn else traffic.speed_dev)
+        top = ROAD_SPEED_CAP if traffic.road_speeds else traffic.desired_speed
+        dev = 0 if traffic.draws_speeds else traffic.speed_dev  # the project draws each HV's speed (sumo_road_users)
         routes = "\n".join(f'    <route id="{route}" edges="{" ".join(edges)}"/>' for route, edges in self._routes.items())
         self._routes_file.write_text(
             f"""<routes>
@@ -359,8 +358,9 @@ class SumoBackend:
             arrived = calls.arrived()
             self._ego_in = self._ego_in and EGO not in arrived
             simulation = self.sumo.simulation
-            users.step(simulation.getDepartedPersonIDList(), arrived, simulation.getArrivedPersonIDList(), self._arrival_routes,
-                       add=arrivals)
+            walking = users.walking  # the persons' two calls only where there are persons
+            users.step(simulation.getDepartedPersonIDList() if walking else (), arrived,
+                       simulation.getArrivedPersonIDList() if walking else (), self._arrival_routes, add=arrivals)
         if arrivals:
             # New HVs wait at their arm entry until it has room (SUMO's insertion queue);
             # queued ones count towards the cap (cyclists and persons have caps of their own).

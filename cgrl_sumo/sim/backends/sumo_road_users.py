@@ -11,10 +11,10 @@ import math
 
 import numpy as np
 
+from cgrl_sumo.config import KINDS
 from cgrl_sumo.sim.road_users import (
     BICYCLE,
     CAR,
-    KIND_CODE,
     PEDESTRIAN,
     PERSON_LENGTH,
     PERSON_WIDTH,
@@ -22,7 +22,7 @@ from cgrl_sumo.sim.road_users import (
     VEHICLE_TYPES,
     RoadUserDemand,
     crossing_walks,
-    type_kind,
+    hv_size,
 )
 
 # SUMO options of a mixed scenario: contact between a vehicle and a person is a collision
@@ -58,6 +58,7 @@ class SumoRoadUsers:
             walks = crossing_walks(scenario.net_file, scenario.junction, scenario.pedestrians,
                                    (scenario.ego.entry, scenario.ego.exit), str(scenario.path))
         self.walks = walks
+        self.walking = bool(walks)  # persons in the scene at all
         self.demand = RoadUserDemand(scenario.traffic, scenario.pedestrians, scenario.cyclists, net.entries,
                                      {e: net.exits_of(e) for e in net.entries}, walks)
         traffic, ego = scenario.traffic, scenario.ego
@@ -105,16 +106,12 @@ class SumoRoadUsers:
         """The type id an HV is added with and its desired speed (None: its type's own); with
         road speeds its speed factor instead."""
         traffic = self.scenario.traffic
-        if not traffic.mix and not traffic.road_speeds:
+        if not traffic.draws_speeds:
             return "hv", None
         hv_type, speed = self.demand.hv()
         if traffic.road_speeds:
             speed /= traffic.desired_speed  # the factor the draw applied
-        if hv_type == "passenger":
-            self.sizes[vid] = self.default
-        else:
-            v = VEHICLE_TYPES[hv_type]
-            self.sizes[vid] = (type_kind(hv_type), v.length, v.width)
+        self.sizes[vid] = hv_size(hv_type, traffic)
         return hv_type_id(hv_type), speed
 
     def step(self, departed_persons, arrived, arrived_persons, routes: dict, add: bool = True) -> None:
@@ -182,6 +179,8 @@ class SumoRoadUsers:
         tc = self.backend.tc
         cx, cy = self.backend._centre
         ids, rows = [], []
+        if not self.walking:
+            return ids, rows
         for pid, values in self.backend.sumo.person.getAllSubscriptionResults().items():
             if tc.VAR_POSITION not in values:
                 continue
@@ -211,7 +210,7 @@ class SumoRoadUsers:
         for c in collisions:
             if "ego" in (c.collider, c.victim):
                 other = c.victim if c.collider == "ego" else c.collider
-                return kind_name(self.size_of(other)[0])
+                return KINDS[self.size_of(other)[0]]
         return "unknown"
 
     def relevant_persons(self, distance: float) -> set[str]:
@@ -248,6 +247,3 @@ class SumoRoadUsers:
             ahead |= {c for c, edges in crossings.items() if ego.entry in edges}
         return ahead
 
-
-def kind_name(code: int) -> str:
-    return next(name for name, c in KIND_CODE.items() if c == code)
